@@ -1,0 +1,278 @@
+//! Points, segments and the exact distances between them.
+
+use serde::{Deserialize, Serialize};
+use std::ops::{Add, Mul, Sub};
+
+/// A point (or vector) in the maze plane.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Point {
+    /// Horizontal coordinate.
+    pub x: f64,
+    /// Vertical coordinate.
+    pub y: f64,
+}
+
+impl Point {
+    /// The point `(x, y)`.
+    #[must_use]
+    pub const fn new(x: f64, y: f64) -> Self {
+        Self { x, y }
+    }
+
+    /// Dot product.
+    #[must_use]
+    pub fn dot(self, o: Self) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+
+    /// z-component of the cross product (positive when `o` is counter-clockwise of `self`).
+    #[must_use]
+    pub fn cross(self, o: Self) -> f64 {
+        self.x * o.y - self.y * o.x
+    }
+
+    /// Squared Euclidean norm.
+    #[must_use]
+    pub fn norm_sq(self) -> f64 {
+        self.dot(self)
+    }
+
+    /// Euclidean norm.
+    #[must_use]
+    pub fn norm(self) -> f64 {
+        self.x.hypot(self.y)
+    }
+
+    /// Euclidean distance to `o`.
+    #[must_use]
+    pub fn distance(self, o: Self) -> f64 {
+        (self - o).norm()
+    }
+
+    /// Both coordinates finite.
+    #[must_use]
+    pub fn is_finite(self) -> bool {
+        self.x.is_finite() && self.y.is_finite()
+    }
+
+    /// This vector rotated counter-clockwise by `theta` radians.
+    #[must_use]
+    pub fn rotated(self, theta: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        self.rotated_sc(s, c)
+    }
+
+    /// Rotation with precomputed `sin`/`cos` (for hot loops).
+    #[must_use]
+    pub fn rotated_sc(self, sin: f64, cos: f64) -> Self {
+        Self::new(cos * self.x - sin * self.y, sin * self.x + cos * self.y)
+    }
+}
+
+impl Add for Point {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self::new(self.x + o.x, self.y + o.y)
+    }
+}
+
+impl Sub for Point {
+    type Output = Self;
+    fn sub(self, o: Self) -> Self {
+        Self::new(self.x - o.x, self.y - o.y)
+    }
+}
+
+impl Mul<f64> for Point {
+    type Output = Self;
+    fn mul(self, k: f64) -> Self {
+        Self::new(self.x * k, self.y * k)
+    }
+}
+
+impl From<[f64; 2]> for Point {
+    fn from([x, y]: [f64; 2]) -> Self {
+        Self::new(x, y)
+    }
+}
+
+impl From<Point> for [f64; 2] {
+    fn from(p: Point) -> Self {
+        [p.x, p.y]
+    }
+}
+
+/// A closed line segment from `a` to `b` (a wall, an exit line, a piece of a trajectory).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// One end.
+    pub a: Point,
+    /// The other end.
+    pub b: Point,
+}
+
+/// A wall is a segment the robot must keep its distance from.
+pub type Wall = Segment;
+
+impl Segment {
+    /// The segment from `a` to `b`.
+    #[must_use]
+    pub const fn new(a: Point, b: Point) -> Self {
+        Self { a, b }
+    }
+
+    /// Length of the segment.
+    #[must_use]
+    pub fn length(&self) -> f64 {
+        self.a.distance(self.b)
+    }
+
+    /// Parameter `t` in `[0, 1]` of the point of the segment closest to `p`
+    /// (`0` for a degenerate segment).
+    #[must_use]
+    pub fn closest_param(&self, p: Point) -> f64 {
+        let d = self.b - self.a;
+        let len_sq = d.norm_sq();
+        if len_sq > 0.0 {
+            ((p - self.a).dot(d) / len_sq).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// The point at parameter `t` (`a` at 0, `b` at 1).
+    #[must_use]
+    pub fn at(&self, t: f64) -> Point {
+        self.a + (self.b - self.a) * t
+    }
+
+    /// Distance from `p` to the nearest point of the segment.
+    #[must_use]
+    pub fn distance_to_point(&self, p: Point) -> f64 {
+        self.at(self.closest_param(p)).distance(p)
+    }
+
+    /// Whether the two closed segments share at least one point
+    /// (crossing, touching, or overlapping when collinear).
+    #[must_use]
+    pub fn intersects(&self, o: &Self) -> bool {
+        let d1 = orient(o.a, o.b, self.a);
+        let d2 = orient(o.a, o.b, self.b);
+        let d3 = orient(self.a, self.b, o.a);
+        let d4 = orient(self.a, self.b, o.b);
+        if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+            && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+        {
+            return true;
+        }
+        (d1 == 0.0 && on_segment(o, self.a))
+            || (d2 == 0.0 && on_segment(o, self.b))
+            || (d3 == 0.0 && on_segment(self, o.a))
+            || (d4 == 0.0 && on_segment(self, o.b))
+    }
+
+    /// Exact minimum distance between two closed segments (0 when they intersect).
+    #[must_use]
+    pub fn distance_to_segment(&self, o: &Self) -> f64 {
+        if self.intersects(o) {
+            return 0.0;
+        }
+        // Disjoint segments: the minimum is attained at an end point of one of them.
+        self.distance_to_point(o.a)
+            .min(self.distance_to_point(o.b))
+            .min(o.distance_to_point(self.a))
+            .min(o.distance_to_point(self.b))
+    }
+}
+
+/// Twice the signed area of the triangle `(a, b, c)`: positive when `c` is left of `a -> b`.
+fn orient(a: Point, b: Point, c: Point) -> f64 {
+    (b - a).cross(c - a)
+}
+
+/// `p`, known to be collinear with `s`, lies within its bounding box.
+fn on_segment(s: &Segment, p: Point) -> bool {
+    p.x >= s.a.x.min(s.b.x)
+        && p.x <= s.a.x.max(s.b.x)
+        && p.y >= s.a.y.min(s.b.y)
+        && p.y <= s.a.y.max(s.b.y)
+}
+
+/// Wrap an angle in radians into `(-pi, pi]`.
+#[must_use]
+pub fn wrap_angle(theta: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let mut t = theta.rem_euclid(TAU); // [0, 2 pi)
+    if t > PI {
+        t -= TAU;
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    fn seg(ax: f64, ay: f64, bx: f64, by: f64) -> Segment {
+        Segment::new(Point::new(ax, ay), Point::new(bx, by))
+    }
+
+    #[test]
+    fn point_segment_distance() {
+        let s = seg(0.0, 0.0, 2.0, 0.0);
+        assert_abs_diff_eq!(s.distance_to_point(Point::new(1.0, 1.5)), 1.5);
+        assert_abs_diff_eq!(s.distance_to_point(Point::new(-3.0, 4.0)), 5.0);
+        assert_abs_diff_eq!(s.distance_to_point(Point::new(5.0, -4.0)), 5.0);
+        let d = seg(1.0, 1.0, 1.0, 1.0);
+        assert_abs_diff_eq!(d.distance_to_point(Point::new(4.0, 5.0)), 5.0);
+    }
+
+    #[test]
+    fn segment_segment_distance() {
+        // Crossing.
+        assert_eq!(
+            seg(0.0, 0.0, 2.0, 2.0).distance_to_segment(&seg(0.0, 2.0, 2.0, 0.0)),
+            0.0
+        );
+        // T-touch.
+        assert_eq!(
+            seg(0.0, 0.0, 2.0, 0.0).distance_to_segment(&seg(1.0, 0.0, 1.0, 3.0)),
+            0.0
+        );
+        // Parallel, offset.
+        assert_abs_diff_eq!(
+            seg(0.0, 0.0, 2.0, 0.0).distance_to_segment(&seg(0.5, 1.0, 1.5, 1.0)),
+            1.0
+        );
+        // Collinear, apart.
+        assert_abs_diff_eq!(
+            seg(0.0, 0.0, 1.0, 0.0).distance_to_segment(&seg(3.0, 0.0, 4.0, 0.0)),
+            2.0
+        );
+        // Collinear, overlapping.
+        assert_eq!(
+            seg(0.0, 0.0, 2.0, 0.0).distance_to_segment(&seg(1.0, 0.0, 4.0, 0.0)),
+            0.0
+        );
+        // A long segment sweeping past the end of another: the minimum is in the
+        // middle of the long one, where no end point of it is near.
+        let wall = seg(0.0, 0.0, 0.0, 5.0);
+        let pass = seg(-10.0, 5.3 + 10.0, 10.0, 5.3 - 10.0);
+        let expect = 0.3 / 2f64.sqrt();
+        assert_abs_diff_eq!(wall.distance_to_segment(&pass), expect, epsilon = 1e-12);
+        assert_abs_diff_eq!(pass.distance_to_segment(&wall), expect, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn rotation_and_wrap() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let r = Point::new(1.0, 0.0).rotated(FRAC_PI_2);
+        assert_abs_diff_eq!(r.x, 0.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(r.y, 1.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(wrap_angle(3.0 * PI), PI, epsilon = 1e-12);
+        assert_abs_diff_eq!(wrap_angle(-PI), PI, epsilon = 1e-12);
+        assert_abs_diff_eq!(wrap_angle(-0.5), -0.5, epsilon = 1e-15);
+        assert_abs_diff_eq!(wrap_angle(7.0), 7.0 - 2.0 * PI, epsilon = 1e-12);
+    }
+}
