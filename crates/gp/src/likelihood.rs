@@ -1,0 +1,320 @@
+//! The GP model (kernel + mean + noise + jitter), its log marginal likelihood
+//! and the analytic gradient with respect to the log hyperparameters and the
+//! mean weights.
+//!
+//! For one output with residual `r = y - m(X)` and `Sigma = K + sigma_n^2 D`
+//! (Eq. 2, Eq. 43), the log marginal likelihood is
+//!
+//! `ln p(y) = -1/2 r^T Sigma^{-1} r - 1/2 ln det Sigma - n/2 ln(2 pi)`.
+//!
+//! Eq. 42 of the paper prints the negative of this with `ln det Sigma`
+//! instead of `1/2 ln det Sigma`; that is a typo (Eq. 1 has the square root
+//! of the determinant), and this crate uses the correct Gaussian density.
+//! Several outputs are independent (Eq. 42 sums over them): use one model per
+//! output and add the values.
+//!
+//! The gradient is `d ln p / d theta = 1/2 tr((a a^T - Sigma^{-1}) dSigma/dtheta)`
+//! with `a = Sigma^{-1} r`, and `d ln p / d w = X^T a` for linear mean weights.
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::Dataset;
+use crate::error::{GpError, Result};
+use crate::kernel::{Kernel, KernelKind, sq_dist};
+use crate::mean::MeanFunction;
+use crate::noise::NoiseModel;
+use crate::numerics::{
+    JitterPolicy, LN_2PI, cholesky_with_policy, dot, half_log_det, inverse_from_cholesky,
+    solve_lower_in_place, solve_upper_transposed_in_place,
+};
+
+/// A Gaussian-process model for one output: hyperparameters only, no data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GpModel {
+    /// The covariance function.
+    pub kernel: Kernel,
+    /// The prior mean.
+    pub mean: MeanFunction,
+    /// The observation noise.
+    pub noise: NoiseModel,
+    /// The diagonal regularisation policy.
+    pub jitter: JitterPolicy,
+}
+
+/// Gradient of the log marginal likelihood, by parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LmlGradient {
+    /// With respect to each linear mean weight (empty without a linear mean).
+    pub weights: Vec<f64>,
+    /// With respect to `ln l_d`, one per input dimension.
+    pub log_length_scales: Vec<f64>,
+    /// With respect to `ln alpha_0`.
+    pub log_signal_variance: f64,
+    /// With respect to `ln sigma_n^2`.
+    pub log_noise_variance: f64,
+}
+
+impl LmlGradient {
+    /// Flattened in the order of [`GpModel::parameters`].
+    pub fn to_vec(&self) -> Vec<f64> {
+        let mut v = self.weights.clone();
+        v.extend_from_slice(&self.log_length_scales);
+        v.push(self.log_signal_variance);
+        v.push(self.log_noise_variance);
+        v
+    }
+}
+
+/// Reusable buffers for likelihood evaluations. Keep one per thread and pass
+/// it to the `*_with` methods: after the first call on the largest data set,
+/// evaluations allocate nothing.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    pub(crate) scaled: Vec<f64>,
+    pub(crate) k: Vec<f64>,
+    pub(crate) l: Vec<f64>,
+    pub(crate) alpha: Vec<f64>,
+    pub(crate) tmp: Vec<f64>,
+    pub(crate) inv: Vec<f64>,
+}
+
+impl Workspace {
+    /// An empty workspace (buffers grow on first use).
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl GpModel {
+    /// A model with the default jitter policy. Validated against the kernel's
+    /// input dimension.
+    pub fn new(kernel: Kernel, mean: MeanFunction, noise: NoiseModel) -> Result<Self> {
+        let m = Self {
+            kernel,
+            mean,
+            noise,
+            jitter: JitterPolicy::default(),
+        };
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// Replaces the jitter policy.
+    pub fn with_jitter(mut self, jitter: JitterPolicy) -> Result<Self> {
+        jitter.validate()?;
+        self.jitter = jitter;
+        Ok(self)
+    }
+
+    /// Input dimension.
+    pub fn dim(&self) -> usize {
+        self.kernel.dim()
+    }
+
+    /// Checks every part of the model.
+    pub fn validate(&self) -> Result<()> {
+        self.kernel.validate()?;
+        self.mean.validate(self.kernel.dim())?;
+        self.noise.validate()?;
+        self.jitter.validate()
+    }
+
+    /// Number of entries of [`Self::parameters`].
+    pub fn n_parameters(&self) -> usize {
+        self.mean.n_weights() + self.dim() + 2
+    }
+
+    /// The free parameters, flattened: mean weights, `ln l_1 .. ln l_D`,
+    /// `ln alpha_0`, `ln sigma_n^2`. The same order as [`LmlGradient::to_vec`].
+    pub fn parameters(&self) -> Vec<f64> {
+        let mut v = self.mean.weights.clone().unwrap_or_default();
+        v.extend(self.kernel.length_scales.iter().map(|l| l.ln()));
+        v.push(self.kernel.signal_variance.ln());
+        v.push(self.noise.variance.ln());
+        v
+    }
+
+    /// Sets the parameters from the layout of [`Self::parameters`].
+    pub fn set_parameters(&mut self, p: &[f64]) -> Result<()> {
+        crate::error::check_len(p.len(), self.n_parameters(), "parameter vector")?;
+        crate::error::check_finite(p, "parameter vector")?;
+        let nw = self.mean.n_weights();
+        if let Some(w) = &mut self.mean.weights {
+            w.copy_from_slice(&p[..nw]);
+        }
+        let d = self.dim();
+        for (l, lp) in self.kernel.length_scales.iter_mut().zip(&p[nw..nw + d]) {
+            *l = lp.exp();
+        }
+        self.kernel.signal_variance = p[nw + d].exp();
+        self.noise.variance = p[nw + d + 1].exp();
+        self.validate()
+    }
+
+    fn check_data(&self, data: &Dataset) -> Result<()> {
+        self.validate()?;
+        self.kernel.check_dim(data.inputs().dim())?;
+        if self.mean.uses_table() && data.table_index().is_none() {
+            return Err(GpError::MissingTableIndex);
+        }
+        Ok(())
+    }
+
+    /// Builds `Sigma`, factorises it into `ws.l`, puts the residual whitened
+    /// by `L` (`z = L^{-1} r`) in `ws.alpha` and returns
+    /// `(ln p(y), extra jitter)`. `ws.k` keeps the kernel matrix (lower
+    /// triangle, base jitter on the diagonal, no noise).
+    pub(crate) fn factorise(&self, data: &Dataset, ws: &mut Workspace) -> Result<(f64, f64)> {
+        self.check_data(data)?;
+        let n = data.len();
+        let d = self.dim();
+        let var = self.kernel.signal_variance;
+        let kind = self.kernel.kind;
+        self.kernel
+            .scale_points(data.inputs().as_slice(), &mut ws.scaled);
+        ws.k.resize(n * n, 0.0);
+        ws.l.resize(n * n, 0.0);
+        ws.alpha.resize(n, 0.0);
+        let diag_kernel = var * (1.0 + self.jitter.base);
+        for i in 0..n {
+            let xi = &ws.scaled[i * d..(i + 1) * d];
+            for j in 0..i {
+                let xj = &ws.scaled[j * d..(j + 1) * d];
+                ws.k[i * n + j] = var * kind.profile(sq_dist(xi, xj));
+            }
+            ws.k[i * n + i] = diag_kernel;
+        }
+        // L gets Sigma = K + noise; ws.k stays noise-free for the gradient.
+        for i in 0..n {
+            ws.k[i * n + i] += self.noise.variance_at(data.scale_at(i));
+        }
+        let extra = cholesky_with_policy(&ws.k, &mut ws.l, n, var, &self.jitter)?;
+        for i in 0..n {
+            ws.k[i * n + i] = diag_kernel;
+        }
+        let inputs = data.inputs();
+        for i in 0..n {
+            let m = self.mean.value(inputs.row(i), data.index_at(i))?;
+            ws.alpha[i] = data.targets()[i] - m;
+        }
+        solve_lower_in_place(&ws.l, n, &mut ws.alpha);
+        let lml = -0.5 * dot(&ws.alpha[..n], &ws.alpha[..n])
+            - half_log_det(&ws.l, n)
+            - 0.5 * n as f64 * LN_2PI;
+        if !lml.is_finite() {
+            return Err(GpError::NonFinite {
+                what: "log marginal likelihood",
+            });
+        }
+        Ok((lml, extra))
+    }
+
+    /// `ln p(y | theta)` of one data set (allocates a workspace; see
+    /// [`Self::log_marginal_likelihood_with`] for the allocation-free path).
+    pub fn log_marginal_likelihood(&self, data: &Dataset) -> Result<f64> {
+        self.log_marginal_likelihood_with(data, &mut Workspace::new())
+    }
+
+    /// `ln p(y | theta)` using `ws` for scratch: the Gibbs-sampler path.
+    pub fn log_marginal_likelihood_with(&self, data: &Dataset, ws: &mut Workspace) -> Result<f64> {
+        self.factorise(data, ws).map(|(lml, _)| lml)
+    }
+
+    /// `ln p(y | theta)` and its gradient (see [`LmlGradient`]).
+    pub fn log_marginal_likelihood_gradient(&self, data: &Dataset) -> Result<(f64, LmlGradient)> {
+        let mut g = vec![0.0; self.n_parameters()];
+        let lml = self.lml_gradient_into(data, &mut Workspace::new(), &mut g)?;
+        let nw = self.mean.n_weights();
+        let d = self.dim();
+        Ok((
+            lml,
+            LmlGradient {
+                weights: g[..nw].to_vec(),
+                log_length_scales: g[nw..nw + d].to_vec(),
+                log_signal_variance: g[nw + d],
+                log_noise_variance: g[nw + d + 1],
+            },
+        ))
+    }
+
+    /// `ln p(y)`; *adds* its gradient (layout of [`Self::parameters`]) to `grad`.
+    pub(crate) fn lml_gradient_into(
+        &self,
+        data: &Dataset,
+        ws: &mut Workspace,
+        grad: &mut [f64],
+    ) -> Result<f64> {
+        let (lml, _) = self.factorise(data, ws)?;
+        let n = data.len();
+        let d = self.dim();
+        let nw = self.mean.n_weights();
+        let var = self.kernel.signal_variance;
+        let kind = self.kernel.kind;
+        solve_upper_transposed_in_place(&ws.l, n, &mut ws.alpha[..n]);
+        ws.tmp.resize(n * n, 0.0);
+        ws.inv.resize(n * n, 0.0);
+        inverse_from_cholesky(&ws.l, n, &mut ws.tmp, &mut ws.inv);
+        let alpha = &ws.alpha[..n];
+        // Mean weights: X^T a.
+        let inputs = data.inputs();
+        for (i, &a) in alpha.iter().enumerate() {
+            for (g, x) in grad[..nw].iter_mut().zip(inputs.row(i)) {
+                *g += x * a;
+            }
+        }
+        let (g_len, rest) = grad[nw..].split_at_mut(d);
+        let mut g_var = 0.0;
+        let mut g_noise = 0.0;
+        for i in 0..n {
+            let w_ii = alpha[i] * alpha[i] - ws.inv[i * n + i];
+            g_var += w_ii * ws.k[i * n + i];
+            g_noise += w_ii * self.noise.variance_at(data.scale_at(i));
+            let xi = &ws.scaled[i * d..(i + 1) * d];
+            for j in 0..i {
+                let w_ij = alpha[i] * alpha[j] - ws.inv[i * n + j];
+                let kij = ws.k[i * n + j];
+                // Off-diagonal terms appear twice in the trace.
+                g_var += 2.0 * w_ij * kij;
+                let xj = &ws.scaled[j * d..(j + 1) * d];
+                let r2 = sq_dist(xi, xj);
+                let h = slope_from_profile(kind, kij / var, r2);
+                let s = 2.0 * w_ij * var * h;
+                if s != 0.0 {
+                    for ((g, a), b) in g_len.iter_mut().zip(xi).zip(xj) {
+                        let t = a - b;
+                        *g += 0.5 * s * t * t;
+                    }
+                }
+            }
+        }
+        rest[0] += 0.5 * g_var;
+        rest[1] += 0.5 * g_noise;
+        Ok(lml)
+    }
+
+    /// Conditions the model on `data` (batch, `O(n^3)`).
+    pub fn condition(&self, data: &Dataset) -> Result<crate::posterior::Posterior> {
+        crate::posterior::Posterior::new(self.clone(), data)
+    }
+}
+
+/// `h = -g'(r)/r` from an already computed profile value `g`, avoiding a
+/// second exponential.
+#[inline]
+fn slope_from_profile(kind: KernelKind, g: f64, r2: f64) -> f64 {
+    match kind {
+        KernelKind::Rbf => g,
+        KernelKind::Matern12 => {
+            let r = r2.sqrt();
+            if r > 0.0 { g / r } else { 0.0 }
+        }
+        KernelKind::Matern32 => {
+            let s = 1.732_050_807_568_877_2 * r2.sqrt();
+            3.0 * g / (1.0 + s)
+        }
+        KernelKind::Matern52 => {
+            let s = 2.236_067_977_499_79 * r2.sqrt();
+            (5.0 / 3.0) * (1.0 + s) * g / (1.0 + s + s * s / 3.0)
+        }
+    }
+}
