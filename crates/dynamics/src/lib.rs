@@ -1,0 +1,26 @@
+//! The shared domain model of colearn: everything the offline pipeline and the
+//! online processes must agree on about a robot's gaits and how they move it.
+//!
+//! - [`trajectory`]: the trajectory samples of one execution.
+//! - [`arc`] and [`arc_fit`]: the arc-based dynamics representation (Sec. IV-C):
+//!   (v, omega, phi), the endpoint map (Eq. 37), relative noises (Eq. 40) and the
+//!   bounded circle fit (Eq. 32-35).
+//! - [`representation`]: displacement- and arc-based outcomes and distortions
+//!   (outcome minus baseline, Sec. V-C).
+//! - [`repertoire`]: gaits and the MAP-Elites repertoire (Sec. V-B), its
+//!   summary and CSV export.
+//! - [`artifact`]: the versioned, checksummed file format of every artifact
+//!   the project writes.
+//!
+//! This crate must know nothing of the physics engine (rapier), of IPC
+//! (iceoryx2) or of processes: it is plain data and numerics, used by the
+//! simulator, the learner, the planner and the archive alike. Equation and
+//! section numbers refer to the paper (`paper.txt`).
+
+pub mod arc;
+pub mod arc_fit;
+pub mod trajectory;
+
+pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
+pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
+pub use trajectory::{TrajectoryError, TrajectoryPoint};
