@@ -149,7 +149,14 @@ impl Segment {
     /// Distance from `p` to the nearest point of the segment.
     #[must_use]
     pub fn distance_to_point(&self, p: Point) -> f64 {
-        self.at(self.closest_param(p)).distance(p)
+        self.distance_sq_to_point(p).sqrt()
+    }
+
+    /// Squared distance from `p` to the nearest point of the segment (cheaper:
+    /// no square root).
+    #[must_use]
+    pub fn distance_sq_to_point(&self, p: Point) -> f64 {
+        (self.at(self.closest_param(p)) - p).norm_sq()
     }
 
     /// Whether the two closed segments share at least one point
@@ -178,10 +185,77 @@ impl Segment {
             return 0.0;
         }
         // Disjoint segments: the minimum is attained at an end point of one of them.
-        self.distance_to_point(o.a)
-            .min(self.distance_to_point(o.b))
-            .min(o.distance_to_point(self.a))
-            .min(o.distance_to_point(self.b))
+        self.distance_sq_to_point(o.a)
+            .min(self.distance_sq_to_point(o.b))
+            .min(o.distance_sq_to_point(self.a))
+            .min(o.distance_sq_to_point(self.b))
+            .sqrt()
+    }
+}
+
+/// A segment with its direction, inverse squared length and bounding box
+/// precomputed, for the hot loops (no division per query).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PreparedSegment {
+    seg: Segment,
+    d: Point,
+    /// `1 / |d|^2`, or 0 for a degenerate segment.
+    inv_len_sq: f64,
+    min: Point,
+    max: Point,
+}
+
+impl PreparedSegment {
+    /// Prepare `seg`.
+    #[must_use]
+    pub fn new(seg: Segment) -> Self {
+        let d = seg.b - seg.a;
+        let len_sq = d.norm_sq();
+        Self {
+            seg,
+            d,
+            inv_len_sq: if len_sq > 0.0 { 1.0 / len_sq } else { 0.0 },
+            min: Point::new(seg.a.x.min(seg.b.x), seg.a.y.min(seg.b.y)),
+            max: Point::new(seg.a.x.max(seg.b.x), seg.a.y.max(seg.b.y)),
+        }
+    }
+
+    /// The plain segment.
+    #[must_use]
+    pub fn segment(&self) -> Segment {
+        self.seg
+    }
+
+    /// Parameter in `[0, 1]` of the closest point to `p` (as [`Segment::closest_param`]).
+    #[must_use]
+    pub fn closest_param(&self, p: Point) -> f64 {
+        ((p - self.seg.a).dot(self.d) * self.inv_len_sq).clamp(0.0, 1.0)
+    }
+
+    /// Squared distance from `p` to the segment.
+    #[must_use]
+    pub fn distance_sq_to_point(&self, p: Point) -> f64 {
+        (self.seg.a + self.d * self.closest_param(p) - p).norm_sq()
+    }
+
+    /// The two segments come closer than `sqrt(limit_sq)` (`r` = that root,
+    /// passed in to save it) or touch; the same answer as
+    /// `distance_to_segment < r || intersects`, with a bounding-box early exit
+    /// and no divisions or square roots.
+    #[must_use]
+    pub fn within_sq(&self, o: &Self, limit_sq: f64, r: f64) -> bool {
+        if self.max.x + r < o.min.x
+            || o.max.x + r < self.min.x
+            || self.max.y + r < o.min.y
+            || o.max.y + r < self.min.y
+        {
+            return false;
+        }
+        self.seg.intersects(&o.seg)
+            || self.distance_sq_to_point(o.seg.a) < limit_sq
+            || self.distance_sq_to_point(o.seg.b) < limit_sq
+            || o.distance_sq_to_point(self.seg.a) < limit_sq
+            || o.distance_sq_to_point(self.seg.b) < limit_sq
     }
 }
 

@@ -1,7 +1,7 @@
 //! The maze: a free-space polygon whose edges are walls except one exit edge,
 //! optional interior walls, the suggested path and the start area.
 
-use crate::geometry::{Point, Segment};
+use crate::geometry::{Point, PreparedSegment, Segment};
 use crate::path::SuggestedPath;
 use crate::start::{Pose, Rect, START_HEADING_STD_DEG, StartSampler, sample_pose};
 use rand::Rng;
@@ -86,6 +86,8 @@ pub struct MazeSpec {
 pub struct Maze {
     boundary: Vec<Point>,
     walls: Vec<Segment>,
+    /// `walls`, prepared for fast queries.
+    prepared: Vec<PreparedSegment>,
     exit: Segment,
     path: SuggestedPath,
     start_area: Rect,
@@ -130,9 +132,11 @@ impl Maze {
         let mut walls: Vec<Segment> = (0..n).filter(|&i| i != exit_edge).map(edge).collect();
         walls.extend(inner_walls);
         let path = SuggestedPath::new(path)?;
+        let prepared = walls.iter().copied().map(PreparedSegment::new).collect();
         let maze = Self {
             boundary,
             walls,
+            prepared,
             exit,
             path,
             start_area,
@@ -261,13 +265,14 @@ impl Maze {
     #[must_use]
     pub fn nearest_wall(&self, p: Point) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
-        for (i, w) in self.walls.iter().enumerate() {
-            let d = w.distance_to_point(p);
-            if best.is_none_or(|(_, b)| d < b) {
-                best = Some((i, d));
+        for (i, w) in self.prepared.iter().enumerate() {
+            let d_sq = w.distance_sq_to_point(p);
+            if best.is_none_or(|(_, b)| d_sq < b) {
+                best = Some((i, d_sq));
             }
         }
-        best.filter(|(_, d)| !d.is_nan())
+        best.filter(|(_, d_sq)| !d_sq.is_nan())
+            .map(|(i, d_sq)| (i, d_sq.sqrt()))
     }
 
     /// Minimum distance from the segment `a -> b` to any wall (exact
@@ -294,7 +299,11 @@ impl Maze {
     /// wall or grazes a wall corner between its end points is caught).
     #[must_use]
     pub fn segment_collides(&self, a: Point, b: Point, radius: f64) -> bool {
-        collides(self.segment_clearance(a, b), radius)
+        let s = PreparedSegment::new(Segment::new(a, b));
+        // NaN or negative radius: only contact collides.
+        let r = if radius > 0.0 { radius } else { 0.0 };
+        let r_sq = r * r;
+        self.prepared.iter().any(|w| s.within_sq(w, r_sq, r))
     }
 
     /// The first collision of a disc of `radius` moved along the polyline

@@ -3,7 +3,7 @@
 //! robot's current position").
 
 use crate::MazeError;
-use crate::geometry::{Point, Segment};
+use crate::geometry::{Point, PreparedSegment, Segment};
 
 /// A polyline through the maze from the start to the exit. Progress is measured
 /// as arc length along it.
@@ -12,6 +12,8 @@ pub struct SuggestedPath {
     points: Vec<Point>,
     /// `cumulative[i]` = arc length from `points[0]` to `points[i]`.
     cumulative: Vec<f64>,
+    /// The segments, prepared for fast projection.
+    prepared: Vec<PreparedSegment>,
 }
 
 /// Where a position projects onto the suggested path.
@@ -45,7 +47,15 @@ impl SuggestedPath {
             }
             cumulative.push(cumulative[i] + len);
         }
-        Ok(Self { points, cumulative })
+        let prepared = points
+            .windows(2)
+            .map(|w| PreparedSegment::new(Segment::new(w[0], w[1])))
+            .collect();
+        Ok(Self {
+            points,
+            cumulative,
+            prepared,
+        })
     }
 
     /// The polyline's vertices.
@@ -97,9 +107,9 @@ impl SuggestedPath {
             segment: 0,
         };
         let mut best_sq = f64::INFINITY;
-        for (i, seg) in self.segments().enumerate() {
+        for (i, seg) in self.prepared.iter().enumerate() {
             let t = seg.closest_param(p);
-            let q = seg.at(t);
+            let q = seg.segment().at(t);
             let d_sq = (q - p).norm_sq();
             if d_sq < best_sq {
                 best_sq = d_sq;

@@ -99,12 +99,12 @@ fn effective_distance_is_monotone_along_the_path() {
 fn effective_distance_of_off_path_points() {
     let m = Maze::paper();
     // Lateral offset does not change progress.
-    assert_abs_diff_eq!(m.effective_distance(p(7.0, 2.0)), 7.0);
-    assert_abs_diff_eq!(m.effective_distance(p(7.0, -2.0)), 7.0);
+    assert_abs_diff_eq!(m.effective_distance(p(7.0, 2.0)), 7.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(m.effective_distance(p(7.0, -2.0)), 7.0, epsilon = 1e-12);
     // Behind the start: 0.
     assert_eq!(m.effective_distance(p(-1.0, 0.3)), 0.0);
     // In the first arm near the turn, upper side: projects onto the connector.
-    assert_abs_diff_eq!(m.effective_distance(p(19.5, 2.0)), 22.0);
+    assert_abs_diff_eq!(m.effective_distance(p(19.5, 2.0)), 22.0, epsilon = 1e-12);
     // Past the exit: the exit's value.
     assert_abs_diff_eq!(m.effective_distance(p(-0.5, 15.0)), m.exit_distance());
     // Return arm.
