@@ -1,0 +1,35 @@
+//! The planner process's logic: choose the next gait from a prediction table
+//! and the robot state, by the dynamic-window-like objective of Sec. V-E, and
+//! apply the observed outcome of the executed gait.
+//!
+//! Each control step, for every gait `i` with predicted displacement
+//! `(dx, dy)` in the robot frame, the predicted next position is
+//! `ŝ' = s + R(theta) (dx, dy)` (Eq. 57), scored by (Eq. 56)
+//!
+//! ```text
+//! G(s, ŝ') = heading(ŝ') - penalty(clearance(ŝ')) - k * collision(s, ŝ')
+//! ```
+//!
+//! with heading = effective distance along the maze's suggested path,
+//! penalty = `0.162 / (x - 0.23)^2` (Eq. 59, made total below its pole, see
+//! [`Penalty`]), collision = 1 if the straight move `s -> ŝ'` comes within the
+//! robot radius 0.41 of a wall, and `k = 100`. The best gait wins, ties to the
+//! lowest index. [`Planner::choose`] is allocation-free and costs a few tens of
+//! microseconds for the paper's 753 gaits.
+//!
+//! This crate must not know Gaussian processes or how predictions are made, the
+//! simulator, or IPC: it reads nothing but a `&[[f64; 2]]` table and a
+//! [`Pose`], and the maze geometry comes from the `maze` crate. The process's
+//! `main` (wiring to iceoryx2) comes later and stays thin.
+
+mod outcome;
+mod penalty;
+mod planner;
+
+pub use maze::{Maze, Point, Pose};
+pub use outcome::{Observation, Outcome};
+pub use penalty::{PENALTY_KNEE, PENALTY_OFFSET, PENALTY_SCALE, Penalty};
+pub use planner::{
+    COLLISION_WEIGHT, Choice, Evaluation, MAX_PREDICTION_NORM, PlanError, Planner, PlannerConfig,
+    ROBOT_RADIUS,
+};

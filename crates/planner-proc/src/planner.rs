@@ -1,0 +1,257 @@
+//! Scoring every gait's predicted next position (Eq. 56-57) and choosing one.
+
+use crate::penalty::Penalty;
+use maze::{Maze, Point, Pose};
+use serde::{Deserialize, Serialize};
+
+/// Robot radius (Sec. V-E): closer than this to a wall is a collision.
+pub const ROBOT_RADIUS: f64 = 0.41;
+/// Collision weight `k` of Eq. 56 (Sec. V-E: "set to 100").
+pub const COLLISION_WEIGHT: f64 = 100.0;
+
+/// Predictions longer than this are treated as unusable, like NaN: no gait
+/// moves that far (the repertoire spans +-4.8 per step, Sec. V-B), and it keeps
+/// the geometry far from overflow.
+pub const MAX_PREDICTION_NORM: f64 = 1e6;
+
+/// Planner parameters; [`Default`] is the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlannerConfig {
+    /// Robot radius (0.41).
+    pub robot_radius: f64,
+    /// `k` in Eq. 56 (100).
+    pub collision_weight: f64,
+    /// The clearance penalty (Eq. 59).
+    pub penalty: Penalty,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            robot_radius: ROBOT_RADIUS,
+            collision_weight: COLLISION_WEIGHT,
+            penalty: Penalty::PAPER,
+        }
+    }
+}
+
+/// Why the planner could not answer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The configuration is not usable.
+    #[error("invalid planner config: {0}")]
+    BadConfig(&'static str),
+    /// The robot pose has a NaN or infinite component.
+    #[error("robot pose is not finite: {0:?}")]
+    BadPose(Pose),
+    /// The prediction table has no entries.
+    #[error("prediction table is empty")]
+    EmptyTable,
+    /// Every entry was NaN/infinite (or scored non-finite).
+    #[error("none of the {total} predictions is usable")]
+    NoUsablePrediction {
+        /// Number of entries in the table.
+        total: usize,
+    },
+    /// The observed outcome has a NaN or infinite value.
+    #[error("observed outcome is not finite")]
+    BadObservation,
+}
+
+/// One gait's evaluation by Eq. 56.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    /// The objective G.
+    pub score: f64,
+    /// Predicted next position (Eq. 57).
+    pub predicted: Point,
+    /// heading(ŝ'): effective distance of the predicted position.
+    pub heading: f64,
+    /// Clearance of the predicted position.
+    pub clearance: f64,
+    /// The straight move s -> ŝ' collides.
+    pub collides: bool,
+}
+
+/// The planner's answer for one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Choice {
+    /// Index of the chosen gait in the prediction table.
+    pub gait: usize,
+    /// Its score G (Eq. 56).
+    pub score: f64,
+    /// Its predicted next position (Eq. 57).
+    pub predicted: Point,
+    /// Whether the predicted move collides (only when every usable gait does).
+    pub collides: bool,
+    /// Effective distance of the predicted position.
+    pub heading: f64,
+    /// Clearance of the predicted position.
+    pub clearance: f64,
+    /// Number of entries skipped as unusable (NaN, infinite, or longer than
+    /// [`MAX_PREDICTION_NORM`]).
+    pub skipped: usize,
+    /// The first skipped entry, if any.
+    pub first_skipped: Option<usize>,
+}
+
+/// The gait chooser of Sec. V-E, a dynamic-window-like planner. It reads only a
+/// prediction table (displacement of each gait in the robot frame) and the
+/// robot pose.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    maze: Maze,
+    config: PlannerConfig,
+}
+
+/// The pose, prepared once per step.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    s: Point,
+    sin: f64,
+    cos: f64,
+    /// Square of (clearance of the current position minus the radius), or
+    /// -1 if that is not positive: a move shorter than it cannot collide.
+    free_reach_sq: f64,
+}
+
+impl Planner {
+    /// A planner for `maze` with `config`.
+    pub fn new(maze: Maze, config: PlannerConfig) -> Result<Self, PlanError> {
+        if !(config.robot_radius.is_finite() && config.robot_radius >= 0.0) {
+            return Err(PlanError::BadConfig("robot_radius must be finite and >= 0"));
+        }
+        if !(config.collision_weight.is_finite() && config.collision_weight >= 0.0) {
+            return Err(PlanError::BadConfig(
+                "collision_weight must be finite and >= 0",
+            ));
+        }
+        if !config.penalty.is_valid() {
+            return Err(PlanError::BadConfig(
+                "penalty must be finite with scale >= 0 and knee > offset",
+            ));
+        }
+        Ok(Self { maze, config })
+    }
+
+    /// The maze.
+    #[must_use]
+    pub fn maze(&self) -> &Maze {
+        &self.maze
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// Eq. 57: the position reached from `pose` by a displacement `(dx, dy)` in
+    /// the robot frame: `s + R(theta) (dx, dy)`.
+    #[must_use]
+    pub fn predict_position(pose: Pose, displacement: [f64; 2]) -> Point {
+        pose.to_world(Point::from(displacement))
+    }
+
+    fn frame(&self, pose: Pose) -> Result<Frame, PlanError> {
+        if !pose.is_finite() {
+            return Err(PlanError::BadPose(pose));
+        }
+        let s = pose.position();
+        let (sin, cos) = pose.theta.sin_cos();
+        let reach = self.maze.clearance(s) - self.config.robot_radius;
+        Ok(Frame {
+            s,
+            sin,
+            cos,
+            free_reach_sq: if reach > 0.0 { reach * reach } else { -1.0 },
+        })
+    }
+
+    fn evaluate_in(&self, f: &Frame, d: [f64; 2]) -> Option<Evaluation> {
+        let local = Point::from(d);
+        let len_sq = local.norm_sq(); // NaN or infinite if a component is
+        if len_sq.is_nan() || len_sq > MAX_PREDICTION_NORM * MAX_PREDICTION_NORM {
+            return None;
+        }
+        let predicted = f.s + local.rotated_sc(f.sin, f.cos);
+        let r = self.config.robot_radius;
+        let heading = self.maze.effective_distance(predicted);
+        let clearance = self.maze.clearance(predicted);
+        let collides = if clearance <= 0.0 || clearance < r {
+            true
+        } else if local.norm_sq() < f.free_reach_sq {
+            // Every point of the move is within |d| of s, so at least
+            // clearance(s) - |d| > r from any wall.
+            false
+        } else {
+            self.maze.segment_collides(f.s, predicted, r)
+        };
+        let score = heading
+            - self.config.penalty.value(clearance)
+            - if collides {
+                self.config.collision_weight
+            } else {
+                0.0
+            };
+        score.is_finite().then_some(Evaluation {
+            score,
+            predicted,
+            heading,
+            clearance,
+            collides,
+        })
+    }
+
+    /// Evaluate one gait's predicted displacement from `pose` by Eq. 56
+    /// (`None` if the prediction is NaN/infinite or scores non-finite).
+    pub fn evaluate(
+        &self,
+        pose: Pose,
+        displacement: [f64; 2],
+    ) -> Result<Option<Evaluation>, PlanError> {
+        let f = self.frame(pose)?;
+        Ok(self.evaluate_in(&f, displacement))
+    }
+
+    /// Choose the gait with the highest G (Eq. 56) from `predictions[i]` =
+    /// predicted `(dx, dy)` of gait `i` in the robot frame. Ties go to the
+    /// lowest index. Unusable (NaN/infinite) entries are skipped and counted.
+    /// Allocation-free; the straight move `s -> ŝ'` stands in for the unknown
+    /// trajectory in the collision term.
+    pub fn choose(&self, pose: Pose, predictions: &[[f64; 2]]) -> Result<Choice, PlanError> {
+        let f = self.frame(pose)?;
+        if predictions.is_empty() {
+            return Err(PlanError::EmptyTable);
+        }
+        let mut best: Option<(usize, Evaluation)> = None;
+        let mut skipped = 0;
+        let mut first_skipped = None;
+        for (i, &d) in predictions.iter().enumerate() {
+            match self.evaluate_in(&f, d) {
+                Some(e) => {
+                    if best.is_none_or(|(_, b)| e.score > b.score) {
+                        best = Some((i, e));
+                    }
+                }
+                None => {
+                    skipped += 1;
+                    first_skipped.get_or_insert(i);
+                }
+            }
+        }
+        let (gait, e) = best.ok_or(PlanError::NoUsablePrediction {
+            total: predictions.len(),
+        })?;
+        Ok(Choice {
+            gait,
+            score: e.score,
+            predicted: e.predicted,
+            collides: e.collides,
+            heading: e.heading,
+            clearance: e.clearance,
+            skipped,
+            first_skipped,
+        })
+    }
+}
