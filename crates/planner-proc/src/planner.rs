@@ -104,6 +104,17 @@ pub struct Planner {
     config: PlannerConfig,
 }
 
+/// One gait's fate in [`Planner::choose`].
+#[derive(Debug, Clone, Copy)]
+enum Eval {
+    /// NaN, infinite or too long.
+    Unusable,
+    /// Cannot beat the best so far.
+    Pruned,
+    /// Fully evaluated.
+    Scored(Evaluation),
+}
+
 /// The pose, prepared once per step.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
@@ -168,33 +179,45 @@ impl Planner {
         })
     }
 
-    fn evaluate_in(&self, f: &Frame, d: [f64; 2]) -> Option<Evaluation> {
+    /// Evaluate `d` in frame `f`. With `bar` = the best score so far, a gait
+    /// that cannot score strictly above it is `Pruned` before the expensive
+    /// parts: the penalty and the collision term are never negative, so
+    /// `G <= heading` and `G <= heading - penalty`. Pass `-inf` to evaluate fully.
+    fn evaluate_in(&self, f: &Frame, d: [f64; 2], bar: f64) -> Eval {
         let local = Point::from(d);
         let len_sq = local.norm_sq(); // NaN or infinite if a component is
         if len_sq.is_nan() || len_sq > MAX_PREDICTION_NORM * MAX_PREDICTION_NORM {
-            return None;
+            return Eval::Unusable;
         }
         let predicted = f.s + local.rotated_sc(f.sin, f.cos);
-        let r = self.config.robot_radius;
         let heading = self.maze.effective_distance(predicted);
+        if heading <= bar {
+            return Eval::Pruned;
+        }
         let clearance = self.maze.clearance(predicted);
+        let without_collision = heading - self.config.penalty.value(clearance);
+        if without_collision <= bar {
+            return Eval::Pruned;
+        }
+        let r = self.config.robot_radius;
         let collides = if clearance <= 0.0 || clearance < r {
             true
-        } else if local.norm_sq() < f.free_reach_sq {
+        } else if len_sq < f.free_reach_sq {
             // Every point of the move is within |d| of s, so at least
             // clearance(s) - |d| > r from any wall.
             false
         } else {
             self.maze.segment_collides(f.s, predicted, r)
         };
-        let score = heading
-            - self.config.penalty.value(clearance)
-            - if collides {
-                self.config.collision_weight
-            } else {
-                0.0
-            };
-        score.is_finite().then_some(Evaluation {
+        let score = if collides {
+            without_collision - self.config.collision_weight
+        } else {
+            without_collision
+        };
+        if !score.is_finite() {
+            return Eval::Unusable;
+        }
+        Eval::Scored(Evaluation {
             score,
             predicted,
             heading,
@@ -211,7 +234,12 @@ impl Planner {
         displacement: [f64; 2],
     ) -> Result<Option<Evaluation>, PlanError> {
         let f = self.frame(pose)?;
-        Ok(self.evaluate_in(&f, displacement))
+        Ok(
+            match self.evaluate_in(&f, displacement, f64::NEG_INFINITY) {
+                Eval::Scored(e) => Some(e),
+                Eval::Unusable | Eval::Pruned => None,
+            },
+        )
     }
 
     /// Choose the gait with the highest G (Eq. 56) from `predictions[i]` =
@@ -228,13 +256,12 @@ impl Planner {
         let mut skipped = 0;
         let mut first_skipped = None;
         for (i, &d) in predictions.iter().enumerate() {
-            match self.evaluate_in(&f, d) {
-                Some(e) => {
-                    if best.is_none_or(|(_, b)| e.score > b.score) {
-                        best = Some((i, e));
-                    }
-                }
-                None => {
+            let bar = best.map_or(f64::NEG_INFINITY, |(_, b)| b.score);
+            match self.evaluate_in(&f, d, bar) {
+                // Strictly above the bar: ties keep the lower index.
+                Eval::Scored(e) if e.score > bar => best = Some((i, e)),
+                Eval::Scored(_) | Eval::Pruned => {}
+                Eval::Unusable => {
                     skipped += 1;
                     first_skipped.get_or_insert(i);
                 }

@@ -310,6 +310,45 @@ fn perfect_predictions_reach_the_exit_without_collisions() {
 }
 
 #[test]
+fn choose_equals_brute_force_argmax() {
+    use rand::{Rng, SeedableRng};
+    let pl = planner();
+    let m = pl.maze();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut checked = 0;
+    while checked < 300 {
+        let q = Point::new(rng.random_range(-2.0..22.0), rng.random_range(-3.0..17.0));
+        if !m.is_free(q) {
+            continue;
+        }
+        let pose = Pose::new(q.x, q.y, rng.random_range(-PI..PI));
+        let n = rng.random_range(1..120);
+        let mut table: Vec<[f64; 2]> = (0..n)
+            .map(|_| [rng.random_range(-4.8..4.8), rng.random_range(-4.8..4.8)])
+            .collect();
+        // Some exact duplicates, to exercise the tie-break.
+        if n > 4 {
+            table[n / 2] = table[1];
+        }
+        let mut best: Option<(usize, f64)> = None;
+        for (i, &d) in table.iter().enumerate() {
+            let e = pl.evaluate(pose, d).unwrap().unwrap();
+            if best.is_none_or(|(_, b)| e.score > b) {
+                best = Some((i, e.score));
+            }
+        }
+        let c = pl.choose(pose, &table).unwrap();
+        let (gait, score) = best.unwrap();
+        assert_eq!((c.gait, c.score), (gait, score), "pose {pose:?}");
+        assert_eq!(
+            c.collides,
+            pl.evaluate(pose, table[gait]).unwrap().unwrap().collides
+        );
+        checked += 1;
+    }
+}
+
+#[test]
 #[ignore = "timing report, run with --ignored --nocapture"]
 fn timing_753_gaits() {
     let pl = planner();
