@@ -7,8 +7,8 @@
 //!   bounded circle fit (Eq. 32-35).
 //! - [`representation`]: displacement- and arc-based outcomes and distortions
 //!   (outcome minus baseline, Sec. V-C).
-//! - [`repertoire`]: gaits and the MAP-Elites repertoire (Sec. V-B), its
-//!   summary and CSV export.
+//! - [`repertoire`]: gaits and the MAP-Elites repertoire (Sec. V-B);
+//!   [`summary`]: its summary and CSV export.
 //! - [`artifact`]: the versioned, checksummed file format of every artifact
 //!   the project writes.
 //!
@@ -19,8 +19,16 @@
 
 pub mod arc;
 pub mod arc_fit;
+pub mod artifact;
+pub mod repertoire;
+pub mod representation;
+pub mod summary;
 pub mod trajectory;
 
 pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
+pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind};
+pub use repertoire::{GENE_COUNT, Gait, Grid, Offer, Repertoire, RepertoireError};
+pub use representation::{ArcDistortion, DisplacementDistortion, Representation};
+pub use summary::{DirectionCoverage, RepertoireSummary};
 pub use trajectory::{TrajectoryError, TrajectoryPoint};
