@@ -339,6 +339,29 @@ mod tests {
     }
 
     #[test]
+    fn fast_collision_test_agrees_with_exact_distance() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let pt = |rng: &mut rand_chacha::ChaCha8Rng| {
+            // A coarse grid makes touching, collinear and axis-aligned cases common.
+            let g = |rng: &mut rand_chacha::ChaCha8Rng| f64::from(rng.random_range(-8..=8)) * 0.25;
+            Point::new(g(rng), g(rng))
+        };
+        for _ in 0..20_000 {
+            let s = Segment::new(pt(&mut rng), pt(&mut rng));
+            let o = Segment::new(pt(&mut rng), pt(&mut rng));
+            let r: f64 = [0.0, 0.41, 0.5, 1.0][rng.random_range(0..4)];
+            let d = s.distance_to_segment(&o);
+            let exact = d <= 0.0 || d < r;
+            let fast = PreparedSegment::new(s).within_sq(&PreparedSegment::new(o), r * r, r);
+            // Only a hair's breadth from the boundary may the two disagree.
+            if (d - r).abs() > 1e-9 {
+                assert_eq!(fast, exact, "{s:?} {o:?} r {r} d {d}");
+            }
+        }
+    }
+
+    #[test]
     fn rotation_and_wrap() {
         use std::f64::consts::{FRAC_PI_2, PI};
         let r = Point::new(1.0, 0.0).rotated(FRAC_PI_2);
