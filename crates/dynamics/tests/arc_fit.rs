@@ -282,3 +282,30 @@ fn fit_is_deterministic() {
     let trajectory = sample(&ArcParams::new(0.9, -0.4, 2.2), 0.01, 11);
     assert_eq!(fit_arc(&trajectory).unwrap(), fit_arc(&trajectory).unwrap());
 }
+
+/// Sampling every simulator step (100 Hz) or at uneven times works the same:
+/// noise-free arcs recovered to 1e-9.
+#[test]
+fn dense_and_uneven_sampling() {
+    let arc = ArcParams::new(0.8, -0.45, 2.4);
+    let dense: Vec<TrajectoryPoint> = (0..=400)
+        .map(|i| {
+            let t = i as f64 * 0.01;
+            let [x, y] = arc.position_at(t);
+            TrajectoryPoint::new(t, x, y)
+        })
+        .collect();
+    let uneven: Vec<TrajectoryPoint> = (0..=30)
+        .map(|i| {
+            let t = 4.0 * (i as f64 / 30.0).powf(1.5);
+            let [x, y] = arc.position_at(t);
+            TrajectoryPoint::new(t, x, y)
+        })
+        .collect();
+    for trajectory in [dense, uneven] {
+        let p = fit_arc(&trajectory).unwrap().params;
+        assert!((p.v - arc.v).abs() <= 1e-9, "{p:?}");
+        assert!((p.omega - arc.omega).abs() <= 1e-9, "{p:?}");
+        assert!(angle_error(p.phi, arc.phi) <= 1e-9, "{p:?}");
+    }
+}

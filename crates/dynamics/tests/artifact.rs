@@ -1,0 +1,336 @@
+//! The artifact file format: round trips and every kind of bad file.
+
+use dynamics::artifact::{self, HEADER_LEN, inspect};
+use dynamics::{
+    ArcParams, Artifact, ArtifactError, ArtifactKind, GENE_COUNT, Gait, Grid, Repertoire,
+};
+use serde::{Deserialize, Serialize};
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// A fresh directory for one test under cargo's per-target temporary dir.
+fn scratch(test: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("dynamics-artifact")
+        .join(test);
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn repertoire() -> Repertoire {
+    let grid = Grid::default();
+    let gaits = [[1.0, 0.5], [-2.0, 3.0], [0.3, -4.5]]
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| Gait {
+            genes: std::array::from_fn(|g| ((g + i) % GENE_COUNT) as f64 / GENE_COUNT as f64),
+            cell: grid.cell_of(d).unwrap(),
+            fitness: 10.0 - i as f64,
+            displacement: d,
+            yaw_change: -0.2 * i as f64,
+            arc: ArcParams::new(0.4 + i as f64, 0.1, -1.0),
+            arc_fit_loss: 1e-3,
+            lifespan_steps: 400,
+            electrical_cost: 3.5,
+        })
+        .collect();
+    Repertoire::new(grid, gaits).unwrap()
+}
+
+/// A second artifact kind, to check kinds are told apart.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+struct FakeBasis {
+    values: Vec<f64>,
+}
+
+impl Artifact for FakeBasis {
+    const KIND: ArtifactKind = ArtifactKind::DistortionBasis;
+    const FORMAT_VERSION: u32 = 1;
+}
+
+/// The repertoire type at a newer format version than the one on disk.
+#[derive(Debug, Serialize, Deserialize)]
+struct RepertoireV2(Repertoire);
+
+impl Artifact for RepertoireV2 {
+    const KIND: ArtifactKind = ArtifactKind::Repertoire;
+    const FORMAT_VERSION: u32 = 2;
+}
+
+fn saved(test: &str) -> (PathBuf, Vec<u8>) {
+    let path = scratch(test).join("repertoire.clrn");
+    repertoire().save(&path).unwrap();
+    let bytes = fs::read(&path).unwrap();
+    (path, bytes)
+}
+
+/// The error's message names the file.
+fn assert_names_file(error: &ArtifactError, path: &Path) {
+    let text = error.to_string();
+    assert!(text.contains(&path.display().to_string()), "{text}");
+}
+
+#[test]
+fn round_trip_is_exact_and_leaves_no_temporary_file() {
+    let dir = scratch("round_trip");
+    let path = dir.join("repertoire.clrn");
+    let original = repertoire();
+    original.save(&path).unwrap();
+    let loaded = Repertoire::load(&path).unwrap();
+    assert_eq!(loaded, original);
+    // The cell index was rebuilt on load.
+    for gait in original.gaits() {
+        assert_eq!(loaded.gait_at(gait.cell), Some(gait));
+    }
+    // Saving again replaces the file atomically; only it is left.
+    original.save(&path).unwrap();
+    let entries: Vec<_> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(entries, vec![std::ffi::OsString::from("repertoire.clrn")]);
+    // The header.
+    let header = inspect(&path).unwrap();
+    assert_eq!(header.kind, Some(ArtifactKind::Repertoire));
+    assert_eq!(
+        header.format_version,
+        <Repertoire as Artifact>::FORMAT_VERSION
+    );
+    assert_eq!(
+        header.payload_len as usize + HEADER_LEN,
+        fs::metadata(&path).unwrap().len() as usize
+    );
+    let bytes = fs::read(&path).unwrap();
+    assert_eq!(&bytes[..8], b"CLRNREPT");
+    // Deterministic: the same value gives the same bytes.
+    assert_eq!(artifact::encode(&original, &path).unwrap(), bytes);
+}
+
+#[test]
+fn other_kinds_round_trip() {
+    let path = scratch("other_kinds").join("basis.clrn");
+    let basis = FakeBasis {
+        values: vec![1.0, -2.5, 3.25],
+    };
+    artifact::save(&basis, &path).unwrap();
+    assert_eq!(artifact::load::<FakeBasis>(&path).unwrap(), basis);
+}
+
+#[test]
+fn truncated_file_is_refused() {
+    let (path, bytes) = saved("truncated");
+    for keep in [
+        bytes.len() - 1,
+        bytes.len() / 2,
+        HEADER_LEN,
+        HEADER_LEN - 1,
+        5,
+        0,
+    ] {
+        fs::write(&path, &bytes[..keep]).unwrap();
+        let error = Repertoire::load(&path).unwrap_err();
+        assert!(
+            matches!(error, ArtifactError::Truncated { .. }),
+            "keep {keep}: {error}"
+        );
+        assert!(error.to_string().contains("truncated"), "{error}");
+        assert_names_file(&error, &path);
+    }
+}
+
+#[test]
+fn trailing_bytes_are_refused() {
+    let (path, mut bytes) = saved("trailing");
+    bytes.extend_from_slice(b"junk");
+    fs::write(&path, &bytes).unwrap();
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(
+        matches!(error, ArtifactError::TrailingBytes { .. }),
+        "{error}"
+    );
+    assert_names_file(&error, &path);
+}
+
+#[test]
+fn corrupted_payload_is_refused() {
+    let (path, bytes) = saved("corrupted");
+    for offset in [HEADER_LEN, HEADER_LEN + 17, bytes.len() - 1] {
+        let mut bad = bytes.clone();
+        bad[offset] ^= 0x40;
+        fs::write(&path, &bad).unwrap();
+        let error = Repertoire::load(&path).unwrap_err();
+        assert!(
+            matches!(error, ArtifactError::ChecksumMismatch { .. }),
+            "{error}"
+        );
+        assert!(error.to_string().contains("corrupted"), "{error}");
+        assert_names_file(&error, &path);
+    }
+    // A corrupted checksum field is caught the same way.
+    let mut bad = bytes.clone();
+    bad[21] ^= 0x01;
+    fs::write(&path, &bad).unwrap();
+    assert!(matches!(
+        Repertoire::load(&path),
+        Err(ArtifactError::ChecksumMismatch { .. })
+    ));
+}
+
+#[test]
+fn not_an_artifact_is_refused() {
+    let (path, mut bytes) = saved("not_an_artifact");
+    bytes[0] = b'X';
+    fs::write(&path, &bytes).unwrap();
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(
+        matches!(error, ArtifactError::NotAnArtifact { .. }),
+        "{error}"
+    );
+    assert!(
+        error.to_string().contains("not a colearn artifact"),
+        "{error}"
+    );
+    assert_names_file(&error, &path);
+    fs::write(&path, "index,cell_x\n").unwrap();
+    assert!(matches!(
+        Repertoire::load(&path),
+        Err(ArtifactError::NotAnArtifact { .. })
+    ));
+}
+
+#[test]
+fn wrong_kind_is_refused() {
+    let (path, _) = saved("wrong_kind");
+    let error = artifact::load::<FakeBasis>(&path).unwrap_err();
+    assert!(
+        matches!(
+            error,
+            ArtifactError::WrongKind {
+                expected: ArtifactKind::DistortionBasis,
+                found: ArtifactKind::Repertoire,
+                ..
+            }
+        ),
+        "{error}"
+    );
+    assert!(
+        error
+            .to_string()
+            .contains("holds a repertoire, expected a distortion basis"),
+        "{error}"
+    );
+    assert_names_file(&error, &path);
+    // An unknown tag.
+    let mut bytes = fs::read(&path).unwrap();
+    bytes[4..8].copy_from_slice(b"ZZZZ");
+    fs::write(&path, &bytes).unwrap();
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(
+        matches!(error, ArtifactError::UnknownKind { .. }),
+        "{error}"
+    );
+    assert!(error.to_string().contains("ZZZZ"), "{error}");
+}
+
+#[test]
+fn wrong_version_is_refused() {
+    let (path, _) = saved("wrong_version");
+    let error = artifact::load::<RepertoireV2>(&path).unwrap_err();
+    assert!(
+        matches!(
+            error,
+            ArtifactError::UnsupportedVersion {
+                found: 1,
+                supported: 2,
+                ..
+            }
+        ),
+        "{error}"
+    );
+    assert!(
+        error
+            .to_string()
+            .contains("format version 1, this build reads version 2"),
+        "{error}"
+    );
+    assert_names_file(&error, &path);
+}
+
+#[test]
+fn payload_that_breaks_invariants_is_refused() {
+    // Two gaits in one cell, written with a valid checksum.
+    #[derive(Serialize)]
+    struct Raw<'a> {
+        grid: Grid,
+        gaits: Vec<&'a Gait>,
+    }
+    let good = repertoire();
+    let raw = Raw {
+        grid: *good.grid(),
+        gaits: vec![&good.gaits()[0], &good.gaits()[0]],
+    };
+    let payload = postcard::to_allocvec(&raw).unwrap();
+    let mut bytes = b"CLRNREPT".to_vec();
+    bytes.extend_from_slice(&1u32.to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    let path = scratch("invariants").join("repertoire.clrn");
+    fs::write(&path, &bytes).unwrap();
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(matches!(error, ArtifactError::Invalid { .. }), "{error}");
+    assert!(error.to_string().contains("both occupy cell"), "{error}");
+    assert_names_file(&error, &path);
+}
+
+#[test]
+fn payload_that_does_not_decode_is_refused() {
+    let payload = [0xffu8; 3];
+    let mut bytes = b"CLRNREPT".to_vec();
+    bytes.extend_from_slice(&1u32.to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    let path = scratch("undecodable").join("repertoire.clrn");
+    fs::write(&path, &bytes).unwrap();
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(matches!(error, ArtifactError::Decode { .. }), "{error}");
+    assert_names_file(&error, &path);
+}
+
+#[test]
+fn missing_file_and_missing_directory_are_io_errors() {
+    let dir = scratch("missing");
+    let path = dir.join("nothing.clrn");
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(matches!(error, ArtifactError::Io { .. }), "{error}");
+    assert_names_file(&error, &path);
+    let nowhere = dir.join("no-such-dir").join("r.clrn");
+    let error = repertoire().save(&nowhere).unwrap_err();
+    assert!(matches!(error, ArtifactError::Io { .. }), "{error}");
+    assert_names_file(&error, &nowhere);
+}
+
+/// Every single-bit flip and every truncation of a file gives an error (and
+/// never a panic).
+#[test]
+fn no_bit_flip_or_truncation_loads() {
+    let (path, bytes) = saved("exhaustive");
+    for offset in 0..bytes.len() {
+        for bit in [0x01u8, 0x80] {
+            let mut bad = bytes.clone();
+            bad[offset] ^= bit;
+            assert!(
+                artifact::decode::<Repertoire>(&bad, &path).is_err(),
+                "flip at {offset}"
+            );
+        }
+    }
+    for keep in 0..bytes.len() {
+        assert!(
+            artifact::decode::<Repertoire>(&bytes[..keep], &path).is_err(),
+            "keep {keep}"
+        );
+    }
+}
