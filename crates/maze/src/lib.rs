@@ -19,21 +19,23 @@
 //! suggested path along the corridor centres, `#` = solid):
 //!
 //! ```text
-//!  y = 16.636  +-------------------------------------------------+
-//!              E                                                 |
-//!  y = 15.386  E P3 <===================================== P2   |  return arm
-//!              E                                          ^      |  2.5 wide
-//!  y = 14.136  +-----------------------------------------+ |      |
-//!            x = 0   #########################           | |      |  connector
-//!                    ######## solid ##########           | |      |  2.5 wide
-//!                    #########################           | |      |
-//!  y =  2.5  +-------------------------------------------+ |      |
-//!            |  +---+                           x = 18.75    |      |
-//!  y =  0    |  | S | P0 ==============================> P1        |  first arm
-//!            |  +---+                                    x = 20   |  5 wide
-//!  y = -2.5  +----------------------------------------------------+
-//!         x = -1.5                                           x = 21.25
+//! y = 16.636      +---------------------------------------------+
+//!                 E                                             |
+//! y = 15.386      E P3 <================================= P2    |  return arm, 2.5 wide
+//!                 E                                        ^    |
+//! y = 14.136      +-----------------------------------+    |    |
+//!                  ###################################|    |    |
+//!                  #### solid (outside the maze) #####|    |    |  connector, 2.5 wide
+//!                  ###################################|    |    |
+//! y =  2.5    +---------------------------------------+    |    |
+//!             | +---+                                      |    |
+//! y =  0      | | S |===================================> P1    |  first arm, 5 wide
+//!             | +---+                                           |
+//! y = -2.5    +-------------------------------------------------+
+//! x =      -1.5   0                               18.75   20   21.25
 //! ```
+//!
+//! `P0 = (0, 0)` is the centre of `S`; the path runs `P0 -> P1 -> P2 -> P3`.
 //!
 //! Coordinates (all in the paper's length unit):
 //!
@@ -55,6 +57,20 @@
 //! corridor and effective distance never jumps between the arms. The design
 //! choices (return arm 20 long so the exit is straight above the start, 1 of
 //! free space behind the start area) are named constants in this crate.
+//!
+//! # Example
+//!
+//! ```
+//! use maze::{Maze, Point};
+//! let m = Maze::paper();
+//! assert!((m.exit_distance() - 55.386).abs() < 1e-9);
+//! assert!((m.effective_distance(Point::new(7.0, 1.0)) - 7.0).abs() < 1e-12);
+//! assert!((m.clearance(Point::new(7.0, 1.0)) - 1.5).abs() < 1e-12);
+//! // A disc of radius 0.41 moved to 0.2 from the upper wall of the first arm.
+//! assert!(m.segment_collides(Point::new(10.0, 0.0), Point::new(10.0, 2.3), 0.41));
+//! let start = m.start_sampler(42).next_pose();
+//! assert!(m.start_area().contains(start.position()));
+//! ```
 //!
 //! # Conventions
 //!

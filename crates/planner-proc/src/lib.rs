@@ -17,6 +17,23 @@
 //! lowest index. [`Planner::choose`] is allocation-free and costs a few tens of
 //! microseconds for the paper's 753 gaits.
 //!
+//! ```
+//! use planner_proc::{Maze, Observation, Planner, PlannerConfig, Pose};
+//! let planner = Planner::new(Maze::paper(), PlannerConfig::default())?;
+//! let pose = Pose::new(0.0, 0.0, 0.0);
+//! // Predicted (dx, dy) per gait, robot frame; a NaN entry is skipped.
+//! let table = [[1.0, 0.0], [2.0, 0.1], [f64::NAN, 0.0]];
+//! let choice = planner.choose(pose, &table)?;
+//! assert_eq!((choice.gait, choice.skipped), (1, 1));
+//! // After executing it, place what was observed in the maze.
+//! let obs = Observation { displacement: [1.8, 0.2], yaw_change: 0.05, trajectory: &[] };
+//! let outcome = planner.observe(pose, &obs)?;
+//! assert!(!outcome.collided());
+//! let next_pose = outcome.pose();
+//! # let _ = next_pose;
+//! # Ok::<(), planner_proc::PlanError>(())
+//! ```
+//!
 //! This crate must not know Gaussian processes or how predictions are made, the
 //! simulator, or IPC: it reads nothing but a `&[[f64; 2]]` table and a
 //! [`Pose`], and the maze geometry comes from the `maze` crate. The process's
