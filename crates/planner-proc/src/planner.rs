@@ -215,6 +215,7 @@ impl Planner {
             without_collision
         };
         if !score.is_finite() {
+            // Not reachable for bounded finite predictions; kept as a guard.
             return Eval::Unusable;
         }
         Eval::Scored(Evaluation {
@@ -227,7 +228,8 @@ impl Planner {
     }
 
     /// Evaluate one gait's predicted displacement from `pose` by Eq. 56
-    /// (`None` if the prediction is NaN/infinite or scores non-finite).
+    /// (`None` if the prediction is unusable: NaN, infinite, or longer than
+    /// [`MAX_PREDICTION_NORM`]).
     pub fn evaluate(
         &self,
         pose: Pose,
@@ -244,7 +246,9 @@ impl Planner {
 
     /// Choose the gait with the highest G (Eq. 56) from `predictions[i]` =
     /// predicted `(dx, dy)` of gait `i` in the robot frame. Ties go to the
-    /// lowest index. Unusable (NaN/infinite) entries are skipped and counted.
+    /// lowest index. Unusable entries (NaN, infinite, or longer than
+    /// [`MAX_PREDICTION_NORM`]) are skipped and counted; a usable entry always
+    /// scores finite, so the count does not depend on pruning.
     /// Allocation-free; the straight move `s -> ŝ'` stands in for the unknown
     /// trajectory in the collision term.
     pub fn choose(&self, pose: Pose, predictions: &[[f64; 2]]) -> Result<Choice, PlanError> {
