@@ -29,7 +29,11 @@
 //! paper says omega must still be non-zero and phi may be anything. We assign
 //! omega = [`ArcFit::stationary_omega`], point phi so that the arc ends at the
 //! last sample, and choose v so that Eq. 37 reproduces the last sample's
-//! distance exactly (v is then about distance / duration, i.e. tiny).
+//! distance exactly (v is then about distance / duration, i.e. tiny). The same
+//! fallback catches the (degenerate) case of a fit whose omega comes out zero
+//! or non-finite. A robot that moves a little more than that gets the ordinary
+//! fit: its omega and phi are then dominated by noise, as the paper expects,
+//! and Eq. 40 gives them large relative noises.
 
 use crate::arc::{ArcParams, wrap_angle};
 use crate::trajectory::{TrajectoryError, TrajectoryPoint, validate_trajectory};
@@ -187,7 +191,8 @@ pub fn geometric_loss_gradient(points: &[[f64; 2]], centre: [f64; 2]) -> [f64; 2
 /// The Kasa (algebraic) circle fit constrained through the origin: minimises
 /// the sum of (x^2 + y^2 - 2 A x - 2 B y)^2, a 2x2 linear least-squares
 /// problem. Exact for noise-free arcs but biased towards small circles on
-/// short noisy arcs (Sec. IV-C, [36]); used as a starting point and reference.
+/// short noisy arcs (Sec. IV-C and its ref. 36); used as a starting point and
+/// as a reference.
 /// `None` when the samples are (nearly) collinear with the origin.
 pub fn kasa_centre(points: &[[f64; 2]]) -> Option<[f64; 2]> {
     let (mut sxx, mut sxy, mut syy, mut sxq, mut syq) = (0.0, 0.0, 0.0, 0.0, 0.0);
@@ -409,7 +414,13 @@ impl ArcFit {
         } else {
             1.0
         };
-        let v = distance / (last.t * sinc);
+        // sinc is about 1 for a small stationary omega; a huge configured one
+        // could make it vanish, so fall back to distance / duration there.
+        let v = if sinc > 1e-3 {
+            distance / (last.t * sinc)
+        } else {
+            distance / last.t
+        };
         let params = ArcParams::new(v, omega, wrap_angle(direction - half_turn));
         let centre = params.centre();
         ArcFitResult {

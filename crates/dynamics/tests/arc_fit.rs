@@ -309,3 +309,56 @@ fn dense_and_uneven_sampling() {
         assert!(angle_error(p.phi, arc.phi) <= 1e-9, "{p:?}");
     }
 }
+
+/// Odd but valid trajectories (random walks, out and back, a single jump,
+/// kilometre-scale and micrometre-scale motion) give finite arcs with
+/// non-zero omega, never a panic.
+#[test]
+fn odd_trajectories_give_finite_arcs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let step = Normal::new(0.0, 0.05).unwrap();
+    let mut cases: Vec<Vec<TrajectoryPoint>> = Vec::new();
+    for _ in 0..20 {
+        let (mut x, mut y) = (0.0, 0.0);
+        let walk = (0..=40)
+            .map(|i| {
+                if i > 0 {
+                    x += step.sample(&mut rng);
+                    y += step.sample(&mut rng);
+                }
+                TrajectoryPoint::new(i as f64 / 10.0, x, y)
+            })
+            .collect();
+        cases.push(walk);
+    }
+    cases.push(
+        (0..=40)
+            .map(|i| {
+                let s = 1.0 - (i as f64 / 20.0 - 1.0).abs();
+                TrajectoryPoint::new(i as f64 / 10.0, s, 0.0)
+            })
+            .collect(),
+    );
+    cases.push(
+        (0..=40)
+            .map(|i| TrajectoryPoint::new(i as f64 / 10.0, if i == 40 { 2.0 } else { 0.0 }, 0.0))
+            .collect(),
+    );
+    for scale in [1e3, 1e-6] {
+        cases.push(
+            sample(&ArcParams::new(1.0, 0.3, 0.5), 0.0, 0)
+                .into_iter()
+                .map(|p| TrajectoryPoint::new(p.t, p.x * scale, p.y * scale))
+                .collect(),
+        );
+    }
+    for trajectory in cases {
+        let fit = fit_arc(&trajectory).unwrap();
+        assert!(fit.params.is_finite() && fit.params.omega != 0.0, "{fit:?}");
+        assert!(fit.params.v >= 0.0 && fit.loss.is_finite(), "{fit:?}");
+        assert!(
+            fit.centre.iter().all(|c| c.abs() <= DEFAULT_CENTRE_BOUND),
+            "{fit:?}"
+        );
+    }
+}
