@@ -230,13 +230,9 @@ mod tests {
             let a = k as f64 * 0.37;
             let w = wrap_angle(a);
             assert!(w > -PI && w <= PI);
-            assert_relative_eq!(
-                (a - w)
-                    .rem_euclid(2.0 * PI)
-                    .min(2.0 * PI - (a - w).rem_euclid(2.0 * PI)),
-                0.0,
-                epsilon = 1e-9
-            );
+            // a and w differ by a whole number of turns.
+            let turns = (a - w) / (2.0 * PI);
+            assert_relative_eq!(turns, turns.round(), epsilon = 1e-9);
         }
     }
 

@@ -334,3 +334,22 @@ fn no_bit_flip_or_truncation_loads() {
         );
     }
 }
+
+/// A save that fails at the rename (the target is a directory) reports the
+/// file, removes its temporary file and leaves the target alone.
+#[test]
+fn failed_save_cleans_up() {
+    let dir = scratch("failed_save");
+    let target = dir.join("occupied");
+    fs::create_dir(&target).unwrap();
+    fs::write(target.join("keep"), b"x").unwrap();
+    let error = repertoire().save(&target).unwrap_err();
+    assert!(matches!(error, ArtifactError::Io { .. }), "{error}");
+    assert_names_file(&error, &target);
+    let entries: Vec<_> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(entries, vec![std::ffi::OsString::from("occupied")]);
+    assert_eq!(fs::read(target.join("keep")).unwrap(), b"x");
+}
