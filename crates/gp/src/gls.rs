@@ -46,7 +46,7 @@ pub fn gls_weights_with(model: &GpModel, data: &[Dataset], ws: &mut Workspace) -
         for r in 0..q {
             let zr = &z[r * n..(r + 1) * n];
             b[r] += crate::numerics::dot(zr, &ws.alpha[..n]);
-            for c in 0..=r {
+            for c in r..q {
                 a[r * q + c] += crate::numerics::dot(zr, &z[c * n..(c + 1) * n]);
             }
         }

@@ -13,6 +13,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GpError, Result, check_len, check_positive};
+use crate::numerics::exp;
 
 const SQRT_3: f64 = 1.732_050_807_568_877_2;
 const SQRT_5: f64 = 2.236_067_977_499_79;
@@ -38,15 +39,15 @@ impl KernelKind {
     #[inline]
     pub fn profile(self, r2: f64) -> f64 {
         match self {
-            Self::Rbf => (-0.5 * r2).exp(),
-            Self::Matern12 => (-r2.sqrt()).exp(),
+            Self::Rbf => exp(-0.5 * r2),
+            Self::Matern12 => exp(-r2.sqrt()),
             Self::Matern32 => {
                 let s = SQRT_3 * r2.sqrt();
-                (1.0 + s) * (-s).exp()
+                (1.0 + s) * exp(-s)
             }
             Self::Matern52 => {
                 let s = SQRT_5 * r2.sqrt();
-                (1.0 + s + s * s / 3.0) * (-s).exp()
+                (1.0 + s + s * s / 3.0) * exp(-s)
             }
         }
     }
@@ -59,25 +60,47 @@ impl KernelKind {
     pub fn profile_and_slope(self, r2: f64) -> (f64, f64) {
         match self {
             Self::Rbf => {
-                let g = (-0.5 * r2).exp();
+                let g = exp(-0.5 * r2);
                 (g, g)
             }
             Self::Matern12 => {
                 let r = r2.sqrt();
-                let g = (-r).exp();
+                let g = exp(-r);
                 (g, if r > 0.0 { g / r } else { 0.0 })
             }
             Self::Matern32 => {
                 let s = SQRT_3 * r2.sqrt();
-                let e = (-s).exp();
+                let e = exp(-s);
                 ((1.0 + s) * e, 3.0 * e)
             }
             Self::Matern52 => {
                 let s = SQRT_5 * r2.sqrt();
-                let e = (-s).exp();
+                let e = exp(-s);
                 ((1.0 + s + s * s / 3.0) * e, (5.0 / 3.0) * (1.0 + s) * e)
             }
         }
+    }
+}
+
+crate::numerics::simd_dispatch!(
+    /// Replaces every squared scaled distance in `r2` by `scale * g(r2)`
+    /// (vectorised; the same values as [`KernelKind::profile`]).
+    pub(crate) fn profile_in_place(kind: KernelKind, scale: f64, r2: &mut [f64]) => profile_in_place_impl
+);
+
+#[inline(always)]
+fn profile_in_place_impl(kind: KernelKind, scale: f64, r2: &mut [f64]) {
+    match kind {
+        KernelKind::Rbf => r2.iter_mut().for_each(|v| *v = scale * exp(-0.5 * *v)),
+        KernelKind::Matern12 => r2.iter_mut().for_each(|v| *v = scale * exp(-v.sqrt())),
+        KernelKind::Matern32 => r2.iter_mut().for_each(|v| {
+            let s = SQRT_3 * v.sqrt();
+            *v = scale * ((1.0 + s) * exp(-s));
+        }),
+        KernelKind::Matern52 => r2.iter_mut().for_each(|v| {
+            let s = SQRT_5 * v.sqrt();
+            *v = scale * ((1.0 + s + s * s / 3.0) * exp(-s));
+        }),
     }
 }
 
@@ -160,6 +183,24 @@ impl Kernel {
         out.reserve(data.len());
         for row in data.chunks_exact(d) {
             out.extend(row.iter().zip(&self.length_scales).map(|(x, l)| x / l));
+        }
+    }
+}
+
+crate::numerics::simd_dispatch!(
+    /// `out[j] = |c_j - x|^2` for `p` points stored dimension-major in `soa`
+    /// (`soa[d * p + j]` is coordinate `d` of point `j`).
+    pub(crate) fn sq_dist_soa(soa: &[f64], x: &[f64], p: usize, out: &mut [f64]) => sq_dist_soa_impl
+);
+
+#[inline(always)]
+fn sq_dist_soa_impl(soa: &[f64], x: &[f64], p: usize, out: &mut [f64]) {
+    let out = &mut out[..p];
+    out.fill(0.0);
+    for (d, &xd) in x.iter().enumerate() {
+        for (o, c) in out.iter_mut().zip(&soa[d * p..(d + 1) * p]) {
+            let t = c - xd;
+            *o += t * t;
         }
     }
 }

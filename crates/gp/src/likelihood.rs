@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::Dataset;
 use crate::error::{GpError, Result};
-use crate::kernel::{Kernel, KernelKind, sq_dist};
+use crate::kernel::{Kernel, KernelKind, profile_in_place, sq_dist};
 use crate::mean::MeanFunction;
 use crate::noise::NoiseModel;
 use crate::numerics::{
@@ -162,7 +162,7 @@ impl GpModel {
 
     /// Builds `Sigma`, factorises it into `ws.l`, puts the residual whitened
     /// by `L` (`z = L^{-1} r`) in `ws.alpha` and returns
-    /// `(ln p(y), extra jitter)`. `ws.k` keeps the kernel matrix (lower
+    /// `(ln p(y), extra jitter)`. `ws.k` keeps the kernel matrix (upper
     /// triangle, base jitter on the diagonal, no noise).
     pub(crate) fn factorise(&self, data: &Dataset, ws: &mut Workspace) -> Result<(f64, f64)> {
         self.check_data(data)?;
@@ -176,12 +176,14 @@ impl GpModel {
         ws.l.resize(n * n, 0.0);
         ws.alpha.resize(n, 0.0);
         let diag_kernel = var * (1.0 + self.jitter.base);
+        // Upper triangle, row by row (contiguous, vectorised profile).
         for i in 0..n {
             let xi = &ws.scaled[i * d..(i + 1) * d];
-            for j in 0..i {
-                let xj = &ws.scaled[j * d..(j + 1) * d];
-                ws.k[i * n + j] = var * kind.profile(sq_dist(xi, xj));
+            let row = &mut ws.k[i * n + i + 1..(i + 1) * n];
+            for (v, xj) in row.iter_mut().zip(ws.scaled[(i + 1) * d..].chunks_exact(d)) {
+                *v = sq_dist(xi, xj);
             }
+            profile_in_place(kind, var, row);
             ws.k[i * n + i] = diag_kernel;
         }
         // L gets Sigma = K + noise; ws.k stays noise-free for the gradient.
@@ -270,7 +272,7 @@ impl GpModel {
             g_var += w_ii * ws.k[i * n + i];
             g_noise += w_ii * self.noise.variance_at(data.scale_at(i));
             let xi = &ws.scaled[i * d..(i + 1) * d];
-            for j in 0..i {
+            for j in i + 1..n {
                 let w_ij = alpha[i] * alpha[j] - ws.inv[i * n + j];
                 let kij = ws.k[i * n + j];
                 // Off-diagonal terms appear twice in the trace.

@@ -1,9 +1,13 @@
 //! Dense linear algebra on small row-major buffers, the jitter policy, and
 //! log-sum-exp helpers for mixture weights (Eq. 45, 50, 53).
 //!
-//! All matrices here are square, `n x n`, row-major, and only their lower
-//! triangle is read or written. They are plain `&[f64]` slices so callers can
-//! keep the storage in a reusable workspace (no allocation per evaluation).
+//! All matrices here are square, `n x n`, row-major, plain `&[f64]` slices
+//! (so callers keep the storage in a reusable workspace: no allocation per
+//! evaluation). Symmetric inputs are read from their **upper** triangle, and a
+//! Cholesky factor `A = L L^T` is stored as `U = L^T` in the upper triangle
+//! (equivalently: `L` in column-major order). That layout makes every inner
+//! loop of the factorisation, the solves and the inverse a contiguous axpy or
+//! dot with no dependency chain between iterations.
 
 use serde::{Deserialize, Serialize};
 
@@ -83,27 +87,125 @@ impl JitterPolicy {
     }
 }
 
-/// In-place Cholesky factorisation `A = L L^T` of the lower triangle of the
-/// row-major `n x n` matrix `a`. On success the lower triangle holds `L`
-/// (the strict upper triangle is left untouched). Returns `false` if a pivot
-/// is not strictly positive and finite; `a` is then partly overwritten.
-pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
-    debug_assert!(a.len() >= n * n);
-    for i in 0..n {
-        let (done, rest) = a.split_at_mut(i * n);
-        let row_i = &mut rest[..n];
-        for j in 0..i {
-            let row_j = &done[j * n..j * n + j + 1];
-            let s = dot(&row_i[..j], &row_j[..j]);
-            row_i[j] = (row_i[j] - s) / row_j[j];
+/// Defines a public function that runs `$imp` compiled for AVX2 when the CPU
+/// has it, and the portable build otherwise. The bodies use plain `a * b + c`
+/// (no fused multiply-add) and a fixed summation order, so both paths give
+/// bit-identical results: only the vector width differs.
+macro_rules! simd_dispatch {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident : $ty:ty),*) $(-> $ret:ty)? => $imp:path) => {
+        $(#[$m])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn wide($($arg: $ty),*) $(-> $ret)? {
+                    $imp($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2, checked just above.
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            $imp($($arg),*)
         }
-        let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
+    };
+}
+pub(crate) use simd_dispatch;
+
+simd_dispatch!(
+    /// In-place Cholesky factorisation `A = L L^T = U^T U` of the symmetric
+    /// row-major `n x n` matrix `a`, read from its upper triangle. On success
+    /// the upper triangle holds `U = L^T` (the strict lower triangle is left
+    /// untouched). Returns `false` if a pivot is not strictly positive and
+    /// finite; `a` is then partly overwritten.
+    pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool => cholesky_impl
+);
+
+simd_dispatch!(
+    /// Solves `L x = b` in place (`b` becomes `x`), with `L^T` stored in the
+    /// upper triangle of `u` as returned by [`cholesky_in_place`].
+    pub fn solve_lower_in_place(u: &[f64], n: usize, b: &mut [f64]) => solve_lower_impl
+);
+
+simd_dispatch!(
+    /// Writes `(L L^T)^{-1}` (full, symmetric) into `out`, using `tmp` (`n x n`)
+    /// for `L^{-T}`; `u` as returned by [`cholesky_in_place`]. Cost about
+    /// `n^3 / 3` multiply-adds.
+    pub fn inverse_from_cholesky(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) => inverse_impl
+);
+
+/// Right-looking (kji) Cholesky on the upper triangle: after row `k` of `U`
+/// is final, the trailing rows get contiguous axpy updates.
+#[inline(always)]
+fn cholesky_impl(a: &mut [f64], n: usize) -> bool {
+    debug_assert!(a.len() >= n * n);
+    for k in 0..n {
+        let (head, tail) = a.split_at_mut((k + 1) * n);
+        let row_k = &mut head[k * n..];
+        let d = row_k[k];
         if !(d > 0.0 && d.is_finite()) {
             return false;
         }
-        row_i[i] = d.sqrt();
+        let piv = d.sqrt();
+        row_k[k] = piv;
+        let inv = 1.0 / piv;
+        row_k[k + 1..].iter_mut().for_each(|v| *v *= inv);
+        let row_k = &head[k * n..];
+        for i in k + 1..n {
+            let uki = row_k[i];
+            if uki != 0.0 {
+                let row_i = &mut tail[(i - k - 1) * n..(i - k) * n];
+                axpy(-uki, &row_k[i..], &mut row_i[i..]);
+            }
+        }
     }
     true
+}
+
+#[inline(always)]
+fn solve_lower_impl(u: &[f64], n: usize, b: &mut [f64]) {
+    // L = U^T: forward substitution by columns of L = rows of U.
+    for j in 0..n {
+        let row = &u[j * n..(j + 1) * n];
+        let x = b[j] / row[j];
+        b[j] = x;
+        if x != 0.0 {
+            axpy(-x, &row[j + 1..], &mut b[j + 1..n]);
+        }
+    }
+}
+
+#[inline(always)]
+fn inverse_impl(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) {
+    // Rows of N = U^{-1} (upper), bottom up:
+    // N_i = (e_i - sum_{k>i} U_ik N_k) / U_ii, where N_k is zero before k.
+    for i in (0..n).rev() {
+        let (head, done) = tmp.split_at_mut((i + 1) * n);
+        let row = &mut head[i * n..];
+        row[i..].fill(0.0);
+        row[i] = 1.0;
+        let urow = &u[i * n..(i + 1) * n];
+        for k in i + 1..n {
+            let uik = urow[k];
+            if uik != 0.0 {
+                let nk = &done[(k - i - 1) * n..(k - i) * n];
+                axpy(-uik, &nk[k..], &mut row[k..]);
+            }
+        }
+        let inv = 1.0 / urow[i];
+        row[i..].iter_mut().for_each(|v| *v *= inv);
+    }
+    // K^{-1} = N N^T: entry (i, j), i <= j, is the dot of rows i and j of N
+    // from column j on (both are zero before their own index).
+    for i in 0..n {
+        let ni = &tmp[i * n..(i + 1) * n];
+        for j in i..n {
+            let nj = &tmp[j * n..(j + 1) * n];
+            let v = dot(&ni[j..], &nj[j..]);
+            out[i * n + j] = v;
+            out[j * n + i] = v;
+        }
+    }
 }
 
 /// Factorises `k + jitter * I` following `policy`, copying `k` into `l`.
@@ -139,94 +241,85 @@ pub(crate) fn cholesky_with_policy(
     }
 }
 
-/// Solves `L x = b` in place (`b` becomes `x`), `L` row-major lower `n x n`.
-pub fn solve_lower_in_place(l: &[f64], n: usize, b: &mut [f64]) {
-    for i in 0..n {
-        let row = &l[i * n..i * n + i + 1];
-        let s = dot(&row[..i], &b[..i]);
+/// Solves `L^T x = b` in place (`b` becomes `x`), with `L^T` stored in the
+/// upper triangle of `u` as returned by [`cholesky_in_place`].
+pub fn solve_upper_transposed_in_place(u: &[f64], n: usize, b: &mut [f64]) {
+    for i in (0..n).rev() {
+        let row = &u[i * n..(i + 1) * n];
+        let s = dot(&row[i + 1..], &b[i + 1..n]);
         b[i] = (b[i] - s) / row[i];
     }
 }
 
-/// Solves `L^T x = b` in place (`b` becomes `x`), `L` row-major lower `n x n`.
-pub fn solve_upper_transposed_in_place(l: &[f64], n: usize, b: &mut [f64]) {
-    for i in (0..n).rev() {
-        b[i] /= l[i * n + i];
-        let bi = b[i];
-        let row = &l[i * n..i * n + i];
-        for (bj, lij) in b[..i].iter_mut().zip(row) {
-            *bj -= lij * bi;
-        }
-    }
-}
-
-/// Writes `(L L^T)^{-1}` (full, symmetric) into `out`, using `tmp` (`n x n`)
-/// for `L^{-1}`. Cost about `n^3 / 3` multiply-adds.
-pub fn inverse_from_cholesky(l: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) {
-    // Rows of M = L^{-1}: M_i = (e_i - sum_{k<i} L_ik M_k) / L_ii.
-    for i in 0..n {
-        let (done, rest) = tmp.split_at_mut(i * n);
-        let row = &mut rest[..n];
-        row[..=i].fill(0.0);
-        row[i] = 1.0;
-        for k in 0..i {
-            let lik = l[i * n + k];
-            if lik != 0.0 {
-                axpy(-lik, &done[k * n..k * n + k + 1], &mut row[..=k]);
-            }
-        }
-        let inv = 1.0 / l[i * n + i];
-        row[..=i].iter_mut().for_each(|v| *v *= inv);
-    }
-    // K^{-1} = M^T M: accumulate rank-one updates row by row of M.
-    out[..n * n].fill(0.0);
-    for k in 0..n {
-        let mk = &tmp[k * n..k * n + k + 1];
-        for i in 0..=k {
-            let mki = mk[i];
-            if mki != 0.0 {
-                axpy(mki, &mk[..=i], &mut out[i * n..i * n + i + 1]);
-            }
-        }
-    }
-    for i in 0..n {
-        for j in 0..i {
-            out[j * n + i] = out[i * n + j];
-        }
-    }
-}
-
 /// Sum of `ln L_ii`, i.e. half the log determinant of `L L^T`.
-pub fn half_log_det(l: &[f64], n: usize) -> f64 {
-    (0..n).map(|i| l[i * n + i].ln()).sum()
+pub fn half_log_det(u: &[f64], n: usize) -> f64 {
+    (0..n).map(|i| u[i * n + i].ln()).sum()
 }
 
-/// Dot product of two equal-length slices.
-#[inline]
+/// Dot product of two equal-length slices (fixed summation order).
+#[inline(always)]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four accumulators let the compiler vectorise without reassociating.
+    // Four lanes of independent accumulators, in chunks of exactly four: one
+    // vector operation per chunk, at most three scalar leftovers (the inner
+    // loops here are short), and a summation order that does not depend on
+    // the vector width.
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f64; 4];
-    let chunks = n / 4;
-    for c in 0..chunks {
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
         for k in 0..4 {
-            acc[k] += a[4 * c + k] * b[4 * c + k];
+            acc[k] += x[k] * y[k];
         }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for i in 4 * chunks..n {
-        s += a[i] * b[i];
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += x * y;
     }
     s
 }
 
 /// `y += alpha * x` over equal-length slices.
-#[inline]
+#[inline(always)]
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
     }
+}
+
+/// `exp(x)` with a relative error below `4e-16`, written so that loops over
+/// it vectorise (no libm call): Cody-Waite reduction `x = k ln2 + r`,
+/// a degree-12 Taylor polynomial on `|r| <= ln2 / 2`, and `2^k` assembled
+/// from its bits. Arguments are clamped to `[-708, 709]` (so `exp` of a very
+/// negative number is about `3e-308` instead of 0); NaN stays NaN.
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000); // fdlibm ln2_hi
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // fdlibm ln2_lo
+    // 1.5 * 2^52: adding it rounds to an integer held in the low mantissa bits.
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let x = x.clamp(-708.0, 709.0);
+    let t = x * LOG2E + SHIFTER;
+    let k = t - SHIFTER;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    let ki = t.to_bits().wrapping_sub(SHIFTER.to_bits()) as i64;
+    let scale = f64::from_bits((ki + 1023).wrapping_shl(52) as u64);
+    p * scale
 }
 
 /// `ln(sum_i exp(x_i))`, stable for large magnitudes. Returns `-inf` for an
@@ -320,6 +413,20 @@ mod tests {
         ));
         let nan = vec![f64::NAN; n * n];
         assert!(cholesky_with_policy(&nan, &mut l, n, 1.0, &JitterPolicy::default()).is_err());
+    }
+
+    #[test]
+    fn vectorisable_exp_matches_std() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_001 {
+            let x = -708.0 + 1417.0 * i as f64 / 200_000.0;
+            let (a, b) = (exp(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+        }
+        assert!(worst < 4e-16, "worst relative error {worst:e}");
+        assert_eq!(exp(0.0), 1.0);
+        assert!(exp(-1e6) < 1e-300 && exp(-1e6) >= 0.0);
+        assert!(exp(f64::NAN).is_nan());
     }
 
     #[test]

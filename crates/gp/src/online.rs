@@ -34,7 +34,7 @@
 
 use crate::data::Points;
 use crate::error::{GpError, Result, check_finite, check_len, check_positive};
-use crate::kernel::{Kernel, sq_dist};
+use crate::kernel::{Kernel, profile_in_place, sq_dist, sq_dist_soa};
 use crate::likelihood::GpModel;
 use crate::mean::MeanFunction;
 use crate::noise::NoiseModel;
@@ -99,6 +99,7 @@ pub struct OnlineGp {
     n: usize,
     candidates: Points,
     cand_scaled: Vec<f64>,
+    cand_soa: Vec<f64>,
     obs_scaled: Vec<f64>,
     obs_candidate: Vec<Option<usize>>,
     chol: Vec<f64>,
@@ -151,9 +152,16 @@ impl OnlineGp {
         config
             .kernel
             .scale_points(candidates.as_slice(), &mut cand_scaled);
+        let mut cand_soa = vec![0.0; n_cand * dim];
+        for (j, c) in cand_scaled.chunks_exact(dim).enumerate() {
+            for (k, v) in c.iter().enumerate() {
+                cand_soa[k * n_cand + j] = *v;
+            }
+        }
         let cap = config.capacity;
         let var = config.kernel.signal_variance;
         Ok(Self {
+            cand_soa,
             dim,
             n_cand,
             n: 0,
@@ -245,8 +253,9 @@ impl OnlineGp {
         // l = L^{-1} k(X, x*), using the packed rows of L.
         let l = &mut self.scratch_k[..n];
         for (i, li) in l.iter_mut().enumerate() {
-            *li = var * kind.profile(sq_dist(&self.obs_scaled[i * d..(i + 1) * d], x));
+            *li = sq_dist(&self.obs_scaled[i * d..(i + 1) * d], x);
         }
+        profile_in_place(kind, var, l);
         for i in 0..n {
             let row = &self.chol[i * (i + 1) / 2..i * (i + 1) / 2 + i + 1];
             l[i] = (l[i] - dot(&row[..i], &l[..i])) / row[i];
@@ -275,9 +284,8 @@ impl OnlineGp {
         let p = self.n_cand;
         let (prev, rest) = self.cross.split_at_mut(n * p);
         let row = &mut rest[..p];
-        for (r, c) in row.iter_mut().zip(self.cand_scaled.chunks_exact(d)) {
-            *r = var * kind.profile(sq_dist(c, x));
-        }
+        sq_dist_soa(&self.cand_soa, x, p, row);
+        profile_in_place(kind, var, row);
         update_row(prev, l, row, p);
         let inv = 1.0 / piv;
         row.iter_mut().for_each(|v| *v *= inv);
@@ -294,6 +302,38 @@ impl OnlineGp {
         }
         self.n = n + 1;
         Ok(())
+    }
+
+    /// Keeps only the first `len` observations (no-op if `len >= len()`),
+    /// recomputing the candidate posterior and the log likelihoods from the
+    /// stored factors in `O(P len)`: an exact undo, e.g. for what-if queries.
+    pub fn truncate(&mut self, len: usize) {
+        if len >= self.n {
+            return;
+        }
+        self.n = len;
+        let p = self.n_cand;
+        let cap = self.config.capacity;
+        self.mean.copy_from_slice(&self.prior_mean);
+        self.variance.fill(self.config.kernel.signal_variance);
+        let mut log_piv = 0.0;
+        for i in 0..len {
+            let row = &self.cross[i * p..(i + 1) * p];
+            for (s, v) in self.variance.iter_mut().zip(row) {
+                *s = (*s - v * v).max(0.0);
+            }
+            log_piv += self.chol[i * (i + 1) / 2 + i].ln();
+        }
+        for o in 0..self.config.means.len() {
+            let beta = &self.beta[o * cap..o * cap + len];
+            let mean = &mut self.mean[o * p..(o + 1) * p];
+            for (i, &b) in beta.iter().enumerate() {
+                for (m, v) in mean.iter_mut().zip(&self.cross[i * p..(i + 1) * p]) {
+                    *m += b * v;
+                }
+            }
+            self.lml[o] = -0.5 * dot(beta, beta) - log_piv - 0.5 * len as f64 * LN_2PI;
+        }
     }
 
     /// Forgets every observation (storage is kept).
@@ -360,10 +400,14 @@ impl OnlineGp {
     }
 }
 
-/// `row -= sum_i l_i * prev[i]`, rows of length `p`, four rows per pass so
-/// `row` is loaded and stored once per four source rows.
-#[inline]
-fn update_row(prev: &[f64], l: &[f64], row: &mut [f64], p: usize) {
+crate::numerics::simd_dispatch!(
+    /// `row -= sum_i l_i * prev[i]`, rows of length `p`, four rows per pass so
+    /// `row` is loaded and stored once per four source rows.
+    fn update_row(prev: &[f64], l: &[f64], row: &mut [f64], p: usize) => update_row_impl
+);
+
+#[inline(always)]
+fn update_row_impl(prev: &[f64], l: &[f64], row: &mut [f64], p: usize) {
     let n = l.len();
     let mut i = 0;
     while i + 4 <= n {

@@ -2,7 +2,7 @@
 
 use crate::data::{Dataset, Points};
 use crate::error::{Result, check_len};
-use crate::kernel::sq_dist;
+use crate::kernel::{profile_in_place, sq_dist};
 use crate::likelihood::{GpModel, Workspace};
 use crate::numerics::{dot, solve_lower_in_place, solve_upper_transposed_in_place};
 
@@ -88,8 +88,9 @@ impl Posterior {
         let mut variance = Vec::with_capacity(points.len());
         for (p, xp) in scaled.chunks_exact(d).enumerate() {
             for (i, k) in kc.iter_mut().enumerate() {
-                *k = var * kind.profile(sq_dist(&self.scaled[i * d..(i + 1) * d], xp));
+                *k = sq_dist(&self.scaled[i * d..(i + 1) * d], xp);
             }
+            profile_in_place(kind, var, &mut kc);
             let m = self
                 .model
                 .mean

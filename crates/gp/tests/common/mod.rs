@@ -29,7 +29,7 @@ pub fn sample_targets(
     let n = inputs.len();
     let mut k = vec![0.0; n * n];
     for i in 0..n {
-        for j in 0..=i {
+        for j in i..n {
             k[i * n + j] = model.kernel.eval(inputs.row(i), inputs.row(j));
         }
         k[i * n + i] *= 1.0 + 1e-9;
@@ -38,7 +38,7 @@ pub fn sample_targets(
     let z: Vec<f64> = (0..n).map(|_| StandardNormal.sample(rng)).collect();
     (0..n)
         .map(|i| {
-            let f: f64 = (0..=i).map(|j| k[i * n + j] * z[j]).sum();
+            let f: f64 = (0..=i).map(|j| k[j * n + i] * z[j]).sum();
             let s = noise_scale.map_or(1.0, |s| s[i]);
             let e: f64 = StandardNormal.sample(rng);
             model.mean.value(inputs.row(i), Some(i)).unwrap()
