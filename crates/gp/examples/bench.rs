@@ -217,23 +217,34 @@ fn main() {
         "log likelihood (64 points, 5-D, workspace reused): {lml_only:.2} us | with gradient: {lml_grad:.2} us"
     );
     let config = MleConfig::default();
-    let mut evals = 0;
-    let mut t = Vec::new();
-    for _ in 0..9 {
-        let s = Instant::now();
-        evals = 0;
-        for set in &sets {
-            let fit = fit_mle(&start, std::slice::from_ref(set), &config).unwrap();
-            evals += fit.evaluations;
-            black_box(fit.log_marginal_likelihood);
+    for (config, label) in [
+        (config.clone(), "default MleConfig"),
+        (
+            MleConfig {
+                restarts: 0,
+                ..config
+            },
+            "single start, like scikit-learn's default",
+        ),
+    ] {
+        let mut evals = 0;
+        let mut t = Vec::new();
+        for _ in 0..9 {
+            let s = Instant::now();
+            evals = 0;
+            for set in &sets {
+                let fit = fit_mle(&start, std::slice::from_ref(set), &config).unwrap();
+                evals += fit.evaluations;
+                black_box(fit.log_marginal_likelihood);
+            }
+            t.push(s.elapsed().as_secs_f64() * 1e3);
         }
-        t.push(s.elapsed().as_secs_f64() * 1e3);
+        println!(
+            "MLE fit (64 points, 5-D, Matern 3/2, linear mean, 2 outputs; {label}: {} start(s) per output, {evals} likelihood+gradient evaluations): {:.2} ms",
+            config.restarts + 1,
+            median(t)
+        );
     }
-    println!(
-        "MLE fit (64 points, 5-D, Matern 3/2, linear mean, 2 outputs, {} starts each, {evals} likelihood+gradient evaluations): {:.2} ms",
-        config.restarts + 1,
-        median(t)
-    );
     println!("online step n=100: {headline:.0} us");
 }
 

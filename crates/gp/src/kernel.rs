@@ -15,6 +15,12 @@ use serde::{Deserialize, Serialize};
 use crate::error::{GpError, Result, check_len, check_positive};
 use crate::numerics::exp;
 
+/// Kernel profile values below this are set to exactly 0. That is far below
+/// any roundoff of a covariance (whose diagonal is >= the signal variance)
+/// but keeps products of tiny correlations from becoming subnormal numbers,
+/// whose arithmetic is about a hundred times slower.
+pub const PROFILE_FLOOR: f64 = 1e-150;
+
 const SQRT_3: f64 = 1.732_050_807_568_877_2;
 const SQRT_5: f64 = 2.236_067_977_499_79;
 
@@ -36,9 +42,10 @@ impl KernelKind {
     pub const ALL: [KernelKind; 4] = [Self::Rbf, Self::Matern12, Self::Matern32, Self::Matern52];
 
     /// The profile `g` as a function of the squared scaled distance `r^2`.
-    #[inline]
+    /// Values below [`PROFILE_FLOOR`] are returned as exactly 0.
+    #[inline(always)]
     pub fn profile(self, r2: f64) -> f64 {
-        match self {
+        let g = match self {
             Self::Rbf => exp(-0.5 * r2),
             Self::Matern12 => exp(-r2.sqrt()),
             Self::Matern32 => {
@@ -49,7 +56,8 @@ impl KernelKind {
                 let s = SQRT_5 * r2.sqrt();
                 (1.0 + s + s * s / 3.0) * exp(-s)
             }
-        }
+        };
+        if g < PROFILE_FLOOR { 0.0 } else { g }
     }
 
     /// `(g(r), h(r))` with `h = -g'(r) / r`, so that
@@ -90,16 +98,25 @@ crate::numerics::simd_dispatch!(
 
 #[inline(always)]
 fn profile_in_place_impl(kind: KernelKind, scale: f64, r2: &mut [f64]) {
+    // One loop per kind (so each vectorises); same arithmetic as `profile`.
+    #[inline(always)]
+    fn floor(g: f64) -> f64 {
+        if g < PROFILE_FLOOR { 0.0 } else { g }
+    }
     match kind {
-        KernelKind::Rbf => r2.iter_mut().for_each(|v| *v = scale * exp(-0.5 * *v)),
-        KernelKind::Matern12 => r2.iter_mut().for_each(|v| *v = scale * exp(-v.sqrt())),
+        KernelKind::Rbf => r2
+            .iter_mut()
+            .for_each(|v| *v = scale * floor(exp(-0.5 * *v))),
+        KernelKind::Matern12 => r2
+            .iter_mut()
+            .for_each(|v| *v = scale * floor(exp(-v.sqrt()))),
         KernelKind::Matern32 => r2.iter_mut().for_each(|v| {
             let s = SQRT_3 * v.sqrt();
-            *v = scale * ((1.0 + s) * exp(-s));
+            *v = scale * floor((1.0 + s) * exp(-s));
         }),
         KernelKind::Matern52 => r2.iter_mut().for_each(|v| {
             let s = SQRT_5 * v.sqrt();
-            *v = scale * ((1.0 + s + s * s / 3.0) * exp(-s));
+            *v = scale * floor((1.0 + s + s * s / 3.0) * exp(-s));
         }),
     }
 }

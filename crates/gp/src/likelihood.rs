@@ -76,6 +76,9 @@ pub struct Workspace {
     pub(crate) alpha: Vec<f64>,
     pub(crate) tmp: Vec<f64>,
     pub(crate) inv: Vec<f64>,
+    pub(crate) r2: Vec<f64>,
+    pub(crate) soa: Vec<f64>,
+    pub(crate) row: Vec<f64>,
 }
 
 impl Workspace {
@@ -177,12 +180,16 @@ impl GpModel {
         ws.alpha.resize(n, 0.0);
         let diag_kernel = var * (1.0 + self.jitter.base);
         // Upper triangle, row by row (contiguous, vectorised profile).
+        // The squared distances stay in ws.r2 for the gradient.
+        ws.r2.resize(n * n, 0.0);
         for i in 0..n {
             let xi = &ws.scaled[i * d..(i + 1) * d];
-            let row = &mut ws.k[i * n + i + 1..(i + 1) * n];
-            for (v, xj) in row.iter_mut().zip(ws.scaled[(i + 1) * d..].chunks_exact(d)) {
+            let r2 = &mut ws.r2[i * n + i + 1..(i + 1) * n];
+            for (v, xj) in r2.iter_mut().zip(ws.scaled[(i + 1) * d..].chunks_exact(d)) {
                 *v = sq_dist(xi, xj);
             }
+            let row = &mut ws.k[i * n + i + 1..(i + 1) * n];
+            row.copy_from_slice(r2);
             profile_in_place(kind, var, row);
             ws.k[i * n + i] = diag_kernel;
         }
@@ -265,29 +272,39 @@ impl GpModel {
             }
         }
         let (g_len, rest) = grad[nw..].split_at_mut(d);
+        // Dimension-major scaled inputs, so each row's length-scale sums are
+        // contiguous.
+        ws.soa.resize(n * d, 0.0);
+        for (j, x) in ws.scaled.chunks_exact(d).enumerate() {
+            for (k, v) in x.iter().enumerate() {
+                ws.soa[k * n + j] = *v;
+            }
+        }
+        ws.row.resize(n, 0.0);
         let mut g_var = 0.0;
         let mut g_noise = 0.0;
         for i in 0..n {
             let w_ii = alpha[i] * alpha[i] - ws.inv[i * n + i];
             g_var += w_ii * ws.k[i * n + i];
             g_noise += w_ii * self.noise.variance_at(data.scale_at(i));
-            let xi = &ws.scaled[i * d..(i + 1) * d];
-            for j in i + 1..n {
-                let w_ij = alpha[i] * alpha[j] - ws.inv[i * n + j];
-                let kij = ws.k[i * n + j];
-                // Off-diagonal terms appear twice in the trace.
-                g_var += 2.0 * w_ij * kij;
-                let xj = &ws.scaled[j * d..(j + 1) * d];
-                let r2 = sq_dist(xi, xj);
-                let h = slope_from_profile(kind, kij / var, r2);
-                let s = 2.0 * w_ij * var * h;
-                if s != 0.0 {
-                    for ((g, a), b) in g_len.iter_mut().zip(xi).zip(xj) {
-                        let t = a - b;
-                        *g += 0.5 * s * t * t;
-                    }
-                }
-            }
+            let span = i * n + i + 1..(i + 1) * n;
+            // Off-diagonal terms appear twice in the trace.
+            g_var += 2.0
+                * gradient_row(GradientRow {
+                    kind,
+                    var,
+                    alpha_i: alpha[i],
+                    alpha: &alpha[i + 1..],
+                    inv: &ws.inv[span.clone()],
+                    k: &ws.k[span.clone()],
+                    r2: &ws.r2[span],
+                    soa: &ws.soa,
+                    n,
+                    first: i + 1,
+                    x: &ws.scaled[i * d..(i + 1) * d],
+                    buf: &mut ws.row[i + 1..],
+                    g_len,
+                });
         }
         rest[0] += 0.5 * g_var;
         rest[1] += 0.5 * g_noise;
@@ -300,23 +317,87 @@ impl GpModel {
     }
 }
 
-/// `h = -g'(r)/r` from an already computed profile value `g`, avoiding a
-/// second exponential.
-#[inline]
-fn slope_from_profile(kind: KernelKind, g: f64, r2: f64) -> f64 {
-    match kind {
-        KernelKind::Rbf => g,
+/// The inputs of one row `i` of the gradient's pair sum (pairs `j > i`).
+struct GradientRow<'a> {
+    kind: KernelKind,
+    var: f64,
+    alpha_i: f64,
+    alpha: &'a [f64],
+    inv: &'a [f64],
+    k: &'a [f64],
+    r2: &'a [f64],
+    soa: &'a [f64],
+    n: usize,
+    first: usize,
+    x: &'a [f64],
+    buf: &'a mut [f64],
+    g_len: &'a mut [f64],
+}
+
+crate::numerics::simd_dispatch!(
+    /// Adds row `i`'s pairs to the length-scale gradient and returns
+    /// `sum_j W_ij K_ij` (for the signal-variance gradient), where
+    /// `W = a a^T - Sigma^{-1}`.
+    fn gradient_row(r: GradientRow<'_>) -> f64 => gradient_row_impl
+);
+
+#[inline(always)]
+fn gradient_row_impl(r: GradientRow<'_>) -> f64 {
+    let m = r.alpha.len();
+    let buf = &mut r.buf[..m];
+    for ((b, a), v) in buf.iter_mut().zip(r.alpha).zip(r.inv) {
+        *b = r.alpha_i * a - v;
+    }
+    let g_var = crate::numerics::dot(buf, &r.k[..m]);
+    // buf_j <- W_ij * dK_ij / d ln l_d divided by the squared coordinate gap:
+    // var * h(r), h = -g'(r)/r computed from g = K_ij / var without a new exp.
+    let (k, r2) = (&r.k[..m], &r.r2[..m]);
+    match r.kind {
+        KernelKind::Rbf => {
+            for (b, kij) in buf.iter_mut().zip(k) {
+                *b *= kij;
+            }
+        }
         KernelKind::Matern12 => {
-            let r = r2.sqrt();
-            if r > 0.0 { g / r } else { 0.0 }
+            for ((b, kij), d2) in buf.iter_mut().zip(k).zip(r2) {
+                let rr = d2.sqrt();
+                *b *= if rr > 0.0 { kij / rr } else { 0.0 };
+            }
         }
         KernelKind::Matern32 => {
-            let s = 1.732_050_807_568_877_2 * r2.sqrt();
-            3.0 * g / (1.0 + s)
+            for ((b, kij), d2) in buf.iter_mut().zip(k).zip(r2) {
+                let s = SQRT_3 * d2.sqrt();
+                *b *= 3.0 * kij / (1.0 + s);
+            }
         }
         KernelKind::Matern52 => {
-            let s = 2.236_067_977_499_79 * r2.sqrt();
-            (5.0 / 3.0) * (1.0 + s) * g / (1.0 + s + s * s / 3.0)
+            for ((b, kij), d2) in buf.iter_mut().zip(k).zip(r2) {
+                let s = SQRT_5 * d2.sqrt();
+                *b *= (5.0 / 3.0) * (1.0 + s) * kij / (1.0 + s + s * s / 3.0);
+            }
         }
     }
+    for (dd, (g, &xd)) in r.g_len.iter_mut().zip(r.x).enumerate() {
+        let coords = &r.soa[dd * r.n + r.first..dd * r.n + r.first + m];
+        let mut acc = [0.0f64; 4];
+        let mut cb = buf.chunks_exact(4);
+        let mut cc = coords.chunks_exact(4);
+        for (bc, xc) in (&mut cb).zip(&mut cc) {
+            for l in 0..4 {
+                let t = xd - xc[l];
+                acc[l] += bc[l] * (t * t);
+            }
+        }
+        let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+        for (b, c) in cb.remainder().iter().zip(cc.remainder()) {
+            let t = xd - c;
+            s += b * (t * t);
+        }
+        *g += s;
+    }
+    let _ = r.var;
+    g_var
 }
+
+const SQRT_3: f64 = 1.732_050_807_568_877_2;
+const SQRT_5: f64 = 2.236_067_977_499_79;

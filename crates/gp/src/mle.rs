@@ -9,8 +9,9 @@
 //! tolerances do not depend on the data size.
 //!
 //! Starts: the first is the given model (clamped into the bounds); each
-//! restart draws `ln l_d`, `ln alpha_0`, `ln sigma_n^2` uniformly within the
-//! log bounds from a ChaCha8 stream seeded by [`MleConfig::seed`]. Every
+//! restart draws `ln l_d`, `ln alpha_0`, `ln sigma_n^2` uniformly from the
+//! central half of their log bounds (e.g. length scales in `[0.1, 10]` for
+//! bounds `[0.01, 100]`), from a ChaCha8 stream seeded by [`MleConfig::seed`]. Every
 //! start's weights are initialised by GLS (Eq. 47) under its kernel. The best
 //! point seen over all starts wins, even from a start whose optimiser stopped
 //! on an error.
@@ -19,7 +20,9 @@ use std::cell::RefCell;
 use std::convert::Infallible;
 
 use ganesh::Vector;
-use ganesh::algorithms::gradient::{LBFGSB, LBFGSBConfig, LBFGSBErrorMode};
+use ganesh::algorithms::gradient::{
+    LBFGSB, LBFGSBConfig, LBFGSBErrorMode, LBFGSBFTerminator, LBFGSBInfNormGTerminator,
+};
 use ganesh::core::{Callbacks, MaxSteps};
 use ganesh::traits::{Algorithm, CostFunction, Gradient};
 use rand::{Rng, SeedableRng};
@@ -50,6 +53,12 @@ pub struct MleConfig {
     pub seed: u64,
     /// Iteration limit per start.
     pub max_iterations: usize,
+    /// A start stops when the largest projected-gradient component of the
+    /// objective (negative log likelihood per point) falls below this.
+    pub gradient_tolerance: f64,
+    /// A start stops when one iteration changes the objective (negative log
+    /// likelihood per point) by less than this.
+    pub objective_tolerance: f64,
 }
 
 impl Default for MleConfig {
@@ -62,6 +71,8 @@ impl Default for MleConfig {
             restarts: 2,
             seed: 0,
             max_iterations: 200,
+            gradient_tolerance: 1e-4,
+            objective_tolerance: 1e-9,
         }
     }
 }
@@ -86,6 +97,17 @@ impl MleConfig {
                 what: "weight bounds",
                 reason: format!("need lower < upper, got ({lo}, {hi})"),
             });
+        }
+        for (what, v) in [
+            ("gradient tolerance", self.gradient_tolerance),
+            ("objective tolerance", self.objective_tolerance),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(GpError::InvalidParameter {
+                    what,
+                    reason: format!("must be finite and > 0, got {v}"),
+                });
+            }
         }
         if self.max_iterations == 0 {
             return Err(GpError::Empty {
@@ -230,8 +252,11 @@ pub fn fit_mle(initial: &GpModel, data: &[Dataset], config: &MleConfig) -> Resul
     for start in 0..=config.restarts {
         let mut x0 = initial.parameters();
         if start > 0 {
+            // The central half of each log interval: at the extremes of the
+            // box the likelihood is flattest and starts converge slowest.
             for (v, &(lo, hi)) in x0[nw..].iter_mut().zip(&bounds[nw..]) {
-                *v = rng.random_range(lo..hi);
+                let q = 0.25 * (hi - lo);
+                *v = rng.random_range(lo + q..hi - q);
             }
         }
         for (v, &(lo, hi)) in x0.iter_mut().zip(&bounds) {
@@ -252,11 +277,13 @@ pub fn fit_mle(initial: &GpModel, data: &[Dataset], config: &MleConfig) -> Resul
             .with_bounds(bounds.iter().copied())
             .map_err(|e| GpError::Optimisation(e.to_string()))?
             .with_error_mode(LBFGSBErrorMode::Skip);
+        let optimisation = |e: ganesh::error::GaneshError| GpError::Optimisation(e.to_string());
         let callbacks = Callbacks::empty()
-            .with_terminator(ganesh::algorithms::gradient::LBFGSBFTerminator::default())
             .with_terminator(
-                ganesh::algorithms::gradient::LBFGSBInfNormGTerminator::new(1e-5)
-                    .map_err(|e| GpError::Optimisation(e.to_string()))?,
+                LBFGSBFTerminator::new(config.objective_tolerance).map_err(optimisation)?,
+            )
+            .with_terminator(
+                LBFGSBInfNormGTerminator::new(config.gradient_tolerance).map_err(optimisation)?,
             )
             .with_terminator(MaxSteps(config.max_iterations));
         objective.state.borrow_mut().error = None;

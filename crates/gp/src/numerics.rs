@@ -129,7 +129,7 @@ simd_dispatch!(
 
 simd_dispatch!(
     /// Writes `(L L^T)^{-1}` (full, symmetric) into `out`, using `tmp` (`n x n`)
-    /// for `L^{-T}`; `u` as returned by [`cholesky_in_place`]. Cost about
+    /// for `L^{-1}`; `u` as returned by [`cholesky_in_place`]. Cost about
     /// `n^3 / 3` multiply-adds.
     pub fn inverse_from_cholesky(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) => inverse_impl
 );
@@ -177,33 +177,42 @@ fn solve_lower_impl(u: &[f64], n: usize, b: &mut [f64]) {
 
 #[inline(always)]
 fn inverse_impl(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) {
-    // Rows of N = U^{-1} (upper), bottom up:
-    // N_i = (e_i - sum_{k>i} U_ik N_k) / U_ii, where N_k is zero before k.
-    for i in (0..n).rev() {
-        let (head, done) = tmp.split_at_mut((i + 1) * n);
-        let row = &mut head[i * n..];
-        row[i..].fill(0.0);
-        row[i] = 1.0;
-        let urow = &u[i * n..(i + 1) * n];
-        for k in i + 1..n {
-            let uik = urow[k];
-            if uik != 0.0 {
-                let nk = &done[(k - i - 1) * n..(k - i) * n];
-                axpy(-uik, &nk[k..], &mut row[k..]);
+    // M = L^{-1} (lower, rows in `tmp`), right-looking like the factorisation:
+    // once row k is final, subtract U_kj * M_k from every later row j.
+    // M_k is zero after column k.
+    tmp[..n * n].fill(0.0);
+    for k in 0..n {
+        tmp[k * n + k] = 1.0;
+    }
+    for k in 0..n {
+        let (head, tail) = tmp.split_at_mut((k + 1) * n);
+        let mk = &mut head[k * n..k * n + k + 1];
+        let inv = 1.0 / u[k * n + k];
+        mk.iter_mut().for_each(|v| *v *= inv);
+        let urow = &u[k * n..(k + 1) * n];
+        for j in k + 1..n {
+            let ukj = urow[j];
+            if ukj != 0.0 {
+                let mj = &mut tail[(j - k - 1) * n..(j - k - 1) * n + k + 1];
+                axpy(-ukj, mk, mj);
             }
         }
-        let inv = 1.0 / urow[i];
-        row[i..].iter_mut().for_each(|v| *v *= inv);
     }
-    // K^{-1} = N N^T: entry (i, j), i <= j, is the dot of rows i and j of N
-    // from column j on (both are zero before their own index).
+    // K^{-1} = M^T M = sum_k M_k^T M_k: rank-one updates of the lower
+    // triangle with contiguous rows, then mirror.
+    out[..n * n].fill(0.0);
+    for k in 0..n {
+        let mk = &tmp[k * n..k * n + k + 1];
+        for i in 0..=k {
+            let mki = mk[i];
+            if mki != 0.0 {
+                axpy(mki, &mk[..=i], &mut out[i * n..i * n + i + 1]);
+            }
+        }
+    }
     for i in 0..n {
-        let ni = &tmp[i * n..(i + 1) * n];
-        for j in i..n {
-            let nj = &tmp[j * n..(j + 1) * n];
-            let v = dot(&ni[j..], &nj[j..]);
-            out[i * n + j] = v;
-            out[j * n + i] = v;
+        for j in 0..i {
+            out[j * n + i] = out[i * n + j];
         }
     }
 }
