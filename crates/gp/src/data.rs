@@ -8,6 +8,7 @@ use crate::error::{GpError, Result, check_finite, check_len, check_positive};
 /// `data[i*dim .. (i+1)*dim]`). Every coordinate is finite (checked on
 /// construction), so the hot paths never re-validate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawPoints")]
 pub struct Points {
     dim: usize,
     data: Vec<f64>,
@@ -95,6 +96,7 @@ impl Points {
 ///   `noise.variance * noise_scale[i]` (the diagonal `D` of Eq. 43).
 ///   Without it every scale is 1 (Eq. 2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawDataset")]
 pub struct Dataset {
     inputs: Points,
     targets: Vec<f64>,
@@ -175,5 +177,43 @@ impl Dataset {
     #[inline]
     pub(crate) fn index_at(&self, i: usize) -> Option<usize> {
         self.table_index.as_ref().map(|t| t[i])
+    }
+}
+
+/// Unvalidated mirror of [`Points`]: deserialisation goes through the
+/// validating constructor.
+#[derive(Deserialize)]
+struct RawPoints {
+    dim: usize,
+    data: Vec<f64>,
+}
+
+impl TryFrom<RawPoints> for Points {
+    type Error = GpError;
+    fn try_from(r: RawPoints) -> Result<Self> {
+        Self::new(r.dim, r.data)
+    }
+}
+
+/// Unvalidated mirror of [`Dataset`].
+#[derive(Deserialize)]
+struct RawDataset {
+    inputs: Points,
+    targets: Vec<f64>,
+    table_index: Option<Vec<usize>>,
+    noise_scale: Option<Vec<f64>>,
+}
+
+impl TryFrom<RawDataset> for Dataset {
+    type Error = GpError;
+    fn try_from(r: RawDataset) -> Result<Self> {
+        let mut d = Self::new(r.inputs, r.targets)?;
+        if let Some(t) = r.table_index {
+            d = d.with_table_index(t)?;
+        }
+        if let Some(s) = r.noise_scale {
+            d = d.with_noise_scale(s)?;
+        }
+        Ok(d)
     }
 }

@@ -41,7 +41,7 @@ use crate::noise::NoiseModel;
 use crate::numerics::{JitterPolicy, LN_2PI, dot};
 
 /// How to build an [`OnlineGp`]: plain data.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OnlineConfig {
     /// Kernel shared by all outputs.
     pub kernel: Kernel,

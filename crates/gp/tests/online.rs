@@ -229,12 +229,10 @@ fn repeated_observations_with_near_zero_noise_stay_finite() {
     .unwrap();
     let mut gp = OnlineGp::new(OnlineConfig::from_model(&model, 20), candidates).unwrap();
     for i in 0..20 {
-        let r = gp.observe(1, &[1.0 + if i % 2 == 0 { 1e-7 } else { -1e-7 }]);
-        assert!(
-            r.is_ok() || matches!(r, Err(GpError::NotPositiveDefinite { .. })),
-            "{r:?}"
-        );
+        gp.observe(1, &[1.0 + if i % 2 == 0 { 1e-7 } else { -1e-7 }])
+            .unwrap();
     }
+
     assert!(
         gp.mean(0)
             .iter()
