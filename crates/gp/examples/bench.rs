@@ -10,7 +10,9 @@
 //! - batch refit of the same work (mixture shape): condition on all n points
 //!   from scratch and predict the 753 candidates, both outputs.
 //! - one MLE fit: 64 points, 5 dimensions, Matern 3/2, linear mean, 2 outputs
-//!   (each output: 14 parameters, default `MleConfig`, 3 starts).
+//!   (each output: 12 parameters; default `MleConfig`, 3 starts per output;
+//!   and a single start, like scikit-learn's default).
+//! - the Gibbs-sampler path: log likelihood of small episodes, reused workspace.
 //!
 //! Every figure is a median over repeated runs; the ratio online/batch is
 //! measured in the same run. The last line is `online step n=100: N us`.
@@ -215,6 +217,29 @@ fn main() {
     );
     println!(
         "log likelihood (64 points, 5-D, workspace reused): {lml_only:.2} us | with gradient: {lml_grad:.2} us"
+    );
+    // The Gibbs sampler's inner loop: episodes of 6..20 interactions under
+    // fixed hyperparameters, one reused workspace.
+    let episodes: Vec<Dataset> = (6..=20)
+        .map(|n| {
+            let x = points(&mut rng, n, DIM, 2.0);
+            let y = sample(&mut rng, &models[0], &x);
+            Dataset::new(x, y).unwrap()
+        })
+        .collect();
+    let per_sweep = time_us(
+        2000,
+        &mut ws,
+        |_| {},
+        |ws| {
+            for e in &episodes {
+                black_box(models[0].log_marginal_likelihood_with(e, ws).unwrap());
+            }
+        },
+    );
+    println!(
+        "episode log likelihood (Gibbs path, 6..20 points, 5-D): {:.2} us per episode on average",
+        per_sweep / episodes.len() as f64
     );
     let config = MleConfig::default();
     for (config, label) in [

@@ -24,14 +24,13 @@ pub fn gls_weights_with(model: &GpModel, data: &[Dataset], ws: &mut Workspace) -
     if data.is_empty() {
         return Err(GpError::Empty { what: "data sets" });
     }
-    let mut base = model.clone();
-    base.mean.weights = None;
     let q = model.dim();
     let mut a = vec![0.0; q * q];
     let mut b = vec![0.0; q];
     let mut z = Vec::new();
     for set in data {
-        base.factorise(set, ws)?; // ws.alpha = L^{-1} (y - base mean)
+        // ws.alpha = L^{-1} (y - constant - table), the weights left out.
+        model.factorise_mean(set, ws, false)?;
         let n = set.len();
         // Z = L^{-1} X, column by column (q columns of length n).
         z.resize(q * n, 0.0);

@@ -44,6 +44,6 @@ pub use likelihood::{GpModel, LmlGradient, Workspace};
 pub use mean::MeanFunction;
 pub use mle::{MleConfig, MleFit, fit_mle};
 pub use noise::NoiseModel;
-pub use numerics::{JitterPolicy, log_sum_exp, normalize_log_weights};
+pub use numerics::{JitterPolicy, log_mean_exp, log_sum_exp, normalize_log_weights};
 pub use online::{OnlineConfig, OnlineGp};
 pub use posterior::{Posterior, Prediction};

@@ -168,6 +168,17 @@ impl GpModel {
     /// `(ln p(y), extra jitter)`. `ws.k` keeps the kernel matrix (upper
     /// triangle, base jitter on the diagonal, no noise).
     pub(crate) fn factorise(&self, data: &Dataset, ws: &mut Workspace) -> Result<(f64, f64)> {
+        self.factorise_mean(data, ws, true)
+    }
+
+    /// [`Self::factorise`], optionally leaving the linear part of the mean
+    /// out of the residual (GLS estimates it).
+    pub(crate) fn factorise_mean(
+        &self,
+        data: &Dataset,
+        ws: &mut Workspace,
+        with_weights: bool,
+    ) -> Result<(f64, f64)> {
         self.check_data(data)?;
         let n = data.len();
         let d = self.dim();
@@ -203,7 +214,10 @@ impl GpModel {
         }
         let inputs = data.inputs();
         for i in 0..n {
-            let m = self.mean.value(inputs.row(i), data.index_at(i))?;
+            let mut m = self.mean.value(inputs.row(i), data.index_at(i))?;
+            if !with_weights && let Some(w) = &self.mean.weights {
+                m -= dot(inputs.row(i), w);
+            }
             ws.alpha[i] = data.targets()[i] - m;
         }
         solve_lower_in_place(&ws.l, n, &mut ws.alpha);

@@ -346,6 +346,18 @@ pub fn log_sum_exp(x: &[f64]) -> Result<f64> {
     Ok(max + x.iter().map(|v| (v - max).exp()).sum::<f64>().ln())
 }
 
+/// `ln((1/L) sum_i exp(x_i))`: the log of an average of likelihoods given by
+/// their logs, as in the Monte Carlo prior average of Eq. 44. Errors on an
+/// empty slice, NaN or `+inf`.
+pub fn log_mean_exp(x: &[f64]) -> Result<f64> {
+    if x.is_empty() {
+        return Err(GpError::Empty {
+            what: "log-mean-exp terms",
+        });
+    }
+    Ok(log_sum_exp(x)? - (x.len() as f64).ln())
+}
+
 /// Turns log weights (e.g. `ln n_j + ln p(x | theta_j)`, Eq. 53) into
 /// probabilities in place and returns the log normaliser `ln Z`. Errors if
 /// the slice is empty, holds NaN or `+inf`, or every weight is `-inf`.
@@ -445,6 +457,9 @@ mod tests {
         let v = log_sum_exp(&[-1e4, -1e4 - 2f64.ln()]).unwrap();
         assert!((v - (-1e4 + 1.5f64.ln())).abs() < 1e-9);
         assert_eq!(log_sum_exp(&[]).unwrap(), f64::NEG_INFINITY);
+        let v = log_mean_exp(&[-800.0, -800.0 + 3f64.ln()]).unwrap();
+        assert!((v - (-800.0 + 2f64.ln())).abs() < 1e-12);
+        assert!(log_mean_exp(&[]).is_err());
         assert!(log_sum_exp(&[0.0, f64::NAN]).is_err());
         let mut w = [-2000.0, -2000.0 + 3f64.ln(), f64::NEG_INFINITY];
         normalize_log_weights(&mut w).unwrap();
