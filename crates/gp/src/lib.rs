@@ -18,6 +18,24 @@
 //! - [`numerics`]: Cholesky with a documented [`JitterPolicy`], and
 //!   log-sum-exp helpers for mixture weights (Eq. 45, 53).
 //!
+//! # Numerics
+//!
+//! - Jitter: every training covariance carries `1e-10 * signal_variance` on
+//!   its diagonal (treated as part of the kernel); batch factorisations
+//!   escalate it tenfold up to `1e-6` before failing, the online model never
+//!   escalates (see [`JitterPolicy`]). Duplicate inputs are well posed through
+//!   the noise; near-zero noise through the jitter and the MLE noise bound.
+//! - Kernel values below [`PROFILE_FLOOR`] (`1e-150`) are exactly 0, which
+//!   keeps subnormal arithmetic out of the factorisations.
+//! - `exp` is a polynomial implementation ([`numerics::exp`], relative error
+//!   below `4e-16`) so kernel loops vectorise; dense loops are compiled twice
+//!   and dispatched at run time to AVX2 when available. Neither path uses fused
+//!   multiply-adds and summation orders are fixed, so both give the same bits.
+//! - Storage conventions: points are row-major; a Cholesky factor is kept as
+//!   `U = L^T` in the upper triangle of a row-major buffer (see [`numerics`]).
+//!
+//! # Boundaries
+//!
 //! It knows nothing about robots, gaits, repertoires or files: inputs are
 //! points in `R^D`, candidates are indices into a point set, targets are
 //! numbers. Every failure (NaN input, singular covariance, full storage) is a
@@ -39,7 +57,7 @@ mod posterior;
 pub use data::{Dataset, Points};
 pub use error::{GpError, Result};
 pub use gls::{gls_weights, gls_weights_with};
-pub use kernel::{Kernel, KernelKind};
+pub use kernel::{Kernel, KernelKind, PROFILE_FLOOR};
 pub use likelihood::{GpModel, LmlGradient, Workspace};
 pub use mean::MeanFunction;
 pub use mle::{MleConfig, MleFit, fit_mle};
