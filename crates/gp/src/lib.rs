@@ -18,6 +18,33 @@
 //! - [`numerics`]: Cholesky with a documented [`JitterPolicy`], and
 //!   log-sum-exp helpers for mixture weights (Eq. 45, 53).
 //!
+//! # Example
+//!
+//! ```
+//! use gp::*;
+//!
+//! // Three candidate points in 2-D; a Matern 1/2 GP with a per-candidate
+//! // prior mean (the RTE shape), conditioned online.
+//! let candidates = Points::from_rows(&[[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])?;
+//! let model = GpModel::new(
+//!     Kernel::isotropic(KernelKind::Matern12, 2, 1.0, 4.0)?,
+//!     MeanFunction::table(vec![0.5, 1.0, -1.0]),
+//!     NoiseModel::new(0.01)?,
+//! )?;
+//! let mut online = OnlineGp::new(OnlineConfig::from_model(&model, 16), candidates)?;
+//! online.observe(1, &[1.4])?;
+//! assert!(online.mean(0)[1] > 1.3 && online.variance()[1] < 0.02);
+//! let lml = online.log_marginal_likelihood(0); // running, for mixture weights
+//!
+//! // The same thing in batch, and a maximum-likelihood fit.
+//! let data = Dataset::new(online.candidates().select(&[1])?, vec![1.4])?
+//!     .with_table_index(vec![1])?;
+//! assert!((model.log_marginal_likelihood(&data)? - lml).abs() < 1e-12);
+//! let fit = fit_mle(&model, &[data], &MleConfig { restarts: 1, seed: 7, ..MleConfig::default() })?;
+//! assert!(fit.log_marginal_likelihood >= lml);
+//! # Ok::<(), GpError>(())
+//! ```
+//!
 //! # Numerics
 //!
 //! - Jitter: every training covariance carries `1e-10 * signal_variance` on

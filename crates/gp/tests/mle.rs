@@ -122,3 +122,37 @@ fn mle_is_deterministic_respects_bounds_and_rejects_bad_config() {
     assert!(fit_mle(&start(), &sets, &bad).is_err());
     assert!(fit_mle(&start(), &[], &MleConfig::default()).is_err());
 }
+
+#[test]
+fn mle_with_per_point_noise_scales_recovers_the_noise_variance() {
+    // Eq. 43: Sigma = K + sigma_n^2 D with known relative scales D (Eq. 40).
+    use rand::Rng;
+    let mut rng = common::rng(17);
+    let t = truth();
+    let sets: Vec<Dataset> = (0..12)
+        .map(|_| {
+            let x = common::uniform_points(&mut rng, 40, 2, 3.0);
+            let scales: Vec<f64> = (0..40).map(|_| rng.random_range(0.3..3.0)).collect();
+            let y = common::sample_targets(&mut rng, &t, &x, Some(&scales));
+            Dataset::new(x, y)
+                .unwrap()
+                .with_noise_scale(scales)
+                .unwrap()
+        })
+        .collect();
+    let fit = fit_mle(&start(), &sets, &MleConfig::default()).unwrap();
+    let ratio = fit.model.noise.variance / t.noise.variance;
+    assert!((ratio - 1.0).abs() < 0.25, "noise variance ratio {ratio}");
+    for (got, want) in fit
+        .model
+        .kernel
+        .length_scales
+        .iter()
+        .zip(&t.kernel.length_scales)
+    {
+        assert!(
+            (got / want).ln().abs() < 0.3,
+            "length scale {got} vs {want}"
+        );
+    }
+}
