@@ -129,7 +129,7 @@ fn main() {
                 for (o, g) in g.iter_mut().enumerate() {
                     g.observe(obs[n - 1], &[ys[n - 1][o]]).unwrap();
                 }
-                black_box(g[0].mean(0)[0] + g[1].variance()[0]);
+                black_box(g[0].mean(0).unwrap()[0] + g[1].variance()[0]);
             },
         );
 
@@ -144,7 +144,7 @@ fn main() {
             |g| g.truncate(n - 1),
             |g| {
                 g.observe(obs[n - 1], &ys[n - 1]).unwrap();
-                black_box(g.mean(1)[0]);
+                black_box(g.mean(1).unwrap()[0]);
             },
         );
 

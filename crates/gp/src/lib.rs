@@ -33,8 +33,8 @@
 //! )?;
 //! let mut online = OnlineGp::new(OnlineConfig::from_model(&model, 16), candidates)?;
 //! online.observe(1, &[1.4])?;
-//! assert!(online.mean(0)[1] > 1.3 && online.variance()[1] < 0.02);
-//! let lml = online.log_marginal_likelihood(0); // running, for mixture weights
+//! assert!(online.mean(0)?[1] > 1.3 && online.variance()[1] < 0.02);
+//! let lml = online.log_marginal_likelihood(0)?; // running, for mixture weights
 //!
 //! // The same thing in batch, and a maximum-likelihood fit.
 //! let data = Dataset::new(online.candidates().select(&[1])?, vec![1.4])?

@@ -345,8 +345,20 @@ impl OnlineGp {
     }
 
     /// Posterior mean of every candidate for output `output`.
-    pub fn mean(&self, output: usize) -> &[f64] {
-        &self.mean[output * self.n_cand..(output + 1) * self.n_cand]
+    pub fn mean(&self, output: usize) -> Result<&[f64]> {
+        self.check_output(output)?;
+        Ok(&self.mean[output * self.n_cand..(output + 1) * self.n_cand])
+    }
+
+    fn check_output(&self, output: usize) -> Result<()> {
+        if output < self.config.means.len() {
+            Ok(())
+        } else {
+            Err(GpError::IndexOutOfRange {
+                index: output,
+                len: self.config.means.len(),
+            })
+        }
     }
 
     /// Posterior latent variance of every candidate (shared by all outputs).
@@ -355,8 +367,9 @@ impl OnlineGp {
     }
 
     /// Running `ln p(y_1..n | theta)` of output `output` (0 before any data).
-    pub fn log_marginal_likelihood(&self, output: usize) -> f64 {
-        self.lml[output]
+    pub fn log_marginal_likelihood(&self, output: usize) -> Result<f64> {
+        self.check_output(output)?;
+        Ok(self.lml[output])
     }
 
     /// Sum of the running log marginal likelihoods over outputs (Eq. 42).

@@ -57,11 +57,12 @@ fn online_equals_batch_for_every_kernel_with_repeats_and_arbitrary_points() {
                 let post = model.condition(&data).unwrap();
                 assert_eq!(post.jitter(), 0.0);
                 let pred = post.predict(&candidates, None).unwrap();
-                close(online.mean(0), &pred.mean, "mean");
+                close(online.mean(0).unwrap(), &pred.mean, "mean");
                 close(online.variance(), &pred.variance, "variance");
                 let lml = model.log_marginal_likelihood(&data).unwrap();
                 assert!(
-                    (online.log_marginal_likelihood(0) - lml).abs() < TOL * (1.0 + lml.abs()),
+                    (online.log_marginal_likelihood(0).unwrap() - lml).abs()
+                        < TOL * (1.0 + lml.abs()),
                     "{kind:?} lml"
                 );
             }
@@ -105,7 +106,7 @@ fn shared_kernel_outputs_with_table_mean_and_noise_scales_equal_batch() {
     );
     // Undo the last three, redo them: back to the same state.
     let full = (
-        online.mean(1).to_vec(),
+        online.mean(1).unwrap().to_vec(),
         online.variance().to_vec(),
         online.total_log_marginal_likelihood(),
     );
@@ -114,7 +115,7 @@ fn shared_kernel_outputs_with_table_mean_and_noise_scales_equal_batch() {
     for k in 22..25 {
         online.observe(idx[k], &[ys[0][k], ys[1][k]]).unwrap();
     }
-    close(online.mean(1), &full.0, "mean after truncate");
+    close(online.mean(1).unwrap(), &full.0, "mean after truncate");
     close(online.variance(), &full.1, "variance after truncate");
     assert!((online.total_log_marginal_likelihood() - full.2).abs() < TOL * (1.0 + full.2.abs()));
     let x = candidates.select(&idx).unwrap();
@@ -138,10 +139,10 @@ fn shared_kernel_outputs_with_table_mean_and_noise_scales_equal_batch() {
             .unwrap()
             .predict(&candidates, Some(&all))
             .unwrap();
-        close(online.mean(o), &pred.mean, "mean");
+        close(online.mean(o).unwrap(), &pred.mean, "mean");
         close(online.variance(), &pred.variance, "variance");
         let lml = model.log_marginal_likelihood(&data).unwrap();
-        assert!((online.log_marginal_likelihood(o) - lml).abs() < TOL * (1.0 + lml.abs()));
+        assert!((online.log_marginal_likelihood(o).unwrap() - lml).abs() < TOL * (1.0 + lml.abs()));
         total += lml;
     }
     assert!((online.total_log_marginal_likelihood() - total).abs() < TOL * (1.0 + total.abs()));
@@ -160,9 +161,9 @@ fn failures_are_errors_and_leave_the_model_unchanged() {
     .unwrap();
     gp.observe(1, &[1.0]).unwrap();
     let before = (
-        gp.mean(0).to_vec(),
+        gp.mean(0).unwrap().to_vec(),
         gp.variance().to_vec(),
-        gp.log_marginal_likelihood(0),
+        gp.log_marginal_likelihood(0).unwrap(),
     );
     assert!(matches!(
         gp.observe(1, &[f64::NAN]),
@@ -188,14 +189,16 @@ fn failures_are_errors_and_leave_the_model_unchanged() {
     assert_eq!(
         before,
         (
-            gp.mean(0).to_vec(),
+            gp.mean(0).unwrap().to_vec(),
             gp.variance().to_vec(),
-            gp.log_marginal_likelihood(0)
+            gp.log_marginal_likelihood(0).unwrap()
         )
     );
     gp.reset();
     assert!(gp.is_empty());
-    assert_eq!(gp.mean(0), &[0.5; 10]);
+    assert_eq!(gp.mean(0).unwrap(), &[0.5; 10]);
+    assert!(matches!(gp.mean(1), Err(GpError::IndexOutOfRange { .. })));
+    assert!(gp.log_marginal_likelihood(1).is_err());
     assert_eq!(gp.variance(), &[1.0; 10]);
     assert!(
         OnlineGp::new(
@@ -235,11 +238,12 @@ fn repeated_observations_with_near_zero_noise_stay_finite() {
 
     assert!(
         gp.mean(0)
+            .unwrap()
             .iter()
             .chain(gp.variance())
             .all(|v| v.is_finite())
     );
-    assert!((gp.mean(0)[1] - 1.0).abs() < 1e-5);
+    assert!((gp.mean(0).unwrap()[1] - 1.0).abs() < 1e-5);
     assert!(gp.variance()[1] < 1e-6);
-    assert!(gp.log_marginal_likelihood(0).is_finite());
+    assert!(gp.log_marginal_likelihood(0).unwrap().is_finite());
 }
