@@ -1,0 +1,88 @@
+//! Top-view trajectories of a few gaits, as a PNG.
+
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+
+use crate::controller::Genes;
+use crate::environment::Environment;
+use crate::execute::{Execution, execute};
+
+/// Executes every gait in `environment` and draws their trajectories from the
+/// common start pose (x forward, y left), one colour per gait.
+pub fn plot_gaits(genes: &[Genes], environment: &Environment, seed: u64, out: &Path) -> Result<()> {
+    let executions = genes
+        .iter()
+        .map(|g| execute(g, environment, seed))
+        .collect::<Result<Vec<Execution>, _>>()?;
+    plot_executions(&executions, &environment.to_string(), out)
+}
+
+/// Draws executions' trajectories on one square, equal-aspect chart.
+pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Result<()> {
+    figure::init();
+    let extent = executions
+        .iter()
+        .flat_map(|e| e.trajectory.iter())
+        .fold(0.5_f64, |m, p| m.max(p.x.abs()).max(p.y.abs()))
+        * 1.1;
+    let root = BitMapBackend::new(out, (900, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("Ant trajectories over 4 s ({title})"),
+            (figure::FONT, 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(-extent..extent, -extent..extent)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (forward at start)")
+        .y_desc("y (left at start)")
+        .label_style((figure::FONT, 15))
+        .max_light_lines(2)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (i, e) in executions.iter().enumerate() {
+        let color = figure::series_color(i);
+        let points: Vec<(f64, f64)> = e.trajectory.iter().map(|p| (p.x, p.y)).collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), color.stroke_width(3)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!(
+                "gait {i}: d = ({:.2}, {:.2}), yaw {:+.0} deg",
+                e.displacement[0],
+                e.displacement[1],
+                e.yaw_change.to_degrees()
+            ))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
+        if let Some(&(x, y)) = points.last() {
+            chart
+                .draw_series(std::iter::once(Circle::new((x, y), 6, color.filled())))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+    }
+    chart
+        .draw_series(std::iter::once(Cross::new(
+            (0.0, 0.0),
+            8,
+            BLACK.stroke_width(2),
+        )))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_series_labels()
+        .label_font((figure::FONT, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
