@@ -59,9 +59,14 @@ impl Points {
         self.dim
     }
 
-    /// Point `i` (panics if out of range, like slice indexing).
+    /// Point `i` (panics if out of range, like slice indexing; see [`Self::get`]).
     pub fn row(&self, i: usize) -> &[f64] {
         &self.data[i * self.dim..(i + 1) * self.dim]
+    }
+
+    /// Point `i`, or `None` if out of range.
+    pub fn get(&self, i: usize) -> Option<&[f64]> {
+        (i < self.len()).then(|| self.row(i))
     }
 
     /// The row-major coordinates.

@@ -21,8 +21,10 @@ use crate::numerics::exp;
 /// whose arithmetic is about a hundred times slower.
 pub const PROFILE_FLOOR: f64 = 1e-150;
 
-const SQRT_3: f64 = 1.732_050_807_568_877_2;
-const SQRT_5: f64 = 2.236_067_977_499_79;
+/// `sqrt(2 nu)` of Eq. 5 for Matern 3/2.
+pub(crate) const SQRT_3: f64 = 1.732_050_807_568_877_2;
+/// `sqrt(2 nu)` of Eq. 5 for Matern 5/2.
+pub(crate) const SQRT_5: f64 = 2.236_067_977_499_79;
 
 /// The family of a stationary kernel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

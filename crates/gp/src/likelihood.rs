@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::Dataset;
 use crate::error::{GpError, Result};
-use crate::kernel::{Kernel, KernelKind, profile_in_place, sq_dist};
+use crate::kernel::{Kernel, KernelKind, SQRT_3, SQRT_5, profile_in_place, sq_dist};
 use crate::mean::MeanFunction;
 use crate::noise::NoiseModel;
 use crate::numerics::{
@@ -412,6 +412,3 @@ fn gradient_row_impl(r: GradientRow<'_>) -> f64 {
     let _ = r.var;
     g_var
 }
-
-const SQRT_3: f64 = 1.732_050_807_568_877_2;
-const SQRT_5: f64 = 2.236_067_977_499_79;
