@@ -44,15 +44,18 @@ pub enum ArtifactKind {
     PriorSamples,
     /// An adaptation system (the clusters and their GP parameters).
     AdaptationSystem,
+    /// A MAP-Elites run's checkpoint (settings, progress, archive so far).
+    MapElitesCheckpoint,
 }
 
 impl ArtifactKind {
     /// Every kind.
-    pub const ALL: [Self; 4] = [
+    pub const ALL: [Self; 5] = [
         Self::Repertoire,
         Self::DistortionBasis,
         Self::PriorSamples,
         Self::AdaptationSystem,
+        Self::MapElitesCheckpoint,
     ];
 
     /// The 4-byte tag after the signature.
@@ -62,6 +65,7 @@ impl ArtifactKind {
             Self::DistortionBasis => *b"BASE",
             Self::PriorSamples => *b"PRIO",
             Self::AdaptationSystem => *b"ADAP",
+            Self::MapElitesCheckpoint => *b"MECK",
         }
     }
 
@@ -84,6 +88,7 @@ impl ArtifactKind {
             Self::DistortionBasis => "distortion basis",
             Self::PriorSamples => "prior samples",
             Self::AdaptationSystem => "adaptation system",
+            Self::MapElitesCheckpoint => "MAP-Elites checkpoint",
         }
     }
 }

@@ -45,7 +45,9 @@ pub enum SimError {
 }
 
 pub mod bench;
+pub mod map_elites;
 pub mod plot;
+pub mod repertoire_plot;
 
 /// Uniformly random genes in [0, 1] from `seed` (ChaCha8: the same on every machine).
 pub fn random_genes(seed: u64) -> Genes {

@@ -4,6 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
+use dynamics::Repertoire;
+use indicatif::{ProgressBar, ProgressStyle};
+use sim_proc::map_elites::{self, MapElitesConfig, Preset, RunOptions};
 use sim_proc::{Damage, Environment, Genes, bench, execute, plot};
 
 #[derive(Parser, Debug)]
@@ -50,6 +53,20 @@ enum Command {
         #[command(flatten)]
         env: EnvArgs,
     },
+    /// Build a gait repertoire by MAP-Elites (Algorithm 1 with Algorithm 3's crossover).
+    #[command(name = "map-elites")]
+    MapElites(MapElitesArgs),
+    /// Summarise a repertoire file, or export it as CSV or as a PNG like Fig. 7.
+    Repertoire {
+        /// The repertoire file.
+        file: PathBuf,
+        /// Write one CSV row per gait here.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Draw the cells coloured by fitness here.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
     /// Measure simulation throughput on one core and on all cores.
     Bench {
         /// Executions (4 s each) per measurement on each thread.
@@ -59,6 +76,40 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         repeats: usize,
     },
+}
+
+#[derive(Args, Debug)]
+struct MapElitesArgs {
+    /// quick: a useful repertoire in minutes; paper: 4000 iterations of 128 (hours).
+    #[arg(long, value_enum, default_value = "quick")]
+    preset: Preset,
+    /// Where to write the repertoire.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue from the checkpoint beside OUT if there is one.
+    #[arg(long)]
+    resume: bool,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Override the preset's iterations.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Override the preset's initial random population.
+    #[arg(long)]
+    initial: Option<usize>,
+    /// Override the offspring per iteration (paper: 128).
+    #[arg(long)]
+    offspring: Option<usize>,
+    /// Override the parents per iteration (paper: 8).
+    #[arg(long)]
+    parents: Option<usize>,
+    /// Evaluation threads (default: all cores). The result does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write a checkpoint every N iterations (0: never).
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -149,10 +200,108 @@ fn main() -> Result<()> {
                 .with_context(|| format!("plotting to {}", out.display()))?;
             println!("wrote {}", out.display());
         }
+        Command::MapElites(args) => map_elites(args)?,
+        Command::Repertoire { file, csv, png } => {
+            let repertoire = Repertoire::load(&file)?;
+            println!("{}", repertoire.summary());
+            if let Some(csv) = csv {
+                repertoire
+                    .save_csv(&csv)
+                    .with_context(|| format!("writing {}", csv.display()))?;
+                println!("wrote {}", csv.display());
+            }
+            if let Some(png) = png {
+                let title = format!(
+                    "{} gaits in {} of {} cells",
+                    repertoire.len(),
+                    repertoire.filled_cells(),
+                    repertoire.grid().cell_count()
+                );
+                sim_proc::repertoire_plot::plot_repertoire(&repertoire, &title, &png)
+                    .with_context(|| format!("plotting to {}", png.display()))?;
+                println!("wrote {}", png.display());
+            }
+        }
         Command::Bench {
             executions,
             repeats,
         } => bench::run(executions, repeats)?,
     }
+    Ok(())
+}
+
+fn map_elites(args: MapElitesArgs) -> Result<()> {
+    let mut config = MapElitesConfig::preset(args.preset, args.seed);
+    if let Some(n) = args.iterations {
+        config.iterations = n;
+    }
+    if let Some(n) = args.initial {
+        config.initial_population = n;
+    }
+    if let Some(n) = args.offspring {
+        config.offspring = n;
+    }
+    if let Some(n) = args.parents {
+        config.parents = n;
+    }
+    let checkpoint = map_elites::default_checkpoint_path(&args.out);
+    let mut options = RunOptions {
+        checkpoint_every: args.checkpoint_every,
+        checkpoint: Some(checkpoint.clone()),
+        resume: args.resume,
+        ..RunOptions::default()
+    };
+    if let Some(t) = args.threads {
+        options.threads = t;
+    }
+    if args.resume && checkpoint.exists() {
+        eprintln!("resuming from {}", checkpoint.display());
+    } else if args.resume {
+        eprintln!("no checkpoint at {}: starting afresh", checkpoint.display());
+    }
+    eprintln!(
+        "MAP-Elites: {} initial + {} iterations x {} offspring from {} parents, seed {}, {} threads",
+        config.initial_population,
+        config.iterations,
+        config.offspring,
+        config.parents,
+        config.seed,
+        options.threads
+    );
+    let bar = ProgressBar::new(config.iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] it {pos}/{len} {msg} (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let outcome = map_elites::run(&config, &options, |p| {
+        bar.set_position(p.iteration as u64);
+        bar.set_message(format!(
+            "cells {} QD {:.0} evals {} ({:.1}/s)",
+            p.filled, p.qd_score, p.evaluations, p.evaluations_per_second
+        ));
+    })?;
+    bar.finish();
+    let elapsed = started.elapsed().as_secs_f64();
+    outcome
+        .repertoire
+        .save(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    if outcome.complete && checkpoint.exists() {
+        // The run is done; its checkpoint would only confuse a later --resume.
+        std::fs::remove_file(&checkpoint)
+            .with_context(|| format!("removing {}", checkpoint.display()))?;
+    }
+    println!("{}", outcome.repertoire.summary());
+    println!(
+        "{} iterations, {} evaluations ({} failed) in {elapsed:.1} s; wrote {}",
+        outcome.iterations_done,
+        outcome.evaluations,
+        outcome.failed_evaluations,
+        args.out.display()
+    );
     Ok(())
 }
