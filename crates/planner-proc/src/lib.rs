@@ -13,8 +13,10 @@
 //! with heading = effective distance along the maze's suggested path,
 //! penalty = `0.162 / (x - 0.23)^2` (Eq. 59, made total below its pole, see
 //! [`Penalty`]), collision = 1 if the straight move `s -> ŝ'` comes within the
-//! robot radius 0.41 of a wall, and `k = 100`. The best gait wins, ties to the
-//! lowest index. [`Planner::choose`] is allocation-free and costs a few tens of
+//! robot radius 0.41 of a wall, and `k = 100`. [`Planner::choose_along_arcs`]
+//! tests instead the arc with each gait's predicted turn (see [`arc`]): the
+//! Ant's gaits curve too much for the chord to stand in for the path. The best
+//! gait wins, ties to the lowest index. [`Planner::choose`] is allocation-free and costs a few tens of
 //! microseconds for the paper's 753 gaits.
 //!
 //! ```
@@ -39,6 +41,7 @@
 //! [`Pose`], and the maze geometry comes from the `maze` crate. The process's
 //! `main` (wiring to iceoryx2) comes later and stays thin.
 
+pub mod arc;
 mod outcome;
 mod penalty;
 mod planner;

@@ -1,5 +1,6 @@
 //! Scoring every gait's predicted next position (Eq. 56-57) and choosing one.
 
+use crate::arc::{STRAIGHT_TURN, arc_polyline};
 use crate::penalty::Penalty;
 use maze::{Maze, Point, Pose};
 use serde::{Deserialize, Serialize};
@@ -56,6 +57,14 @@ pub enum PlanError {
     /// The observed outcome has a NaN or infinite value.
     #[error("observed outcome is not finite")]
     BadObservation,
+    /// The turns given to [`Planner::choose_along_arcs`] do not match the table.
+    #[error("{turns} turns for {predictions} predictions")]
+    TurnsLength {
+        /// Turns given.
+        turns: usize,
+        /// Predictions given.
+        predictions: usize,
+    },
 }
 
 /// One gait's evaluation by Eq. 56.
@@ -183,7 +192,7 @@ impl Planner {
     /// that cannot score strictly above it is `Pruned` before the expensive
     /// parts: the penalty and the collision term are never negative, so
     /// `G <= heading` and `G <= heading - penalty`. Pass `-inf` to evaluate fully.
-    fn evaluate_in(&self, f: &Frame, d: [f64; 2], bar: f64) -> Eval {
+    fn evaluate_in(&self, f: &Frame, d: [f64; 2], turn: f64, bar: f64) -> Eval {
         let local = Point::from(d);
         let len_sq = local.norm_sq(); // NaN or infinite if a component is
         if len_sq.is_nan() || len_sq > MAX_PREDICTION_NORM * MAX_PREDICTION_NORM {
@@ -206,8 +215,16 @@ impl Planner {
             // Every point of the move is within |d| of s, so at least
             // clearance(s) - |d| > r from any wall.
             false
-        } else {
+        } else if turn.is_nan() || turn.abs() <= STRAIGHT_TURN {
+            // Straight (or an unusable turn, treated as straight).
             self.maze.segment_collides(f.s, predicted, r)
+        } else {
+            let arc = arc_polyline(local, turn);
+            arc.windows(2).any(|w| {
+                let a = f.s + w[0].rotated_sc(f.sin, f.cos);
+                let b = f.s + w[1].rotated_sc(f.sin, f.cos);
+                self.maze.segment_collides(a, b, r)
+            })
         };
         let score = if collides {
             without_collision - self.config.collision_weight
@@ -237,7 +254,7 @@ impl Planner {
     ) -> Result<Option<Evaluation>, PlanError> {
         let f = self.frame(pose)?;
         Ok(
-            match self.evaluate_in(&f, displacement, f64::NEG_INFINITY) {
+            match self.evaluate_in(&f, displacement, 0.0, f64::NEG_INFINITY) {
                 Eval::Scored(e) => Some(e),
                 Eval::Unusable | Eval::Pruned => None,
             },
@@ -252,6 +269,34 @@ impl Planner {
     /// Allocation-free; the straight move `s -> ŝ'` stands in for the unknown
     /// trajectory in the collision term.
     pub fn choose(&self, pose: Pose, predictions: &[[f64; 2]]) -> Result<Choice, PlanError> {
+        self.choose_inner(pose, predictions, None)
+    }
+
+    /// [`Planner::choose`] with each gait's predicted path an arc turning by
+    /// `turns[i]` radians over the execution (see [`crate::arc`]) instead of
+    /// the straight move, in the collision term. `turns` must be as long as
+    /// `predictions`.
+    pub fn choose_along_arcs(
+        &self,
+        pose: Pose,
+        predictions: &[[f64; 2]],
+        turns: &[f64],
+    ) -> Result<Choice, PlanError> {
+        if turns.len() != predictions.len() {
+            return Err(PlanError::TurnsLength {
+                turns: turns.len(),
+                predictions: predictions.len(),
+            });
+        }
+        self.choose_inner(pose, predictions, Some(turns))
+    }
+
+    fn choose_inner(
+        &self,
+        pose: Pose,
+        predictions: &[[f64; 2]],
+        turns: Option<&[f64]>,
+    ) -> Result<Choice, PlanError> {
         let f = self.frame(pose)?;
         if predictions.is_empty() {
             return Err(PlanError::EmptyTable);
@@ -261,7 +306,8 @@ impl Planner {
         let mut first_skipped = None;
         for (i, &d) in predictions.iter().enumerate() {
             let bar = best.map_or(f64::NEG_INFINITY, |(_, b)| b.score);
-            match self.evaluate_in(&f, d, bar) {
+            let turn = turns.map_or(0.0, |t| t[i]);
+            match self.evaluate_in(&f, d, turn, bar) {
                 // Strictly above the bar: ties keep the lower index.
                 Eval::Scored(e) if e.score > bar => best = Some((i, e)),
                 Eval::Scored(_) | Eval::Pruned => {}

@@ -366,3 +366,24 @@ fn timing_753_gaits() {
         table.len()
     );
 }
+
+#[test]
+fn an_arc_into_a_wall_is_refused_where_its_chord_is_clear() {
+    let p = planner();
+    // In the first tunnel (y in [-2.5, 2.5]) facing +x at y = 1.2: a 4 m
+    // step straight ahead is clear, but turning -100 deg it first swings
+    // left, up into the wall at y = 2.5 (bulge about 1.3 m).
+    let pose = Pose::new(5.0, 1.2, 0.0);
+    let table = [[4.0, 0.0], [3.0, 0.0]];
+    let turns = [-100f64.to_radians(), 0.0];
+    let straight = p.choose(pose, &table).unwrap();
+    assert_eq!(straight.gait, 0);
+    assert!(!straight.collides);
+    let along_arcs = p.choose_along_arcs(pose, &table, &turns).unwrap();
+    assert_eq!(along_arcs.gait, 1, "the curving gait would hit the wall");
+    assert!(!along_arcs.collides);
+    // A turn of zero is the straight move; a length mismatch is an error.
+    let zero = p.choose_along_arcs(pose, &table, &[0.0, 0.0]).unwrap();
+    assert_eq!(zero.gait, straight.gait);
+    assert!(p.choose_along_arcs(pose, &table, &[0.0]).is_err());
+}

@@ -1,0 +1,218 @@
+//! Reset-free Trial-and-Error's transformation model (Sec. III-A, V-E).
+
+use dynamics::Repertoire;
+use gp::{Kernel, KernelKind, MeanFunction, NoiseModel, OnlineConfig, OnlineGp, Points};
+
+use crate::{LearnError, Learner, PredictionTable, check_observation};
+
+/// Sec. V-E: "we used Matern 1/2 with prior variance set to 4".
+pub const RTE_SIGNAL_VARIANCE: f64 = 4.0;
+/// Length scale in the input space, the gaits' simulated (x, y) displacement,
+/// metres. The paper does not give it. One metre is about three grid cells
+/// (0.3 m each): an observation informs the gaits whose simulated outcomes
+/// are within a step or so of it, which is as far as "similar displacement,
+/// similar distortion" plausibly holds for damage and payload.
+pub const RTE_LENGTH_SCALE: f64 = 1.0;
+/// Observation noise variance, m^2. The paper does not give it; 0.01 is a
+/// standard deviation of 0.1 m, the spread of one gait's endpoint over
+/// repeated executions in the simulator (0.13 m median, crates/sim-proc/README.md).
+pub const RTE_NOISE_VARIANCE: f64 = 0.01;
+/// Interactions one episode may hold by default.
+pub const DEFAULT_CAPACITY: usize = 1024;
+
+/// RTE's hyperparameters, the paper's and this crate's defaults.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RteConfig {
+    /// Kernel signal variance.
+    pub signal_variance: f64,
+    /// Kernel length scale, metres of simulated displacement.
+    pub length_scale: f64,
+    /// Observation noise variance.
+    pub noise_variance: f64,
+    /// Maximum interactions per episode.
+    pub capacity: usize,
+}
+
+impl Default for RteConfig {
+    fn default() -> Self {
+        Self {
+            signal_variance: RTE_SIGNAL_VARIANCE,
+            length_scale: RTE_LENGTH_SCALE,
+            noise_variance: RTE_NOISE_VARIANCE,
+            capacity: DEFAULT_CAPACITY,
+        }
+    }
+}
+
+/// RTE: two GPs (dx, dy) sharing one Matern 1/2 kernel over the gaits'
+/// simulated displacements, prior mean the simulated outcome of each gait.
+#[derive(Debug)]
+pub struct RteLearner {
+    gp: OnlineGp,
+    table: PredictionTable,
+}
+
+impl RteLearner {
+    /// RTE over `repertoire`.
+    pub fn new(repertoire: &Repertoire, config: RteConfig) -> Result<Self, LearnError> {
+        if repertoire.is_empty() {
+            return Err(LearnError::Repertoire("it has no gaits".into()));
+        }
+        let prior = PredictionTable::from_repertoire(repertoire);
+        let candidates = Points::from_rows(&prior.mean)?;
+        let column = |d: usize| prior.mean.iter().map(|m| m[d]).collect::<Vec<_>>();
+        let kernel = Kernel::isotropic(
+            KernelKind::Matern12,
+            2,
+            config.length_scale,
+            config.signal_variance,
+        )?;
+        let online = OnlineConfig::shared(
+            kernel,
+            NoiseModel::new(config.noise_variance)?,
+            vec![
+                MeanFunction::table(column(0)),
+                MeanFunction::table(column(1)),
+            ],
+            config.capacity,
+        );
+        let gp = OnlineGp::new(online, candidates)?;
+        let mut learner = Self { gp, table: prior };
+        learner.refresh()?;
+        Ok(learner)
+    }
+
+    fn refresh(&mut self) -> Result<(), LearnError> {
+        let (mx, my, var) = (self.gp.mean(0)?, self.gp.mean(1)?, self.gp.variance());
+        for (i, entry) in self.table.mean.iter_mut().enumerate() {
+            *entry = [mx[i], my[i]];
+        }
+        for (entry, &v) in self.table.variance.iter_mut().zip(var) {
+            *entry = [v, v];
+        }
+        Ok(())
+    }
+}
+
+impl Learner for RteLearner {
+    fn name(&self) -> &'static str {
+        "rte"
+    }
+
+    fn reset(&mut self) {
+        self.gp.reset();
+        self.refresh()
+            .expect("the GP was built with two outputs, so both means exist");
+    }
+
+    fn observe(&mut self, gait: usize, displacement: [f64; 2]) -> Result<(), LearnError> {
+        check_observation(gait, displacement, self.table.len())?;
+        if self.gp.len() == self.gp.capacity() {
+            return Err(LearnError::Full(self.gp.capacity()));
+        }
+        self.gp.observe(gait, &displacement)?;
+        self.refresh()
+    }
+
+    fn predictions(&self) -> &PredictionTable {
+        &self.table
+    }
+
+    fn observations(&self) -> usize {
+        self.gp.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dynamics::{ArcParams, Gait, Grid};
+
+    /// A repertoire of gaits on a line of simulated outcomes.
+    fn line_repertoire(n: u16) -> Repertoire {
+        let grid = Grid::default();
+        let gaits = (0..n)
+            .map(|i| {
+                let displacement = [-4.0 + 0.3 * f64::from(i), 0.5];
+                Gait {
+                    genes: [0.5; 24],
+                    cell: grid.cell_of(displacement).unwrap(),
+                    fitness: 1.0,
+                    displacement,
+                    yaw_change: 0.0,
+                    arc: ArcParams {
+                        v: 0.5,
+                        omega: 0.01,
+                        phi: 0.0,
+                    },
+                    arc_fit_loss: 0.0,
+                    lifespan_steps: 400,
+                    electrical_cost: 1.0,
+                }
+            })
+            .collect();
+        Repertoire::new(grid, gaits).unwrap()
+    }
+
+    #[test]
+    fn an_observed_gait_moves_toward_its_outcome_and_its_neighbours_follow() {
+        let repertoire = line_repertoire(20);
+        let mut rte = RteLearner::new(&repertoire, RteConfig::default()).unwrap();
+        let prior = rte.predictions().clone();
+        let observed = [prior.mean[10][0] * 0.5, prior.mean[10][1] - 1.0];
+        rte.observe(10, observed).unwrap();
+        let after = rte.predictions();
+        let err = |p: [f64; 2]| (p[0] - observed[0]).hypot(p[1] - observed[1]);
+        assert!(err(after.mean[10]) < 0.2 * err(prior.mean[10]));
+        assert!(after.variance[10][0] < 0.1 * prior.variance[10][0]);
+        // A neighbour in simulated outcome shifts the same way, a far gait barely.
+        let shift = |i: usize| after.mean[i][1] - prior.mean[i][1];
+        assert!(shift(11) < -0.5 && shift(11) > -1.0);
+        assert!(shift(0).abs() < 0.05);
+        assert_eq!(rte.observations(), 1);
+        rte.reset();
+        assert_eq!(rte.predictions(), &prior);
+        assert_eq!(prior.variance[3], [RTE_SIGNAL_VARIANCE; 2]);
+    }
+
+    #[test]
+    fn bad_observations_are_refused_and_change_nothing() {
+        let repertoire = line_repertoire(5);
+        let mut rte = RteLearner::new(&repertoire, RteConfig::default()).unwrap();
+        let before = rte.predictions().clone();
+        assert!(matches!(
+            rte.observe(5, [0.0, 0.0]),
+            Err(LearnError::UnknownGait { gait: 5, gaits: 5 })
+        ));
+        assert!(matches!(
+            rte.observe(1, [f64::NAN, 0.0]),
+            Err(LearnError::NotFinite(_))
+        ));
+        assert_eq!(rte.predictions(), &before);
+        let mut small = RteLearner::new(
+            &repertoire,
+            RteConfig {
+                capacity: 2,
+                ..RteConfig::default()
+            },
+        )
+        .unwrap();
+        small.observe(0, [0.0, 0.0]).unwrap();
+        small.observe(0, [0.1, 0.0]).unwrap();
+        assert!(matches!(
+            small.observe(0, [0.0, 0.0]),
+            Err(LearnError::Full(2))
+        ));
+    }
+
+    #[test]
+    fn no_learning_always_predicts_the_simulation() {
+        let repertoire = line_repertoire(5);
+        let mut none = crate::NoLearning::new(&repertoire);
+        let before = none.predictions().clone();
+        none.observe(2, [3.0, 3.0]).unwrap();
+        assert_eq!(none.predictions(), &before);
+        assert_eq!(before.mean[2], repertoire.gaits()[2].displacement);
+        assert!(none.observe(9, [0.0, 0.0]).is_err());
+    }
+}

@@ -1,0 +1,128 @@
+//! `colearn maze`: N episodes of each model from the same starts.
+
+use dynamics::Repertoire;
+use learner_proc::{Learner, NoLearning, RteConfig, RteLearner};
+use maze::Maze;
+use planner_proc::{Planner, PlannerConfig};
+use sim_proc::Environment;
+
+use crate::episode::{EpisodeError, run_episode};
+use crate::report::ModelResults;
+
+/// The online models a robot can use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Model {
+    /// RTE (Sec. III-A): GPs with the simulated outcomes as prior mean.
+    Rte,
+    /// No learning: always the simulated outcomes.
+    None,
+}
+
+impl Model {
+    /// The name used in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Rte => "rte",
+            Model::None => "none",
+        }
+    }
+
+    /// A fresh learner of this kind over `repertoire`, sized for `max_steps`.
+    pub fn learner(
+        self,
+        repertoire: &Repertoire,
+        max_steps: usize,
+    ) -> Result<Box<dyn Learner + Send>, learner_proc::LearnError> {
+        Ok(match self {
+            Model::Rte => Box::new(RteLearner::new(
+                repertoire,
+                RteConfig {
+                    capacity: max_steps,
+                    ..RteConfig::default()
+                },
+            )?),
+            Model::None => Box::new(NoLearning::new(repertoire)),
+        })
+    }
+}
+
+/// One maze experiment.
+#[derive(Clone, Debug)]
+pub struct MazeExperiment {
+    /// The environment the robot is in.
+    pub environment: Environment,
+    /// Models to compare, each over the same starts.
+    pub models: Vec<Model>,
+    /// Episodes (random starts) per model.
+    pub starts: usize,
+    /// Step budget per episode.
+    pub max_steps: usize,
+    /// Seed of the starts and of the simulator's perturbation.
+    pub seed: u64,
+    /// Threads running episodes side by side (the results do not depend on it).
+    pub threads: usize,
+}
+
+/// Runs the experiment; `progress` is called after every finished episode.
+pub fn run(
+    experiment: &MazeExperiment,
+    repertoire: &Repertoire,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<ModelResults>, EpisodeError> {
+    let maze = Maze::paper();
+    let planner = Planner::new(maze.clone(), PlannerConfig::default())?;
+    let starts: Vec<_> = maze
+        .start_sampler(experiment.seed)
+        .take(experiment.starts)
+        .collect();
+    experiment
+        .models
+        .iter()
+        .map(|&model| {
+            let next = std::sync::atomic::AtomicUsize::new(0);
+            let threads = experiment.threads.clamp(1, starts.len().max(1));
+            let mut episodes = std::thread::scope(|s| {
+                let workers: Vec<_> = (0..threads)
+                    .map(|_| {
+                        s.spawn(|| -> Result<Vec<_>, EpisodeError> {
+                            let mut learner = model.learner(repertoire, experiment.max_steps)?;
+                            let mut mine = Vec::new();
+                            loop {
+                                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                                let Some(&start) = starts.get(i) else {
+                                    return Ok(mine);
+                                };
+                                let seed = experiment.seed.wrapping_add(1 + i as u64) << 20;
+                                mine.push((
+                                    i,
+                                    run_episode(
+                                        repertoire,
+                                        &planner,
+                                        learner.as_mut(),
+                                        &experiment.environment,
+                                        start,
+                                        experiment.max_steps,
+                                        seed,
+                                    )?,
+                                ));
+                                progress();
+                            }
+                        })
+                    })
+                    .collect();
+                workers
+                    .into_iter()
+                    .map(|w| w.join().expect("episode thread panicked"))
+                    .collect::<Result<Vec<_>, _>>()
+            })?
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>();
+            episodes.sort_by_key(|(i, _)| *i);
+            Ok(ModelResults {
+                model: model.name().to_string(),
+                episodes: episodes.into_iter().map(|(_, e)| e).collect(),
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,223 @@
+//! The maze figures: trajectories in the maze (like Fig. 19) and effective
+//! distance against steps (like Fig. 18).
+
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use maze::Maze;
+use plotters::prelude::*;
+
+use crate::report::ModelResults;
+
+/// Draws the maze and, for every model, its episode from the first start:
+/// executed paths solid, collisions dashed in the model's colour with a red end.
+pub fn plot_trajectories(maze: &Maze, results: &[ModelResults], out: &Path) -> Result<()> {
+    figure::init();
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in maze.boundary() {
+        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+    }
+    let pad = 1.0;
+    let (w, h) = (hi[0] - lo[0] + 2.0 * pad, hi[1] - lo[1] + 2.0 * pad);
+    let px = 1200u32;
+    let py = ((f64::from(px) - 80.0) * h / w) as u32 + 110;
+    let root = BitMapBackend::new(out, (px, py)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Maze runs from the first start", (figure::FONT, 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(lo[0] - pad..hi[0] + pad, lo[1] - pad..hi[1] + pad)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .label_style((figure::FONT, 14))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for wall in maze.walls() {
+        chart
+            .draw_series(LineSeries::new(
+                [(wall.a.x, wall.a.y), (wall.b.x, wall.b.y)],
+                BLACK.stroke_width(3),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    let exit = maze.exit();
+    chart
+        .draw_series(LineSeries::new(
+            [(exit.a.x, exit.a.y), (exit.b.x, exit.b.y)],
+            GREEN.stroke_width(3),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .draw_series(LineSeries::new(
+            maze.path().points().iter().map(|p| (p.x, p.y)),
+            BLACK.mix(0.25).stroke_width(1),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
+
+    for (m, r) in results.iter().enumerate() {
+        let Some(episode) = r.episodes.first() else {
+            continue;
+        };
+        let colour = figure::series_color(m);
+        let mut at = episode.start.position();
+        for step in &episode.steps {
+            let points = std::iter::once((at.x, at.y)).chain(step.path.iter().map(|p| (p.x, p.y)));
+            if step.collided {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        points,
+                        4,
+                        4,
+                        colour.mix(0.6).stroke_width(2),
+                    ))
+                    .map_err(|e| anyhow!("{e}"))?;
+                if let Some(end) = step.path.last() {
+                    chart
+                        .draw_series(std::iter::once(Cross::new(
+                            (end.x, end.y),
+                            5,
+                            RED.stroke_width(2),
+                        )))
+                        .map_err(|e| anyhow!("{e}"))?;
+                }
+            } else {
+                chart
+                    .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+                    .map_err(|e| anyhow!("{e}"))?;
+                at = step.pose.position();
+                chart
+                    .draw_series(std::iter::once(Circle::new(
+                        (at.x, at.y),
+                        3,
+                        colour.filled(),
+                    )))
+                    .map_err(|e| anyhow!("{e}"))?;
+            }
+        }
+        let label = format!(
+            "{}: {} steps, {} collisions{}",
+            r.model,
+            episode.steps_used(),
+            episode.collisions(),
+            if episode.steps_to_exit.is_some() {
+                ""
+            } else {
+                " (no exit)"
+            }
+        );
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (episode.start.x, episode.start.y),
+                5,
+                colour.filled(),
+            )))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .label_font((figure::FONT, 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::Coordinate(
+            (f64::from(px) * 0.22) as i32,
+            (f64::from(py) * 0.32) as i32,
+        ))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Effective distance against steps for every episode (thin) and the mean
+/// over episodes at each step (thick), one colour per model.
+pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Result<()> {
+    figure::init();
+    let max_steps = results
+        .iter()
+        .flat_map(|r| r.episodes.iter().map(|e| e.steps_used()))
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let exit = maze.exit_distance();
+    let root = BitMapBackend::new(out, (1000, 650)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Progress through the maze", (figure::FONT, 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..max_steps as f64, 0.0..exit * 1.05)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("steps (a collision costs two)")
+        .y_desc("effective distance")
+        .label_style((figure::FONT, 15))
+        .max_light_lines(1)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, exit), (max_steps as f64, exit)],
+            GREEN.stroke_width(2),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
+    for (m, r) in results.iter().enumerate() {
+        let colour = figure::series_color(m);
+        // Each episode as a step curve: distance after each used step.
+        let curves: Vec<Vec<f64>> = r
+            .episodes
+            .iter()
+            .map(|e| {
+                let mut curve = vec![maze.effective_distance(e.start.position())];
+                for s in &e.steps {
+                    while curve.len() <= s.steps_used {
+                        curve.push(s.effective_distance);
+                    }
+                }
+                curve
+            })
+            .collect();
+        for c in &curves {
+            chart
+                .draw_series(LineSeries::new(
+                    c.iter().enumerate().map(|(i, &d)| (i as f64, d)),
+                    colour.mix(0.25).stroke_width(1),
+                ))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+        // Mean: an episode that ended holds its last value.
+        let mean: Vec<(f64, f64)> = (0..=max_steps)
+            .map(|i| {
+                let sum: f64 = curves.iter().map(|c| c[i.min(c.len() - 1)]).sum();
+                (i as f64, sum / curves.len().max(1) as f64)
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(mean, colour.stroke_width(3)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("{} (mean of {})", r.model, curves.len()))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .label_font((figure::FONT, 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}

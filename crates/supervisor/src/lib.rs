@@ -1,0 +1,14 @@
+//! The `colearn` supervisor: the user's entry point. It runs the experiments
+//! of the paper and (to come) spawns, watches, restarts and swaps the
+//! processes of the live pipeline.
+//!
+//! For the in-process maze experiment (`colearn maze`) it links the process
+//! crates' libraries directly: each process crate is a library with a thin
+//! `main`, so the same logic runs here without IPC. It must not reimplement
+//! any of that logic: planning is `planner-proc`'s, learning `learner-proc`'s,
+//! physics `sim-proc`'s.
+
+pub mod episode;
+pub mod experiment;
+pub mod figures;
+pub mod report;

@@ -1,0 +1,130 @@
+//! `colearn`: run colearn's experiments.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use dynamics::Repertoire;
+use indicatif::{ProgressBar, ProgressStyle};
+use sim_proc::{Damage, Environment};
+use supervisor::episode::DEFAULT_MAX_STEPS;
+use supervisor::experiment::{self, MazeExperiment, Model};
+use supervisor::{figures, report};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "colearn",
+    version,
+    about = "Collaborative online adaptation of legged robots: experiments and pipeline"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
+    Maze {
+        /// The repertoire (from `sim-proc map-elites`).
+        #[arg(long)]
+        repertoire: PathBuf,
+        /// Damage: intact or leg1..leg4.
+        #[arg(long, default_value = "intact")]
+        env: Damage,
+        /// Ground friction.
+        #[arg(long, default_value_t = 1.0)]
+        friction: f64,
+        /// Torque scale (payload).
+        #[arg(long, default_value_t = 1.0)]
+        torque: f64,
+        /// Models to compare, comma-separated (each over the same starts).
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "rte")]
+        model: Vec<Model>,
+        /// Random starts (episodes) per model.
+        #[arg(long, default_value_t = 10)]
+        starts: usize,
+        /// Step budget per episode.
+        #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
+        max_steps: usize,
+        /// Seed of the starts and of the simulator's perturbation.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Directory for the CSV files and figures.
+        #[arg(long, default_value = "out/maze")]
+        out: PathBuf,
+        /// Threads running episodes (default: all cores); results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Maze {
+            repertoire,
+            env,
+            friction,
+            torque,
+            model,
+            starts,
+            max_steps,
+            seed,
+            out,
+            threads,
+        } => {
+            let rep = Repertoire::load(&repertoire)?;
+            let environment = Environment::default()
+                .with_damage(env)
+                .with_friction(friction)
+                .with_torque_scale(torque);
+            environment.validate()?;
+            anyhow::ensure!(starts > 0, "--starts must be at least 1");
+            let experiment = MazeExperiment {
+                environment,
+                models: model,
+                starts,
+                max_steps,
+                seed,
+                threads: threads
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+            };
+            eprintln!(
+                "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",
+                rep.len(),
+                experiment.models.len()
+            );
+            let bar = ProgressBar::new((starts * experiment.models.len()) as u64);
+            bar.set_style(
+                ProgressStyle::with_template("{elapsed_precise} [{bar:30}] episodes {pos}/{len}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            let results = experiment::run(&experiment, &rep, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            println!("{}", report::table(&results));
+
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let episodes_csv = out.join("episodes.csv");
+            report::write_episodes_csv(&results, BufWriter::new(File::create(&episodes_csv)?))
+                .with_context(|| format!("writing {}", episodes_csv.display()))?;
+            let summary_csv = out.join("summary.csv");
+            report::write_summary_csv(&results, BufWriter::new(File::create(&summary_csv)?))
+                .with_context(|| format!("writing {}", summary_csv.display()))?;
+            let steps_csv = out.join("steps.csv");
+            report::write_steps_csv(&results, BufWriter::new(File::create(&steps_csv)?))
+                .with_context(|| format!("writing {}", steps_csv.display()))?;
+            let maze = maze::Maze::paper();
+            let trajectories = out.join("trajectories.png");
+            figures::plot_trajectories(&maze, &results, &trajectories)?;
+            let progress = out.join("progress.png");
+            figures::plot_progress(&maze, &results, &progress)?;
+            for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
+                println!("wrote {}", f.display());
+            }
+        }
+    }
+    Ok(())
+}
