@@ -59,6 +59,29 @@ impl PredictionTable {
     }
 }
 
+/// One interaction: a gait executed and what it did (robot frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interaction {
+    /// The gait executed.
+    pub gait: usize,
+    /// Its displacement (dx, dy).
+    pub displacement: [f64; 2],
+    /// The turn of its path over the execution, radians (omega x duration of
+    /// the arc fit), for [`PredictionTable::turn`].
+    pub turn: f64,
+}
+
+impl Interaction {
+    /// An interaction whose path turn is unknown (taken as straight).
+    pub fn displacement_only(gait: usize, displacement: [f64; 2]) -> Self {
+        Self {
+            gait,
+            displacement,
+            turn: 0.0,
+        }
+    }
+}
+
 /// What a learner refuses.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnError {
@@ -70,9 +93,9 @@ pub enum LearnError {
         /// Gaits in the repertoire.
         gaits: usize,
     },
-    /// The observed displacement is not finite.
-    #[error("observed displacement {0:?} is not finite")]
-    NotFinite([f64; 2]),
+    /// The observed displacement or turn is not finite.
+    #[error("observed displacement {0:?} or turn {1} is not finite")]
+    NotFinite([f64; 2], f64),
     /// The episode is longer than the learner was sized for.
     #[error("episode longer than the learner's capacity of {0} interactions")]
     Full(usize),
@@ -90,8 +113,8 @@ pub trait Learner {
     fn name(&self) -> &'static str;
     /// Forgets the episode: back to the prior.
     fn reset(&mut self);
-    /// Learns that `gait` moved the robot by `displacement` (robot frame).
-    fn observe(&mut self, gait: usize, displacement: [f64; 2]) -> Result<(), LearnError>;
+    /// Learns what one executed gait did.
+    fn observe(&mut self, interaction: &Interaction) -> Result<(), LearnError>;
     /// The current predictions for every gait.
     fn predictions(&self) -> &PredictionTable;
     /// Interactions learned since the last reset.
@@ -124,8 +147,8 @@ impl Learner for NoLearning {
         self.observations = 0;
     }
 
-    fn observe(&mut self, gait: usize, displacement: [f64; 2]) -> Result<(), LearnError> {
-        check_observation(gait, displacement, self.table.len())?;
+    fn observe(&mut self, interaction: &Interaction) -> Result<(), LearnError> {
+        check_observation(interaction, self.table.len())?;
         self.observations += 1;
         Ok(())
     }
@@ -139,16 +162,15 @@ impl Learner for NoLearning {
     }
 }
 
-pub(crate) fn check_observation(
-    gait: usize,
-    displacement: [f64; 2],
-    gaits: usize,
-) -> Result<(), LearnError> {
-    if gait >= gaits {
-        return Err(LearnError::UnknownGait { gait, gaits });
+pub(crate) fn check_observation(i: &Interaction, gaits: usize) -> Result<(), LearnError> {
+    if i.gait >= gaits {
+        return Err(LearnError::UnknownGait {
+            gait: i.gait,
+            gaits,
+        });
     }
-    if !displacement.iter().all(|v| v.is_finite()) {
-        return Err(LearnError::NotFinite(displacement));
+    if !(i.displacement.iter().all(|v| v.is_finite()) && i.turn.is_finite()) {
+        return Err(LearnError::NotFinite(i.displacement, i.turn));
     }
     Ok(())
 }

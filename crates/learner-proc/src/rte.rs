@@ -3,7 +3,7 @@
 use dynamics::Repertoire;
 use gp::{Kernel, KernelKind, MeanFunction, NoiseModel, OnlineConfig, OnlineGp, Points};
 
-use crate::{LearnError, Learner, PredictionTable, check_observation};
+use crate::{Interaction, LearnError, Learner, PredictionTable, check_observation};
 
 /// Sec. V-E: "we used Matern 1/2 with prior variance set to 4".
 pub const RTE_SIGNAL_VARIANCE: f64 = 4.0;
@@ -46,10 +46,15 @@ impl Default for RteConfig {
 
 /// RTE: two GPs (dx, dy) sharing one Matern 1/2 kernel over the gaits'
 /// simulated displacements, prior mean the simulated outcome of each gait.
+///
+/// The path turn of the table is not part of RTE's model: an executed gait's
+/// turn becomes the one last observed (so a planner does not repeat a gait
+/// whose real path it has seen hit a wall), the others keep the simulated turn.
 #[derive(Debug)]
 pub struct RteLearner {
     gp: OnlineGp,
     table: PredictionTable,
+    simulated_turn: Vec<f64>,
 }
 
 impl RteLearner {
@@ -77,7 +82,11 @@ impl RteLearner {
             config.capacity,
         );
         let gp = OnlineGp::new(online, candidates)?;
-        let mut learner = Self { gp, table: prior };
+        let mut learner = Self {
+            gp,
+            simulated_turn: prior.turn.clone(),
+            table: prior,
+        };
         learner.refresh()?;
         Ok(learner)
     }
@@ -101,16 +110,19 @@ impl Learner for RteLearner {
 
     fn reset(&mut self) {
         self.gp.reset();
+        self.table.turn.clone_from(&self.simulated_turn);
         self.refresh()
             .expect("the GP was built with two outputs, so both means exist");
     }
 
-    fn observe(&mut self, gait: usize, displacement: [f64; 2]) -> Result<(), LearnError> {
-        check_observation(gait, displacement, self.table.len())?;
+    fn observe(&mut self, interaction: &Interaction) -> Result<(), LearnError> {
+        check_observation(interaction, self.table.len())?;
         if self.gp.len() == self.gp.capacity() {
             return Err(LearnError::Full(self.gp.capacity()));
         }
-        self.gp.observe(gait, &displacement)?;
+        self.gp
+            .observe(interaction.gait, &interaction.displacement)?;
+        self.table.turn[interaction.gait] = interaction.turn;
         self.refresh()
     }
 
@@ -160,7 +172,12 @@ mod tests {
         let mut rte = RteLearner::new(&repertoire, RteConfig::default()).unwrap();
         let prior = rte.predictions().clone();
         let observed = [prior.mean[10][0] * 0.5, prior.mean[10][1] - 1.0];
-        rte.observe(10, observed).unwrap();
+        rte.observe(&Interaction {
+            gait: 10,
+            displacement: observed,
+            turn: 0.7,
+        })
+        .unwrap();
         let after = rte.predictions();
         let err = |p: [f64; 2]| (p[0] - observed[0]).hypot(p[1] - observed[1]);
         assert!(err(after.mean[10]) < 0.2 * err(prior.mean[10]));
@@ -170,6 +187,8 @@ mod tests {
         assert!(shift(11) < -0.5 && shift(11) > -1.0);
         assert!(shift(0).abs() < 0.05);
         assert_eq!(rte.observations(), 1);
+        assert_eq!(after.turn[10], 0.7);
+        assert_eq!(after.turn[11], prior.turn[11]);
         rte.reset();
         assert_eq!(rte.predictions(), &prior);
         assert_eq!(prior.variance[3], [RTE_SIGNAL_VARIANCE; 2]);
@@ -181,13 +200,18 @@ mod tests {
         let mut rte = RteLearner::new(&repertoire, RteConfig::default()).unwrap();
         let before = rte.predictions().clone();
         assert!(matches!(
-            rte.observe(5, [0.0, 0.0]),
+            rte.observe(&Interaction::displacement_only(5, [0.0, 0.0])),
             Err(LearnError::UnknownGait { gait: 5, gaits: 5 })
         ));
         assert!(matches!(
-            rte.observe(1, [f64::NAN, 0.0]),
-            Err(LearnError::NotFinite(_))
+            rte.observe(&Interaction::displacement_only(1, [f64::NAN, 0.0])),
+            Err(LearnError::NotFinite(..))
         ));
+        let nan_turn = Interaction {
+            turn: f64::NAN,
+            ..Interaction::displacement_only(1, [0.0, 0.0])
+        };
+        assert!(rte.observe(&nan_turn).is_err());
         assert_eq!(rte.predictions(), &before);
         let mut small = RteLearner::new(
             &repertoire,
@@ -197,10 +221,14 @@ mod tests {
             },
         )
         .unwrap();
-        small.observe(0, [0.0, 0.0]).unwrap();
-        small.observe(0, [0.1, 0.0]).unwrap();
+        small
+            .observe(&Interaction::displacement_only(0, [0.0, 0.0]))
+            .unwrap();
+        small
+            .observe(&Interaction::displacement_only(0, [0.1, 0.0]))
+            .unwrap();
         assert!(matches!(
-            small.observe(0, [0.0, 0.0]),
+            small.observe(&Interaction::displacement_only(0, [0.0, 0.0])),
             Err(LearnError::Full(2))
         ));
     }
@@ -210,9 +238,13 @@ mod tests {
         let repertoire = line_repertoire(5);
         let mut none = crate::NoLearning::new(&repertoire);
         let before = none.predictions().clone();
-        none.observe(2, [3.0, 3.0]).unwrap();
+        none.observe(&Interaction::displacement_only(2, [3.0, 3.0]))
+            .unwrap();
         assert_eq!(none.predictions(), &before);
         assert_eq!(before.mean[2], repertoire.gaits()[2].displacement);
-        assert!(none.observe(9, [0.0, 0.0]).is_err());
+        assert!(
+            none.observe(&Interaction::displacement_only(9, [0.0, 0.0]))
+                .is_err()
+        );
     }
 }

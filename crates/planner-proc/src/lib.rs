@@ -50,6 +50,6 @@ pub use maze::{Maze, Point, Pose};
 pub use outcome::{Observation, Outcome};
 pub use penalty::{PENALTY_KNEE, PENALTY_OFFSET, PENALTY_SCALE, Penalty};
 pub use planner::{
-    COLLISION_WEIGHT, Choice, Evaluation, MAX_PREDICTION_NORM, PlanError, Planner, PlannerConfig,
-    ROBOT_RADIUS,
+    COLLISION_WEIGHT, Choice, Evaluation, Hints, MAX_PREDICTION_NORM, PlanError, Planner,
+    PlannerConfig, ROBOT_RADIUS,
 };

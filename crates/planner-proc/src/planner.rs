@@ -104,6 +104,15 @@ pub struct Choice {
     pub first_skipped: Option<usize>,
 }
 
+/// What a planner may know beyond the predicted displacements.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Hints<'a> {
+    /// Predicted turn of each gait's path (radians), or `None` for straight moves.
+    pub turns: Option<&'a [f64]>,
+    /// Gaits seen to collide from the current pose.
+    pub known_collisions: &'a [usize],
+}
+
 /// The gait chooser of Sec. V-E, a dynamic-window-like planner. It reads only a
 /// prediction table (displacement of each gait in the robot frame) and the
 /// robot pose.
@@ -192,7 +201,14 @@ impl Planner {
     /// that cannot score strictly above it is `Pruned` before the expensive
     /// parts: the penalty and the collision term are never negative, so
     /// `G <= heading` and `G <= heading - penalty`. Pass `-inf` to evaluate fully.
-    fn evaluate_in(&self, f: &Frame, d: [f64; 2], turn: f64, bar: f64) -> Eval {
+    fn evaluate_in(
+        &self,
+        f: &Frame,
+        d: [f64; 2],
+        turn: f64,
+        known_collision: bool,
+        bar: f64,
+    ) -> Eval {
         let local = Point::from(d);
         let len_sq = local.norm_sq(); // NaN or infinite if a component is
         if len_sq.is_nan() || len_sq > MAX_PREDICTION_NORM * MAX_PREDICTION_NORM {
@@ -209,7 +225,7 @@ impl Planner {
             return Eval::Pruned;
         }
         let r = self.config.robot_radius;
-        let collides = if clearance <= 0.0 || clearance < r {
+        let collides = if known_collision || clearance <= 0.0 || clearance < r {
             true
         } else if len_sq < f.free_reach_sq {
             // Every point of the move is within |d| of s, so at least
@@ -254,7 +270,7 @@ impl Planner {
     ) -> Result<Option<Evaluation>, PlanError> {
         let f = self.frame(pose)?;
         Ok(
-            match self.evaluate_in(&f, displacement, 0.0, f64::NEG_INFINITY) {
+            match self.evaluate_in(&f, displacement, 0.0, false, f64::NEG_INFINITY) {
                 Eval::Scored(e) => Some(e),
                 Eval::Unusable | Eval::Pruned => None,
             },
@@ -269,7 +285,7 @@ impl Planner {
     /// Allocation-free; the straight move `s -> ŝ'` stands in for the unknown
     /// trajectory in the collision term.
     pub fn choose(&self, pose: Pose, predictions: &[[f64; 2]]) -> Result<Choice, PlanError> {
-        self.choose_inner(pose, predictions, None)
+        self.choose_inner(pose, predictions, &Hints::default())
     }
 
     /// [`Planner::choose`] with each gait's predicted path an arc turning by
@@ -282,20 +298,42 @@ impl Planner {
         predictions: &[[f64; 2]],
         turns: &[f64],
     ) -> Result<Choice, PlanError> {
-        if turns.len() != predictions.len() {
+        self.choose_with(
+            pose,
+            predictions,
+            &Hints {
+                turns: Some(turns),
+                known_collisions: &[],
+            },
+        )
+    }
+
+    /// [`Planner::choose`] with what else is known about the moves: each
+    /// gait's predicted turn, and the gaits already seen to collide from this
+    /// very pose (the robot was returned here), whose collision term is then
+    /// 1 by observation rather than by prediction.
+    pub fn choose_with(
+        &self,
+        pose: Pose,
+        predictions: &[[f64; 2]],
+        hints: &Hints<'_>,
+    ) -> Result<Choice, PlanError> {
+        if let Some(turns) = hints.turns
+            && turns.len() != predictions.len()
+        {
             return Err(PlanError::TurnsLength {
                 turns: turns.len(),
                 predictions: predictions.len(),
             });
         }
-        self.choose_inner(pose, predictions, Some(turns))
+        self.choose_inner(pose, predictions, hints)
     }
 
     fn choose_inner(
         &self,
         pose: Pose,
         predictions: &[[f64; 2]],
-        turns: Option<&[f64]>,
+        hints: &Hints<'_>,
     ) -> Result<Choice, PlanError> {
         let f = self.frame(pose)?;
         if predictions.is_empty() {
@@ -306,8 +344,9 @@ impl Planner {
         let mut first_skipped = None;
         for (i, &d) in predictions.iter().enumerate() {
             let bar = best.map_or(f64::NEG_INFINITY, |(_, b)| b.score);
-            let turn = turns.map_or(0.0, |t| t[i]);
-            match self.evaluate_in(&f, d, turn, bar) {
+            let turn = hints.turns.map_or(0.0, |t| t[i]);
+            let known = hints.known_collisions.contains(&i);
+            match self.evaluate_in(&f, d, turn, known, bar) {
                 // Strictly above the bar: ties keep the lower index.
                 Eval::Scored(e) if e.score > bar => best = Some((i, e)),
                 Eval::Scored(_) | Eval::Pruned => {}

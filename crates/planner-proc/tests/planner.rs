@@ -387,3 +387,25 @@ fn an_arc_into_a_wall_is_refused_where_its_chord_is_clear() {
     assert_eq!(zero.gait, straight.gait);
     assert!(p.choose_along_arcs(pose, &table, &[0.0]).is_err());
 }
+
+#[test]
+fn a_gait_seen_to_collide_from_here_is_not_chosen_again() {
+    let p = planner();
+    let pose = Pose::new(5.0, 0.0, 0.0);
+    let table = [[4.0, 0.0], [3.0, 0.0]];
+    assert_eq!(p.choose(pose, &table).unwrap().gait, 0);
+    let hints = planner_proc::Hints {
+        turns: None,
+        known_collisions: &[0],
+    };
+    let choice = p.choose_with(pose, &table, &hints).unwrap();
+    assert_eq!(choice.gait, 1);
+    assert!(!choice.collides);
+    // If every gait is known to collide, the least bad is still named, flagged.
+    let all = planner_proc::Hints {
+        turns: None,
+        known_collisions: &[0, 1],
+    };
+    let choice = p.choose_with(pose, &table, &all).unwrap();
+    assert!(choice.collides);
+}

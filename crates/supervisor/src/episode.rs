@@ -2,9 +2,9 @@
 //! until the exit or the step budget.
 
 use dynamics::Repertoire;
-use learner_proc::Learner;
+use learner_proc::{Interaction, Learner};
 use maze::{Point, Pose};
-use planner_proc::{Observation, Outcome, Planner};
+use planner_proc::{Hints, Observation, Outcome, Planner};
 use sim_proc::{Environment, Genes, execute};
 
 /// Step budget of one episode by default. The paper's robots need 21 to 41
@@ -101,6 +101,9 @@ pub enum EpisodeError {
     /// The learner refused the observation.
     #[error("learning failed: {0}")]
     Learn(#[from] learner_proc::LearnError),
+    /// The executed trajectory could not be fitted with an arc.
+    #[error("arc fit failed: {0}")]
+    Arc(#[from] dynamics::ArcFitError),
     /// The planner chose a gait the repertoire does not have.
     #[error("the planner chose gait {0}, not in the repertoire")]
     UnknownGait(usize),
@@ -127,9 +130,19 @@ pub fn run_episode(
     };
     let mut steps_used = 0;
     let mut trajectory = Vec::new();
+    // Gaits seen to collide from the current pose: it stays the same until
+    // the robot moves, so trying them again would only collide again.
+    let mut collided_here: Vec<usize> = Vec::new();
     while steps_used < max_steps {
         let table = learner.predictions();
-        let choice = planner.choose_along_arcs(pose, &table.mean, &table.turn)?;
+        let choice = planner.choose_with(
+            pose,
+            &table.mean,
+            &Hints {
+                turns: Some(&table.turn),
+                known_collisions: &collided_here,
+            },
+        )?;
         let predicted = table.mean[choice.gait];
         let gait = repertoire
             .gait(choice.gait)
@@ -146,8 +159,19 @@ pub fn run_episode(
                 trajectory: &trajectory,
             },
         )?;
-        learner.observe(choice.gait, e.displacement)?;
+        let turn = dynamics::fit_arc(&e.trajectory)
+            .map(|fit| fit.params.omega * dynamics::EXECUTION_DURATION)?;
+        learner.observe(&Interaction {
+            gait: choice.gait,
+            displacement: e.displacement,
+            turn,
+        })?;
         let collided = outcome.collided();
+        if collided {
+            collided_here.push(choice.gait);
+        } else {
+            collided_here.clear();
+        }
         let collision_piece = match outcome {
             Outcome::Collided { piece, .. } => Some(piece),
             Outcome::Moved { .. } => None,
