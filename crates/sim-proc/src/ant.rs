@@ -236,3 +236,44 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
         motor_dofs,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_robot_touches_the_ground_and_never_itself() {
+        let mut world = PhysicsWorld::new();
+        let ant = build(&mut world, 1.0, ARMATURE);
+        let ground = world.colliders[ant.ground_collider].collision_groups();
+        let robot: Vec<InteractionGroups> = world
+            .colliders
+            .iter()
+            .filter(|(h, _)| *h != ant.ground_collider)
+            .map(|(_, c)| c.collision_groups())
+            .collect();
+        // Torso sphere + 4 aux capsules on the torso, 4 thighs, 4 shins.
+        assert_eq!(robot.len(), 13);
+        for a in &robot {
+            assert!(a.test(ground), "every robot geom touches the ground");
+            for b in &robot {
+                assert!(!a.test(*b), "robot geoms must not collide with each other");
+            }
+        }
+    }
+
+    #[test]
+    fn the_mass_is_ant_xml_s() {
+        let mut world = PhysicsWorld::new();
+        let ant = build(&mut world, 1.0, ARMATURE);
+        let mass: f32 = world
+            .bodies
+            .iter()
+            .filter(|(_, b)| b.is_dynamic())
+            .map(|(_, b)| b.mass())
+            .sum();
+        // Sphere 0.327 + 8 short capsules 0.039 + 4 shins 0.068 = 0.91 kg.
+        assert!((mass - 0.91).abs() < 0.01, "mass {mass}");
+        assert!(world.bodies[ant.torso].is_dynamic());
+    }
+}
