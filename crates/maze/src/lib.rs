@@ -86,6 +86,7 @@
 
 mod geometry;
 mod maze;
+mod motion;
 mod path;
 mod start;
 
@@ -94,5 +95,6 @@ pub use maze::{
     BACK_MARGIN, EXIT_EFFECTIVE_DISTANCE, FIRST_TUNNEL_WIDTH, FIRST_TURN_EFFECTIVE_DISTANCE, Maze,
     MazeError, MazeSpec, RETURN_ARM_LENGTH, START_AREA_HEIGHT, START_AREA_WIDTH, TUNNEL_WIDTH,
 };
+pub use motion::{MotionError, Observation, Outcome};
 pub use path::{Projection, SuggestedPath};
 pub use start::{Pose, Rect, START_HEADING_STD_DEG, StartSampler, sample_pose, standard_normal};
