@@ -9,6 +9,7 @@
 //!   (outcome minus baseline, Sec. V-C).
 //! - [`repertoire`]: gaits and the MAP-Elites repertoire (Sec. V-B);
 //!   [`summary`]: its summary and CSV export.
+//! - [`episode`]: the episodes robots upload to the archive (Sec. IV-D).
 //! - [`artifact`]: the versioned, checksummed file format of every artifact
 //!   the project writes.
 //!
@@ -20,6 +21,7 @@
 pub mod arc;
 pub mod arc_fit;
 pub mod artifact;
+pub mod episode;
 pub mod repertoire;
 pub mod representation;
 pub mod summary;
@@ -28,6 +30,7 @@ pub mod trajectory;
 pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
 pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind};
+pub use episode::{Episode, EpisodeError, EpisodeId, EpisodeInteraction, RepertoireId};
 pub use repertoire::{GENE_COUNT, Gait, Grid, Offer, Repertoire, RepertoireError};
 pub use representation::{ArcDistortion, DisplacementDistortion, Representation};
 pub use summary::{DirectionCoverage, RepertoireSummary};
