@@ -1,0 +1,35 @@
+//! Capacities of the live pipeline's services: how many ports, how deep the
+//! queues, how large the prediction table is expected to be.
+
+/// Publishers one service admits: the serving process, a swap's successor
+/// running beside it, and a restarted one before its dead predecessor is
+/// cleaned up.
+pub const MAX_PUBLISHERS: usize = 3;
+
+/// Subscribers one service admits: the consuming process, a swap's successor,
+/// the supervisor's monitor, and spares.
+pub const MAX_SUBSCRIBERS: usize = 6;
+
+/// Samples a subscriber's queue holds before the oldest is overwritten (safe
+/// overflow): one control step produces one message per service, so a few
+/// steps of slack.
+pub const SUBSCRIBER_BUFFER_SIZE: usize = 8;
+
+/// Samples a subscriber may hold at once.
+pub const SUBSCRIBER_MAX_BORROWED_SAMPLES: usize = 2;
+
+/// Samples a publisher may loan at once.
+pub const PUBLISHER_MAX_LOANED_SAMPLES: usize = 2;
+
+/// Samples a late joiner (a restarted or swapped-in process) receives on
+/// connecting: the latest, so it knows where the robot is.
+pub const HISTORY_SIZE: usize = 1;
+
+/// Gaits the prediction table's publisher sizes its samples for when it does
+/// not know the repertoire yet: MAP-Elites' 32 x 32 grid holds at most 1024.
+/// A publisher that knows the repertoire passes its size instead, and a
+/// larger table still fits (the publisher's memory grows by powers of two).
+pub const PREDICTION_TABLE_DEFAULT_GAITS: usize = 1024;
+
+/// Event ids a wake-up service distinguishes (one per topic is enough).
+pub const WAKE_EVENT_ID_MAX: usize = 16;

@@ -1,0 +1,246 @@
+//! The message types, exactly as they lie in shared memory.
+//!
+//! Each is `#[repr(C)]` with no implicit padding (reserved fields fill the
+//! gaps and are written as zero), so its bytes mean the same in every
+//! process, and its size and alignment are asserted at compile time.
+
+use crate::header::MessageHeader;
+use iceoryx2::prelude::ZeroCopySend;
+
+#[cfg(feature = "serde")]
+use serde::{Deserialize, Serialize};
+
+/// The robot's pose at the start of a control step (world frame), published
+/// by the simulator.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.RobotState.v1")]
+pub struct RobotState {
+    /// Robot, episode, step, time, sequence.
+    pub header: MessageHeader,
+    /// Position, metres.
+    pub x: f64,
+    /// Position, metres.
+    pub y: f64,
+    /// Heading, radians, anticlockwise from +x.
+    pub theta: f64,
+}
+
+const _: () = assert!(size_of::<RobotState>() == 56);
+const _: () = assert!(align_of::<RobotState>() == 8);
+
+/// One executed gait and what it did (robot frame at the gait's start),
+/// published by the simulator after each step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.Interaction.v1")]
+pub struct Interaction {
+    /// Robot, episode, step (the step this gait was executed in), time, sequence.
+    pub header: MessageHeader,
+    /// Forward displacement, metres.
+    pub dx: f64,
+    /// Leftward displacement, metres.
+    pub dy: f64,
+    /// Change of heading over the execution, radians.
+    pub yaw_change: f64,
+    /// Turn of the path over the execution (omega x duration of the arc fit),
+    /// radians, anticlockwise positive.
+    pub path_turn: f64,
+    /// Index of the gait executed, into the repertoire.
+    pub gait: u32,
+    /// 1 if the robot hit a wall during the execution, else 0 (see
+    /// [`Interaction::collided`]).
+    pub collided: u8,
+    /// Zero; fills the layout to a multiple of 8 bytes.
+    pub reserved: [u8; 3],
+}
+
+const _: () = assert!(size_of::<Interaction>() == 72);
+const _: () = assert!(align_of::<Interaction>() == 8);
+
+impl Interaction {
+    /// Whether the robot collided; `None` if the flag is neither 0 nor 1.
+    pub fn collided(&self) -> Option<bool> {
+        match self.collided {
+            0 => Some(false),
+            1 => Some(true),
+            _ => None,
+        }
+    }
+}
+
+/// The gait the simulator must execute next, published by the planner.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.Command.v1")]
+pub struct Command {
+    /// Robot, episode, step (the step the gait is for), time, sequence.
+    pub header: MessageHeader,
+    /// Index of the gait, into the repertoire.
+    pub gait: u32,
+    /// Zero.
+    pub reserved: u32,
+}
+
+const _: () = assert!(size_of::<Command>() == 40);
+const _: () = assert!(align_of::<Command>() == 8);
+
+/// What the learner predicts one gait does now (robot frame): one element of
+/// the prediction table's slice, indexed by gait.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.GaitPrediction.v1")]
+pub struct GaitPrediction {
+    /// Predicted forward displacement, metres.
+    pub mean_dx: f64,
+    /// Predicted leftward displacement, metres.
+    pub mean_dy: f64,
+    /// Predictive variance of dx, square metres.
+    pub var_dx: f64,
+    /// Predictive variance of dy, square metres.
+    pub var_dy: f64,
+    /// Predicted turn of the gait's path, radians.
+    pub turn: f64,
+}
+
+const _: () = assert!(size_of::<GaitPrediction>() == 40);
+const _: () = assert!(align_of::<GaitPrediction>() == 8);
+
+/// The user header of a prediction table sample; the payload is a
+/// `[GaitPrediction]` slice with one element per gait of the repertoire.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.PredictionTableHeader.v1")]
+pub struct PredictionTableHeader {
+    /// Robot, episode, step (the step the predictions are for: they include
+    /// every interaction before it), time, sequence.
+    pub header: MessageHeader,
+    /// Elements of the slice (the repertoire's size).
+    pub gait_count: u32,
+    /// Components of the mixture of GPs that weighed in (1 for RTE, 0 for no
+    /// learning).
+    pub mixture_weight_count: u32,
+}
+
+const _: () = assert!(size_of::<PredictionTableHeader>() == 40);
+const _: () = assert!(align_of::<PredictionTableHeader>() == 8);
+
+/// The role of a pipeline process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum ProcessRole {
+    /// sim-proc: the robot.
+    Simulator = 1,
+    /// learner-proc: prediction tables.
+    Learner = 2,
+    /// planner-proc: commands.
+    Planner = 3,
+    /// archive-proc: the episode store.
+    Archive = 4,
+    /// colearn: the supervisor.
+    Supervisor = 5,
+}
+
+impl ProcessRole {
+    /// Every role.
+    pub const ALL: [Self; 5] = [
+        Self::Simulator,
+        Self::Learner,
+        Self::Planner,
+        Self::Archive,
+        Self::Supervisor,
+    ];
+
+    /// The role with this wire value, if any.
+    pub fn from_wire(value: u32) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| *r as u32 == value)
+    }
+}
+
+/// Where a pipeline process is in its life.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum ProcessState {
+    /// Setting up its ports.
+    Starting = 1,
+    /// Rebuilding its state for the current episode (after a restart or as a
+    /// swap's successor); not yet publishing.
+    CatchingUp = 2,
+    /// Serving.
+    Running = 3,
+    /// Asked to stop; finishing the current step.
+    Stopping = 4,
+    /// Failed; about to exit.
+    Failed = 5,
+}
+
+impl ProcessState {
+    /// Every state.
+    pub const ALL: [Self; 5] = [
+        Self::Starting,
+        Self::CatchingUp,
+        Self::Running,
+        Self::Stopping,
+        Self::Failed,
+    ];
+
+    /// The state with this wire value, if any.
+    pub fn from_wire(value: u32) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| *s as u32 == value)
+    }
+}
+
+/// A process's heartbeat, published to the supervisor.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.Health.v1")]
+pub struct Health {
+    /// Robot, episode, step (current when sent), time, sequence.
+    pub header: MessageHeader,
+    /// The OS process id.
+    pub pid: u32,
+    /// A [`ProcessRole`] as `u32` (see [`Health::role`]).
+    pub role: u32,
+    /// A [`ProcessState`] as `u32` (see [`Health::state`]).
+    pub state: u32,
+    /// The last step the process finished its work for.
+    pub last_step: u32,
+}
+
+const _: () = assert!(size_of::<Health>() == 48);
+const _: () = assert!(align_of::<Health>() == 8);
+
+impl Health {
+    /// A heartbeat for `role` in `state`.
+    pub fn new(
+        header: MessageHeader,
+        pid: u32,
+        role: ProcessRole,
+        state: ProcessState,
+        last_step: u32,
+    ) -> Self {
+        Self {
+            header,
+            pid,
+            role: role as u32,
+            state: state as u32,
+            last_step,
+        }
+    }
+
+    /// The sender's role; `None` if the wire value is unknown.
+    pub fn role(&self) -> Option<ProcessRole> {
+        ProcessRole::from_wire(self.role)
+    }
+
+    /// The sender's state; `None` if the wire value is unknown.
+    pub fn state(&self) -> Option<ProcessState> {
+        ProcessState::from_wire(self.state)
+    }
+}
