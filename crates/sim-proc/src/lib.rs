@@ -18,6 +18,7 @@ pub mod controller;
 pub mod environment;
 pub mod execute;
 pub mod simulation;
+pub mod world;
 
 pub use controller::{GENE_COUNT, Genes, PeriodicController};
 pub use environment::{Damage, Environment};

@@ -4,15 +4,15 @@
 use dynamics::Repertoire;
 use learner_proc::{Interaction, Learner};
 use maze::{Point, Pose};
-use planner_proc::{Hints, Observation, Outcome, Planner};
-use sim_proc::{Environment, Genes, execute};
+use planner_proc::{Hints, Outcome, Planner};
+use sim_proc::Environment;
+use sim_proc::world::{MazeWorld, WorldError};
 
 /// Step budget of one episode by default. The paper's robots need 21 to 41
 /// steps on average (Table II); 100 leaves room for a poor model.
 pub const DEFAULT_MAX_STEPS: usize = 100;
 
-/// Steps a collision costs: the step itself and one to return (Sec. V-E).
-pub const COLLISION_STEPS: usize = 2;
+pub use sim_proc::world::COLLISION_STEPS;
 
 /// One executed gait of an episode.
 #[derive(Clone, Debug)]
@@ -95,18 +95,12 @@ pub enum EpisodeError {
     /// The planner found no usable prediction.
     #[error("planning failed: {0}")]
     Plan(#[from] planner_proc::PlanError),
-    /// The simulator refused the gait or diverged.
+    /// The world could not carry out the command.
     #[error("simulation failed: {0}")]
-    Sim(#[from] sim_proc::SimError),
+    World(#[from] WorldError),
     /// The learner refused the observation.
     #[error("learning failed: {0}")]
     Learn(#[from] learner_proc::LearnError),
-    /// The executed trajectory could not be fitted with an arc.
-    #[error("arc fit failed: {0}")]
-    Arc(#[from] dynamics::ArcFitError),
-    /// The planner chose a gait the repertoire does not have.
-    #[error("the planner chose gait {0}, not in the repertoire")]
-    UnknownGait(usize),
 }
 
 /// Runs one episode from `start`. `seed` drives the simulator's perturbation
@@ -121,22 +115,28 @@ pub fn run_episode(
     seed: u64,
 ) -> Result<EpisodeRecord, EpisodeError> {
     learner.reset();
-    let maze = planner.maze();
-    let mut pose = start;
+    let mut world = MazeWorld::new(
+        planner.maze().clone(),
+        planner.config().robot_radius,
+        *environment,
+        repertoire,
+        start,
+        max_steps,
+        seed,
+    )?;
     let mut record = EpisodeRecord {
         start,
         steps: Vec::new(),
         steps_to_exit: None,
     };
-    let mut steps_used = 0;
-    let mut trajectory = Vec::new();
     // Gaits seen to collide from the current pose: it stays the same until
     // the robot moves, so trying them again would only collide again.
     let mut collided_here: Vec<usize> = Vec::new();
-    while steps_used < max_steps {
+    while !world.is_finished() {
+        let from = world.pose();
         let table = learner.predictions();
         let choice = planner.choose_with(
-            pose,
+            from,
             &table.mean,
             &Hints {
                 turns: Some(&table.turn),
@@ -144,48 +144,23 @@ pub fn run_episode(
             },
         )?;
         let predicted = table.mean[choice.gait];
-        let gait = repertoire
-            .gait(choice.gait)
-            .ok_or(EpisodeError::UnknownGait(choice.gait))?;
-        let step_seed = seed ^ (steps_used as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        let e = execute(&Genes::new(gait.genes)?, environment, step_seed)?;
-        trajectory.clear();
-        trajectory.extend(e.trajectory.iter().map(|p| [p.x, p.y]));
-        let outcome = planner.observe(
-            pose,
-            &Observation {
-                displacement: e.displacement,
-                yaw_change: e.yaw_change,
-                trajectory: &trajectory,
-            },
-        )?;
-        let turn = dynamics::fit_arc(&e.trajectory)
-            .map(|fit| fit.params.omega * dynamics::EXECUTION_DURATION)?;
+        let step = world.step(choice.gait)?;
+        let e = &step.execution;
         learner.observe(&Interaction {
             gait: choice.gait,
             displacement: e.displacement,
-            turn,
+            turn: step.turn,
         })?;
-        let collided = outcome.collided();
+        let (collided, collision_piece) = match step.outcome {
+            Outcome::Collided { piece, .. } => (true, Some(piece)),
+            Outcome::Moved { .. } => (false, None),
+        };
         if collided {
             collided_here.push(choice.gait);
         } else {
             collided_here.clear();
         }
-        let collision_piece = match outcome {
-            Outcome::Collided { piece, .. } => Some(piece),
-            Outcome::Moved { .. } => None,
-        };
-        steps_used += if collided { COLLISION_STEPS } else { 1 };
-        let (sin, cos) = pose.theta.sin_cos();
-        let path = trajectory
-            .iter()
-            .map(|[x, y]| Point::new(pose.x + cos * x - sin * y, pose.y + sin * x + cos * y))
-            .collect();
-        let reached = outcome.reached_exit();
-        pose = match outcome {
-            Outcome::Moved { pose, .. } | Outcome::Collided { pose, .. } => pose,
-        };
+        let pose = step.outcome.pose();
         record.steps.push(StepRecord {
             gait: choice.gait,
             predicted,
@@ -193,13 +168,16 @@ pub fn run_episode(
             collided,
             collision_piece,
             pose,
-            steps_used,
-            effective_distance: maze.effective_distance(pose.position()),
-            path,
+            steps_used: step.steps_used,
+            effective_distance: planner.maze().effective_distance(pose.position()),
+            path: e
+                .trajectory
+                .iter()
+                .map(|p| from.to_world(Point::new(p.x, p.y)))
+                .collect(),
         });
-        if reached {
-            record.steps_to_exit = Some(steps_used);
-            break;
+        if step.outcome.reached_exit() {
+            record.steps_to_exit = Some(step.steps_used);
         }
     }
     Ok(record)

@@ -1,0 +1,171 @@
+//! The robot in the maze, as the world sees it: it executes the commanded
+//! gait in its environment, places the motion in the maze, sends the robot
+//! back on a collision (which costs a second step, Sec. V-E), and counts the
+//! steps. The in-process experiment and the live simulator process both run
+//! this, so they agree step for step.
+
+use dynamics::{Repertoire, fit_arc};
+use maze::{Maze, MotionError, Observation, Outcome, Pose};
+
+use crate::SimError;
+use crate::controller::Genes;
+use crate::environment::Environment;
+use crate::execute::{Execution, execute};
+
+/// Steps a collision costs: the step itself and one to return (Sec. V-E).
+pub const COLLISION_STEPS: usize = 2;
+
+/// What one commanded gait did.
+#[derive(Clone, Debug)]
+pub struct WorldStep {
+    /// The gait executed.
+    pub gait: usize,
+    /// The execution, in the robot frame at its start.
+    pub execution: Execution,
+    /// The turn of the executed path (omega of its arc fit x the duration).
+    pub turn: f64,
+    /// Where it left the robot (or that it collided and was sent back).
+    pub outcome: Outcome,
+    /// Steps used so far in the episode, collisions counting [`COLLISION_STEPS`].
+    pub steps_used: usize,
+}
+
+/// Why a command could not be carried out.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    /// The gait index is not in the repertoire.
+    #[error("unknown gait {gait}: the repertoire has {gaits}")]
+    UnknownGait {
+        /// The index commanded.
+        gait: usize,
+        /// Gaits in the repertoire.
+        gaits: usize,
+    },
+    /// The episode is over (exit reached or step budget spent).
+    #[error("the episode is over")]
+    Finished,
+    /// The simulation failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The executed trajectory could not be fitted with an arc.
+    #[error(transparent)]
+    Arc(#[from] dynamics::ArcFitError),
+    /// The motion could not be placed in the maze.
+    #[error(transparent)]
+    Motion(#[from] MotionError),
+}
+
+/// One robot's episode in the maze.
+#[derive(Clone, Debug)]
+pub struct MazeWorld {
+    maze: Maze,
+    robot_radius: f64,
+    environment: Environment,
+    genes: Vec<Genes>,
+    pose: Pose,
+    steps_used: usize,
+    max_steps: usize,
+    seed: u64,
+    reached_exit: bool,
+    trajectory: Vec<[f64; 2]>,
+}
+
+impl MazeWorld {
+    /// A robot at `start` in `maze`, with `repertoire`'s gaits, in
+    /// `environment`, for at most `max_steps` steps; `seed` drives the
+    /// perturbation (each step its own stream).
+    pub fn new(
+        maze: Maze,
+        robot_radius: f64,
+        environment: Environment,
+        repertoire: &Repertoire,
+        start: Pose,
+        max_steps: usize,
+        seed: u64,
+    ) -> Result<Self, WorldError> {
+        environment.validate()?;
+        let genes = repertoire
+            .gaits()
+            .iter()
+            .map(|g| Genes::new(g.genes))
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            maze,
+            robot_radius,
+            environment,
+            genes,
+            pose: start,
+            steps_used: 0,
+            max_steps,
+            seed,
+            reached_exit: false,
+            trajectory: Vec::new(),
+        })
+    }
+
+    /// The robot's pose now.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// Steps used so far.
+    pub fn steps_used(&self) -> usize {
+        self.steps_used
+    }
+
+    /// Whether the robot has reached the exit.
+    pub fn reached_exit(&self) -> bool {
+        self.reached_exit
+    }
+
+    /// Whether the episode is over: exit reached or step budget spent.
+    pub fn is_finished(&self) -> bool {
+        self.reached_exit || self.steps_used >= self.max_steps
+    }
+
+    /// The maze.
+    pub fn maze(&self) -> &Maze {
+        &self.maze
+    }
+
+    /// Executes `gait` from the current pose.
+    pub fn step(&mut self, gait: usize) -> Result<WorldStep, WorldError> {
+        if self.is_finished() {
+            return Err(WorldError::Finished);
+        }
+        let genes = self.genes.get(gait).ok_or(WorldError::UnknownGait {
+            gait,
+            gaits: self.genes.len(),
+        })?;
+        let step_seed =
+            self.seed ^ (self.steps_used as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let execution = execute(genes, &self.environment, step_seed)?;
+        let turn = fit_arc(&execution.trajectory)?.params.omega * dynamics::EXECUTION_DURATION;
+        self.trajectory.clear();
+        self.trajectory
+            .extend(execution.trajectory.iter().map(|p| [p.x, p.y]));
+        let outcome = self.maze.place_motion(
+            self.pose,
+            &Observation {
+                displacement: execution.displacement,
+                yaw_change: execution.yaw_change,
+                trajectory: &self.trajectory,
+            },
+            self.robot_radius,
+        )?;
+        self.steps_used += if outcome.collided() {
+            COLLISION_STEPS
+        } else {
+            1
+        };
+        self.reached_exit = outcome.reached_exit();
+        self.pose = outcome.pose();
+        Ok(WorldStep {
+            gait,
+            execution,
+            turn,
+            outcome,
+            steps_used: self.steps_used,
+        })
+    }
+}
