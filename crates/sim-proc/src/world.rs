@@ -5,7 +5,8 @@
 //! this, so they agree step for step.
 
 use dynamics::{Repertoire, fit_arc};
-use maze::{Maze, MotionError, Observation, Outcome, Pose};
+use maze::{Maze, MotionError, Observation, Outcome, Point, Pose};
+use serde::{Deserialize, Serialize};
 
 use crate::SimError;
 use crate::controller::Genes;
@@ -14,6 +15,81 @@ use crate::execute::{Execution, execute};
 
 /// Steps a collision costs: the step itself and one to return (Sec. V-E).
 pub const COLLISION_STEPS: usize = 2;
+
+/// One executed gait of an episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// The gait executed.
+    pub gait: usize,
+    /// The displacement the learner predicted for it (robot frame).
+    pub predicted: [f64; 2],
+    /// The displacement observed (robot frame).
+    pub observed: [f64; 2],
+    /// Whether the motion hit a wall (the robot then returned).
+    pub collided: bool,
+    /// For a collision, the first colliding piece of the executed path
+    /// (0 = at the start, `i` = the piece ending at trajectory sample `i`).
+    pub collision_piece: Option<usize>,
+    /// The pose after the step (the previous pose after a collision).
+    pub pose: Pose,
+    /// Steps used so far, collisions counting [`COLLISION_STEPS`].
+    pub steps_used: usize,
+    /// Effective distance of the pose after the step.
+    pub effective_distance: f64,
+    /// The executed trajectory in the maze frame, for figures.
+    pub path: Vec<Point>,
+}
+
+/// A whole episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Where the robot started.
+    pub start: Pose,
+    /// Every executed gait in order.
+    pub steps: Vec<StepRecord>,
+    /// Steps used when the exit was reached, if it was.
+    pub steps_to_exit: Option<usize>,
+}
+
+impl EpisodeRecord {
+    /// Steps used in all.
+    pub fn steps_used(&self) -> usize {
+        self.steps.last().map_or(0, |s| s.steps_used)
+    }
+
+    /// Collisions.
+    pub fn collisions(&self) -> usize {
+        self.steps.iter().filter(|s| s.collided).count()
+    }
+
+    /// Distance travelled: the length of every move that did not collide.
+    pub fn travelled(&self) -> f64 {
+        let mut at = self.start.position();
+        let mut total = 0.0;
+        for s in &self.steps {
+            let p = s.pose.position();
+            total += at.distance(p);
+            at = p;
+        }
+        total
+    }
+
+    /// Root-mean-square error of the predicted displacement of the executed
+    /// gaits (Table II's "model prediction error").
+    pub fn prediction_rmse(&self) -> f64 {
+        if self.steps.is_empty() {
+            return 0.0;
+        }
+        let sum: f64 = self
+            .steps
+            .iter()
+            .map(|s| {
+                (s.predicted[0] - s.observed[0]).powi(2) + (s.predicted[1] - s.observed[1]).powi(2)
+            })
+            .sum();
+        (sum / self.steps.len() as f64).sqrt()
+    }
+}
 
 /// What one commanded gait did.
 #[derive(Clone, Debug)]
@@ -68,6 +144,7 @@ pub struct MazeWorld {
     seed: u64,
     reached_exit: bool,
     trajectory: Vec<[f64; 2]>,
+    record: EpisodeRecord,
 }
 
 impl MazeWorld {
@@ -100,6 +177,11 @@ impl MazeWorld {
             seed,
             reached_exit: false,
             trajectory: Vec::new(),
+            record: EpisodeRecord {
+                start,
+                steps: Vec::new(),
+                steps_to_exit: None,
+            },
         })
     }
 
@@ -128,8 +210,20 @@ impl MazeWorld {
         &self.maze
     }
 
-    /// Executes `gait` from the current pose.
-    pub fn step(&mut self, gait: usize) -> Result<WorldStep, WorldError> {
+    /// The episode so far.
+    pub fn record(&self) -> &EpisodeRecord {
+        &self.record
+    }
+
+    /// The episode, when it is over (or abandoned).
+    pub fn into_record(self) -> EpisodeRecord {
+        self.record
+    }
+
+    /// Executes `gait` from the current pose; `predicted` is the displacement
+    /// the robot's model expected of it (kept in the record for the
+    /// prediction error).
+    pub fn step(&mut self, gait: usize, predicted: [f64; 2]) -> Result<WorldStep, WorldError> {
         if self.is_finished() {
             return Err(WorldError::Finished);
         }
@@ -158,8 +252,31 @@ impl MazeWorld {
         } else {
             1
         };
+        let from = self.pose;
         self.reached_exit = outcome.reached_exit();
         self.pose = outcome.pose();
+        let (collided, collision_piece) = match outcome {
+            Outcome::Collided { piece, .. } => (true, Some(piece)),
+            Outcome::Moved { .. } => (false, None),
+        };
+        self.record.steps.push(StepRecord {
+            gait,
+            predicted,
+            observed: execution.displacement,
+            collided,
+            collision_piece,
+            pose: self.pose,
+            steps_used: self.steps_used,
+            effective_distance: self.maze.effective_distance(self.pose.position()),
+            path: execution
+                .trajectory
+                .iter()
+                .map(|p| from.to_world(Point::new(p.x, p.y)))
+                .collect(),
+        });
+        if self.reached_exit {
+            self.record.steps_to_exit = Some(self.steps_used);
+        }
         Ok(WorldStep {
             gait,
             execution,

@@ -3,8 +3,8 @@
 
 use dynamics::Repertoire;
 use learner_proc::{Interaction, Learner};
-use maze::{Point, Pose};
-use planner_proc::{Hints, Outcome, Planner};
+use maze::Pose;
+use planner_proc::{Hints, Planner};
 use sim_proc::Environment;
 use sim_proc::world::{MazeWorld, WorldError};
 
@@ -12,82 +12,7 @@ use sim_proc::world::{MazeWorld, WorldError};
 /// steps on average (Table II); 100 leaves room for a poor model.
 pub const DEFAULT_MAX_STEPS: usize = 100;
 
-pub use sim_proc::world::COLLISION_STEPS;
-
-/// One executed gait of an episode.
-#[derive(Clone, Debug)]
-pub struct StepRecord {
-    /// The gait executed.
-    pub gait: usize,
-    /// The displacement the learner predicted for it (robot frame).
-    pub predicted: [f64; 2],
-    /// The displacement observed (robot frame).
-    pub observed: [f64; 2],
-    /// Whether the motion hit a wall (the robot then returned).
-    pub collided: bool,
-    /// For a collision, the first colliding piece of the executed path
-    /// (0 = at the start, `i` = the piece ending at trajectory sample `i`).
-    pub collision_piece: Option<usize>,
-    /// The pose after the step (the previous pose after a collision).
-    pub pose: Pose,
-    /// Steps used so far, collisions counting [`COLLISION_STEPS`].
-    pub steps_used: usize,
-    /// Effective distance of the pose after the step.
-    pub effective_distance: f64,
-    /// The executed trajectory in the maze frame, for figures.
-    pub path: Vec<Point>,
-}
-
-/// A whole episode.
-#[derive(Clone, Debug)]
-pub struct EpisodeRecord {
-    /// Where the robot started.
-    pub start: Pose,
-    /// Every executed gait in order.
-    pub steps: Vec<StepRecord>,
-    /// Steps used when the exit was reached, if it was.
-    pub steps_to_exit: Option<usize>,
-}
-
-impl EpisodeRecord {
-    /// Steps used in all.
-    pub fn steps_used(&self) -> usize {
-        self.steps.last().map_or(0, |s| s.steps_used)
-    }
-
-    /// Collisions.
-    pub fn collisions(&self) -> usize {
-        self.steps.iter().filter(|s| s.collided).count()
-    }
-
-    /// Distance travelled: the length of every move that did not collide.
-    pub fn travelled(&self) -> f64 {
-        let mut at = self.start.position();
-        let mut total = 0.0;
-        for s in &self.steps {
-            let p = s.pose.position();
-            total += at.distance(p);
-            at = p;
-        }
-        total
-    }
-
-    /// Root-mean-square error of the predicted displacement of the executed
-    /// gaits (Table II's "model prediction error").
-    pub fn prediction_rmse(&self) -> f64 {
-        if self.steps.is_empty() {
-            return 0.0;
-        }
-        let sum: f64 = self
-            .steps
-            .iter()
-            .map(|s| {
-                (s.predicted[0] - s.observed[0]).powi(2) + (s.predicted[1] - s.observed[1]).powi(2)
-            })
-            .sum();
-        (sum / self.steps.len() as f64).sqrt()
-    }
-}
+pub use sim_proc::world::{COLLISION_STEPS, EpisodeRecord, StepRecord};
 
 /// Why an episode stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -124,61 +49,30 @@ pub fn run_episode(
         max_steps,
         seed,
     )?;
-    let mut record = EpisodeRecord {
-        start,
-        steps: Vec::new(),
-        steps_to_exit: None,
-    };
     // Gaits seen to collide from the current pose: it stays the same until
     // the robot moves, so trying them again would only collide again.
     let mut collided_here: Vec<usize> = Vec::new();
     while !world.is_finished() {
-        let from = world.pose();
         let table = learner.predictions();
         let choice = planner.choose_with(
-            from,
+            world.pose(),
             &table.mean,
             &Hints {
                 turns: Some(&table.turn),
                 known_collisions: &collided_here,
             },
         )?;
-        let predicted = table.mean[choice.gait];
-        let step = world.step(choice.gait)?;
-        let e = &step.execution;
+        let step = world.step(choice.gait, table.mean[choice.gait])?;
         learner.observe(&Interaction {
             gait: choice.gait,
-            displacement: e.displacement,
+            displacement: step.execution.displacement,
             turn: step.turn,
         })?;
-        let (collided, collision_piece) = match step.outcome {
-            Outcome::Collided { piece, .. } => (true, Some(piece)),
-            Outcome::Moved { .. } => (false, None),
-        };
-        if collided {
+        if step.outcome.collided() {
             collided_here.push(choice.gait);
         } else {
             collided_here.clear();
         }
-        let pose = step.outcome.pose();
-        record.steps.push(StepRecord {
-            gait: choice.gait,
-            predicted,
-            observed: e.displacement,
-            collided,
-            collision_piece,
-            pose,
-            steps_used: step.steps_used,
-            effective_distance: planner.maze().effective_distance(pose.position()),
-            path: e
-                .trajectory
-                .iter()
-                .map(|p| from.to_world(Point::new(p.x, p.y)))
-                .collect(),
-        });
-        if step.outcome.reached_exit() {
-            record.steps_to_exit = Some(step.steps_used);
-        }
     }
-    Ok(record)
+    Ok(world.into_record())
 }
