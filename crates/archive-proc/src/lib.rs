@@ -1,0 +1,65 @@
+//! The archive of colearn (DESIGN.md sections 1, 4 and 6): the durable store
+//! of the episodes robots upload (Sec. IV-D of the paper), and later the
+//! clustering of those episodes.
+//!
+//! - [`store`]: [`Archive`], an SQLite file (WAL, durable commits) holding
+//!   [`dynamics::Episode`]s keyed by their [`dynamics::EpisodeId`]. Storing
+//!   is idempotent by id and committed before it returns, so the upload
+//!   handler can answer the robot right after [`Archive::store`]: the body of
+//!   the future request-response handler of `archive-proc serve` is exactly
+//!   that call.
+//! - [`schema`]: the tables, the `schema_version` table and the migrations.
+//! - [`export`]: the CSV export; [`inspect`]: integrity checks and counts.
+//! - [`error`]: [`ArchiveError`], every variant naming the file.
+//!
+//! The store knows nothing of Gaussian processes, of the simulator or of IPC:
+//! it takes and gives plain [`dynamics::Episode`]s. Wiring it to iceoryx2 is
+//! the binary's job; clustering will read [`Archive::episodes`].
+//!
+//! ```
+//! use archive_proc::{Archive, StoreOutcome};
+//! use dynamics::{ArcParams, Episode, EpisodeId, EpisodeInteraction, RepertoireId};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let path = std::env::temp_dir().join(format!("archive-doctest-{}.db", std::process::id()));
+//! # let _ = std::fs::remove_file(&path);
+//! let mut archive = Archive::open(&path)?;
+//! let episode = Episode {
+//!     id: EpisodeId::new(3, 0, 1),
+//!     robot: 3,
+//!     repertoire: RepertoireId(42),
+//!     recorded_at_ms: 1_700_000_000_000,
+//!     interactions: vec![EpisodeInteraction {
+//!         gait: 17,
+//!         displacement: [0.8, 0.1],
+//!         yaw_change: 0.05,
+//!         arc: ArcParams::new(0.2, 0.0125, 0.1),
+//!         collided: false,
+//!     }],
+//! };
+//! assert_eq!(archive.store(&episode)?, StoreOutcome::Stored);
+//! // A retried upload is answered without storing twice.
+//! assert_eq!(archive.store(&episode)?, StoreOutcome::AlreadyStored);
+//! assert_eq!(archive.get(episode.id)?, Some(episode));
+//! # drop(archive);
+//! # for suffix in ["", "-wal", "-shm"] {
+//! #     let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));
+//! # }
+//! # Ok(())
+//! # }
+//! ```
+
+pub mod error;
+pub mod export;
+pub mod inspect;
+mod rows;
+pub mod schema;
+pub mod store;
+
+pub use error::ArchiveError;
+pub use export::CSV_HEADER;
+pub use inspect::ArchiveStats;
+pub use schema::SCHEMA_VERSION;
+pub use store::{
+    Archive, ArchiveOptions, BUSY_TIMEOUT, Durability, RepertoireBinding, StoreOutcome,
+};
