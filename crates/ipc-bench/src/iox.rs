@@ -1,0 +1,349 @@
+//! The iceoryx2 side: publish-subscribe with loaned samples written in place,
+//! the receiver polling `receive()` or woken by an iceoryx2 event.
+
+use crate::cases::{CaseSpec, FixedMessage, MessageKind, Wake, bench_header, gait_prediction};
+use crate::control::{CaseOutcome, ControlChannel, ToReceiver, ToSender};
+use crate::pacing::Pacer;
+use anyhow::{Context, Result, bail};
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::Builder as PublishSubscribeBuilder;
+use ipc_types::{
+    Command, GaitPrediction, Health, Interaction, PredictionTableHeader, RobotState, ServiceNames,
+    capacity, monotonic_now_ns,
+};
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+/// The receiver gives up a case after this long without a message.
+pub const IDLE_TIMEOUT: Duration = Duration::from_secs(2);
+/// Longest single sleep of an event-woken receiver (it re-checks its idle
+/// timeout after each).
+const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// A node for one side of the benchmark; it installs no signal handlers (the
+/// caller's process owns those).
+pub fn create_node() -> Result<Node<ipc::Service>> {
+    NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .context("cannot create an iceoryx2 node")
+}
+
+fn service_name(name: &str) -> Result<ServiceName> {
+    ServiceName::new(name).with_context(|| format!("invalid service name {name:?}"))
+}
+
+/// Bytes a benchmark subscriber's queue may hold.
+const BENCH_QUEUE_BYTES: usize = 32 << 20;
+
+/// Queue depth of a benchmark subscriber for `kind`: deeper than the live
+/// pipeline's ([`capacity::SUBSCRIBER_BUFFER_SIZE`], one message per control
+/// step), since the benchmark sends every few microseconds and a receiver
+/// descheduled for a while must see its backlog as latency, not lose it to
+/// the safe overflow.
+fn bench_queue_depth(kind: MessageKind) -> usize {
+    (BENCH_QUEUE_BYTES / kind.shared_memory_bytes()).clamp(16, 512)
+}
+
+/// The service settings, the same on both sides (iceoryx2 refuses to open a
+/// service created with different ones): the pipeline's capacities but for
+/// the queue depth.
+fn with_bench_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend>(
+    builder: PublishSubscribeBuilder<P, H, ipc::Service>,
+    kind: MessageKind,
+) -> PublishSubscribeBuilder<P, H, ipc::Service> {
+    builder
+        .max_publishers(capacity::MAX_PUBLISHERS)
+        .max_subscribers(capacity::MAX_SUBSCRIBERS)
+        .subscriber_max_buffer_size(bench_queue_depth(kind))
+        .subscriber_max_borrowed_samples(capacity::SUBSCRIBER_MAX_BORROWED_SAMPLES)
+        .history_size(capacity::HISTORY_SIZE)
+}
+
+fn names(spec: &CaseSpec) -> ServiceNames {
+    ServiceNames::new(&spec.namespace, crate::cases::BENCH_ROBOT)
+}
+
+fn notifier(node: &Node<ipc::Service>, spec: &CaseSpec) -> Result<Option<Notifier<ipc::Service>>> {
+    if spec.wake == Wake::Polling {
+        return Ok(None);
+    }
+    let name = service_name(&names(spec).wake(spec.kind.topic()))?;
+    let event = node
+        .service_builder(&name)
+        .event()
+        .open_or_create()
+        .context("cannot open the wake-up event service")?;
+    Ok(Some(event.notifier_builder().create()?))
+}
+
+fn listener(node: &Node<ipc::Service>, spec: &CaseSpec) -> Result<Option<Listener<ipc::Service>>> {
+    if spec.wake == Wake::Polling {
+        return Ok(None);
+    }
+    let name = service_name(&names(spec).wake(spec.kind.topic()))?;
+    let event = node
+        .service_builder(&name)
+        .event()
+        .open_or_create()
+        .context("cannot open the wake-up event service")?;
+    Ok(Some(event.listener_builder().create()?))
+}
+
+/// Starts the receiver on `spec`, waits until it is ready, then sends
+/// `spec.messages` messages `pace` apart. Returns the number sent.
+pub fn send_case(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    pace: Duration,
+    control: &mut ControlChannel,
+) -> Result<u64> {
+    match spec.kind {
+        MessageKind::RobotState => send_fixed::<RobotState>(node, spec, pace, control),
+        MessageKind::Interaction => send_fixed::<Interaction>(node, spec, pace, control),
+        MessageKind::Command => send_fixed::<Command>(node, spec, pace, control),
+        MessageKind::Health => send_fixed::<Health>(node, spec, pace, control),
+        MessageKind::PredictionTable { gaits } => send_table(node, spec, gaits, pace, control),
+    }
+}
+
+fn start_receiver(spec: &CaseSpec, control: &mut ControlChannel) -> Result<()> {
+    control.send(&ToReceiver::Start(spec.clone()))?;
+    match control.receive::<ToSender>()? {
+        ToSender::Ready => Ok(()),
+        ToSender::Failed(why) => bail!("receiver could not start {}: {why}", spec.kind),
+        ToSender::Done(_) => bail!("receiver finished {} before it started", spec.kind),
+    }
+}
+
+fn send_fixed<T: FixedMessage>(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    pace: Duration,
+    control: &mut ControlChannel,
+) -> Result<u64> {
+    let name = service_name(&names(spec).topic(spec.kind.topic()))?;
+    let service = with_bench_capacities(
+        node.service_builder(&name).publish_subscribe::<T>(),
+        spec.kind,
+    )
+    .open_or_create()
+    .with_context(|| format!("cannot open the {} service", spec.kind))?;
+    let publisher = service
+        .publisher_builder()
+        .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
+        .create()?;
+    let notifier = notifier(node, spec)?;
+    start_receiver(spec, control)?;
+    // Connect to the receiver's ports now, not on the first send.
+    publisher.update_connections()?;
+    if let Some(notifier) = &notifier {
+        notifier.update_connections()?;
+    }
+
+    let mut pacer = Pacer::new(pace);
+    for sequence in 0..spec.messages {
+        pacer.wait();
+        let sample = publisher.loan_uninit()?;
+        let mut sample = sample.write_payload(T::sample(bench_header(sequence)));
+        sample.payload_mut().header_mut().stamp_now();
+        sample.send()?;
+        if let Some(notifier) = &notifier {
+            notifier.notify()?;
+        }
+    }
+    Ok(spec.messages)
+}
+
+fn send_table(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    gaits: u32,
+    pace: Duration,
+    control: &mut ControlChannel,
+) -> Result<u64> {
+    let name = service_name(&names(spec).topic(spec.kind.topic()))?;
+    let service = with_bench_capacities(
+        node.service_builder(&name)
+            .publish_subscribe::<[GaitPrediction]>()
+            .user_header::<PredictionTableHeader>(),
+        spec.kind,
+    )
+    .open_or_create()
+    .context("cannot open the prediction table service")?;
+    let publisher = service
+        .publisher_builder()
+        .initial_max_slice_len(gaits as usize)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
+        .create()?;
+    let notifier = notifier(node, spec)?;
+    start_receiver(spec, control)?;
+    // Connect to the receiver's ports now, not on the first send.
+    publisher.update_connections()?;
+    if let Some(notifier) = &notifier {
+        notifier.update_connections()?;
+    }
+
+    let mut pacer = Pacer::new(pace);
+    for sequence in 0..spec.messages {
+        pacer.wait();
+        // The learner writes its predictions straight into shared memory.
+        let sample = publisher.loan_slice_uninit(gaits as usize)?;
+        let mut sample = sample.write_from_fn(|gait| gait_prediction(gait, sequence));
+        let table_header = sample.user_header_mut();
+        *table_header = PredictionTableHeader {
+            header: bench_header(sequence),
+            gait_count: gaits,
+            mixture_weight_count: 1,
+        };
+        // Stamped last: the table is complete, handed to iceoryx2 now.
+        table_header.header.stamp_now();
+        sample.send()?;
+        if let Some(notifier) = &notifier {
+            notifier.notify()?;
+        }
+    }
+    Ok(spec.messages)
+}
+
+/// How the receiver waits when its queue is empty.
+struct Waiter {
+    listener: Option<Listener<ipc::Service>>,
+}
+
+impl Waiter {
+    fn wait(&self) -> Result<()> {
+        match &self.listener {
+            None => std::hint::spin_loop(),
+            Some(listener) => {
+                listener.timed_wait(|_| {}, WAKE_TIMEOUT)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Opens `spec`'s ports, says ready, receives until every message arrived
+/// or none came for [`IDLE_TIMEOUT`].
+pub fn receive_case(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    control: &mut ControlChannel,
+) -> Result<CaseOutcome> {
+    match spec.kind {
+        MessageKind::RobotState => receive_fixed::<RobotState>(node, spec, control),
+        MessageKind::Interaction => receive_fixed::<Interaction>(node, spec, control),
+        MessageKind::Command => receive_fixed::<Command>(node, spec, control),
+        MessageKind::Health => receive_fixed::<Health>(node, spec, control),
+        MessageKind::PredictionTable { .. } => receive_table(node, spec, control),
+    }
+}
+
+fn receive_fixed<T: FixedMessage>(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    control: &mut ControlChannel,
+) -> Result<CaseOutcome> {
+    let name = service_name(&names(spec).topic(spec.kind.topic()))?;
+    let service = with_bench_capacities(
+        node.service_builder(&name).publish_subscribe::<T>(),
+        spec.kind,
+    )
+    .open_or_create()
+    .with_context(|| format!("cannot open the {} service", spec.kind))?;
+    let subscriber = service
+        .subscriber_builder()
+        .buffer_size(bench_queue_depth(spec.kind))
+        .create()?;
+    // Map the publisher's memory now, not on the first receive.
+    subscriber.update_connections()?;
+    let waiter = Waiter {
+        listener: listener(node, spec)?,
+    };
+    control.send(&ToSender::Ready)?;
+
+    let expected = spec.expected();
+    let mut outcome = CaseOutcome {
+        latencies: Vec::with_capacity(spec.messages as usize),
+        invalid: 0,
+    };
+    let mut last_arrival = Instant::now();
+    while (outcome.latencies.len() as u64) < spec.messages {
+        match subscriber.receive()? {
+            Some(sample) => {
+                let now = monotonic_now_ns();
+                let message = sample.payload();
+                let header = message.header();
+                outcome
+                    .latencies
+                    .push((header.sequence, header.age_ns(now)));
+                if message.check(&expected).is_err() {
+                    outcome.invalid += 1;
+                }
+                last_arrival = Instant::now();
+            }
+            None if last_arrival.elapsed() > IDLE_TIMEOUT => break,
+            None => waiter.wait()?,
+        }
+    }
+    Ok(outcome)
+}
+
+fn receive_table(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    control: &mut ControlChannel,
+) -> Result<CaseOutcome> {
+    let name = service_name(&names(spec).topic(spec.kind.topic()))?;
+    let service = with_bench_capacities(
+        node.service_builder(&name)
+            .publish_subscribe::<[GaitPrediction]>()
+            .user_header::<PredictionTableHeader>(),
+        spec.kind,
+    )
+    .open_or_create()
+    .context("cannot open the prediction table service")?;
+    let subscriber = service
+        .subscriber_builder()
+        .buffer_size(bench_queue_depth(spec.kind))
+        .create()?;
+    // Map the publisher's memory now, not on the first receive.
+    subscriber.update_connections()?;
+    let waiter = Waiter {
+        listener: listener(node, spec)?,
+    };
+    control.send(&ToSender::Ready)?;
+
+    let expected = spec.expected();
+    let mut outcome = CaseOutcome {
+        latencies: Vec::with_capacity(spec.messages as usize),
+        invalid: 0,
+    };
+    let mut last_arrival = Instant::now();
+    while (outcome.latencies.len() as u64) < spec.messages {
+        match subscriber.receive()? {
+            Some(sample) => {
+                let now = monotonic_now_ns();
+                let table_header = sample.user_header();
+                outcome.latencies.push((
+                    table_header.header.sequence,
+                    table_header.header.age_ns(now),
+                ));
+                // Checked after the stamp: reading every entry is the
+                // planner's work, not the hop's.
+                if table_header.validate(sample.payload(), &expected).is_err() {
+                    outcome.invalid += 1;
+                }
+                last_arrival = Instant::now();
+            }
+            None if last_arrival.elapsed() > IDLE_TIMEOUT => break,
+            None => waiter.wait()?,
+        }
+    }
+    Ok(outcome)
+}
