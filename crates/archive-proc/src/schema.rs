@@ -115,6 +115,19 @@ pub(crate) fn migrate(
         }
     }
 
+    // Up to date (the common case): done without taking the write lock, so
+    // a reader opening the archive never waits for, or blocks, the writer.
+    if application_id == APPLICATION_ID && has_table(conn, path, "schema_version")? {
+        let version: Option<i64> = conn
+            .query_row("SELECT version FROM schema_version", [], |r| r.get(0))
+            .optional()
+            .map_err(ArchiveError::at(path, "reading the schema version"))?;
+        if version == Some(SCHEMA_VERSION) {
+            return Ok(SCHEMA_VERSION);
+        }
+    }
+
+    // Otherwise decide again under the write lock, and migrate.
     let tx = conn
         .transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)
         .map_err(ArchiveError::at(path, "starting the migration"))?;

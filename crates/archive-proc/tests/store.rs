@@ -203,6 +203,30 @@ fn dropping_without_a_clean_close_loses_nothing_committed() {
 }
 
 #[test]
+fn a_reader_sees_the_writer_s_commits_while_it_writes() {
+    let db = TempDb::new("reader");
+    let mut writer = Archive::open(db.path()).unwrap();
+    writer.store(&episode(1, 0, 5)).unwrap();
+    let reader = Archive::open_existing(db.path()).unwrap();
+    assert_eq!(reader.count().unwrap(), 1);
+    for i in 1..10 {
+        writer.store(&episode(1, i, 5)).unwrap();
+    }
+    assert_eq!(reader.count().unwrap(), 10);
+    assert_eq!(reader.episodes().unwrap(), writer.episodes().unwrap());
+    reader.verify().unwrap();
+    // A second connection can write too (serialised by SQLite), and the
+    // idempotence holds across connections.
+    let mut second = Archive::open(db.path()).unwrap();
+    assert_eq!(
+        second.store(&episode(1, 3, 5)).unwrap(),
+        StoreOutcome::AlreadyStored
+    );
+    second.store(&episode(2, 0, 5)).unwrap();
+    assert_eq!(writer.count().unwrap(), 11);
+}
+
+#[test]
 fn many_episodes_list_in_upload_order() {
     let db = TempDb::new("order");
     let mut archive = Archive::open_with(
