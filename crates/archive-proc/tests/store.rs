@@ -416,3 +416,29 @@ fn other_files_are_refused_clearly() {
 fn rusqlite_connection(path: &std::path::Path) -> rusqlite::Connection {
     rusqlite::Connection::open(path).unwrap()
 }
+
+#[test]
+fn rows_that_break_the_invariants_are_errors_not_panics() {
+    let db = TempDb::new("badrow");
+    let mut archive = Archive::open(db.path()).unwrap();
+    let e = episode(1, 1, 4);
+    archive.store(&e).unwrap();
+    // Another program deletes an interaction behind the archive's back.
+    rusqlite_connection(db.path())
+        .execute("DELETE FROM interactions WHERE idx = 2", [])
+        .unwrap();
+    for err in [
+        archive.get(e.id).unwrap_err(),
+        archive.episodes().unwrap_err(),
+        archive.export_csv(std::io::sink()).unwrap_err(),
+        archive.verify().unwrap_err(),
+    ] {
+        assert!(matches!(err, ArchiveError::BadRow { .. }), "{err:?}");
+        assert_names_file(&err, &db);
+    }
+    // A re-upload of that episode is not silently "already stored".
+    assert!(matches!(
+        archive.store(&e),
+        Err(ArchiveError::BadRow { .. })
+    ));
+}
