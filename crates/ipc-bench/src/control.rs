@@ -3,6 +3,7 @@
 //! shares with the baseline transport.
 
 use crate::cases::CaseSpec;
+use crate::scheduling::SchedulingRequest;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 use std::io::{self, ErrorKind, Read, Write};
@@ -15,6 +16,9 @@ pub const CONTROL_TIMEOUT: Duration = Duration::from_secs(30);
 /// Sender -> receiver.
 #[derive(Debug, Serialize, Deserialize)]
 pub enum ToReceiver {
+    /// Sent first: pin / prioritise the receiving thread; answered by
+    /// [`ToSender::Scheduled`].
+    Schedule(SchedulingRequest),
     /// Set up for this case, say [`ToSender::Ready`], receive, report.
     Start(CaseSpec),
     /// No more cases: exit.
@@ -33,6 +37,8 @@ pub struct CaseOutcome {
 /// Receiver -> sender.
 #[derive(Debug, Serialize, Deserialize)]
 pub enum ToSender {
+    /// What the receiver's scheduling request achieved.
+    Scheduled(String),
     /// Ports are up: start sending.
     Ready,
     /// The case is over.

@@ -116,7 +116,7 @@ fn start_receiver(spec: &CaseSpec, control: &mut ControlChannel) -> Result<()> {
     match control.receive::<ToSender>()? {
         ToSender::Ready => Ok(()),
         ToSender::Failed(why) => bail!("receiver could not start {}: {why}", spec.kind),
-        ToSender::Done(_) => bail!("receiver finished {} before it started", spec.kind),
+        ToSender::Done(_) | ToSender::Scheduled(_) => bail!("receiver out of step"),
     }
 }
 

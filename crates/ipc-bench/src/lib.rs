@@ -38,6 +38,7 @@ mod control;
 mod iox;
 mod pacing;
 mod report;
+mod scheduling;
 mod session;
 mod uds;
 
@@ -64,6 +65,13 @@ pub struct BenchConfig {
     pub table_gaits: Vec<u32>,
     /// Where the receiver runs.
     pub receiver: ReceiverKind,
+    /// Pin the sender and the receiver to different CPUs (best effort).
+    pub pin_cpus: bool,
+    /// Raise the sender's and the receiver's priority to nice -20 (best
+    /// effort: needs CAP_SYS_NICE). On a machine busy with other work this
+    /// keeps the scheduler's time slices of other processes out of the
+    /// figures; the report says whether it took effect.
+    pub raise_priority: bool,
 }
 
 impl BenchConfig {
@@ -76,6 +84,8 @@ impl BenchConfig {
             pace: Duration::from_micros(50),
             table_gaits: vec![753, 10_000],
             receiver: ReceiverKind::Process,
+            pin_cpus: true,
+            raise_priority: true,
         }
     }
 
@@ -85,6 +95,8 @@ impl BenchConfig {
             samples: 200,
             table_samples: 50,
             warmup: 20,
+            pin_cpus: false,
+            raise_priority: false,
             ..Self::standard()
         }
     }

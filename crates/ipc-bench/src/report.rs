@@ -59,6 +59,8 @@ pub struct BenchReport {
     pub kinds: Vec<MessageKind>,
     /// Where the receiver ran.
     pub receiver: ReceiverKind,
+    /// What the scheduler granted the sender and the receiver.
+    pub scheduling: String,
     /// CPUs available to this process.
     pub cpus: usize,
     /// Wall time of the whole run.
@@ -91,10 +93,19 @@ impl BenchReport {
     /// p99 over iceoryx2 divided by p99 over the baseline, for one kind and
     /// wake-up (NaN if either is missing).
     pub fn p99_ratio(&self, kind: MessageKind, wake: Wake) -> f64 {
+        self.ratio(kind, wake, |c| c.p99_us)
+    }
+
+    /// The same for the medians.
+    pub fn p50_ratio(&self, kind: MessageKind, wake: Wake) -> f64 {
+        self.ratio(kind, wake, |c| c.p50_us)
+    }
+
+    fn ratio(&self, kind: MessageKind, wake: Wake, figure: fn(&CaseResult) -> f64) -> f64 {
         let iox = self.case(kind, Transport::Iceoryx2, wake);
         let baseline = self.case(kind, Transport::UnixSocketPostcard, wake);
         match (iox, baseline) {
-            (Some(i), Some(b)) => i.p99_us / b.p99_us,
+            (Some(i), Some(b)) => figure(i) / figure(b),
             _ => f64::NAN,
         }
     }
@@ -138,14 +149,16 @@ impl fmt::Display for BenchReport {
             self.cpus,
             self.elapsed.as_secs_f64()
         )?;
+        writeln!(f, "scheduling: {}", self.scheduling)?;
         writeln!(
             f,
-            "{:<24} {:>8} {:<8} | {:^27} | {:^27} | {:>6} | recorded iox/base (invalid)",
+            "{:<24} {:>8} {:<8} | {:^27} | {:^27} | {:>6} {:>6} | recorded iox/base (invalid)",
             "message",
             "bytes",
             "wake",
             "iceoryx2 p50 / p99 / max",
             "baseline p50 / p99 / max",
+            "p50 x",
             "p99 x",
         )?;
         for &kind in &self.kinds {
@@ -158,12 +171,13 @@ impl fmt::Display for BenchReport {
                 let invalid = iox.map_or(0, |c| c.invalid) + base.map_or(0, |c| c.invalid);
                 writeln!(
                     f,
-                    "{:<24} {:>8} {:<8} | {} | {} | {:>6.3} | {} {} ({invalid})",
+                    "{:<24} {:>8} {:<8} | {} | {} | {:>6.3} {:>6.3} | {} {} ({invalid})",
                     kind.to_string(),
                     kind.shared_memory_bytes(),
                     wake.to_string(),
                     triple(iox),
                     triple(base),
+                    self.p50_ratio(kind, wake),
                     self.p99_ratio(kind, wake),
                     counts(iox),
                     counts(base),
@@ -172,7 +186,7 @@ impl fmt::Display for BenchReport {
         }
         writeln!(
             f,
-            "(p99 x = iceoryx2 p99 / baseline p99; recorded = latencies kept / messages sent, warm-up included in sent)"
+            "(p50 x, p99 x = iceoryx2 / baseline; recorded = latencies kept / messages sent, warm-up included in sent)"
         )?;
         for line in self.summary_lines() {
             writeln!(f, "{line}")?;
@@ -217,6 +231,7 @@ mod tests {
             cases,
             kinds,
             receiver: ReceiverKind::Process,
+            scheduling: "default scheduling".to_owned(),
             cpus: 2,
             elapsed: Duration::from_secs(1),
         };

@@ -4,6 +4,7 @@
 use crate::cases::{CaseSpec, MessageKind, Transport, Wake};
 use crate::control::{CaseOutcome, ControlChannel, ToReceiver, ToSender};
 use crate::report::{BenchReport, CaseResult, ReceiverKind};
+use crate::scheduling::{SchedulingGuard, requests};
 use crate::{BenchConfig, iox, uds};
 use anyhow::{Context, Result, bail};
 use hdrhistogram::Histogram;
@@ -56,10 +57,11 @@ pub fn run(config: &BenchConfig) -> Result<BenchReport> {
     let result = accept_control(&control_listener, &mut receiver)
         .and_then(|control| run_cases(config, &dir.0, pid, control));
     let finished = finish_receiver(receiver);
-    let cases = result?;
+    let (cases, scheduling) = result?;
     finished?;
     Ok(BenchReport {
         cases,
+        scheduling,
         kinds: config.kinds(),
         receiver: config.receiver,
         cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -142,7 +144,18 @@ fn run_cases(
     dir: &Path,
     pid: u32,
     mut control: ControlChannel,
-) -> Result<Vec<CaseResult>> {
+) -> Result<(Vec<CaseResult>, String)> {
+    let (sender_request, receiver_request) = requests(config.pin_cpus, config.raise_priority);
+    control.send(&ToReceiver::Schedule(receiver_request))?;
+    let receiver_granted = match control.receive::<ToSender>()? {
+        ToSender::Scheduled(granted) => granted,
+        _ => bail!("receiver out of step"),
+    };
+    let sender_guard = SchedulingGuard::apply(sender_request);
+    let scheduling = format!(
+        "sender {}; receiver {}",
+        sender_guard.granted, receiver_granted
+    );
     let node = iox::create_node()?;
     let _slack = crate::pacing::TimerSlack::fine();
     let mut results = Vec::new();
@@ -172,14 +185,14 @@ fn run_cases(
                 let outcome = match control.receive::<ToSender>()? {
                     ToSender::Done(outcome) => outcome,
                     ToSender::Failed(why) => bail!("{kind} over {transport}, {wake}: {why}"),
-                    ToSender::Ready => bail!("receiver out of step"),
+                    ToSender::Ready | ToSender::Scheduled(_) => bail!("receiver out of step"),
                 };
                 results.push(summarise(&spec, sent, config.warmup as u64, &outcome)?);
             }
         }
     }
     control.send(&ToReceiver::Finish)?;
-    Ok(results)
+    Ok((results, scheduling))
 }
 
 fn summarise(spec: &CaseSpec, sent: u64, warmup: u64, outcome: &CaseOutcome) -> Result<CaseResult> {
@@ -220,9 +233,16 @@ fn serve_receiver(control_path: &Path) -> Result<()> {
         .with_context(|| format!("cannot connect to {}", control_path.display()))?;
     let mut control = ControlChannel::new(stream)?;
     let node = iox::create_node()?;
+    let mut _scheduling = None;
     loop {
         let spec = match control.receive::<ToReceiver>()? {
             ToReceiver::Start(spec) => spec,
+            ToReceiver::Schedule(request) => {
+                let guard = SchedulingGuard::apply(request);
+                control.send(&ToSender::Scheduled(guard.granted.clone()))?;
+                _scheduling = Some(guard);
+                continue;
+            }
             ToReceiver::Finish => return Ok(()),
         };
         let outcome = match spec.transport {

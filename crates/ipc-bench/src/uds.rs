@@ -49,7 +49,7 @@ pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) 
     match control.receive::<ToSender>()? {
         ToSender::Ready => {}
         ToSender::Failed(why) => bail!("receiver could not start {}: {why}", spec.kind),
-        ToSender::Done(_) => bail!("receiver finished {} before it started", spec.kind),
+        ToSender::Done(_) | ToSender::Scheduled(_) => bail!("receiver out of step"),
     }
     let _ = std::fs::remove_file(path);
 
