@@ -46,16 +46,19 @@ pub enum ArtifactKind {
     AdaptationSystem,
     /// A MAP-Elites run's checkpoint (settings, progress, archive so far).
     MapElitesCheckpoint,
+    /// The records of a run's maze episodes.
+    EpisodeRecords,
 }
 
 impl ArtifactKind {
     /// Every kind.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Repertoire,
         Self::DistortionBasis,
         Self::PriorSamples,
         Self::AdaptationSystem,
         Self::MapElitesCheckpoint,
+        Self::EpisodeRecords,
     ];
 
     /// The 4-byte tag after the signature.
@@ -66,6 +69,7 @@ impl ArtifactKind {
             Self::PriorSamples => *b"PRIO",
             Self::AdaptationSystem => *b"ADAP",
             Self::MapElitesCheckpoint => *b"MECK",
+            Self::EpisodeRecords => *b"EPRC",
         }
     }
 
@@ -89,6 +93,7 @@ impl ArtifactKind {
             Self::PriorSamples => "prior samples",
             Self::AdaptationSystem => "adaptation system",
             Self::MapElitesCheckpoint => "MAP-Elites checkpoint",
+            Self::EpisodeRecords => "episode records",
         }
     }
 }

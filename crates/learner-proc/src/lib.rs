@@ -12,9 +12,11 @@
 //! The infinite mixture of GPs (Sec. IV-E) is still to come.
 //!
 //! This crate knows the repertoire and the GP library; it must not know the
-//! simulator, the maze, the planner or IPC.
+//! simulator, the maze or the planner. Only [`serve`], the process's loop,
+//! knows IPC (through `ipc-ports`).
 
 mod rte;
+pub mod serve;
 
 pub use rte::{RteConfig, RteLearner};
 

@@ -96,5 +96,10 @@ pub use maze::{
     MazeError, MazeSpec, RETURN_ARM_LENGTH, START_AREA_HEIGHT, START_AREA_WIDTH, TUNNEL_WIDTH,
 };
 pub use motion::{MotionError, Observation, Outcome};
+
+/// The robot radius of the paper's maze experiment (Sec. V-E): closer than
+/// this to a wall is a collision. The maze itself takes the radius as an
+/// argument; this is the value both the world and the planner use.
+pub const PAPER_ROBOT_RADIUS: f64 = 0.41;
 pub use path::{Projection, SuggestedPath};
 pub use start::{Pose, Rect, START_HEADING_STD_DEG, StartSampler, sample_pose, standard_normal};

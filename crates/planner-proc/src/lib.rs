@@ -36,15 +36,16 @@
 //! # Ok::<(), planner_proc::PlanError>(())
 //! ```
 //!
-//! This crate must not know Gaussian processes or how predictions are made, the
-//! simulator, or IPC: it reads nothing but a `&[[f64; 2]]` table and a
-//! [`Pose`], and the maze geometry comes from the `maze` crate. The process's
-//! `main` (wiring to iceoryx2) comes later and stays thin.
+//! This crate must not know Gaussian processes or how predictions are made, or
+//! the simulator: the planner reads nothing but a `&[[f64; 2]]` table and a
+//! [`Pose`], and the maze geometry comes from the `maze` crate. Only
+//! [`serve`], the process's loop, knows IPC (through `ipc-ports`).
 
 pub mod arc;
 mod outcome;
 mod penalty;
 mod planner;
+pub mod serve;
 
 pub use maze::{Maze, Point, Pose};
 pub use outcome::{Observation, Outcome};

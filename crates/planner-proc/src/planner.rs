@@ -6,7 +6,7 @@ use maze::{Maze, Point, Pose};
 use serde::{Deserialize, Serialize};
 
 /// Robot radius (Sec. V-E): closer than this to a wall is a collision.
-pub const ROBOT_RADIUS: f64 = 0.41;
+pub const ROBOT_RADIUS: f64 = maze::PAPER_ROBOT_RADIUS;
 /// Collision weight `k` of Eq. 56 (Sec. V-E: "set to 100").
 pub const COLLISION_WEIGHT: f64 = 100.0;
 

@@ -17,6 +17,7 @@ pub mod ant;
 pub mod controller;
 pub mod environment;
 pub mod execute;
+pub mod serve;
 pub mod simulation;
 pub mod world;
 

@@ -67,6 +67,8 @@ enum Command {
         #[arg(long)]
         png: Option<PathBuf>,
     },
+    /// Run the robot's world in the live pipeline (spawned by `colearn run`).
+    Serve(ServeArgs),
     /// Measure simulation throughput on one core and on all cores.
     Bench {
         /// Executions (4 s each) per measurement on each thread.
@@ -110,6 +112,40 @@ struct MapElitesArgs {
     /// Write a checkpoint every N iterations (0: never).
     #[arg(long, default_value_t = 10)]
     checkpoint_every: usize,
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// The repertoire file.
+    #[arg(long)]
+    repertoire: PathBuf,
+    /// Ground friction.
+    #[arg(long, default_value_t = sim_proc::environment::DEFAULT_FRICTION)]
+    friction: f64,
+    /// Torque scale (payload).
+    #[arg(long, default_value_t = sim_proc::environment::DEFAULT_TORQUE_SCALE)]
+    torque: f64,
+    /// Damage: intact or leg1..leg4.
+    #[arg(long, default_value = "intact")]
+    env: Damage,
+    /// Episodes (random starts).
+    #[arg(long, default_value_t = 10)]
+    starts: usize,
+    /// Seed of the starts and the perturbation (as `colearn maze`).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = 100)]
+    max_steps: usize,
+    /// Robot id.
+    #[arg(long, default_value_t = 1)]
+    robot: u32,
+    /// Service namespace (one per run).
+    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+    namespace: String,
+    /// Where to write the episode records.
+    #[arg(long)]
+    results: PathBuf,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -222,6 +258,32 @@ fn main() -> Result<()> {
                 println!("wrote {}", png.display());
             }
         }
+        Command::Serve(args) => {
+            let environment = Environment::default()
+                .with_damage(args.env)
+                .with_friction(args.friction)
+                .with_torque_scale(args.torque);
+            environment.validate()?;
+            let plan = sim_proc::world::episode_plan(&maze::Maze::paper(), args.seed, args.starts);
+            let config = sim_proc::serve::ServeConfig {
+                repertoire: args.repertoire,
+                environment,
+                starts: plan.iter().map(|p| p.0).collect(),
+                episode_seeds: plan.iter().map(|p| p.1).collect(),
+                max_steps: args.max_steps,
+                robot_radius: planner_radius(),
+                names: ipc_types::ServiceNames::new(&args.namespace, args.robot),
+                results: args.results,
+                startup_timeout: std::time::Duration::from_secs(30),
+                command_timeout: std::time::Duration::from_secs(30),
+            };
+            let records = sim_proc::serve::serve(&config)?;
+            eprintln!(
+                "sim-proc serve: {} episodes done, records in {}",
+                records.len(),
+                config.results.display()
+            );
+        }
         Command::Bench {
             executions,
             repeats,
@@ -304,4 +366,9 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The robot radius of Sec. V-E (the maze's collision distance).
+fn planner_radius() -> f64 {
+    sim_proc::world::ROBOT_RADIUS
 }

@@ -13,6 +13,9 @@ use crate::controller::Genes;
 use crate::environment::Environment;
 use crate::execute::{Execution, execute};
 
+/// Robot radius (Sec. V-E): closer than this to a wall is a collision.
+pub const ROBOT_RADIUS: f64 = maze::PAPER_ROBOT_RADIUS;
+
 /// Steps a collision costs: the step itself and one to return (Sec. V-E).
 pub const COLLISION_STEPS: usize = 2;
 
@@ -285,4 +288,40 @@ impl MazeWorld {
             steps_used: self.steps_used,
         })
     }
+}
+
+/// A run's episode records as an artifact file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecords(pub Vec<EpisodeRecord>);
+
+impl dynamics::Artifact for EpisodeRecords {
+    const KIND: dynamics::ArtifactKind = dynamics::ArtifactKind::EpisodeRecords;
+    const FORMAT_VERSION: u32 = 1;
+}
+
+/// Writes `records` to `path` (atomically).
+pub fn save_records(
+    records: &[EpisodeRecord],
+    path: impl AsRef<std::path::Path>,
+) -> Result<(), dynamics::ArtifactError> {
+    dynamics::artifact::save(&EpisodeRecords(records.to_vec()), path)
+}
+
+/// Reads records written by [`save_records`].
+pub fn load_records(
+    path: impl AsRef<std::path::Path>,
+) -> Result<Vec<EpisodeRecord>, dynamics::ArtifactError> {
+    dynamics::artifact::load::<EpisodeRecords>(path).map(|r| r.0)
+}
+
+/// The starts and perturbation seeds of `count` episodes from `seed`: the
+/// maze's start sampler, and one seed per episode. Every way of running an
+/// experiment (in one process or live) uses this, so the same seed means the
+/// same episodes.
+pub fn episode_plan(maze: &Maze, seed: u64, count: usize) -> Vec<(Pose, u64)> {
+    maze.start_sampler(seed)
+        .take(count)
+        .enumerate()
+        .map(|(i, start)| (start, seed.wrapping_add(1 + i as u64) << 20))
+        .collect()
 }

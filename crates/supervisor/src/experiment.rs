@@ -71,16 +71,13 @@ pub fn run(
 ) -> Result<Vec<ModelResults>, EpisodeError> {
     let maze = Maze::paper();
     let planner = Planner::new(maze.clone(), PlannerConfig::default())?;
-    let starts: Vec<_> = maze
-        .start_sampler(experiment.seed)
-        .take(experiment.starts)
-        .collect();
+    let plan = sim_proc::world::episode_plan(&maze, experiment.seed, experiment.starts);
     experiment
         .models
         .iter()
         .map(|&model| {
             let next = std::sync::atomic::AtomicUsize::new(0);
-            let threads = experiment.threads.clamp(1, starts.len().max(1));
+            let threads = experiment.threads.clamp(1, plan.len().max(1));
             let mut episodes = std::thread::scope(|s| {
                 let workers: Vec<_> = (0..threads)
                     .map(|_| {
@@ -89,10 +86,9 @@ pub fn run(
                             let mut mine = Vec::new();
                             loop {
                                 let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                                let Some(&start) = starts.get(i) else {
+                                let Some(&(start, seed)) = plan.get(i) else {
                                     return Ok(mine);
                                 };
-                                let seed = experiment.seed.wrapping_add(1 + i as u64) << 20;
                                 mine.push((
                                     i,
                                     run_episode(

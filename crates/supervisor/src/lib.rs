@@ -11,4 +11,5 @@
 pub mod episode;
 pub mod experiment;
 pub mod figures;
+pub mod live;
 pub mod report;

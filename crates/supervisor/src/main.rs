@@ -26,6 +26,40 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The maze experiment as the live multi-process pipeline over iceoryx2
+    /// (simulator, learner and planner processes); same options and table as `maze`.
+    Run {
+        /// The repertoire (from `sim-proc map-elites`).
+        #[arg(long)]
+        repertoire: PathBuf,
+        /// Damage: intact or leg1..leg4.
+        #[arg(long, default_value = "intact")]
+        env: Damage,
+        /// Ground friction.
+        #[arg(long, default_value_t = 1.0)]
+        friction: f64,
+        /// Torque scale (payload).
+        #[arg(long, default_value_t = 1.0)]
+        torque: f64,
+        /// The learner's model.
+        #[arg(long, value_enum, default_value = "rte")]
+        model: Model,
+        /// Random starts (episodes).
+        #[arg(long, default_value_t = 10)]
+        starts: usize,
+        /// Step budget per episode.
+        #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
+        max_steps: usize,
+        /// Seed of the starts and of the simulator's perturbation.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Directory for the records, logs, CSV files and figures.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+        /// Fail the run after this many seconds.
+        #[arg(long, default_value_t = 3600)]
+        timeout: u64,
+    },
     /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
     Maze {
         /// The repertoire (from `sim-proc map-elites`).
@@ -63,6 +97,51 @@ enum Command {
 
 fn main() -> Result<()> {
     match Cli::parse().command {
+        Command::Run {
+            repertoire,
+            env,
+            friction,
+            torque,
+            model,
+            starts,
+            max_steps,
+            seed,
+            out,
+            timeout,
+        } => {
+            let rep = Repertoire::load(&repertoire)?;
+            let environment = Environment::default()
+                .with_damage(env)
+                .with_friction(friction)
+                .with_torque_scale(torque);
+            environment.validate()?;
+            anyhow::ensure!(starts > 0, "--starts must be at least 1");
+            eprintln!(
+                "run: {} gaits, environment {environment}, {starts} starts, model {}, seed {seed}; processes log to {}",
+                rep.len(),
+                model.name(),
+                out.display()
+            );
+            let episodes = supervisor::live::run(&supervisor::live::LiveRun {
+                repertoire,
+                gaits: rep.len(),
+                damage: env,
+                friction,
+                torque,
+                model,
+                starts,
+                max_steps,
+                seed,
+                out: out.clone(),
+                timeout: std::time::Duration::from_secs(timeout),
+            })?;
+            let results = vec![report::ModelResults {
+                model: model.name().to_string(),
+                episodes,
+            }];
+            println!("{}", report::table(&results));
+            write_outputs(&results, &out)?;
+        }
         Command::Maze {
             repertoire,
             env,
@@ -106,25 +185,31 @@ fn main() -> Result<()> {
             bar.finish_and_clear();
             println!("{}", report::table(&results));
 
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let episodes_csv = out.join("episodes.csv");
-            report::write_episodes_csv(&results, BufWriter::new(File::create(&episodes_csv)?))
-                .with_context(|| format!("writing {}", episodes_csv.display()))?;
-            let summary_csv = out.join("summary.csv");
-            report::write_summary_csv(&results, BufWriter::new(File::create(&summary_csv)?))
-                .with_context(|| format!("writing {}", summary_csv.display()))?;
-            let steps_csv = out.join("steps.csv");
-            report::write_steps_csv(&results, BufWriter::new(File::create(&steps_csv)?))
-                .with_context(|| format!("writing {}", steps_csv.display()))?;
-            let maze = maze::Maze::paper();
-            let trajectories = out.join("trajectories.png");
-            figures::plot_trajectories(&maze, &results, &trajectories)?;
-            let progress = out.join("progress.png");
-            figures::plot_progress(&maze, &results, &progress)?;
-            for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
-                println!("wrote {}", f.display());
-            }
+            write_outputs(&results, &out)?;
         }
+    }
+    Ok(())
+}
+
+/// Writes the experiment's CSV files and figures into `out`.
+fn write_outputs(results: &[report::ModelResults], out: &std::path::Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let episodes_csv = out.join("episodes.csv");
+    report::write_episodes_csv(results, BufWriter::new(File::create(&episodes_csv)?))
+        .with_context(|| format!("writing {}", episodes_csv.display()))?;
+    let summary_csv = out.join("summary.csv");
+    report::write_summary_csv(results, BufWriter::new(File::create(&summary_csv)?))
+        .with_context(|| format!("writing {}", summary_csv.display()))?;
+    let steps_csv = out.join("steps.csv");
+    report::write_steps_csv(results, BufWriter::new(File::create(&steps_csv)?))
+        .with_context(|| format!("writing {}", steps_csv.display()))?;
+    let maze = maze::Maze::paper();
+    let trajectories = out.join("trajectories.png");
+    figures::plot_trajectories(&maze, results, &trajectories)?;
+    let progress = out.join("progress.png");
+    figures::plot_progress(&maze, results, &progress)?;
+    for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
+        println!("wrote {}", f.display());
     }
     Ok(())
 }

@@ -1,0 +1,241 @@
+//! Opening colearn's iceoryx2 services, the one way every process must agree
+//! on: the same names, payload types and capacities (iceoryx2 refuses to open
+//! a service created with other ones), and one wake-up event per receiving
+//! role, which a sender notifies after it publishes, so that an idle process
+//! sleeps instead of spinning.
+//!
+//! It knows the message types and the transport, nothing of what the
+//! processes do with the messages.
+
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::Builder as PublishSubscribeBuilder;
+use ipc_types::{GaitPrediction, PredictionTableHeader, ServiceNames, Topic, capacity};
+
+/// The transport every process uses.
+pub type Service = ipc::Service;
+/// A publisher of fixed-size messages.
+pub type FixedPublisher<T> = Publisher<Service, T, ()>;
+/// A subscriber of fixed-size messages.
+pub type FixedSubscriber<T> = Subscriber<Service, T, ()>;
+/// A publisher of prediction tables.
+pub type TablePublisher = Publisher<Service, [GaitPrediction], PredictionTableHeader>;
+/// A subscriber of prediction tables.
+pub type TableSubscriber = Subscriber<Service, [GaitPrediction], PredictionTableHeader>;
+
+/// The processes that receive messages, each with its own wake-up event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Inbox {
+    /// The simulator (commands).
+    Simulator,
+    /// The learner (states, interactions).
+    Learner,
+    /// The planner (states, interactions, tables).
+    Planner,
+}
+
+impl Inbox {
+    fn suffix(self) -> &'static str {
+        match self {
+            Inbox::Simulator => "simulator",
+            Inbox::Learner => "learner",
+            Inbox::Planner => "planner",
+        }
+    }
+}
+
+/// One process's view of one robot's services.
+#[derive(Debug)]
+pub struct Ports {
+    node: Node<Service>,
+    names: ServiceNames,
+}
+
+fn service_name(name: &str) -> Result<ServiceName> {
+    ServiceName::new(name).with_context(|| format!("invalid service name {name:?}"))
+}
+
+fn with_pipeline_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend>(
+    builder: PublishSubscribeBuilder<P, H, Service>,
+) -> PublishSubscribeBuilder<P, H, Service> {
+    builder
+        .max_publishers(capacity::MAX_PUBLISHERS)
+        .max_subscribers(capacity::MAX_SUBSCRIBERS)
+        .subscriber_max_buffer_size(capacity::SUBSCRIBER_BUFFER_SIZE)
+        .subscriber_max_borrowed_samples(capacity::SUBSCRIBER_MAX_BORROWED_SAMPLES)
+        .history_size(capacity::HISTORY_SIZE)
+}
+
+impl Ports {
+    /// A node for `names`' robot. It catches SIGTERM and SIGINT, so that a
+    /// process asked to stop leaves its loop and drops its ports cleanly
+    /// ([`Ports::stop_requested`]).
+    pub fn new(names: ServiceNames) -> Result<Self> {
+        // iceoryx2 warns at Info level that it runs without a config file;
+        // only errors are worth a process log line.
+        set_log_level_from_env_or(LogLevel::Error);
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Service>()
+            .context("cannot create an iceoryx2 node")?;
+        Ok(Self { node, names })
+    }
+
+    /// Whether the process was asked to stop (SIGTERM or SIGINT).
+    pub fn stop_requested(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// The service names of this robot.
+    pub fn names(&self) -> &ServiceNames {
+        &self.names
+    }
+
+    /// A publisher of `topic`'s fixed-size messages.
+    pub fn publisher<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedPublisher<T>> {
+        let name = service_name(&self.names.topic(topic))?;
+        let service =
+            with_pipeline_capacities(self.node.service_builder(&name).publish_subscribe::<T>())
+                .open_or_create()
+                .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        Ok(service
+            .publisher_builder()
+            .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
+            .create()?)
+    }
+
+    /// A subscriber of `topic`'s fixed-size messages.
+    pub fn subscriber<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedSubscriber<T>> {
+        let name = service_name(&self.names.topic(topic))?;
+        let service =
+            with_pipeline_capacities(self.node.service_builder(&name).publish_subscribe::<T>())
+                .open_or_create()
+                .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        Ok(service.subscriber_builder().create()?)
+    }
+
+    fn table_service(
+        &self,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+            Service,
+            [GaitPrediction],
+            PredictionTableHeader,
+        >,
+    > {
+        let name = service_name(&self.names.topic(Topic::PredictionTable))?;
+        with_pipeline_capacities(
+            self.node
+                .service_builder(&name)
+                .publish_subscribe::<[GaitPrediction]>()
+                .user_header::<PredictionTableHeader>(),
+        )
+        .open_or_create()
+        .context("cannot open the prediction table service")
+    }
+
+    /// A publisher of prediction tables of `gaits` entries.
+    pub fn table_publisher(&self, gaits: usize) -> Result<TablePublisher> {
+        Ok(self
+            .table_service()?
+            .publisher_builder()
+            .initial_max_slice_len(gaits.max(1))
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
+            .create()?)
+    }
+
+    /// A subscriber of prediction tables.
+    pub fn table_subscriber(&self) -> Result<TableSubscriber> {
+        Ok(self.table_service()?.subscriber_builder().create()?)
+    }
+
+    /// Waits until `topic` (a fixed-size message service) has at least
+    /// `count` subscribers: messages sent before a subscriber exists are not
+    /// for it, so a sender starts once its receivers are up.
+    pub fn wait_for_subscribers<T: Debug + ZeroCopySend>(
+        &self,
+        topic: Topic,
+        count: usize,
+        timeout: Duration,
+    ) -> Result<()> {
+        let name = service_name(&self.names.topic(topic))?;
+        let service =
+            with_pipeline_capacities(self.node.service_builder(&name).publish_subscribe::<T>())
+                .open_or_create()
+                .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        wait_for(
+            &format!("{count} subscribers of {}", topic.suffix()),
+            timeout,
+            || service.dynamic_config().number_of_subscribers() >= count,
+        )
+    }
+
+    /// [`Ports::wait_for_subscribers`] for the prediction table.
+    pub fn wait_for_table_subscribers(&self, count: usize, timeout: Duration) -> Result<()> {
+        let service = self.table_service()?;
+        wait_for(
+            &format!("{count} subscribers of the prediction table"),
+            timeout,
+            || service.dynamic_config().number_of_subscribers() >= count,
+        )
+    }
+
+    fn wake_service(
+        &self,
+        inbox: Inbox,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Service>> {
+        let name = service_name(&format!(
+            "{}/wake/{}",
+            self.names.topic(Topic::Health).trim_end_matches("/health"),
+            inbox.suffix()
+        ))?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .open_or_create()
+            .context("cannot open a wake-up event service")
+    }
+
+    /// The notifier that wakes `inbox`'s process.
+    pub fn waker(&self, inbox: Inbox) -> Result<Notifier<Service>> {
+        Ok(self.wake_service(inbox)?.notifier_builder().create()?)
+    }
+
+    /// This process's wake-up listener.
+    pub fn inbox(&self, inbox: Inbox) -> Result<Listener<Service>> {
+        Ok(self.wake_service(inbox)?.listener_builder().create()?)
+    }
+}
+
+/// Sleeps on `listener` until a notification or `timeout`; drains every
+/// pending notification so the next wait sleeps again. A signal (SIGTERM,
+/// SIGINT) ends the sleep early and is not an error: the caller's loop then
+/// sees [`Ports::stop_requested`].
+pub fn sleep_until_woken(listener: &Listener<Service>, timeout: Duration) -> Result<()> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Waits until `ready()` holds, checking every millisecond, for at most
+/// `timeout`; `what` names the wait in the error.
+pub fn wait_for(what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<()> {
+    let start = Instant::now();
+    while !ready() {
+        if start.elapsed() > timeout {
+            bail!("timed out after {timeout:?} waiting for {what}");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
+}

@@ -1,0 +1,58 @@
+//! `learner-proc`: the online learner of one robot in the live pipeline.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Parser, ValueEnum};
+use dynamics::Repertoire;
+use ipc_ports::Ports;
+use ipc_types::ServiceNames;
+use learner_proc::{Learner, NoLearning, RteConfig, RteLearner};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Model {
+    /// RTE (Sec. III-A).
+    Rte,
+    /// No learning: the simulated outcomes.
+    None,
+}
+
+/// Learns the robot's dynamics from its interactions and publishes a
+/// prediction table after every one (spawned by `colearn run`).
+#[derive(Parser, Debug)]
+#[command(name = "learner-proc", version)]
+struct Cli {
+    /// The repertoire file.
+    #[arg(long)]
+    repertoire: PathBuf,
+    /// The model.
+    #[arg(long, value_enum, default_value = "rte")]
+    model: Model,
+    /// Most interactions one episode may have.
+    #[arg(long, default_value_t = 1024)]
+    capacity: usize,
+    /// Robot id.
+    #[arg(long, default_value_t = 1)]
+    robot: u32,
+    /// Service namespace (one per run).
+    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+    namespace: String,
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let repertoire = Repertoire::load(&cli.repertoire)?;
+    let mut learner: Box<dyn Learner> = match cli.model {
+        Model::Rte => Box::new(RteLearner::new(
+            &repertoire,
+            RteConfig {
+                capacity: cli.capacity,
+                ..RteConfig::default()
+            },
+        )?),
+        Model::None => Box::new(NoLearning::new(&repertoire)),
+    };
+    let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
+    // Runs until asked to stop (SIGTERM or SIGINT).
+    learner_proc::serve::serve(&ports, learner.as_mut(), || !ports.stop_requested())
+}

@@ -1,0 +1,124 @@
+//! The learner process's loop: it resets its model when an episode starts,
+//! learns every interaction of the episode in order, and publishes the
+//! prediction table for the next step, written straight into shared memory.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use ipc_ports::{Inbox, Ports, sleep_until_woken};
+use ipc_types::{
+    Expected, GaitPrediction, Interaction as InteractionMessage, MessageHeader,
+    PredictionTableHeader, RobotState, Topic,
+};
+
+use crate::{Interaction, Learner};
+
+/// Longest sleep between checks of the inbox.
+pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// Serves `learner` on `ports` until `keep_going` says stop (checked after
+/// every wake-up or timeout).
+pub fn serve(
+    ports: &Ports,
+    learner: &mut dyn Learner,
+    mut keep_going: impl FnMut() -> bool,
+) -> Result<()> {
+    let robot = ports.names().robot_id();
+    let gaits = learner.predictions().len();
+    let gait_count = u32::try_from(gaits)?;
+    let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
+    let interactions = ports.subscriber::<InteractionMessage>(Topic::Interaction)?;
+    let tables = ports.table_publisher(gaits)?;
+    let wake_planner = ports.waker(Inbox::Planner)?;
+    let wake_simulator = ports.waker(Inbox::Simulator)?;
+    let inbox = ports.inbox(Inbox::Learner)?;
+    let mut sequence = 0u64;
+    // The episode being learned and the next interaction expected of it.
+    let mut current: Option<(u64, u32)> = None;
+
+    let mut publish = |learner: &dyn Learner, episode: u64, step: u32| -> Result<()> {
+        let table = learner.predictions();
+        let sample = tables.loan_slice_uninit(gaits)?;
+        let mut sample = sample.write_from_fn(|i| GaitPrediction {
+            mean_dx: table.mean[i][0],
+            mean_dy: table.mean[i][1],
+            var_dx: table.variance[i][0],
+            var_dy: table.variance[i][1],
+            turn: table.turn[i],
+        });
+        let header = sample.user_header_mut();
+        *header = PredictionTableHeader {
+            header: MessageHeader::new(robot, episode, step, sequence),
+            gait_count,
+            mixture_weight_count: 0,
+        };
+        sequence += 1;
+        header.header.stamp_now();
+        sample.send()?;
+        Ok(())
+    };
+
+    while keep_going() {
+        sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
+        let mut changed = false;
+        while let Some(sample) = states.receive()? {
+            let s = *sample.payload();
+            let expected = Expected {
+                robot_id: robot,
+                episode: current.map_or(0, |c| c.0),
+                min_step: 0,
+                gait_count,
+            };
+            if let Err(e) = s.validate(&expected) {
+                eprintln!("learner-proc: ignoring a state: {e}");
+                continue;
+            }
+            // A new episode starts with its state at step 0.
+            let new_episode = current.is_none_or(|(episode, _)| s.header.episode > episode);
+            if s.header.step == 0 && new_episode {
+                learner.reset();
+                current = Some((s.header.episode, 0));
+                publish(learner, s.header.episode, 0)?;
+                changed = true;
+            }
+        }
+        while let Some(sample) = interactions.receive()? {
+            let m = *sample.payload();
+            let Some((episode, next)) = current else {
+                continue;
+            };
+            let expected = Expected {
+                robot_id: robot,
+                episode,
+                min_step: next,
+                gait_count,
+            };
+            if let Err(e) = m.validate(&expected) {
+                eprintln!("learner-proc: ignoring an interaction: {e}");
+                continue;
+            }
+            if m.header.episode != episode || m.header.step != next {
+                continue;
+            }
+            let interaction = Interaction {
+                gait: m.gait as usize,
+                displacement: [m.dx, m.dy],
+                turn: m.path_turn,
+            };
+            match learner.observe(&interaction) {
+                Ok(()) => {}
+                // A refused observation is logged; the table stays as it was.
+                Err(e) => eprintln!("learner-proc: could not learn step {next}: {e}"),
+            }
+            current = Some((episode, next + 1));
+            publish(learner, episode, next + 1)?;
+            changed = true;
+        }
+        if changed {
+            wake_planner.notify()?;
+            // The simulator records the table the planner chose from.
+            wake_simulator.notify()?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,32 @@
+//! `planner-proc`: the gait chooser of one robot in the live pipeline.
+
+use anyhow::Result;
+use clap::Parser;
+use ipc_ports::Ports;
+use ipc_types::ServiceNames;
+use planner_proc::{Maze, Planner, PlannerConfig};
+
+/// Chooses the next gait from the latest prediction table and robot state,
+/// and commands it (spawned by `colearn run`).
+#[derive(Parser, Debug)]
+#[command(name = "planner-proc", version)]
+struct Cli {
+    /// Gaits in the repertoire (tables of any other length are refused).
+    #[arg(long)]
+    gaits: usize,
+    /// Robot id.
+    #[arg(long, default_value_t = 1)]
+    robot: u32,
+    /// Service namespace (one per run).
+    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+    namespace: String,
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    anyhow::ensure!(cli.gaits > 0, "--gaits must be at least 1");
+    let planner = Planner::new(Maze::paper(), PlannerConfig::default())?;
+    let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
+    // Runs until asked to stop (SIGTERM or SIGINT).
+    planner_proc::serve::serve(&ports, &planner, cli.gaits, || !ports.stop_requested())
+}

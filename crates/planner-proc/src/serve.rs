@@ -1,0 +1,126 @@
+//! The planner process's loop: once it holds the robot's state and the
+//! prediction table of the same step, it chooses a gait (Eq. 56, along each
+//! gait's predicted arc, never repeating a gait seen to collide from the same
+//! pose) and commands it.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use ipc_ports::{Inbox, Ports, sleep_until_woken};
+use ipc_types::{Command, Expected, Interaction, MessageHeader, RobotState, Topic};
+use maze::Pose;
+
+use crate::{Hints, Planner};
+
+/// Longest sleep between checks of the inbox.
+pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// Serves `planner` for a repertoire of `gaits` gaits until `keep_going` says stop.
+pub fn serve(
+    ports: &Ports,
+    planner: &Planner,
+    gaits: usize,
+    mut keep_going: impl FnMut() -> bool,
+) -> Result<()> {
+    let robot = ports.names().robot_id();
+    let gait_count = u32::try_from(gaits)?;
+    let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
+    let interactions = ports.subscriber::<Interaction>(Topic::Interaction)?;
+    let tables = ports.table_subscriber()?;
+    let commands = ports.publisher::<Command>(Topic::Command)?;
+    let wake_simulator = ports.waker(Inbox::Simulator)?;
+    let inbox = ports.inbox(Inbox::Planner)?;
+
+    let mut sequence = 0u64;
+    let mut state: Option<(u64, u32, Pose)> = None;
+    let mut table_step: Option<(u64, u32)> = None;
+    let mut means = vec![[0.0; 2]; gaits];
+    let mut turns = vec![0.0; gaits];
+    let mut collided_here: Vec<usize> = Vec::new();
+    let mut commanded: Option<(u64, u32)> = None;
+
+    while keep_going() {
+        sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
+        let episode = state.map_or(0, |s| s.0);
+        let expected = |min_step| Expected {
+            robot_id: robot,
+            episode,
+            min_step,
+            gait_count,
+        };
+        while let Some(sample) = states.receive()? {
+            let s = *sample.payload();
+            match s.validate(&expected(0)) {
+                Ok(()) => {
+                    if s.header.episode != episode || state.is_none() {
+                        collided_here.clear();
+                    }
+                    state = Some((
+                        s.header.episode,
+                        s.header.step,
+                        Pose::new(s.x, s.y, s.theta),
+                    ));
+                }
+                Err(e) => eprintln!("planner-proc: ignoring a state: {e}"),
+            }
+        }
+        while let Some(sample) = interactions.receive()? {
+            let m = *sample.payload();
+            match (m.validate(&expected(0)), m.collided()) {
+                (Ok(()), Some(collided)) if state.is_some_and(|s| s.0 == m.header.episode) => {
+                    if collided {
+                        collided_here.push(m.gait as usize);
+                    } else {
+                        collided_here.clear();
+                    }
+                }
+                (Ok(()), _) => {}
+                (Err(e), _) => eprintln!("planner-proc: ignoring an interaction: {e}"),
+            }
+        }
+        while let Some(sample) = tables.receive()? {
+            let header = sample.user_header();
+            match header.validate(sample.payload(), &expected(0)) {
+                Ok(()) => {
+                    for (i, entry) in sample.payload().iter().enumerate() {
+                        means[i] = [entry.mean_dx, entry.mean_dy];
+                        turns[i] = entry.turn;
+                    }
+                    table_step = Some((header.header.episode, header.header.step));
+                }
+                Err(e) => eprintln!("planner-proc: ignoring a prediction table: {e}"),
+            }
+        }
+        let Some((episode, step, pose)) = state else {
+            continue;
+        };
+        if table_step != Some((episode, step)) || commanded == Some((episode, step)) {
+            continue;
+        }
+        let choice = match planner.choose_with(
+            pose,
+            &means,
+            &Hints {
+                turns: Some(&turns),
+                known_collisions: &collided_here,
+            },
+        ) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("planner-proc: cannot choose at episode {episode} step {step}: {e}");
+                continue;
+            }
+        };
+        let mut m = commands.loan_uninit()?.write_payload(Command {
+            header: MessageHeader::new(robot, episode, step, sequence),
+            gait: u32::try_from(choice.gait)?,
+            reserved: 0,
+        });
+        sequence += 1;
+        m.payload_mut().header.stamp_now();
+        m.send()?;
+        wake_simulator.notify()?;
+        commanded = Some((episode, step));
+    }
+    Ok(())
+}

@@ -1,0 +1,173 @@
+//! `sim-proc serve`: the world of one robot in the live pipeline. It places
+//! the robot at each episode's start, publishes its state, executes every
+//! command it receives (through [`MazeWorld`], the same code as the
+//! in-process experiment), publishes the interaction and the new state, and
+//! writes the episodes' records when the run is over.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use dynamics::Repertoire;
+use ipc_ports::{Inbox, Ports, sleep_until_woken};
+use ipc_types::{
+    Command, Expected, GaitPrediction, Interaction, MessageHeader, RobotState, ServiceNames, Topic,
+};
+use maze::{Maze, Pose};
+
+use crate::environment::Environment;
+use crate::world::{EpisodeRecord, MazeWorld};
+
+/// Longest sleep between checks of the inbox.
+pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// What one live run is.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// The repertoire file.
+    pub repertoire: PathBuf,
+    /// The environment the robot is in.
+    pub environment: Environment,
+    /// The episodes' start poses, in order.
+    pub starts: Vec<Pose>,
+    /// Perturbation seed of each episode.
+    pub episode_seeds: Vec<u64>,
+    /// Step budget per episode.
+    pub max_steps: usize,
+    /// Robot radius for collisions.
+    pub robot_radius: f64,
+    /// Which robot and namespace.
+    pub names: ServiceNames,
+    /// Where to write the records when done.
+    pub results: PathBuf,
+    /// How long to wait for the learner and planner at start.
+    pub startup_timeout: Duration,
+    /// How long a step may wait for its command before the run fails.
+    pub command_timeout: Duration,
+}
+
+/// Runs the episodes; returns their records (also written to `results`).
+pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
+    let repertoire = Repertoire::load(&config.repertoire)?;
+    let gait_count = u32::try_from(repertoire.len()).context("repertoire too large")?;
+    let robot = config.names.robot_id();
+    let ports = Ports::new(config.names.clone())?;
+    let states = ports.publisher::<RobotState>(Topic::RobotState)?;
+    let interactions = ports.publisher::<Interaction>(Topic::Interaction)?;
+    let commands = ports.subscriber::<Command>(Topic::Command)?;
+    let tables = ports.table_subscriber()?;
+    let wake_learner = ports.waker(Inbox::Learner)?;
+    let wake_planner = ports.waker(Inbox::Planner)?;
+    let inbox = ports.inbox(Inbox::Simulator)?;
+    // The learner and the planner both listen to states and interactions.
+    ports.wait_for_subscribers::<RobotState>(Topic::RobotState, 2, config.startup_timeout)?;
+    ports.wait_for_subscribers::<Interaction>(Topic::Interaction, 2, config.startup_timeout)?;
+    let mut sequence = 0u64;
+    let mut header = |episode: u64, step: u32| {
+        sequence += 1;
+        MessageHeader::new(robot, episode, step, sequence - 1)
+    };
+
+    let mut records = Vec::with_capacity(config.starts.len());
+    for (i, (&start, &seed)) in config.starts.iter().zip(&config.episode_seeds).enumerate() {
+        let episode = i as u64;
+        let mut world = MazeWorld::new(
+            Maze::paper(),
+            config.robot_radius,
+            config.environment,
+            &repertoire,
+            start,
+            config.max_steps,
+            seed,
+        )?;
+        let mut step = 0u32;
+        let send_state = |h: MessageHeader, pose: Pose| -> Result<()> {
+            let mut m = states.loan_uninit()?.write_payload(RobotState {
+                header: h,
+                x: pose.x,
+                y: pose.y,
+                theta: pose.theta,
+            });
+            m.payload_mut().header.stamp_now();
+            m.send()?;
+            Ok(())
+        };
+        send_state(header(episode, step), world.pose())?;
+        wake_learner.notify()?;
+        wake_planner.notify()?;
+
+        // The table the planner chose from, for the prediction error.
+        let mut table: Option<(u32, Vec<GaitPrediction>)> = None;
+        let mut waiting_since = Instant::now();
+        while !world.is_finished() {
+            sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
+            let expected = Expected {
+                robot_id: robot,
+                episode,
+                min_step: step,
+                gait_count,
+            };
+            while let Some(sample) = tables.receive()? {
+                let h = sample.user_header();
+                if h.header.episode == episode
+                    && h.header.step == step
+                    && h.validate(sample.payload(), &expected).is_ok()
+                {
+                    table = Some((step, sample.payload().to_vec()));
+                }
+            }
+            let mut command = None;
+            while let Some(sample) = commands.receive()? {
+                let c = *sample.payload();
+                match c.validate(&expected) {
+                    Ok(()) if c.header.episode == episode && c.header.step == step => {
+                        command = Some(c)
+                    }
+                    Ok(()) => eprintln!(
+                        "sim-proc: ignoring a command for episode {} step {} (at {episode}/{step})",
+                        c.header.episode, c.header.step
+                    ),
+                    Err(e) => eprintln!("sim-proc: ignoring a command: {e}"),
+                }
+            }
+            let Some(c) = command else {
+                if waiting_since.elapsed() > config.command_timeout {
+                    bail!(
+                        "no command for episode {episode} step {step} in {:?}: is the planner running?",
+                        config.command_timeout
+                    );
+                }
+                continue;
+            };
+            let gait = c.gait as usize;
+            let predicted = match &table {
+                Some((s, entries)) if *s == step => [entries[gait].mean_dx, entries[gait].mean_dy],
+                _ => [f64::NAN; 2],
+            };
+            let done = world.step(gait, predicted)?;
+            let e = &done.execution;
+            let mut m = interactions.loan_uninit()?.write_payload(Interaction {
+                header: header(episode, step),
+                dx: e.displacement[0],
+                dy: e.displacement[1],
+                yaw_change: e.yaw_change,
+                path_turn: done.turn,
+                gait: c.gait,
+                collided: u8::from(done.outcome.collided()),
+                reserved: [0; 3],
+            });
+            m.payload_mut().header.stamp_now();
+            m.send()?;
+            step += 1;
+            if !world.is_finished() {
+                send_state(header(episode, step), world.pose())?;
+            }
+            wake_learner.notify()?;
+            wake_planner.notify()?;
+            waiting_since = Instant::now();
+        }
+        records.push(world.into_record());
+    }
+    crate::world::save_records(&records, &config.results)?;
+    Ok(records)
+}
