@@ -51,7 +51,8 @@ fn bench_queue_depth(kind: MessageKind) -> usize {
 
 /// The service settings, the same on both sides (iceoryx2 refuses to open a
 /// service created with different ones): the pipeline's capacities but for
-/// the queue depth.
+/// the queue depth. The sender creates each service and the receiver opens
+/// it, so a receiver can never end up alone on a second instance.
 fn with_bench_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend>(
     builder: PublishSubscribeBuilder<P, H, ipc::Service>,
     kind: MessageKind,
@@ -76,8 +77,8 @@ fn notifier(node: &Node<ipc::Service>, spec: &CaseSpec) -> Result<Option<Notifie
     let event = node
         .service_builder(&name)
         .event()
-        .open_or_create()
-        .context("cannot open the wake-up event service")?;
+        .create()
+        .context("cannot create the wake-up event service")?;
     Ok(Some(event.notifier_builder().create()?))
 }
 
@@ -89,7 +90,7 @@ fn listener(node: &Node<ipc::Service>, spec: &CaseSpec) -> Result<Option<Listene
     let event = node
         .service_builder(&name)
         .event()
-        .open_or_create()
+        .open()
         .context("cannot open the wake-up event service")?;
     Ok(Some(event.listener_builder().create()?))
 }
@@ -131,7 +132,7 @@ fn send_fixed<T: FixedMessage>(
         node.service_builder(&name).publish_subscribe::<T>(),
         spec.kind,
     )
-    .open_or_create()
+    .create()
     .with_context(|| format!("cannot open the {} service", spec.kind))?;
     let publisher = service
         .publisher_builder()
@@ -173,7 +174,7 @@ fn send_table(
             .user_header::<PredictionTableHeader>(),
         spec.kind,
     )
-    .open_or_create()
+    .create()
     .context("cannot open the prediction table service")?;
     let publisher = service
         .publisher_builder()
@@ -254,7 +255,7 @@ fn receive_fixed<T: FixedMessage>(
         node.service_builder(&name).publish_subscribe::<T>(),
         spec.kind,
     )
-    .open_or_create()
+    .open()
     .with_context(|| format!("cannot open the {} service", spec.kind))?;
     let subscriber = service
         .subscriber_builder()
@@ -306,7 +307,7 @@ fn receive_table(
             .user_header::<PredictionTableHeader>(),
         spec.kind,
     )
-    .open_or_create()
+    .open()
     .context("cannot open the prediction table service")?;
     let subscriber = service
         .subscriber_builder()

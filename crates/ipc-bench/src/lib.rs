@@ -72,6 +72,10 @@ pub struct BenchConfig {
     /// keeps the scheduler's time slices of other processes out of the
     /// figures; the report says whether it took effect.
     pub raise_priority: bool,
+    /// Run the sender and the receiver under SCHED_FIFO (best effort: needs
+    /// CAP_SYS_NICE). Off by default: a polling receiver then holds its CPU
+    /// (up to the kernel's real-time throttle) for the whole case.
+    pub realtime: bool,
 }
 
 impl BenchConfig {
@@ -79,13 +83,14 @@ impl BenchConfig {
     pub fn standard() -> Self {
         Self {
             samples: 3000,
-            table_samples: 1000,
+            table_samples: 600,
             warmup: 200,
             pace: Duration::from_micros(50),
             table_gaits: vec![753, 10_000],
             receiver: ReceiverKind::Process,
             pin_cpus: true,
             raise_priority: true,
+            realtime: false,
         }
     }
 

@@ -145,7 +145,8 @@ fn run_cases(
     pid: u32,
     mut control: ControlChannel,
 ) -> Result<(Vec<CaseResult>, String)> {
-    let (sender_request, receiver_request) = requests(config.pin_cpus, config.raise_priority);
+    let (sender_request, receiver_request) =
+        requests(config.pin_cpus, config.raise_priority, config.realtime);
     control.send(&ToReceiver::Schedule(receiver_request))?;
     let receiver_granted = match control.receive::<ToSender>()? {
         ToSender::Scheduled(granted) => granted,
