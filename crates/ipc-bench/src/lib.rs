@@ -18,6 +18,13 @@
 //! hdrhistogram. Sends are paced so queues stay empty; the first messages of
 //! each case are a warm-up and not recorded.
 //!
+//! **Scheduling.** On a small machine busy with other work, the tails are the
+//! scheduler's, not the transport's: a receiver preempted for a time slice
+//! (~4 ms) delays every message sent meanwhile. [`BenchConfig::standard`]
+//! therefore pins the sender and the receiver to different CPUs and asks for
+//! nice -20; [`BenchConfig::realtime`] adds SCHED_FIFO. All best effort; the
+//! report's `scheduling:` line says what was granted.
+//!
 //! The entry point is one call: `ipc_bench::run(&BenchConfig::standard())`,
 //! whose [`BenchReport`] prints (Display) as a table ending with one line per
 //! message type: `TYPE: iceoryx2 p99 N us, baseline p99 M us` (polling).
@@ -79,7 +86,7 @@ pub struct BenchConfig {
 }
 
 impl BenchConfig {
-    /// A few thousand samples per case; about ten seconds on two cores.
+    /// A few thousand samples per case; about eight seconds on two cores.
     pub fn standard() -> Self {
         Self {
             samples: 3000,
