@@ -133,7 +133,7 @@ fn send_fixed<T: FixedMessage>(
         spec.kind,
     )
     .create()
-    .with_context(|| format!("cannot open the {} service", spec.kind))?;
+    .with_context(|| format!("cannot create the {} service", spec.kind))?;
     let publisher = service
         .publisher_builder()
         .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
@@ -175,7 +175,7 @@ fn send_table(
         spec.kind,
     )
     .create()
-    .context("cannot open the prediction table service")?;
+    .context("cannot create the prediction table service")?;
     let publisher = service
         .publisher_builder()
         .initial_max_slice_len(gaits as usize)
