@@ -31,6 +31,11 @@ pub type TablePublisher = Publisher<Service, [GaitPrediction], PredictionTableHe
 /// A subscriber of prediction tables.
 pub type TableSubscriber = Subscriber<Service, [GaitPrediction], PredictionTableHeader>;
 
+/// Interactions the interaction service keeps for late joiners: a restarted
+/// or newly started learner or planner replays the current episode from them
+/// (the default step budget is 100, so an episode has at most 100).
+pub const INTERACTION_HISTORY: usize = 128;
+
 /// The processes that receive messages, each with its own wake-up event.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Inbox {
@@ -65,13 +70,35 @@ fn service_name(name: &str) -> Result<ServiceName> {
 
 fn with_pipeline_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend>(
     builder: PublishSubscribeBuilder<P, H, Service>,
+    topic: Topic,
 ) -> PublishSubscribeBuilder<P, H, Service> {
+    let (history, buffer) = match topic {
+        Topic::Interaction => (INTERACTION_HISTORY, INTERACTION_HISTORY),
+        _ => (capacity::HISTORY_SIZE, capacity::SUBSCRIBER_BUFFER_SIZE),
+    };
     builder
         .max_publishers(capacity::MAX_PUBLISHERS)
         .max_subscribers(capacity::MAX_SUBSCRIBERS)
-        .subscriber_max_buffer_size(capacity::SUBSCRIBER_BUFFER_SIZE)
+        .subscriber_max_buffer_size(buffer)
         .subscriber_max_borrowed_samples(capacity::SUBSCRIBER_MAX_BORROWED_SAMPLES)
-        .history_size(capacity::HISTORY_SIZE)
+        .history_size(history)
+}
+
+/// Removes what processes that died without cleaning up left in shared
+/// memory (their nodes and ports), so their slots are free again. Returns how
+/// many dead nodes were cleaned up.
+pub fn clean_up_dead_nodes() -> Result<usize> {
+    let mut cleaned = 0;
+    Node::<Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state
+            && view.try_remove_stale_resources().is_ok()
+        {
+            cleaned += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .context("cannot list iceoryx2 nodes")?;
+    Ok(cleaned)
 }
 
 impl Ports {
@@ -82,6 +109,11 @@ impl Ports {
         // iceoryx2 warns at Info level that it runs without a config file;
         // only errors are worth a process log line.
         set_log_level_from_env_or(LogLevel::Error);
+        // A predecessor killed with SIGKILL left its resources behind.
+        let cleaned = clean_up_dead_nodes()?;
+        if cleaned > 0 {
+            eprintln!("cleaned up {cleaned} dead iceoryx2 node(s)");
+        }
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Service>()
@@ -102,10 +134,12 @@ impl Ports {
     /// A publisher of `topic`'s fixed-size messages.
     pub fn publisher<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedPublisher<T>> {
         let name = service_name(&self.names.topic(topic))?;
-        let service =
-            with_pipeline_capacities(self.node.service_builder(&name).publish_subscribe::<T>())
-                .open_or_create()
-                .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        let service = with_pipeline_capacities(
+            self.node.service_builder(&name).publish_subscribe::<T>(),
+            topic,
+        )
+        .open_or_create()
+        .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
         Ok(service
             .publisher_builder()
             .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
@@ -115,10 +149,12 @@ impl Ports {
     /// A subscriber of `topic`'s fixed-size messages.
     pub fn subscriber<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedSubscriber<T>> {
         let name = service_name(&self.names.topic(topic))?;
-        let service =
-            with_pipeline_capacities(self.node.service_builder(&name).publish_subscribe::<T>())
-                .open_or_create()
-                .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        let service = with_pipeline_capacities(
+            self.node.service_builder(&name).publish_subscribe::<T>(),
+            topic,
+        )
+        .open_or_create()
+        .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
         Ok(service.subscriber_builder().create()?)
     }
 
@@ -137,6 +173,7 @@ impl Ports {
                 .service_builder(&name)
                 .publish_subscribe::<[GaitPrediction]>()
                 .user_header::<PredictionTableHeader>(),
+            Topic::PredictionTable,
         )
         .open_or_create()
         .context("cannot open the prediction table service")
@@ -168,10 +205,12 @@ impl Ports {
         timeout: Duration,
     ) -> Result<()> {
         let name = service_name(&self.names.topic(topic))?;
-        let service =
-            with_pipeline_capacities(self.node.service_builder(&name).publish_subscribe::<T>())
-                .open_or_create()
-                .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        let service = with_pipeline_capacities(
+            self.node.service_builder(&name).publish_subscribe::<T>(),
+            topic,
+        )
+        .open_or_create()
+        .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
         wait_for(
             &format!("{count} subscribers of {}", topic.suffix()),
             timeout,

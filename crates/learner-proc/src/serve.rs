@@ -60,7 +60,10 @@ pub fn serve(
 
     while keep_going() {
         sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
-        let mut changed = false;
+        // The table is published once per wake-up, for the latest step: a
+        // (re)started learner replays the episode from the interaction
+        // service's history and publishes only where it caught up to.
+        let mut dirty = false;
         while let Some(sample) = states.receive()? {
             let s = *sample.payload();
             let expected = Expected {
@@ -73,13 +76,19 @@ pub fn serve(
                 eprintln!("learner-proc: ignoring a state: {e}");
                 continue;
             }
-            // A new episode starts with its state at step 0.
             let new_episode = current.is_none_or(|(episode, _)| s.header.episode > episode);
-            if s.header.step == 0 && new_episode {
+            if new_episode {
+                // Step 0 starts an episode; a later step means this learner
+                // joined mid-episode and catches up from the history.
                 learner.reset();
                 current = Some((s.header.episode, 0));
-                publish(learner, s.header.episode, 0)?;
-                changed = true;
+                dirty = true;
+                if s.header.step > 0 {
+                    eprintln!(
+                        "learner-proc: joining episode {} at step {}: replaying its interactions",
+                        s.header.episode, s.header.step
+                    );
+                }
             }
         }
         while let Some(sample) = interactions.receive()? {
@@ -94,10 +103,16 @@ pub fn serve(
                 gait_count,
             };
             if let Err(e) = m.validate(&expected) {
-                eprintln!("learner-proc: ignoring an interaction: {e}");
+                if m.header.episode >= episode {
+                    eprintln!("learner-proc: ignoring an interaction: {e}");
+                }
                 continue;
             }
             if m.header.episode != episode || m.header.step != next {
+                eprintln!(
+                    "learner-proc: interaction for episode {} step {} while at {episode}/{next}",
+                    m.header.episode, m.header.step
+                );
                 continue;
             }
             let interaction = Interaction {
@@ -105,16 +120,15 @@ pub fn serve(
                 displacement: [m.dx, m.dy],
                 turn: m.path_turn,
             };
-            match learner.observe(&interaction) {
-                Ok(()) => {}
+            if let Err(e) = learner.observe(&interaction) {
                 // A refused observation is logged; the table stays as it was.
-                Err(e) => eprintln!("learner-proc: could not learn step {next}: {e}"),
+                eprintln!("learner-proc: could not learn step {next}: {e}");
             }
             current = Some((episode, next + 1));
-            publish(learner, episode, next + 1)?;
-            changed = true;
+            dirty = true;
         }
-        if changed {
+        if let (true, Some((episode, next))) = (dirty, current) {
+            publish(learner, episode, next)?;
             wake_planner.notify()?;
             // The simulator records the table the planner chose from.
             wake_simulator.notify()?;

@@ -26,6 +26,9 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// The maze experiment as the live multi-process pipeline over iceoryx2
     /// (simulator, learner and planner processes); same options and table as `maze`.
     Run {
@@ -95,8 +98,57 @@ enum Command {
     },
 }
 
+#[derive(Subcommand, Debug)]
+enum BenchCommand {
+    /// One hop of every message type, and prediction tables of 753 and 10,000
+    /// gaits, over iceoryx2 and over a Unix-socket + postcard baseline in the
+    /// same run; receiver polling and woken by an event. The receiver runs in
+    /// a second process.
+    Ipc {
+        /// A few samples only (seconds).
+        #[arg(long)]
+        quick: bool,
+        /// Run the receiver in a thread instead of a second process.
+        #[arg(long)]
+        thread: bool,
+        /// Do not pin sender and receiver to CPUs.
+        #[arg(long)]
+        no_pin: bool,
+        /// Do not raise their priority (nice -20).
+        #[arg(long)]
+        no_priority: bool,
+        /// Run them under SCHED_FIFO: the only way to see tail latencies on a
+        /// machine shared with other work (it holds a CPU for seconds).
+        #[arg(long)]
+        realtime: bool,
+    },
+}
+
 fn main() -> Result<()> {
     match Cli::parse().command {
+        Command::Bench(BenchCommand::Ipc {
+            quick,
+            thread,
+            no_pin,
+            no_priority,
+            realtime,
+        }) => {
+            // The receiver is this same command re-run in a child process
+            // (ipc_bench::run knows which side it is): nothing before it.
+            let mut config = if quick {
+                ipc_bench::BenchConfig::quick()
+            } else {
+                ipc_bench::BenchConfig::standard()
+            };
+            if thread {
+                config.receiver = ipc_bench::ReceiverKind::Thread;
+            }
+            config.pin_cpus = !no_pin;
+            config.raise_priority = !no_priority;
+            config.realtime = realtime;
+            let report = ipc_bench::run(&config)?;
+            print!("{report}");
+        }
         Command::Run {
             repertoire,
             env,

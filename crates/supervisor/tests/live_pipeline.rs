@@ -80,7 +80,10 @@ fn a_live_run_gives_the_same_episodes_as_the_in_process_run() {
     for file in ["steps.csv", "episodes.csv", "summary.csv"] {
         let a = std::fs::read_to_string(dir.join("in-process").join(file)).unwrap();
         let b = std::fs::read_to_string(dir.join("live").join(file)).unwrap();
-        assert_eq!(a, b, "{file} differs between the in-process and the live run");
+        assert_eq!(
+            a, b,
+            "{file} differs between the in-process and the live run"
+        );
         assert!(a.lines().count() > 1);
     }
     std::fs::remove_dir_all(&dir).unwrap();
