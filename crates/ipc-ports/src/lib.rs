@@ -20,6 +20,21 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::Builder as PublishSubscribeBuilder;
 use ipc_types::{GaitPrediction, PredictionTableHeader, ServiceNames, Topic, capacity};
 
+/// Publishers deliver their history to a subscriber that joined late (a
+/// restarted process) only when they connect to it: on their next send, or
+/// when asked. An idle publisher must be asked, see [`connect_late_joiners`].
+pub use iceoryx2::port::update_connections::UpdateConnections;
+
+/// Connects `publishers` to subscribers that joined since their last send,
+/// delivering their history: call it whenever a waiting process wakes up.
+pub fn connect_late_joiners(publishers: &[&dyn UpdateConnections]) -> Result<()> {
+    for p in publishers {
+        p.update_connections()
+            .map_err(|e| anyhow::anyhow!("cannot connect a late subscriber: {e:?}"))?;
+    }
+    Ok(())
+}
+
 /// The transport every process uses.
 pub type Service = ipc::Service;
 /// A publisher of fixed-size messages.

@@ -5,10 +5,10 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use ipc_ports::{Inbox, Ports, sleep_until_woken};
+use ipc_ports::{Inbox, Ports, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
-    Expected, GaitPrediction, Interaction as InteractionMessage, MessageHeader,
-    PredictionTableHeader, RobotState, Topic,
+    Expected, GaitPrediction, Health, Interaction as InteractionMessage, MessageHeader,
+    PredictionTableHeader, ProcessRole, ProcessState, RobotState, Topic,
 };
 
 use crate::{Interaction, Learner};
@@ -32,6 +32,11 @@ pub fn serve(
     let wake_planner = ports.waker(Inbox::Planner)?;
     let wake_simulator = ports.waker(Inbox::Simulator)?;
     let inbox = ports.inbox(Inbox::Learner)?;
+    // A heartbeat after every table: how far this learner has caught up
+    // (a supervisor swapping learners waits for it).
+    let health = ports.publisher::<Health>(Topic::Health)?;
+    let pid = std::process::id();
+    let mut health_sequence = 0u64;
     let mut sequence = 0u64;
     // The episode being learned and the next interaction expected of it.
     let mut current: Option<(u64, u32)> = None;
@@ -60,6 +65,7 @@ pub fn serve(
 
     while keep_going() {
         sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
+        connect_late_joiners(&[&tables, &health])?;
         // The table is published once per wake-up, for the latest step: a
         // (re)started learner replays the episode from the interaction
         // service's history and publishes only where it caught up to.
@@ -129,6 +135,16 @@ pub fn serve(
         }
         if let (true, Some((episode, next))) = (dirty, current) {
             publish(learner, episode, next)?;
+            let mut beat = health.loan_uninit()?.write_payload(Health::new(
+                MessageHeader::new(robot, episode, next, health_sequence),
+                pid,
+                ProcessRole::Learner,
+                ProcessState::Running,
+                next,
+            ));
+            health_sequence += 1;
+            beat.payload_mut().header.stamp_now();
+            beat.send()?;
             wake_planner.notify()?;
             // The simulator records the table the planner chose from.
             wake_simulator.notify()?;

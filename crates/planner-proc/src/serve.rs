@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use ipc_ports::{Inbox, Ports, sleep_until_woken};
+use ipc_ports::{Inbox, Ports, connect_late_joiners, sleep_until_woken};
 use ipc_types::{Command, Expected, Interaction, MessageHeader, RobotState, Topic};
 use maze::Pose;
 
@@ -41,6 +41,7 @@ pub fn serve(
 
     while keep_going() {
         sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
+        connect_late_joiners(&[&commands])?;
         let episode = state.map_or(0, |s| s.0);
         let expected = |min_step| Expected {
             robot_id: robot,

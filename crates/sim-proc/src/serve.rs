@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use dynamics::Repertoire;
-use ipc_ports::{Inbox, Ports, sleep_until_woken};
+use ipc_ports::{Inbox, Ports, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
     Command, Expected, GaitPrediction, Interaction, MessageHeader, RobotState, ServiceNames, Topic,
 };
@@ -101,6 +101,7 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         let mut waiting_since = Instant::now();
         while !world.is_finished() {
             sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
+            connect_late_joiners(&[&states, &interactions])?;
             let expected = Expected {
                 robot_id: robot,
                 episode,

@@ -62,6 +62,14 @@ enum Command {
         /// Fail the run after this many seconds.
         #[arg(long, default_value_t = 3600)]
         timeout: u64,
+        /// Fault injection: SIGKILL ROLE (learner or planner) after that many
+        /// robot states; it is restarted and catches up. Repeatable.
+        #[arg(long, value_name = "ROLE@STATES")]
+        kill: Vec<supervisor::live::Action>,
+        /// Swap the learner for a fresh process after that many robot states,
+        /// without missing a step. Repeatable.
+        #[arg(long, value_name = "learner@STATES")]
+        swap: Vec<supervisor::live::Action>,
     },
     /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
     Maze {
@@ -160,6 +168,8 @@ fn main() -> Result<()> {
             seed,
             out,
             timeout,
+            kill,
+            swap,
         } => {
             let rep = Repertoire::load(&repertoire)?;
             let environment = Environment::default()
@@ -174,7 +184,7 @@ fn main() -> Result<()> {
                 model.name(),
                 out.display()
             );
-            let episodes = supervisor::live::run(&supervisor::live::LiveRun {
+            let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
                 repertoire,
                 gaits: rep.len(),
                 damage: env,
@@ -186,7 +196,15 @@ fn main() -> Result<()> {
                 seed,
                 out: out.clone(),
                 timeout: std::time::Duration::from_secs(timeout),
+                kills: kill,
+                swaps: swap,
             })?;
+            for (role, at) in &events.restarts {
+                println!("restarted the {role} after {at} robot states");
+            }
+            for (role, at) in &events.swaps {
+                println!("swapped the {role}; the old one stopped after {at} robot states");
+            }
             let results = vec![report::ModelResults {
                 model: model.name().to_string(),
                 episodes,

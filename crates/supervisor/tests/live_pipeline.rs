@@ -59,16 +59,32 @@ fn a_live_run_gives_the_same_episodes_as_the_in_process_run() {
             "--starts".into(),
             "2".into(),
             "--max-steps".into(),
-            "8".into(),
+            "12".into(),
             "--seed".into(),
             "4".into(),
             "--out".into(),
             dir.join(out).display().to_string(),
         ]
     };
-    for (cmd, out) in [("maze", "in-process"), ("run", "live")] {
+    // The live run loses the learner and then the planner to SIGKILL, and
+    // swaps the learner, mid-episode: the restarted and swapped processes
+    // catch up from the services' history and the run is the same.
+    let faults = [
+        "--kill",
+        "learner@4",
+        "--kill",
+        "planner@7",
+        "--swap",
+        "learner@10",
+    ];
+    for (cmd, out, extra) in [
+        ("maze", "in-process", &[][..]),
+        ("run", "live", &[][..]),
+        ("run", "live-faults", &faults[..]),
+    ] {
         let result = Command::new(env!("CARGO_BIN_EXE_colearn"))
             .args(args(cmd, out))
+            .args(extra)
             .output()
             .unwrap();
         assert!(
@@ -76,6 +92,16 @@ fn a_live_run_gives_the_same_episodes_as_the_in_process_run() {
             "colearn {cmd} failed: {}",
             String::from_utf8_lossy(&result.stderr)
         );
+        if !extra.is_empty() {
+            let stdout = String::from_utf8_lossy(&result.stdout);
+            for event in [
+                "restarted the learner",
+                "restarted the planner",
+                "swapped the learner",
+            ] {
+                assert!(stdout.contains(event), "no {event:?} in {stdout}");
+            }
+        }
     }
     for file in ["steps.csv", "episodes.csv", "summary.csv"] {
         let a = std::fs::read_to_string(dir.join("in-process").join(file)).unwrap();
