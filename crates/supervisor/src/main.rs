@@ -26,6 +26,21 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// A short tour: builds a quick repertoire if there is none (about 3
+    /// minutes on 2 cores), then runs the live multi-process pipeline in
+    /// Table I's env 2 (leg 1 damaged, friction 0.85, torque 0.92) with RTE,
+    /// swapping the learner mid-run, and says where everything went.
+    Demo {
+        /// Where the repertoire, records, logs and figures go.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Episodes.
+        #[arg(long, default_value_t = 3)]
+        starts: usize,
+        /// Seed of MAP-Elites and of the run.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -134,6 +149,7 @@ enum BenchCommand {
 
 fn main() -> Result<()> {
     match Cli::parse().command {
+        Command::Demo { out, starts, seed } => demo(&out, starts, seed)?,
         Command::Bench(BenchCommand::Ipc {
             quick,
             thread,
@@ -281,5 +297,90 @@ fn write_outputs(results: &[report::ModelResults], out: &std::path::Path) -> Res
     for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
         println!("wrote {}", f.display());
     }
+    Ok(())
+}
+
+/// `colearn demo`.
+fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
+    use sim_proc::map_elites::{self, MapElitesConfig, Preset, RunOptions};
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let repertoire = out.join("repertoire.rep");
+    if repertoire.exists() {
+        eprintln!("demo: using the repertoire {}", repertoire.display());
+    } else {
+        let config = MapElitesConfig::preset(Preset::Quick, seed);
+        eprintln!(
+            "demo: building a quick repertoire ({} + {} x {} evaluations of 4 s gaits)...",
+            config.initial_population, config.iterations, config.offspring
+        );
+        let bar = ProgressBar::new(config.iterations as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] it {pos}/{len} {msg}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        let options = RunOptions {
+            checkpoint: Some(map_elites::default_checkpoint_path(&repertoire)),
+            resume: true,
+            ..RunOptions::default()
+        };
+        let outcome = map_elites::run(&config, &options, |p| {
+            bar.set_position(p.iteration as u64);
+            bar.set_message(format!(
+                "cells {} ({:.0} evals/s)",
+                p.filled, p.evaluations_per_second
+            ));
+        })?;
+        bar.finish_and_clear();
+        outcome.repertoire.save(&repertoire)?;
+        let _ = std::fs::remove_file(map_elites::default_checkpoint_path(&repertoire));
+        eprintln!(
+            "demo: {}",
+            outcome
+                .repertoire
+                .summary()
+                .to_string()
+                .lines()
+                .next()
+                .unwrap_or("")
+        );
+    }
+    let rep = Repertoire::load(&repertoire)?;
+    let run_dir = out.join("run");
+    eprintln!(
+        "demo: the live pipeline (simulator, learner and planner processes over iceoryx2), {starts} episodes, leg 1 damaged; the learner is swapped after 10 steps"
+    );
+    let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
+        repertoire: repertoire.clone(),
+        gaits: rep.len(),
+        damage: Damage::Leg(1),
+        friction: 0.85,
+        torque: 0.92,
+        model: Model::Rte,
+        starts,
+        max_steps: DEFAULT_MAX_STEPS,
+        seed,
+        out: run_dir.clone(),
+        timeout: std::time::Duration::from_secs(1800),
+        kills: Vec::new(),
+        swaps: vec![supervisor::live::Action {
+            role: supervisor::live::Role::Learner,
+            after_states: 10,
+        }],
+    })?;
+    for (role, at) in &events.swaps {
+        println!("swapped the {role} after {at} robot states, no step missed");
+    }
+    let results = vec![report::ModelResults {
+        model: "rte".into(),
+        episodes,
+    }];
+    println!("{}", report::table(&results));
+    write_outputs(&results, &run_dir)?;
+    println!(
+        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv; process logs *.log)",
+        repertoire.display(),
+        run_dir.display()
+    );
     Ok(())
 }
