@@ -26,7 +26,8 @@ use ipc_types::{GaitPrediction, PredictionTableHeader, ServiceNames, Topic, capa
 pub use iceoryx2::port::update_connections::UpdateConnections;
 
 /// Connects `publishers` to subscribers that joined since their last send,
-/// delivering their history: call it whenever a waiting process wakes up.
+/// delivering their history: call it when a waiting process is idle (its
+/// sleep timed out), off the loop's critical path.
 pub fn connect_late_joiners(publishers: &[&dyn UpdateConnections]) -> Result<()> {
     for p in publishers {
         p.update_connections()
@@ -271,12 +272,14 @@ impl Ports {
 }
 
 /// Sleeps on `listener` until a notification or `timeout`; drains every
-/// pending notification so the next wait sleeps again. A signal (SIGTERM,
+/// pending notification so the next wait sleeps again. Returns whether it was
+/// woken (false: the timeout passed, the process is idle). A signal (SIGTERM,
 /// SIGINT) ends the sleep early and is not an error: the caller's loop then
 /// sees [`Ports::stop_requested`].
-pub fn sleep_until_woken(listener: &Listener<Service>, timeout: Duration) -> Result<()> {
+pub fn sleep_until_woken(listener: &Listener<Service>, timeout: Duration) -> Result<bool> {
     match listener.timed_wait(|_| {}, timeout) {
-        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Ok(n) => Ok(n > 0),
+        Err(ListenerWaitError::InterruptSignal) => Ok(false),
         Err(e) => Err(e.into()),
     }
 }
@@ -292,4 +295,34 @@ pub fn wait_for(what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) 
         std::thread::sleep(Duration::from_millis(1));
     }
     Ok(())
+}
+
+/// Per-step timestamps (CLOCK_MONOTONIC ns, comparable across processes) a
+/// process keeps in memory and writes as CSV when it stops, for the
+/// supervisor to join into per-hop latencies.
+#[derive(Debug, Default)]
+pub struct TimingLog {
+    rows: Vec<[u64; 4]>,
+}
+
+impl TimingLog {
+    /// Records (episode, step, t1, t2).
+    pub fn record(&mut self, episode: u64, step: u32, t1: u64, t2: u64) {
+        self.rows.push([episode, u64::from(step), t1, t2]);
+    }
+
+    /// Writes `episode,step,<names>` rows to `path`.
+    pub fn write(&self, path: &std::path::Path, names: [&str; 2]) -> Result<()> {
+        use std::io::Write;
+        let mut out = std::io::BufWriter::new(
+            std::fs::File::create(path)
+                .with_context(|| format!("cannot create {}", path.display()))?,
+        );
+        writeln!(out, "episode,step,{},{}", names[0], names[1])?;
+        for [e, s, a, b] in &self.rows {
+            writeln!(out, "{e},{s},{a},{b}")?;
+        }
+        out.flush()?;
+        Ok(())
+    }
 }

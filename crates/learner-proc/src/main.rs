@@ -37,6 +37,10 @@ struct Cli {
     /// Service namespace (one per run).
     #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
     namespace: String,
+    /// A directory to write per-step timestamps to when stopped, for
+    /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
+    #[arg(long)]
+    timings: Option<PathBuf>,
 }
 
 fn main() -> Result<()> {
@@ -54,5 +58,10 @@ fn main() -> Result<()> {
     };
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
-    learner_proc::serve::serve(&ports, learner.as_mut(), || !ports.stop_requested())
+    let timings = learner_proc::serve::serve(&ports, learner.as_mut(), || !ports.stop_requested())?;
+    if let Some(dir) = &cli.timings {
+        let path = dir.join(format!("learner-{}.csv", std::process::id()));
+        timings.write(&path, ["interaction_received_ns", "table_sent_ns"])?;
+    }
+    Ok(())
 }

@@ -5,10 +5,10 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use ipc_ports::{Inbox, Ports, connect_late_joiners, sleep_until_woken};
+use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
     Expected, GaitPrediction, Health, Interaction as InteractionMessage, MessageHeader,
-    PredictionTableHeader, ProcessRole, ProcessState, RobotState, Topic,
+    PredictionTableHeader, ProcessRole, ProcessState, RobotState, Topic, monotonic_now_ns,
 };
 
 use crate::{Interaction, Learner};
@@ -17,12 +17,14 @@ use crate::{Interaction, Learner};
 pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// Serves `learner` on `ports` until `keep_going` says stop (checked after
-/// every wake-up or timeout).
+/// every wake-up or timeout). Returns the per-step timestamps (interaction
+/// received, table sent) of the steps learned one at a time.
 pub fn serve(
     ports: &Ports,
     learner: &mut dyn Learner,
     mut keep_going: impl FnMut() -> bool,
-) -> Result<()> {
+) -> Result<TimingLog> {
+    let mut timings = TimingLog::default();
     let robot = ports.names().robot_id();
     let gaits = learner.predictions().len();
     let gait_count = u32::try_from(gaits)?;
@@ -41,7 +43,7 @@ pub fn serve(
     // The episode being learned and the next interaction expected of it.
     let mut current: Option<(u64, u32)> = None;
 
-    let mut publish = |learner: &dyn Learner, episode: u64, step: u32| -> Result<()> {
+    let mut publish = |learner: &dyn Learner, episode: u64, step: u32| -> Result<u64> {
         let table = learner.predictions();
         let sample = tables.loan_slice_uninit(gaits)?;
         let mut sample = sample.write_from_fn(|i| GaitPrediction {
@@ -59,17 +61,20 @@ pub fn serve(
         };
         sequence += 1;
         header.header.stamp_now();
+        let sent = header.header.timestamp_ns;
         sample.send()?;
-        Ok(())
+        Ok(sent)
     };
 
     while keep_going() {
-        sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
-        connect_late_joiners(&[&tables, &health])?;
+        if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
+            connect_late_joiners(&[&tables, &health])?;
+        }
         // The table is published once per wake-up, for the latest step: a
         // (re)started learner replays the episode from the interaction
         // service's history and publishes only where it caught up to.
         let mut dirty = false;
+        let mut learned = Vec::new();
         while let Some(sample) = states.receive()? {
             let s = *sample.payload();
             let expected = Expected {
@@ -98,6 +103,7 @@ pub fn serve(
             }
         }
         while let Some(sample) = interactions.receive()? {
+            let received = monotonic_now_ns();
             let m = *sample.payload();
             let Some((episode, next)) = current else {
                 continue;
@@ -131,10 +137,15 @@ pub fn serve(
                 eprintln!("learner-proc: could not learn step {next}: {e}");
             }
             current = Some((episode, next + 1));
+            learned.push((episode, next, received));
             dirty = true;
         }
         if let (true, Some((episode, next))) = (dirty, current) {
-            publish(learner, episode, next)?;
+            let sent = publish(learner, episode, next)?;
+            // Latency only for steps learned one at a time (not replays).
+            if let [(e, step, received)] = learned[..] {
+                timings.record(e, step, received, sent);
+            }
             let mut beat = health.loan_uninit()?.write_payload(Health::new(
                 MessageHeader::new(robot, episode, next, health_sequence),
                 pid,
@@ -150,5 +161,5 @@ pub fn serve(
             wake_simulator.notify()?;
         }
     }
-    Ok(())
+    Ok(timings)
 }

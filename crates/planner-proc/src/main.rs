@@ -20,6 +20,10 @@ struct Cli {
     /// Service namespace (one per run).
     #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
     namespace: String,
+    /// A directory to write per-step timestamps to when stopped, for
+    /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
+    #[arg(long)]
+    timings: Option<std::path::PathBuf>,
 }
 
 fn main() -> Result<()> {
@@ -28,5 +32,11 @@ fn main() -> Result<()> {
     let planner = Planner::new(Maze::paper(), PlannerConfig::default())?;
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
-    planner_proc::serve::serve(&ports, &planner, cli.gaits, || !ports.stop_requested())
+    let timings =
+        planner_proc::serve::serve(&ports, &planner, cli.gaits, || !ports.stop_requested())?;
+    if let Some(dir) = &cli.timings {
+        let path = dir.join(format!("planner-{}.csv", std::process::id()));
+        timings.write(&path, ["table_received_ns", "command_sent_ns"])?;
+    }
+    Ok(())
 }

@@ -6,8 +6,10 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use ipc_ports::{Inbox, Ports, connect_late_joiners, sleep_until_woken};
-use ipc_types::{Command, Expected, Interaction, MessageHeader, RobotState, Topic};
+use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
+use ipc_types::{
+    Command, Expected, Interaction, MessageHeader, RobotState, Topic, monotonic_now_ns,
+};
 use maze::Pose;
 
 use crate::{Hints, Planner};
@@ -15,13 +17,16 @@ use crate::{Hints, Planner};
 /// Longest sleep between checks of the inbox.
 pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
 
-/// Serves `planner` for a repertoire of `gaits` gaits until `keep_going` says stop.
+/// Serves `planner` for a repertoire of `gaits` gaits until `keep_going` says
+/// stop. Returns the per-step timestamps (table received, command sent).
 pub fn serve(
     ports: &Ports,
     planner: &Planner,
     gaits: usize,
     mut keep_going: impl FnMut() -> bool,
-) -> Result<()> {
+) -> Result<TimingLog> {
+    let mut timings = TimingLog::default();
+    let mut table_received = 0u64;
     let robot = ports.names().robot_id();
     let gait_count = u32::try_from(gaits)?;
     let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
@@ -40,8 +45,9 @@ pub fn serve(
     let mut commanded: Option<(u64, u32)> = None;
 
     while keep_going() {
-        sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
-        connect_late_joiners(&[&commands])?;
+        if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
+            connect_late_joiners(&[&commands])?;
+        }
         let episode = state.map_or(0, |s| s.0);
         let expected = |min_step| Expected {
             robot_id: robot,
@@ -80,6 +86,7 @@ pub fn serve(
             }
         }
         while let Some(sample) = tables.receive()? {
+            let received = monotonic_now_ns();
             let header = sample.user_header();
             match header.validate(sample.payload(), &expected(0)) {
                 Ok(()) => {
@@ -87,7 +94,11 @@ pub fn serve(
                         means[i] = [entry.mean_dx, entry.mean_dy];
                         turns[i] = entry.turn;
                     }
-                    table_step = Some((header.header.episode, header.header.step));
+                    let step = Some((header.header.episode, header.header.step));
+                    if step != table_step {
+                        table_received = received;
+                    }
+                    table_step = step;
                 }
                 Err(e) => eprintln!("planner-proc: ignoring a prediction table: {e}"),
             }
@@ -119,9 +130,11 @@ pub fn serve(
         });
         sequence += 1;
         m.payload_mut().header.stamp_now();
+        let sent = m.payload().header.timestamp_ns;
         m.send()?;
         wake_simulator.notify()?;
         commanded = Some((episode, step));
+        timings.record(episode, step, table_received, sent);
     }
-    Ok(())
+    Ok(timings)
 }

@@ -146,6 +146,9 @@ struct ServeArgs {
     /// Where to write the episode records.
     #[arg(long)]
     results: PathBuf,
+    /// A directory to write per-step timestamps to, for latency (sim-PID.csv).
+    #[arg(long)]
+    timings: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -276,6 +279,9 @@ fn main() -> Result<()> {
                 results: args.results,
                 startup_timeout: std::time::Duration::from_secs(30),
                 command_timeout: std::time::Duration::from_secs(30),
+                timings: args
+                    .timings
+                    .map(|dir| dir.join(format!("sim-{}.csv", std::process::id()))),
             };
             let records = sim_proc::serve::serve(&config)?;
             eprintln!(

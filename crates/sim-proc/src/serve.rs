@@ -9,9 +9,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use dynamics::Repertoire;
-use ipc_ports::{Inbox, Ports, connect_late_joiners, sleep_until_woken};
+use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
     Command, Expected, GaitPrediction, Interaction, MessageHeader, RobotState, ServiceNames, Topic,
+    monotonic_now_ns,
 };
 use maze::{Maze, Pose};
 
@@ -44,6 +45,9 @@ pub struct ServeConfig {
     pub startup_timeout: Duration,
     /// How long a step may wait for its command before the run fails.
     pub command_timeout: Duration,
+    /// Where to write the per-step timestamps (interaction sent, next
+    /// command received), if anywhere.
+    pub timings: Option<PathBuf>,
 }
 
 /// Runs the episodes; returns their records (also written to `results`).
@@ -69,6 +73,7 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     };
 
     let mut records = Vec::with_capacity(config.starts.len());
+    let mut timings = TimingLog::default();
     for (i, (&start, &seed)) in config.starts.iter().zip(&config.episode_seeds).enumerate() {
         let episode = i as u64;
         let mut world = MazeWorld::new(
@@ -98,10 +103,13 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
 
         // The table the planner chose from, for the prediction error.
         let mut table: Option<(u32, Vec<GaitPrediction>)> = None;
+        // When the last interaction was sent, for the loop latency.
+        let mut interaction_sent: Option<u64> = None;
         let mut waiting_since = Instant::now();
         while !world.is_finished() {
-            sleep_until_woken(&inbox, WAKE_TIMEOUT)?;
-            connect_late_joiners(&[&states, &interactions])?;
+            if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
+                connect_late_joiners(&[&states, &interactions])?;
+            }
             let expected = Expected {
                 robot_id: robot,
                 episode,
@@ -119,9 +127,13 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             }
             let mut command = None;
             while let Some(sample) = commands.receive()? {
+                let received = monotonic_now_ns();
                 let c = *sample.payload();
                 match c.validate(&expected) {
                     Ok(()) if c.header.episode == episode && c.header.step == step => {
+                        if let (Some(sent), true) = (interaction_sent.take(), step > 0) {
+                            timings.record(episode, step - 1, sent, received);
+                        }
                         command = Some(c)
                     }
                     Ok(()) => eprintln!(
@@ -158,17 +170,22 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
                 reserved: [0; 3],
             });
             m.payload_mut().header.stamp_now();
+            interaction_sent = Some(m.payload().header.timestamp_ns);
             m.send()?;
+            // The learner is on the loop's critical path: wake it first.
+            wake_learner.notify()?;
             step += 1;
             if !world.is_finished() {
                 send_state(header(episode, step), world.pose())?;
             }
-            wake_learner.notify()?;
             wake_planner.notify()?;
             waiting_since = Instant::now();
         }
         records.push(world.into_record());
     }
     crate::world::save_records(&records, &config.results)?;
+    if let Some(path) = &config.timings {
+        timings.write(path, ["interaction_sent_ns", "next_command_received_ns"])?;
+    }
     Ok(records)
 }

@@ -11,5 +11,6 @@
 pub mod episode;
 pub mod experiment;
 pub mod figures;
+pub mod latency;
 pub mod live;
 pub mod report;

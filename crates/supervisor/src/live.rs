@@ -244,7 +244,15 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     let results = live.out.join("records.bin");
     let _ = std::fs::remove_file(&results);
     let repertoire = live.repertoire.display().to_string();
-    let common = ["--namespace".to_string(), namespace.clone()];
+    let timings = live.out.join("timings");
+    let _ = std::fs::remove_dir_all(&timings);
+    std::fs::create_dir_all(&timings).with_context(|| format!("creating {}", timings.display()))?;
+    let common = [
+        "--namespace".to_string(),
+        namespace.clone(),
+        "--timings".to_string(),
+        timings.display().to_string(),
+    ];
     for role in ["learner", "planner", "sim"] {
         let _ = std::fs::remove_file(live.out.join(format!("{role}.log")));
     }

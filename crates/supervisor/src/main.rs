@@ -218,6 +218,10 @@ fn main() -> Result<()> {
             for (role, at) in &events.restarts {
                 println!("restarted the {role} after {at} robot states");
             }
+            let latency = supervisor::latency::measure(&out.join("timings"))?;
+            print!("{}", supervisor::latency::table(&latency));
+            supervisor::latency::write_csv(&latency, &out.join("latency.csv"))?;
+            println!("wrote {}", out.join("latency.csv").display());
             for (role, at) in &events.swaps {
                 println!("swapped the {role}; the old one stopped after {at} robot states");
             }
