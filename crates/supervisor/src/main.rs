@@ -5,7 +5,7 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use dynamics::Repertoire;
 use indicatif::{ProgressBar, ProgressStyle};
 use sim_proc::{Damage, Environment};
@@ -47,30 +47,11 @@ enum Command {
     /// The maze experiment as the live multi-process pipeline over iceoryx2
     /// (simulator, learner and planner processes); same options and table as `maze`.
     Run {
-        /// The repertoire (from `sim-proc map-elites`).
-        #[arg(long)]
-        repertoire: PathBuf,
-        /// Damage: intact or leg1..leg4.
-        #[arg(long, default_value = "intact")]
-        env: Damage,
-        /// Ground friction.
-        #[arg(long, default_value_t = 1.0)]
-        friction: f64,
-        /// Torque scale (payload).
-        #[arg(long, default_value_t = 1.0)]
-        torque: f64,
+        #[command(flatten)]
+        episodes: EpisodeArgs,
         /// The learner's model.
         #[arg(long, value_enum, default_value = "rte")]
         model: Model,
-        /// Random starts (episodes).
-        #[arg(long, default_value_t = 10)]
-        starts: usize,
-        /// Step budget per episode.
-        #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
-        max_steps: usize,
-        /// Seed of the starts and of the simulator's perturbation.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
         /// Directory for the records, logs, CSV files and figures.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
@@ -88,30 +69,11 @@ enum Command {
     },
     /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
     Maze {
-        /// The repertoire (from `sim-proc map-elites`).
-        #[arg(long)]
-        repertoire: PathBuf,
-        /// Damage: intact or leg1..leg4.
-        #[arg(long, default_value = "intact")]
-        env: Damage,
-        /// Ground friction.
-        #[arg(long, default_value_t = 1.0)]
-        friction: f64,
-        /// Torque scale (payload).
-        #[arg(long, default_value_t = 1.0)]
-        torque: f64,
+        #[command(flatten)]
+        episodes: EpisodeArgs,
         /// Models to compare, comma-separated (each over the same starts).
         #[arg(long, value_enum, value_delimiter = ',', default_value = "rte")]
         model: Vec<Model>,
-        /// Random starts (episodes) per model.
-        #[arg(long, default_value_t = 10)]
-        starts: usize,
-        /// Step budget per episode.
-        #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
-        max_steps: usize,
-        /// Seed of the starts and of the simulator's perturbation.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
         /// Directory for the CSV files and figures.
         #[arg(long, default_value = "out/maze")]
         out: PathBuf,
@@ -119,6 +81,46 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+}
+
+/// The robot, its environment and the episodes: what `maze` and `run` share.
+#[derive(Args, Debug)]
+struct EpisodeArgs {
+    /// The repertoire (from `sim-proc map-elites`).
+    #[arg(long)]
+    repertoire: PathBuf,
+    /// Damage: intact or leg1..leg4.
+    #[arg(long, default_value = "intact")]
+    env: Damage,
+    /// Ground friction.
+    #[arg(long, default_value_t = 1.0)]
+    friction: f64,
+    /// Torque scale (payload).
+    #[arg(long, default_value_t = 1.0)]
+    torque: f64,
+    /// Random starts (episodes).
+    #[arg(long, default_value_t = 10)]
+    starts: usize,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
+    max_steps: usize,
+    /// Seed of the starts and of the simulator's perturbation.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl EpisodeArgs {
+    /// The repertoire and the checked environment.
+    fn load(&self) -> Result<(Repertoire, Environment)> {
+        let rep = Repertoire::load(&self.repertoire)?;
+        let environment = Environment::default()
+            .with_damage(self.env)
+            .with_friction(self.friction)
+            .with_torque_scale(self.torque);
+        environment.validate()?;
+        anyhow::ensure!(self.starts > 0, "--starts must be at least 1");
+        Ok((rep, environment))
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -174,42 +176,32 @@ fn main() -> Result<()> {
             print!("{report}");
         }
         Command::Run {
-            repertoire,
-            env,
-            friction,
-            torque,
+            episodes: e,
             model,
-            starts,
-            max_steps,
-            seed,
             out,
             timeout,
             kill,
             swap,
         } => {
-            let rep = Repertoire::load(&repertoire)?;
-            let environment = Environment::default()
-                .with_damage(env)
-                .with_friction(friction)
-                .with_torque_scale(torque);
-            environment.validate()?;
-            anyhow::ensure!(starts > 0, "--starts must be at least 1");
+            let (rep, environment) = e.load()?;
             eprintln!(
-                "run: {} gaits, environment {environment}, {starts} starts, model {}, seed {seed}; processes log to {}",
+                "run: {} gaits, environment {environment}, {} starts, model {}, seed {}; processes log to {}",
                 rep.len(),
+                e.starts,
                 model.name(),
+                e.seed,
                 out.display()
             );
             let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
-                repertoire,
+                repertoire: e.repertoire.clone(),
                 gaits: rep.len(),
-                damage: env,
-                friction,
-                torque,
+                damage: e.env,
+                friction: e.friction,
+                torque: e.torque,
                 model,
-                starts,
-                max_steps,
-                seed,
+                starts: e.starts,
+                max_steps: e.max_steps,
+                seed: e.seed,
                 out: out.clone(),
                 timeout: std::time::Duration::from_secs(timeout),
                 kills: kill,
@@ -233,29 +225,18 @@ fn main() -> Result<()> {
             write_outputs(&results, &out)?;
         }
         Command::Maze {
-            repertoire,
-            env,
-            friction,
-            torque,
+            episodes: e,
             model,
-            starts,
-            max_steps,
-            seed,
             out,
             threads,
         } => {
-            let rep = Repertoire::load(&repertoire)?;
-            let environment = Environment::default()
-                .with_damage(env)
-                .with_friction(friction)
-                .with_torque_scale(torque);
-            environment.validate()?;
-            anyhow::ensure!(starts > 0, "--starts must be at least 1");
+            let (rep, environment) = e.load()?;
+            let (starts, seed) = (e.starts, e.seed);
             let experiment = MazeExperiment {
                 environment,
                 models: model,
                 starts,
-                max_steps,
+                max_steps: e.max_steps,
                 seed,
                 threads: threads
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
