@@ -8,7 +8,8 @@ use anyhow::Result;
 use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
     Expected, GaitPrediction, Health, Interaction as InteractionMessage, MessageHeader,
-    PredictionTableHeader, ProcessRole, ProcessState, RobotState, Topic, monotonic_now_ns,
+    PredictionTableHeader, ProcessRole, ProcessState, RobotState, Topic, ValidationError,
+    monotonic_now_ns,
 };
 
 use crate::{Interaction, Learner};
@@ -42,6 +43,7 @@ pub fn serve(
     let mut sequence = 0u64;
     // The episode being learned and the next interaction expected of it.
     let mut current: Option<(u64, u32)> = None;
+    let mut pending: Vec<(InteractionMessage, u64)> = Vec::new();
 
     let mut publish = |learner: &dyn Learner, episode: u64, step: u32| -> Result<u64> {
         let table = learner.predictions();
@@ -102,10 +104,18 @@ pub fn serve(
                 }
             }
         }
+        // Interactions can arrive before the state that tells this learner
+        // which episode it is in (history is delivered service by service):
+        // keep them until their turn.
         while let Some(sample) = interactions.receive()? {
             let received = monotonic_now_ns();
-            let m = *sample.payload();
+            pending.push((*sample.payload(), received));
+        }
+        pending.sort_by_key(|(m, _)| (m.header.episode, m.header.step));
+        let mut keep = Vec::with_capacity(pending.len());
+        for (m, received) in pending.drain(..) {
             let Some((episode, next)) = current else {
+                keep.push((m, received));
                 continue;
             };
             let expected = Expected {
@@ -114,17 +124,17 @@ pub fn serve(
                 min_step: next,
                 gait_count,
             };
-            if let Err(e) = m.validate(&expected) {
-                if m.header.episode >= episode {
+            match m.validate(&expected) {
+                // An earlier episode or step: already learned, or not ours.
+                Err(ValidationError::Stale { .. }) => continue,
+                Err(e) => {
                     eprintln!("learner-proc: ignoring an interaction: {e}");
+                    continue;
                 }
-                continue;
+                Ok(()) => {}
             }
             if m.header.episode != episode || m.header.step != next {
-                eprintln!(
-                    "learner-proc: interaction for episode {} step {} while at {episode}/{next}",
-                    m.header.episode, m.header.step
-                );
+                keep.push((m, received)); // a later one: wait for its turn
                 continue;
             }
             let interaction = Interaction {
@@ -140,6 +150,9 @@ pub fn serve(
             learned.push((episode, next, received));
             dirty = true;
         }
+        // Bounded: what is kept is at most the interaction history.
+        pending = keep;
+        pending.truncate(ipc_ports::INTERACTION_HISTORY);
         if let (true, Some((episode, next))) = (dirty, current) {
             let sent = publish(learner, episode, next)?;
             // Latency only for steps learned one at a time (not replays).

@@ -89,6 +89,11 @@ pub fn serve(
             let received = monotonic_now_ns();
             let header = sample.user_header();
             match header.validate(sample.payload(), &expected(0)) {
+                // A table older than the one held (a swapped-in learner's
+                // first tables) must not replace it.
+                Ok(())
+                    if table_step
+                        .is_some_and(|t| (header.header.episode, header.header.step) < t) => {}
                 Ok(()) => {
                     for (i, entry) in sample.payload().iter().enumerate() {
                         means[i] = [entry.mean_dx, entry.mean_dy];
