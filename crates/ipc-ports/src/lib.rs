@@ -147,16 +147,25 @@ impl Ports {
         &self.names
     }
 
-    /// A publisher of `topic`'s fixed-size messages.
-    pub fn publisher<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedPublisher<T>> {
+    /// `topic`'s service of fixed-size messages, opened with the pipeline's capacities.
+    fn fixed_service<T: Debug + ZeroCopySend>(
+        &self,
+        topic: Topic,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Service, T, ()>>
+    {
         let name = service_name(&self.names.topic(topic))?;
-        let service = with_pipeline_capacities(
+        with_pipeline_capacities(
             self.node.service_builder(&name).publish_subscribe::<T>(),
             topic,
         )
         .open_or_create()
-        .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
-        Ok(service
+        .with_context(|| format!("cannot open the {} service", topic.suffix()))
+    }
+
+    /// A publisher of `topic`'s fixed-size messages.
+    pub fn publisher<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedPublisher<T>> {
+        Ok(self
+            .fixed_service::<T>(topic)?
             .publisher_builder()
             .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
             .create()?)
@@ -164,14 +173,10 @@ impl Ports {
 
     /// A subscriber of `topic`'s fixed-size messages.
     pub fn subscriber<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedSubscriber<T>> {
-        let name = service_name(&self.names.topic(topic))?;
-        let service = with_pipeline_capacities(
-            self.node.service_builder(&name).publish_subscribe::<T>(),
-            topic,
-        )
-        .open_or_create()
-        .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
-        Ok(service.subscriber_builder().create()?)
+        Ok(self
+            .fixed_service::<T>(topic)?
+            .subscriber_builder()
+            .create()?)
     }
 
     fn table_service(
@@ -220,13 +225,7 @@ impl Ports {
         count: usize,
         timeout: Duration,
     ) -> Result<()> {
-        let name = service_name(&self.names.topic(topic))?;
-        let service = with_pipeline_capacities(
-            self.node.service_builder(&name).publish_subscribe::<T>(),
-            topic,
-        )
-        .open_or_create()
-        .with_context(|| format!("cannot open the {} service", topic.suffix()))?;
+        let service = self.fixed_service::<T>(topic)?;
         wait_for(
             &format!("{count} subscribers of {}", topic.suffix()),
             timeout,
