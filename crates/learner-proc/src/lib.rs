@@ -20,6 +20,44 @@ pub mod serve;
 
 pub use rte::{RteConfig, RteLearner};
 
+/// The online models a robot can use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Model {
+    /// RTE (Sec. III-A): GPs with the simulated outcomes as prior mean.
+    Rte,
+    /// No learning: always the simulated outcomes.
+    None,
+}
+
+impl Model {
+    /// The name used in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Rte => "rte",
+            Model::None => "none",
+        }
+    }
+
+    /// A fresh learner of this kind over `repertoire`, for episodes of at
+    /// most `max_steps` interactions.
+    pub fn learner(
+        self,
+        repertoire: &Repertoire,
+        max_steps: usize,
+    ) -> Result<Box<dyn Learner + Send>, LearnError> {
+        Ok(match self {
+            Model::Rte => Box::new(RteLearner::new(
+                repertoire,
+                RteConfig {
+                    capacity: max_steps,
+                    ..RteConfig::default()
+                },
+            )?),
+            Model::None => Box::new(NoLearning::new(repertoire)),
+        })
+    }
+}
+
 use dynamics::Repertoire;
 
 /// Mean and variance of the displacement of every gait, in the robot frame.

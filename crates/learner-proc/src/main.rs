@@ -3,19 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use dynamics::Repertoire;
 use ipc_ports::Ports;
 use ipc_types::ServiceNames;
-use learner_proc::{Learner, NoLearning, RteConfig, RteLearner};
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum Model {
-    /// RTE (Sec. III-A).
-    Rte,
-    /// No learning: the simulated outcomes.
-    None,
-}
+use learner_proc::Model;
 
 /// Learns the robot's dynamics from its interactions and publishes a
 /// prediction table after every one (spawned by `colearn run`).
@@ -46,16 +38,7 @@ struct Cli {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     let repertoire = Repertoire::load(&cli.repertoire)?;
-    let mut learner: Box<dyn Learner> = match cli.model {
-        Model::Rte => Box::new(RteLearner::new(
-            &repertoire,
-            RteConfig {
-                capacity: cli.capacity,
-                ..RteConfig::default()
-            },
-        )?),
-        Model::None => Box::new(NoLearning::new(&repertoire)),
-    };
+    let mut learner = cli.model.learner(&repertoire, cli.capacity)?;
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
     let timings = learner_proc::serve::serve(&ports, learner.as_mut(), || !ports.stop_requested())?;

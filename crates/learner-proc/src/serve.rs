@@ -43,7 +43,10 @@ pub fn serve(
     let mut sequence = 0u64;
     // The episode being learned and the next interaction expected of it.
     let mut current: Option<(u64, u32)> = None;
+    // Buffers reused by every wake-up: no allocation per step.
     let mut pending: Vec<(InteractionMessage, u64)> = Vec::new();
+    let mut keep: Vec<(InteractionMessage, u64)> = Vec::new();
+    let mut learned: Vec<(u64, u32, u64)> = Vec::new();
 
     let mut publish = |learner: &dyn Learner, episode: u64, step: u32| -> Result<u64> {
         let table = learner.predictions();
@@ -76,7 +79,7 @@ pub fn serve(
         // (re)started learner replays the episode from the interaction
         // service's history and publishes only where it caught up to.
         let mut dirty = false;
-        let mut learned = Vec::new();
+        learned.clear();
         while let Some(sample) = states.receive()? {
             let s = *sample.payload();
             let expected = Expected {
@@ -112,7 +115,7 @@ pub fn serve(
             pending.push((*sample.payload(), received));
         }
         pending.sort_by_key(|(m, _)| (m.header.episode, m.header.step));
-        let mut keep = Vec::with_capacity(pending.len());
+        keep.clear();
         for (m, received) in pending.drain(..) {
             let Some((episode, next)) = current else {
                 keep.push((m, received));
@@ -151,7 +154,7 @@ pub fn serve(
             dirty = true;
         }
         // Bounded: what is kept is at most the interaction history.
-        pending = keep;
+        std::mem::swap(&mut pending, &mut keep);
         pending.truncate(ipc_ports::INTERACTION_HISTORY);
         if let (true, Some((episode, next))) = (dirty, current) {
             let sent = publish(learner, episode, next)?;

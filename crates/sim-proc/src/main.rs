@@ -135,7 +135,7 @@ struct ServeArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Step budget per episode.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = sim_proc::world::DEFAULT_MAX_STEPS)]
     max_steps: usize,
     /// Robot id.
     #[arg(long, default_value_t = 1)]
@@ -274,7 +274,7 @@ fn main() -> Result<()> {
                 starts: plan.iter().map(|p| p.0).collect(),
                 episode_seeds: plan.iter().map(|p| p.1).collect(),
                 max_steps: args.max_steps,
-                robot_radius: planner_radius(),
+                robot_radius: sim_proc::world::ROBOT_RADIUS,
                 names: ipc_types::ServiceNames::new(&args.namespace, args.robot),
                 results: args.results,
                 startup_timeout: std::time::Duration::from_secs(30),
@@ -372,9 +372,4 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-/// The robot radius of Sec. V-E (the maze's collision distance).
-fn planner_radius() -> f64 {
-    sim_proc::world::ROBOT_RADIUS
 }

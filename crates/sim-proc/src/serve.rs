@@ -74,6 +74,7 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
 
     let mut records = Vec::with_capacity(config.starts.len());
     let mut timings = TimingLog::default();
+    let mut table_entries: Vec<GaitPrediction> = Vec::with_capacity(repertoire.len());
     for (i, (&start, &seed)) in config.starts.iter().zip(&config.episode_seeds).enumerate() {
         let episode = i as u64;
         let mut world = MazeWorld::new(
@@ -102,7 +103,7 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         wake_planner.notify()?;
 
         // The table the planner chose from, for the prediction error.
-        let mut table: Option<(u32, Vec<GaitPrediction>)> = None;
+        let mut table: Option<u32> = None;
         // When the last interaction was sent, for the loop latency.
         let mut interaction_sent: Option<u64> = None;
         let mut waiting_since = Instant::now();
@@ -122,7 +123,10 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
                     && h.header.step == step
                     && h.validate(sample.payload(), &expected).is_ok()
                 {
-                    table = Some((step, sample.payload().to_vec()));
+                    // One buffer for the whole run: no allocation per step.
+                    table_entries.clear();
+                    table_entries.extend_from_slice(sample.payload());
+                    table = Some(step);
                 }
             }
             let mut command = None;
@@ -153,8 +157,8 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
                 continue;
             };
             let gait = c.gait as usize;
-            let predicted = match &table {
-                Some((s, entries)) if *s == step => [entries[gait].mean_dx, entries[gait].mean_dy],
+            let predicted = match table {
+                Some(s) if s == step => [table_entries[gait].mean_dx, table_entries[gait].mean_dy],
                 _ => [f64::NAN; 2],
             };
             let done = world.step(gait, predicted)?;

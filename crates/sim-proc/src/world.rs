@@ -16,6 +16,10 @@ use crate::execute::{Execution, execute};
 /// Robot radius (Sec. V-E): closer than this to a wall is a collision.
 pub const ROBOT_RADIUS: f64 = maze::PAPER_ROBOT_RADIUS;
 
+/// Step budget of one maze episode by default. The paper's robots need 21 to
+/// 41 steps on average (Table II); 100 leaves room for a poor model.
+pub const DEFAULT_MAX_STEPS: usize = 100;
+
 /// Steps a collision costs: the step itself and one to return (Sec. V-E).
 pub const COLLISION_STEPS: usize = 2;
 

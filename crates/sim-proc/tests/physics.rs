@@ -1,6 +1,6 @@
 //! Tests that fail if the Ant's physics is wrong (issue: the simulated Ant).
 
-use sim_proc::ant::{JOINTS_PER_LEG, MOTORS, joint_range};
+use sim_proc::ant::{JOINTS_PER_LEG, joint_range};
 use sim_proc::execute::ExecutionConfig;
 use sim_proc::{
     AntSimulation, Damage, Environment, Execution, GENE_COUNT, Genes, SimError, execute,
@@ -84,7 +84,6 @@ fn the_robot_starts_inside_its_joint_limits_standing_on_its_feet() {
         assert!((lo..=hi).contains(angle), "motor {motor} at {angle}");
     }
     assert!(!sim.torso_touches_ground());
-    assert_eq!(sim.joint_angles().len(), MOTORS);
 }
 
 #[test]

@@ -8,11 +8,7 @@ use planner_proc::{Hints, Planner};
 use sim_proc::Environment;
 use sim_proc::world::{MazeWorld, WorldError};
 
-/// Step budget of one episode by default. The paper's robots need 21 to 41
-/// steps on average (Table II); 100 leaves room for a poor model.
-pub const DEFAULT_MAX_STEPS: usize = 100;
-
-pub use sim_proc::world::{COLLISION_STEPS, EpisodeRecord, StepRecord};
+pub use sim_proc::world::{COLLISION_STEPS, DEFAULT_MAX_STEPS, EpisodeRecord, StepRecord};
 
 /// Why an episode stopped early.
 #[derive(Debug, thiserror::Error)]

@@ -1,7 +1,6 @@
 //! `colearn maze`: N episodes of each model from the same starts.
 
 use dynamics::Repertoire;
-use learner_proc::{Learner, NoLearning, RteConfig, RteLearner};
 use maze::Maze;
 use planner_proc::{Planner, PlannerConfig};
 use sim_proc::Environment;
@@ -9,42 +8,7 @@ use sim_proc::Environment;
 use crate::episode::{EpisodeError, run_episode};
 use crate::report::ModelResults;
 
-/// The online models a robot can use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Model {
-    /// RTE (Sec. III-A): GPs with the simulated outcomes as prior mean.
-    Rte,
-    /// No learning: always the simulated outcomes.
-    None,
-}
-
-impl Model {
-    /// The name used in tables.
-    pub fn name(self) -> &'static str {
-        match self {
-            Model::Rte => "rte",
-            Model::None => "none",
-        }
-    }
-
-    /// A fresh learner of this kind over `repertoire`, sized for `max_steps`.
-    pub fn learner(
-        self,
-        repertoire: &Repertoire,
-        max_steps: usize,
-    ) -> Result<Box<dyn Learner + Send>, learner_proc::LearnError> {
-        Ok(match self {
-            Model::Rte => Box::new(RteLearner::new(
-                repertoire,
-                RteConfig {
-                    capacity: max_steps,
-                    ..RteConfig::default()
-                },
-            )?),
-            Model::None => Box::new(NoLearning::new(repertoire)),
-        })
-    }
-}
+pub use learner_proc::Model;
 
 /// One maze experiment.
 #[derive(Clone, Debug)]
