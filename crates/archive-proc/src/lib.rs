@@ -5,16 +5,16 @@
 //! - [`store`]: [`Archive`], an SQLite file (WAL, durable commits) holding
 //!   [`dynamics::Episode`]s keyed by their [`dynamics::EpisodeId`]. Storing
 //!   is idempotent by id and committed before it returns, so the upload
-//!   handler can answer the robot right after [`Archive::store`]: the body of
-//!   the future request-response handler of `archive-proc serve` is exactly
-//!   that call.
+//!   handler can answer the robot right after [`Archive::store`].
+//! - [`serve`]: `archive-proc serve`, the upload service over iceoryx2
+//!   request-response ([`serve::handle_upload`] decides one request).
 //! - [`schema`]: the tables, the `schema_version` table and the migrations.
 //! - [`export`]: the CSV export; [`inspect`]: integrity checks and counts.
 //! - [`error`]: [`ArchiveError`], every variant naming the file.
 //!
 //! The store knows nothing of Gaussian processes, of the simulator or of IPC:
-//! it takes and gives plain [`dynamics::Episode`]s. Wiring it to iceoryx2 is
-//! the binary's job; clustering will read [`Archive::episodes`].
+//! it takes and gives plain [`dynamics::Episode`]s; only [`serve`] knows the
+//! transport. Clustering will read [`Archive::episodes`].
 //!
 //! ```
 //! use archive_proc::{Archive, StoreOutcome};
@@ -54,6 +54,7 @@ pub mod export;
 pub mod inspect;
 mod rows;
 pub mod schema;
+pub mod serve;
 pub mod store;
 
 pub use error::ArchiveError;

@@ -1,6 +1,6 @@
 //! `archive-proc`: the archive process. A thin command line over the
-//! [`archive_proc`] library: export and inspect an episode archive; `serve`
-//! (the upload service over iceoryx2) is not wired yet.
+//! [`archive_proc`] library: serve episode uploads over iceoryx2, export and
+//! inspect an episode archive.
 
 use anyhow::{Context, Result};
 use archive_proc::{Archive, ArchiveStats};
@@ -8,9 +8,6 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-/// Exit status of the `serve` placeholder: EX_UNAVAILABLE (sysexits.h).
-const EXIT_UNAVAILABLE: u8 = 69;
 
 /// The colearn archive: the durable store of the episodes robots upload.
 ///
@@ -43,37 +40,44 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         db: PathBuf,
     },
-    /// NOT WIRED YET: will answer episode uploads (iceoryx2 request-response)
-    /// after each episode is durably stored. For now it prints so and exits
-    /// with status 69.
+    /// Answer the robots' episode uploads (iceoryx2 request-response), each
+    /// after the episode is durably stored, until SIGTERM or SIGINT.
     Serve {
         /// The archive (created if missing).
         #[arg(long, value_name = "FILE")]
         db: PathBuf,
+        /// Bind the archive to this repertoire: episodes of another
+        /// repertoire, or with gait indices outside it, are refused.
+        #[arg(long, value_name = "FILE.rep")]
+        repertoire: Option<PathBuf>,
+        /// Service namespace (the pipeline's).
+        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+        namespace: String,
     },
 }
 
 fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // A server logs every upload; the one-shot commands only problems.
+    let default_level = match cli.command {
+        Command::Serve { .. } => "info",
+        _ => "warn",
+    };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
     let result = match cli.command {
         Command::Export { db, out } => export(&db, &out),
         Command::Stats { db } => stats(&db),
-        Command::Serve { db } => {
-            eprintln!(
-                "archive-proc serve: the IPC upload service is not wired yet \
-                 (archive {} untouched); use the archive_proc library's \
-                 Archive::store, which is the request handler's body",
-                db.display()
-            );
-            return ExitCode::from(EXIT_UNAVAILABLE);
-        }
+        Command::Serve {
+            db,
+            repertoire,
+            namespace,
+        } => serve(db, repertoire, &namespace),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -82,6 +86,23 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn serve(db: PathBuf, repertoire: Option<PathBuf>, namespace: &str) -> Result<()> {
+    let repertoire = match repertoire {
+        Some(path) => {
+            let rep = dynamics::Repertoire::load(&path)?;
+            let gaits = u32::try_from(rep.len()).context("repertoire too large")?;
+            Some((dynamics::RepertoireId::of(&rep), gaits))
+        }
+        None => None,
+    };
+    archive_proc::serve::serve(&archive_proc::serve::ServeConfig {
+        db,
+        repertoire,
+        names: ipc_types::ServiceNames::new(namespace, 0),
+    })?;
+    Ok(())
 }
 
 fn export(db: &Path, out: &Path) -> Result<()> {

@@ -1,5 +1,5 @@
-//! The `archive-proc` binary: help, export, stats, the serve placeholder, and
-//! clear errors.
+//! The `archive-proc` binary: help, export, stats, and clear errors (`serve`
+//! is tested in `upload.rs`).
 
 mod common;
 
@@ -23,7 +23,7 @@ fn help_explains_the_commands() {
     let out = run(&["--help".as_ref()]);
     assert!(out.status.success());
     let help = text(&out.stdout);
-    for word in ["export", "stats", "serve", "SQLite", "NOT WIRED YET"] {
+    for word in ["export", "stats", "serve", "SQLite", "uploads"] {
         assert!(help.contains(word), "{word} missing from:\n{help}");
     }
     let out = run(&["export".as_ref(), "--help".as_ref()]);
@@ -85,10 +85,10 @@ fn errors_name_the_file_and_fail() {
 }
 
 #[test]
-fn serve_is_a_placeholder_that_fails() {
+fn serve_refuses_a_file_that_is_not_an_archive() {
     let db = TempDb::new("cli-serve");
+    std::fs::write(db.path(), b"garbage".repeat(1000)).unwrap();
     let out = run(&["serve".as_ref(), "--db".as_ref(), db.path().as_os_str()]);
-    assert_eq!(out.status.code(), Some(69));
-    assert!(text(&out.stderr).contains("not wired yet"));
-    assert!(!db.path().exists());
+    assert!(!out.status.success());
+    assert!(text(&out.stderr).contains("not a colearn archive"));
 }

@@ -48,17 +48,20 @@ pub enum ArtifactKind {
     MapElitesCheckpoint,
     /// The records of a run's maze episodes.
     EpisodeRecords,
+    /// One episode a robot keeps until the archive has stored it.
+    Episode,
 }
 
 impl ArtifactKind {
     /// Every kind.
-    pub const ALL: [Self; 6] = [
+    pub const ALL: [Self; 7] = [
         Self::Repertoire,
         Self::DistortionBasis,
         Self::PriorSamples,
         Self::AdaptationSystem,
         Self::MapElitesCheckpoint,
         Self::EpisodeRecords,
+        Self::Episode,
     ];
 
     /// The 4-byte tag after the signature.
@@ -70,6 +73,7 @@ impl ArtifactKind {
             Self::AdaptationSystem => *b"ADAP",
             Self::MapElitesCheckpoint => *b"MECK",
             Self::EpisodeRecords => *b"EPRC",
+            Self::Episode => *b"EPIS",
         }
     }
 
@@ -94,6 +98,7 @@ impl ArtifactKind {
             Self::AdaptationSystem => "adaptation system",
             Self::MapElitesCheckpoint => "MAP-Elites checkpoint",
             Self::EpisodeRecords => "episode records",
+            Self::Episode => "episode",
         }
     }
 }

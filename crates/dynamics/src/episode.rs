@@ -185,6 +185,13 @@ pub struct Episode {
     pub interactions: Vec<EpisodeInteraction>,
 }
 
+/// A robot keeps each finished episode in a file of its own until the
+/// archive has answered its upload.
+impl crate::Artifact for Episode {
+    const KIND: crate::ArtifactKind = crate::ArtifactKind::Episode;
+    const FORMAT_VERSION: u32 = 1;
+}
+
 impl Episode {
     /// Checks the episode against a repertoire of `repertoire_size` gaits:
     /// the id names [`Self::robot`], the time fits a signed 64-bit integer

@@ -6,6 +6,12 @@
 //!
 //! It knows the message types and the transport, nothing of what the
 //! processes do with the messages.
+//!
+//! - [`upload`]: episode upload by request-response, robot and archive side.
+//! - [`control`]: swap requests to a running supervisor.
+
+pub mod control;
+pub mod upload;
 
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
@@ -140,6 +146,11 @@ impl Ports {
     /// Whether the process was asked to stop (SIGTERM or SIGINT).
     pub fn stop_requested(&self) -> bool {
         self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// The iceoryx2 node.
+    pub(crate) fn node(&self) -> &Node<Service> {
+        &self.node
     }
 
     /// The service names of this robot.

@@ -10,6 +10,9 @@
 //!   `[GaitPrediction]` slice, [`Health`]), each `#[repr(C)]`, deriving
 //!   iceoryx2's `ZeroCopySend` under a stable `#[type_name]`, with its size
 //!   and alignment checked at compile time;
+//! - the request-response pairs: episode upload ([`EpisodeUploadHeader`] over
+//!   a postcard `[u8]` slice, answered by an [`UploadReceipt`]) and process
+//!   swap ([`SwapRequest`], [`SwapReply`]);
 //! - the [`MessageHeader`] every message carries (CLOCK_MONOTONIC timestamp,
 //!   sequence number, robot, episode, step) and the clock that stamps it
 //!   ([`monotonic_now_ns`]);
@@ -30,6 +33,7 @@ pub mod capacity;
 mod header;
 mod messages;
 mod names;
+mod requests;
 pub mod validate;
 
 pub use header::{MessageHeader, monotonic_now_ns};
@@ -38,4 +42,8 @@ pub use messages::{
     RobotState,
 };
 pub use names::{DEFAULT_NAMESPACE, ServiceNames, Topic};
+pub use requests::{
+    EpisodeUploadHeader, SwapOutcome, SwapReply, SwapRequest, UploadOutcome, UploadReceipt,
+    join_episode_id, split_episode_id,
+};
 pub use validate::{Expected, ValidationError};

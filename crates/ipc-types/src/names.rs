@@ -93,6 +93,22 @@ impl ServiceNames {
         format!("{}/archive/episode-upload", self.namespace)
     }
 
+    /// The event service that wakes the archive when an upload is sent.
+    pub fn archive_wake(&self) -> String {
+        format!("{}/archive/wake", self.namespace)
+    }
+
+    /// The request-response service on which the supervisor of a running
+    /// pipeline takes swap requests (`colearn swap`).
+    pub fn supervisor_control(&self) -> String {
+        format!("{}/supervisor/control", self.namespace)
+    }
+
+    /// The namespace.
+    pub fn namespace(&self) -> &str {
+        &self.namespace
+    }
+
     /// The publish-subscribe service of the latest adaptation system (shared
     /// by the fleet).
     pub fn adaptation_system(&self) -> String {

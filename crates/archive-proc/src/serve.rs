@@ -1,0 +1,171 @@
+//! `archive-proc serve`: the archive's process. It answers the robots'
+//! episode uploads over iceoryx2 request-response, each only after the
+//! episode is durably committed ([`Archive::store`] returns after the
+//! commit), so an answered episode is never lost and an unanswered one is
+//! still on the robot, which resends it.
+//!
+//! [`handle_upload`] is the decision for one request, testable without IPC;
+//! [`serve`] is the loop around it.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use dynamics::{Episode, EpisodeId, RepertoireId};
+use ipc_ports::Ports;
+use ipc_ports::upload::UploadServer;
+use ipc_types::{EpisodeUploadHeader, ServiceNames, UploadOutcome, join_episode_id};
+
+use crate::{Archive, ArchiveError, StoreOutcome};
+
+/// Longest sleep between checks for a stop request.
+const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// What one upload request led to: the outcome the robot is told, and why
+/// (for the log).
+#[derive(Debug, PartialEq)]
+pub struct Handled {
+    /// The answer.
+    pub outcome: UploadOutcome,
+    /// The episode, if the request named one.
+    pub id: EpisodeId,
+    /// Why it was refused or deferred; empty when stored.
+    pub reason: String,
+}
+
+/// Decides one upload: decodes the episode (postcard), checks that it is the
+/// one the header names, and stores it. Malformed requests, invalid
+/// episodes, another repertoire's episodes and a different episode under a
+/// stored id are [`UploadOutcome::Rejected`] (the robot must not retry);
+/// a fault of the store itself (disk, lock) is [`UploadOutcome::RetryLater`].
+pub fn handle_upload(
+    archive: &mut Archive,
+    header: &EpisodeUploadHeader,
+    payload: &[u8],
+) -> Handled {
+    let id = EpisodeId(join_episode_id(header.episode_id));
+    let refuse = |reason: String| Handled {
+        outcome: UploadOutcome::Rejected,
+        id,
+        reason,
+    };
+    if header.payload_len as usize != payload.len() {
+        return refuse(format!(
+            "the header announces {} bytes, the request holds {}",
+            header.payload_len,
+            payload.len()
+        ));
+    }
+    let episode = match postcard::take_from_bytes::<Episode>(payload) {
+        Ok((episode, [])) => episode,
+        Ok((_, rest)) => return refuse(format!("{} bytes after the episode", rest.len())),
+        Err(e) => return refuse(format!("not an encoded episode: {e}")),
+    };
+    if episode.id != id {
+        return refuse(format!(
+            "the header names episode {id}, the payload is {}",
+            episode.id
+        ));
+    }
+    if episode.robot != header.header.robot_id {
+        return refuse(format!(
+            "sent by robot {}, the episode is robot {}'s",
+            header.header.robot_id, episode.robot
+        ));
+    }
+    match archive.store(&episode) {
+        Ok(StoreOutcome::Stored) => Handled {
+            outcome: UploadOutcome::Stored,
+            id,
+            reason: String::new(),
+        },
+        Ok(StoreOutcome::AlreadyStored) => Handled {
+            outcome: UploadOutcome::AlreadyStored,
+            id,
+            reason: String::new(),
+        },
+        Err(
+            e @ (ArchiveError::InvalidEpisode { .. }
+            | ArchiveError::WrongRepertoire { .. }
+            | ArchiveError::Conflict { .. }),
+        ) => refuse(e.to_string()),
+        Err(e) => Handled {
+            outcome: UploadOutcome::RetryLater,
+            id,
+            reason: e.to_string(),
+        },
+    }
+}
+
+/// What `archive-proc serve` is asked to do.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// The archive file (created if missing).
+    pub db: PathBuf,
+    /// Bind the archive to this repertoire and gait count before serving.
+    pub repertoire: Option<(RepertoireId, u32)>,
+    /// The namespace to serve (its robot id is unused: the service is the
+    /// fleet's).
+    pub names: ServiceNames,
+}
+
+/// Counts of a serve run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ServeSummary {
+    /// Episodes newly stored.
+    pub stored: u64,
+    /// Retried uploads of stored episodes.
+    pub already_stored: u64,
+    /// Refused uploads.
+    pub rejected: u64,
+    /// Uploads deferred by a store fault.
+    pub deferred: u64,
+}
+
+/// Serves uploads until SIGTERM or SIGINT.
+pub fn serve(config: &ServeConfig) -> Result<ServeSummary> {
+    let mut archive = Archive::open(&config.db)?;
+    if let Some((id, gaits)) = config.repertoire {
+        archive.bind_repertoire(id, gaits)?;
+    }
+    let ports = Ports::new(config.names.clone())?;
+    let mut server = UploadServer::new(&ports)?;
+    tracing::info!(
+        db = %config.db.display(),
+        namespace = config.names.namespace(),
+        episodes = archive.count()?,
+        "serving episode uploads"
+    );
+    let mut summary = ServeSummary::default();
+    while !ports.stop_requested() {
+        server.wait(WAKE_TIMEOUT)?;
+        server
+            .serve_pending(|request| {
+                let handled = handle_upload(&mut archive, &request.header, request.payload);
+                let robot = request.header.header.robot_id;
+                let attempt = request.header.attempt;
+                match handled.outcome {
+                    UploadOutcome::Stored => {
+                        summary.stored += 1;
+                        tracing::info!(id = %handled.id, robot, attempt, "episode stored");
+                    }
+                    UploadOutcome::AlreadyStored => {
+                        summary.already_stored += 1;
+                        tracing::info!(id = %handled.id, robot, attempt, "episode already stored");
+                    }
+                    UploadOutcome::Rejected => {
+                        summary.rejected += 1;
+                        tracing::warn!(id = %handled.id, robot, reason = handled.reason, "upload rejected");
+                    }
+                    UploadOutcome::RetryLater => {
+                        summary.deferred += 1;
+                        tracing::error!(id = %handled.id, robot, reason = handled.reason, "upload deferred: the store failed");
+                    }
+                }
+                handled.outcome
+            })
+            .context("serving uploads")?;
+    }
+    tracing::info!(?summary, "stopping");
+    Ok(summary)
+}
