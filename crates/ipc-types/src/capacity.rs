@@ -1,10 +1,11 @@
 //! Capacities of the live pipeline's services: how many ports, how deep the
 //! queues, how large the prediction table is expected to be.
 
-/// Publishers one service admits: the serving process, a swap's successor
-/// running beside it, and a restarted one before its dead predecessor is
-/// cleaned up.
-pub const MAX_PUBLISHERS: usize = 3;
+/// Publishers one service admits: per publishing role, the serving process,
+/// a swap's successor running beside it, and a restarted one before its dead
+/// predecessor is cleaned up; the health service has two such roles (learner
+/// and planner).
+pub const MAX_PUBLISHERS: usize = 6;
 
 /// Subscribers one service admits: the consuming process, a swap's successor,
 /// the supervisor's monitor, and spares.

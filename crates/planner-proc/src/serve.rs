@@ -8,7 +8,8 @@ use std::time::Duration;
 use anyhow::Result;
 use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
-    Command, Expected, Interaction, MessageHeader, RobotState, Topic, monotonic_now_ns,
+    Command, Expected, Health, Interaction, MessageHeader, ProcessRole, ProcessState, RobotState,
+    Topic, monotonic_now_ns,
 };
 use maze::Pose;
 
@@ -35,6 +36,11 @@ pub fn serve(
     let commands = ports.publisher::<Command>(Topic::Command)?;
     let wake_simulator = ports.waker(Inbox::Simulator)?;
     let inbox = ports.inbox(Inbox::Planner)?;
+    // A heartbeat after every command: how far this planner has caught up
+    // (a supervisor swapping planners waits for it).
+    let health = ports.publisher::<Health>(Topic::Health)?;
+    let pid = std::process::id();
+    let mut health_sequence = 0u64;
 
     let mut sequence = 0u64;
     let mut state: Option<(u64, u32, Pose)> = None;
@@ -46,7 +52,7 @@ pub fn serve(
 
     while keep_going() {
         if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
-            connect_late_joiners(&[&commands])?;
+            connect_late_joiners(&[&commands, &health])?;
         }
         let episode = state.map_or(0, |s| s.0);
         let expected = |min_step| Expected {
@@ -140,6 +146,16 @@ pub fn serve(
         wake_simulator.notify()?;
         commanded = Some((episode, step));
         timings.record(episode, step, table_received, sent);
+        let mut beat = health.loan_uninit()?.write_payload(Health::new(
+            MessageHeader::new(robot, episode, step, health_sequence),
+            pid,
+            ProcessRole::Planner,
+            ProcessState::Running,
+            step,
+        ));
+        health_sequence += 1;
+        beat.payload_mut().header.stamp_now();
+        beat.send()?;
     }
     Ok(timings)
 }

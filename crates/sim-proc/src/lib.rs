@@ -1,9 +1,13 @@
 //! The Ant robot simulated in rapier3d: its body, its periodic controller,
 //! the environments that distort it, and the execution of one gait.
 //!
-//! This crate is the simulation side of colearn. It knows the robot and the
-//! physics; it must not know GPs, clustering, the maze or IPC. Results leave
-//! it as plain data ([`Execution`]) in the start frame of the robot.
+//! This crate is the simulation side of colearn. Its core (the body, the
+//! controller, [`execute`], MAP-Elites) knows the robot and the physics and
+//! must not know GPs, clustering, the maze or IPC: results leave it as plain
+//! data ([`Execution`]) in the start frame of the robot. Around it, the robot
+//! in the live pipeline: [`world`] places executions in the maze, [`serve`]
+//! is the simulator process's loop, and [`uploads`] with [`spool`] hand each
+//! finished episode to the archive without ever losing one.
 //!
 //! # Motor calibration
 //!
@@ -19,6 +23,8 @@ pub mod environment;
 pub mod execute;
 pub mod serve;
 pub mod simulation;
+pub mod spool;
+pub mod uploads;
 pub mod world;
 
 pub use controller::{GENE_COUNT, Genes, PeriodicController};

@@ -149,6 +149,25 @@ struct ServeArgs {
     /// A directory to write per-step timestamps to, for latency (sim-PID.csv).
     #[arg(long)]
     timings: Option<PathBuf>,
+    /// Where finished episodes wait until the archive has stored them
+    /// (default: `spool` beside --results). Episodes an earlier run left
+    /// there are uploaded first.
+    #[arg(long, value_name = "DIR")]
+    spool: Option<PathBuf>,
+    /// Keep the episodes local: no upload to the archive.
+    #[arg(long)]
+    no_upload: bool,
+    /// Session number of this run's episode ids (default: seconds since
+    /// 1970, so two runs of a robot never share an id).
+    #[arg(long)]
+    session: Option<u32>,
+    /// Seconds to wait after the last episode for the archive to answer the
+    /// uploads still due; what is left stays in the spool.
+    #[arg(long, default_value = "30", value_parser = parse_seconds)]
+    upload_wait: std::time::Duration,
+    /// Write one CSV row per answered upload here.
+    #[arg(long, value_name = "FILE.csv")]
+    upload_log: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -276,12 +295,25 @@ fn main() -> Result<()> {
                 max_steps: args.max_steps,
                 robot_radius: sim_proc::world::ROBOT_RADIUS,
                 names: ipc_types::ServiceNames::new(&args.namespace, args.robot),
-                results: args.results,
+                results: args.results.clone(),
                 startup_timeout: std::time::Duration::from_secs(30),
                 command_timeout: std::time::Duration::from_secs(30),
                 timings: args
                     .timings
                     .map(|dir| dir.join(format!("sim-{}.csv", std::process::id()))),
+                upload: (!args.no_upload).then(|| sim_proc::uploads::UploadConfig {
+                    spool: args.spool.clone().unwrap_or_else(|| {
+                        args.results
+                            .parent()
+                            .unwrap_or(std::path::Path::new("."))
+                            .join("spool")
+                    }),
+                    session: args
+                        .session
+                        .unwrap_or_else(sim_proc::uploads::default_session),
+                    final_wait: args.upload_wait,
+                    log: args.upload_log.clone(),
+                }),
             };
             let records = sim_proc::serve::serve(&config)?;
             eprintln!(
@@ -372,4 +404,11 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Seconds (a non-negative, finite number) as a duration.
+fn parse_seconds(s: &str) -> Result<std::time::Duration, String> {
+    let secs: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    std::time::Duration::try_from_secs_f64(secs)
+        .map_err(|_| format!("{s:?}: seconds must be finite and not negative"))
 }

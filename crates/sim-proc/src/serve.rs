@@ -1,14 +1,15 @@
 //! `sim-proc serve`: the world of one robot in the live pipeline. It places
 //! the robot at each episode's start, publishes its state, executes every
 //! command it receives (through [`MazeWorld`], the same code as the
-//! in-process experiment), publishes the interaction and the new state, and
-//! writes the episodes' records when the run is over.
+//! in-process experiment), publishes the interaction and the new state,
+//! uploads each finished episode to the archive (through the spool, see
+//! [`crate::uploads`]), and writes the episodes' records when the run is over.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use dynamics::Repertoire;
+use dynamics::{Repertoire, RepertoireId};
 use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
 use ipc_types::{
     Command, Expected, GaitPrediction, Interaction, MessageHeader, RobotState, ServiceNames, Topic,
@@ -17,6 +18,7 @@ use ipc_types::{
 use maze::{Maze, Pose};
 
 use crate::environment::Environment;
+use crate::uploads::{RobotUploads, UploadConfig};
 use crate::world::{EpisodeRecord, MazeWorld};
 
 /// Longest sleep between checks of the inbox.
@@ -48,6 +50,8 @@ pub struct ServeConfig {
     /// Where to write the per-step timestamps (interaction sent, next
     /// command received), if anywhere.
     pub timings: Option<PathBuf>,
+    /// How to upload the episodes to the archive; `None`: keep them local.
+    pub upload: Option<UploadConfig>,
 }
 
 /// Runs the episodes; returns their records (also written to `results`).
@@ -63,6 +67,14 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let wake_learner = ports.waker(Inbox::Learner)?;
     let wake_planner = ports.waker(Inbox::Planner)?;
     let inbox = ports.inbox(Inbox::Simulator)?;
+    let mut uploads = match &config.upload {
+        Some(u) => Some(RobotUploads::start(
+            &ports,
+            u,
+            RepertoireId::of(&repertoire),
+        )?),
+        None => None,
+    };
     // The learner and the planner both listen to states and interactions.
     ports.wait_for_subscribers::<RobotState>(Topic::RobotState, 2, config.startup_timeout)?;
     ports.wait_for_subscribers::<Interaction>(Topic::Interaction, 2, config.startup_timeout)?;
@@ -110,6 +122,9 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         while !world.is_finished() {
             if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
                 connect_late_joiners(&[&states, &interactions])?;
+                if let Some(u) = &mut uploads {
+                    u.poll()?;
+                }
             }
             let expected = Expected {
                 robot_id: robot,
@@ -184,8 +199,22 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             }
             wake_planner.notify()?;
             waiting_since = Instant::now();
+            // Off the critical path: the next command is being worked out.
+            if let Some(u) = &mut uploads {
+                u.poll()?;
+            }
         }
-        records.push(world.into_record());
+        let record = world.into_record();
+        if let Some(u) = &mut uploads {
+            u.finish_episode(episode, &record)?;
+        }
+        records.push(record);
+    }
+    if let (Some(u), Some(c)) = (&mut uploads, &config.upload) {
+        u.finish(c.final_wait)?;
+        if let Some(path) = &c.log {
+            u.write_log(path)?;
+        }
     }
     crate::world::save_records(&records, &config.results)?;
     if let Some(path) = &config.timings {

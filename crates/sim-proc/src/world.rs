@@ -4,7 +4,9 @@
 //! steps. The in-process experiment and the live simulator process both run
 //! this, so they agree step for step.
 
-use dynamics::{Repertoire, fit_arc};
+use dynamics::{
+    ArcParams, Episode, EpisodeId, EpisodeInteraction, Repertoire, RepertoireId, fit_arc,
+};
 use maze::{Maze, MotionError, Observation, Outcome, Point, Pose};
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +34,10 @@ pub struct StepRecord {
     pub predicted: [f64; 2],
     /// The displacement observed (robot frame).
     pub observed: [f64; 2],
+    /// The change of heading over the execution, radians.
+    pub yaw_change: f64,
+    /// The arc fitted to the executed trajectory (Sec. IV-C).
+    pub arc: ArcParams,
     /// Whether the motion hit a wall (the robot then returned).
     pub collided: bool,
     /// For a collision, the first colliding piece of the executed path
@@ -95,6 +101,40 @@ impl EpisodeRecord {
             })
             .sum();
         (sum / self.steps.len() as f64).sqrt()
+    }
+
+    /// The episode as the robot uploads it to the archive (Sec. IV-D): each
+    /// executed gait with its observed displacement, yaw change, fitted arc
+    /// and collision. `None` for an episode without a step (nothing to learn
+    /// from, and the archive refuses empty episodes).
+    pub fn to_episode(
+        &self,
+        id: EpisodeId,
+        repertoire: RepertoireId,
+        recorded_at_ms: u64,
+    ) -> Option<Episode> {
+        if self.steps.is_empty() {
+            return None;
+        }
+        Some(Episode {
+            id,
+            robot: id.robot(),
+            repertoire,
+            recorded_at_ms,
+            interactions: self
+                .steps
+                .iter()
+                .map(|s| EpisodeInteraction {
+                    // Gait indices come from the repertoire, which is far
+                    // below u32::MAX gaits (MAP-Elites grids are 32 x 32).
+                    gait: u32::try_from(s.gait).unwrap_or(u32::MAX),
+                    displacement: s.observed,
+                    yaw_change: s.yaw_change,
+                    arc: s.arc,
+                    collided: s.collided,
+                })
+                .collect(),
+        })
     }
 }
 
@@ -241,7 +281,8 @@ impl MazeWorld {
         let step_seed =
             self.seed ^ (self.steps_used as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let execution = execute(genes, &self.environment, step_seed)?;
-        let turn = fit_arc(&execution.trajectory)?.params.omega * dynamics::EXECUTION_DURATION;
+        let arc = fit_arc(&execution.trajectory)?.params;
+        let turn = arc.omega * dynamics::EXECUTION_DURATION;
         self.trajectory.clear();
         self.trajectory
             .extend(execution.trajectory.iter().map(|p| [p.x, p.y]));
@@ -270,6 +311,8 @@ impl MazeWorld {
             gait,
             predicted,
             observed: execution.displacement,
+            yaw_change: execution.yaw_change,
+            arc,
             collided,
             collision_piece,
             pose: self.pose,
@@ -300,7 +343,8 @@ pub struct EpisodeRecords(pub Vec<EpisodeRecord>);
 
 impl dynamics::Artifact for EpisodeRecords {
     const KIND: dynamics::ArtifactKind = dynamics::ArtifactKind::EpisodeRecords;
-    const FORMAT_VERSION: u32 = 1;
+    // 2: steps carry their yaw change and fitted arc.
+    const FORMAT_VERSION: u32 = 2;
 }
 
 /// Writes `records` to `path` (atomically).

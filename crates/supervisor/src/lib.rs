@@ -1,6 +1,6 @@
 //! The `colearn` supervisor: the user's entry point. It runs the experiments
-//! of the paper and (to come) spawns, watches, restarts and swaps the
-//! processes of the live pipeline.
+//! of the paper, and spawns, watches, restarts and swaps the processes of the
+//! live pipeline ([`live`]).
 //!
 //! For the in-process maze experiment (`colearn maze`) it links the process
 //! crates' libraries directly: each process crate is a library with a thin

@@ -58,14 +58,37 @@ enum Command {
         /// Fail the run after this many seconds.
         #[arg(long, default_value_t = 3600)]
         timeout: u64,
-        /// Fault injection: SIGKILL ROLE (learner or planner) after that many
-        /// robot states; it is restarted and catches up. Repeatable.
+        /// The episode archive the robot uploads to (default: OUT/archive.db).
+        /// It is kept across runs: each run adds its episodes.
+        #[arg(long, value_name = "FILE")]
+        archive: Option<PathBuf>,
+        /// The iceoryx2 namespace of the pipeline (one run per namespace;
+        /// `colearn swap` finds the run by it).
+        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+        namespace: String,
+        /// Fault injection: SIGKILL ROLE (learner, planner or archive) after
+        /// that many robot states, and restart it at once or after SECONDS;
+        /// it catches up and nothing is lost. Repeatable.
+        #[arg(long, value_name = "ROLE@STATES[+SECONDS]")]
+        kill: Vec<supervisor::live::Kill>,
+        /// Swap ROLE (learner or planner) for a fresh process after that many
+        /// robot states, without missing a step. Repeatable.
         #[arg(long, value_name = "ROLE@STATES")]
-        kill: Vec<supervisor::live::Action>,
-        /// Swap the learner for a fresh process after that many robot states,
-        /// without missing a step. Repeatable.
-        #[arg(long, value_name = "learner@STATES")]
-        swap: Vec<supervisor::live::Action>,
+        swap: Vec<supervisor::live::Swap>,
+    },
+    /// Swap a process of a running pipeline (started by `colearn run` or
+    /// `colearn demo`) for a fresh one: the new one starts beside the old,
+    /// catches up, and only then is the old one stopped, so no control step
+    /// is missed. Prints how it went; fails if the swap did not complete.
+    Swap {
+        /// learner or planner.
+        role: supervisor::live::Role,
+        /// The running pipeline's namespace.
+        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+        namespace: String,
+        /// Give up waiting for the answer after this many seconds.
+        #[arg(long, default_value_t = 120)]
+        timeout: u64,
     },
     /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
     Maze {
@@ -180,6 +203,8 @@ fn main() -> Result<()> {
             model,
             out,
             timeout,
+            archive,
+            namespace,
             kill,
             swap,
         } => {
@@ -203,6 +228,8 @@ fn main() -> Result<()> {
                 max_steps: e.max_steps,
                 seed: e.seed,
                 out: out.clone(),
+                archive: archive.unwrap_or_else(|| out.join("archive.db")),
+                namespace,
                 timeout: std::time::Duration::from_secs(timeout),
                 kills: kill,
                 swaps: swap,
@@ -210,12 +237,16 @@ fn main() -> Result<()> {
             for (role, at) in &events.restarts {
                 println!("restarted the {role} after {at} robot states");
             }
+            print_uploads(&out)?;
             let latency = supervisor::latency::measure(&out.join("timings"))?;
             print!("{}", supervisor::latency::table(&latency));
             supervisor::latency::write_csv(&latency, &out.join("latency.csv"))?;
             println!("wrote {}", out.join("latency.csv").display());
             for (role, at) in &events.swaps {
                 println!("swapped the {role}; the old one stopped after {at} robot states");
+            }
+            for (role, why) in &events.failed_swaps {
+                println!("swap of the {role} given up: {why}");
             }
             let results = vec![report::ModelResults {
                 model: model.name().to_string(),
@@ -224,6 +255,11 @@ fn main() -> Result<()> {
             println!("{}", report::table(&results));
             write_outputs(&results, &out)?;
         }
+        Command::Swap {
+            role,
+            namespace,
+            timeout,
+        } => swap(role, &namespace, timeout)?,
         Command::Maze {
             episodes: e,
             model,
@@ -259,6 +295,62 @@ fn main() -> Result<()> {
             write_outputs(&results, &out)?;
         }
     }
+    Ok(())
+}
+
+/// `colearn swap`.
+fn swap(role: supervisor::live::Role, namespace: &str, timeout: u64) -> Result<()> {
+    use ipc_types::SwapOutcome;
+    anyhow::ensure!(
+        role.swappable(),
+        "only the learner and the planner can be swapped, not the {}",
+        role.name()
+    );
+    let ports = ipc_ports::Ports::new(ipc_types::ServiceNames::new(namespace, 1))?;
+    eprintln!(
+        "swap: asking the pipeline in namespace {namespace:?} to swap its {}",
+        role.name()
+    );
+    let reply = ipc_ports::control::request_swap(
+        &ports,
+        role.process_role(),
+        std::time::Duration::from_secs(timeout),
+    )?;
+    let at = format!(
+        "episode {} step {}",
+        reply.header.episode, reply.header.step
+    );
+    match reply.outcome() {
+        Some(SwapOutcome::Done) => {
+            println!(
+                "swapped the {}: process {} replaced process {} at {at}, no step missed",
+                role.name(),
+                reply.new_pid,
+                reply.old_pid
+            );
+            Ok(())
+        }
+        Some(SwapOutcome::Busy) => anyhow::bail!("another swap is under way; try again after it"),
+        Some(SwapOutcome::NotSwappable) => {
+            anyhow::bail!("the pipeline refused: {} cannot be swapped", role.name())
+        }
+        Some(SwapOutcome::Failed) => anyhow::bail!(
+            "the new {} did not catch up (see the run's logs); process {} keeps running",
+            role.name(),
+            reply.old_pid
+        ),
+        Some(SwapOutcome::RunEnded) => anyhow::bail!("the run ended before the swap completed"),
+        None => anyhow::bail!("the supervisor sent an unknown outcome {}", reply.outcome),
+    }
+}
+
+/// Prints how the run's episode uploads went.
+fn print_uploads(out: &std::path::Path) -> Result<()> {
+    let (stored, resent, rejected) = supervisor::live::upload_summary(out)?;
+    println!(
+        "archive: {stored} episodes stored ({resent} sent more than once), {rejected} rejected; log {}",
+        out.join("archive.log").display()
+    );
     Ok(())
 }
 
@@ -346,13 +438,16 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
         max_steps: DEFAULT_MAX_STEPS,
         seed,
         out: run_dir.clone(),
+        archive: out.join("archive.db"),
+        namespace: ipc_types::DEFAULT_NAMESPACE.into(),
         timeout: std::time::Duration::from_secs(1800),
         kills: Vec::new(),
-        swaps: vec![supervisor::live::Action {
+        swaps: vec![supervisor::live::Swap {
             role: supervisor::live::Role::Learner,
             after_states: 10,
         }],
     })?;
+    print_uploads(&run_dir)?;
     for (role, at) in &events.swaps {
         println!("swapped the {role} after {at} robot states, no step missed");
     }
@@ -363,9 +458,10 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
     println!("{}", report::table(&results));
     write_outputs(&results, &run_dir)?;
     println!(
-        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv; process logs *.log)",
+        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv; process logs *.log)\narchive: {} (archive-proc stats --db ...)",
         repertoire.display(),
-        run_dir.display()
+        run_dir.display(),
+        out.join("archive.db").display()
     );
     Ok(())
 }

@@ -1,12 +1,16 @@
 //! The live pipeline: the real binaries over iceoryx2 give the same episodes
-//! as the in-process experiment with the same seed.
+//! as the in-process experiment with the same seed, through process kills,
+//! an archive outage and swaps, and the archive ends with every episode
+//! exactly once.
 //!
 //! The process binaries must sit beside `colearn` (`cargo test --workspace`
 //! builds them all; so does `cargo build`).
 
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
+use archive_proc::Archive;
 use sim_proc::map_elites::{self, MapElitesConfig, Preset, RunOptions};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -16,23 +20,20 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn binaries_present() -> PathBuf {
+fn binaries_present() {
     let colearn = PathBuf::from(env!("CARGO_BIN_EXE_colearn"));
     let dir = colearn.parent().unwrap().to_path_buf();
-    for bin in ["sim-proc", "learner-proc", "planner-proc"] {
+    for bin in ["sim-proc", "learner-proc", "planner-proc", "archive-proc"] {
         assert!(
             dir.join(bin).exists(),
             "{bin} is not built beside colearn in {}: run the workspace's tests (cargo test --workspace) or cargo build",
             dir.display()
         );
     }
-    dir
 }
 
-#[test]
-fn a_live_run_gives_the_same_episodes_as_the_in_process_run() {
-    binaries_present();
-    let dir = temp_dir("same");
+/// A small repertoire (48 random gaits), quick to build.
+fn tiny_repertoire(dir: &Path) -> PathBuf {
     let repertoire = dir.join("tiny.rep");
     let config = MapElitesConfig {
         initial_population: 48,
@@ -44,31 +45,96 @@ fn a_live_run_gives_the_same_episodes_as_the_in_process_run() {
         .repertoire
         .save(&repertoire)
         .unwrap();
+    repertoire
+}
 
-    let args = |cmd: &str, out: &str| {
-        vec![
-            cmd.to_string(),
-            "--repertoire".into(),
-            repertoire.display().to_string(),
-            "--env".into(),
-            "leg2".into(),
-            "--friction".into(),
-            "0.9".into(),
-            "--model".into(),
-            "rte".into(),
-            "--starts".into(),
-            "2".into(),
-            "--max-steps".into(),
-            "12".into(),
-            "--seed".into(),
-            "4".into(),
-            "--out".into(),
-            dir.join(out).display().to_string(),
-        ]
-    };
+/// `colearn CMD` over `repertoire` with the episode options every run of a
+/// test shares, writing to `dir/out`.
+fn colearn(cmd: &str, repertoire: &Path, episode_args: &[&str], out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_colearn"));
+    c.arg(cmd)
+        .arg("--repertoire")
+        .arg(repertoire)
+        .args(["--model", "rte"])
+        .args(episode_args)
+        .arg("--out")
+        .arg(out);
+    if cmd == "run" {
+        // One namespace per run: tests run in parallel.
+        let name = |p: &Path| p.file_name().unwrap().to_string_lossy().into_owned();
+        c.args([
+            "--namespace",
+            &format!("{}-{}", name(out.parent().unwrap()), name(out)),
+        ]);
+    }
+    c
+}
+
+fn check(cmd: &str, result: &Output) -> String {
+    assert!(
+        result.status.success(),
+        "colearn {cmd} failed: {}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    String::from_utf8_lossy(&result.stdout).into_owned()
+}
+
+fn assert_same_episodes(a: &Path, b: &Path) {
+    for file in ["steps.csv", "episodes.csv", "summary.csv"] {
+        let x = std::fs::read_to_string(a.join(file)).unwrap();
+        let y = std::fs::read_to_string(b.join(file)).unwrap();
+        assert_eq!(
+            x,
+            y,
+            "{file} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+        assert!(x.lines().count() > 1);
+    }
+}
+
+/// The archive in `out` holds `starts` episodes of robot 1, numbered 0.. of
+/// one session: each episode of the run, exactly once.
+fn assert_archive_holds_each_episode_once(out: &Path, starts: u64) {
+    let archive = Archive::open_existing(out.join("archive.db")).unwrap();
+    let episodes = archive.episodes().unwrap();
+    let mut sequences: Vec<u64> = episodes.iter().map(|e| e.id.sequence()).collect();
+    sequences.sort_unstable();
+    assert_eq!(sequences, (0..starts).collect::<Vec<_>>(), "{episodes:?}");
+    assert!(episodes.iter().all(|e| e.robot == 1));
+    assert!(
+        episodes
+            .iter()
+            .all(|e| e.id.session() == episodes[0].id.session())
+    );
+    // Nothing is left waiting on the robot.
+    let spool: Vec<_> = std::fs::read_dir(out.join("spool")).unwrap().collect();
+    assert!(spool.is_empty(), "{spool:?}");
+}
+
+#[test]
+fn a_live_run_gives_the_in_process_episodes_through_kills_an_outage_and_swaps() {
+    binaries_present();
+    let dir = temp_dir("same");
+    let repertoire = tiny_repertoire(&dir);
+    let episode_args = [
+        "--env",
+        "leg2",
+        "--friction",
+        "0.9",
+        "--starts",
+        "2",
+        "--max-steps",
+        "12",
+        "--seed",
+        "4",
+    ];
     // The live run loses the learner and then the planner to SIGKILL, and
-    // swaps the learner, mid-episode: the restarted and swapped processes
-    // catch up from the services' history and the run is the same.
+    // swaps the learner and then the planner, mid-episode: the restarted and
+    // swapped processes catch up from the services' history and the run is
+    // the same. The archive is killed at the first state and kept down for
+    // 5 s, so the first episode's upload finds no archive and is resent.
     let faults = [
         "--kill",
         "learner@4",
@@ -76,41 +142,119 @@ fn a_live_run_gives_the_same_episodes_as_the_in_process_run() {
         "planner@7",
         "--swap",
         "learner@10",
+        "--swap",
+        "planner@14",
+        "--kill",
+        "archive@1+5",
     ];
-    for (cmd, out, extra) in [
-        ("maze", "in-process", &[][..]),
-        ("run", "live", &[][..]),
-        ("run", "live-faults", &faults[..]),
-    ] {
-        let result = Command::new(env!("CARGO_BIN_EXE_colearn"))
-            .args(args(cmd, out))
-            .args(extra)
+    let out = |name: &str| dir.join(name);
+    check(
+        "maze",
+        &colearn("maze", &repertoire, &episode_args, &out("in-process"))
             .output()
-            .unwrap();
-        assert!(
-            result.status.success(),
-            "colearn {cmd} failed: {}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        if !extra.is_empty() {
-            let stdout = String::from_utf8_lossy(&result.stdout);
-            for event in [
-                "restarted the learner",
-                "restarted the planner",
-                "swapped the learner",
-            ] {
-                assert!(stdout.contains(event), "no {event:?} in {stdout}");
-            }
+            .unwrap(),
+    );
+    check(
+        "run",
+        &colearn("run", &repertoire, &episode_args, &out("live"))
+            .output()
+            .unwrap(),
+    );
+    let stdout = check(
+        "run",
+        &colearn("run", &repertoire, &episode_args, &out("live-faults"))
+            .args(faults)
+            .output()
+            .unwrap(),
+    );
+    for event in [
+        "restarted the learner",
+        "restarted the planner",
+        "restarted the archive",
+        "swapped the learner",
+        "swapped the planner",
+    ] {
+        assert!(stdout.contains(event), "no {event:?} in {stdout}");
+    }
+    assert_same_episodes(&out("in-process"), &out("live"));
+    assert_same_episodes(&out("in-process"), &out("live-faults"));
+    assert_archive_holds_each_episode_once(&out("live"), 2);
+    assert_archive_holds_each_episode_once(&out("live-faults"), 2);
+    // The first upload was sent while the archive was down, and again after.
+    let uploads = std::fs::read_to_string(out("live-faults").join("uploads.csv")).unwrap();
+    let resent = uploads
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(2).and_then(|a| a.parse::<u32>().ok()) > Some(1))
+        .count();
+    assert!(resent >= 1, "no upload needed a resend:\n{uploads}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn colearn_swap_replaces_the_processes_of_a_running_pipeline_without_missing_a_step() {
+    binaries_present();
+    let dir = temp_dir("swap");
+    let repertoire = tiny_repertoire(&dir);
+    let episode_args = [
+        "--env",
+        "leg1",
+        "--starts",
+        "3",
+        "--max-steps",
+        "25",
+        "--seed",
+        "2",
+    ];
+    let live = dir.join("live");
+    let mut run = colearn("run", &repertoire, &episode_args, &live);
+    let namespace = run
+        .get_args()
+        .skip_while(|a| *a != "--namespace")
+        .nth(1)
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let run = run
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let swap = |role: &str| {
+        Command::new(env!("CARGO_BIN_EXE_colearn"))
+            .args(["swap", role, "--namespace", &namespace, "--timeout", "60"])
+            .output()
+            .unwrap()
+    };
+    // Until the pipeline is up, `colearn swap` says no pipeline is running.
+    let start = Instant::now();
+    let first = loop {
+        let out = swap("learner");
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        if out.status.success() || !err.contains("no pipeline is running") {
+            break out;
         }
-    }
-    for file in ["steps.csv", "episodes.csv", "summary.csv"] {
-        let a = std::fs::read_to_string(dir.join("in-process").join(file)).unwrap();
-        let b = std::fs::read_to_string(dir.join("live").join(file)).unwrap();
-        assert_eq!(
-            a, b,
-            "{file} differs between the in-process and the live run"
-        );
-        assert!(a.lines().count() > 1);
-    }
+        assert!(start.elapsed() < Duration::from_secs(60), "{err}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = check("swap learner", &first);
+    assert!(text.contains("swapped the learner"), "{text}");
+    let text = check("swap planner", &swap("planner"));
+    assert!(text.contains("swapped the planner"), "{text}");
+    // The archive is not swapped (a kill loses nothing): refused, and the
+    // run goes on.
+    let refused = swap("archive");
+    assert!(!refused.status.success());
+
+    let result = run.wait_with_output().unwrap();
+    check("run", &result);
+    check(
+        "maze",
+        &colearn("maze", &repertoire, &episode_args, &dir.join("in-process"))
+            .output()
+            .unwrap(),
+    );
+    assert_same_episodes(&dir.join("in-process"), &live);
+    assert_archive_holds_each_episode_once(&live, 3);
     std::fs::remove_dir_all(&dir).unwrap();
 }

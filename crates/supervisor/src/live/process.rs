@@ -1,0 +1,134 @@
+//! The supervisor's child processes: spawned with their log, restarted,
+//! killed (fault injection) or stopped (SIGTERM, then SIGKILL).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Process, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+
+/// How often a stopping process is checked.
+const STOP_POLL: Duration = Duration::from_millis(20);
+/// How long a process may take to stop after SIGTERM before SIGKILL.
+const STOP_GRACE: Duration = Duration::from_secs(3);
+
+/// The directory holding `sim-proc`, `learner-proc`, `planner-proc` and
+/// `archive-proc`: `COLEARN_BIN_DIR` if set, else the directory of this
+/// executable.
+pub fn binaries_dir() -> Result<PathBuf> {
+    if let Some(dir) = std::env::var_os("COLEARN_BIN_DIR") {
+        return Ok(PathBuf::from(dir));
+    }
+    let exe = std::env::current_exe().context("cannot find the colearn executable")?;
+    Ok(exe
+        .parent()
+        .context("the colearn executable has no directory")?
+        .to_path_buf())
+}
+
+/// A child process the supervisor owns; it is stopped when dropped.
+pub(crate) struct Managed {
+    pub(crate) role: &'static str,
+    binary: PathBuf,
+    args: Vec<String>,
+    log: PathBuf,
+    child: Child,
+}
+
+impl Managed {
+    pub(crate) fn spawn(
+        role: &'static str,
+        binary: &Path,
+        args: &[String],
+        log: &Path,
+    ) -> Result<Self> {
+        if !binary.exists() {
+            bail!(
+                "{} not found; build the workspace (cargo build --release) so it sits beside colearn",
+                binary.display()
+            );
+        }
+        let child = Self::start(binary, args, log)?;
+        Ok(Self {
+            role,
+            binary: binary.to_path_buf(),
+            args: args.to_vec(),
+            log: log.to_path_buf(),
+            child,
+        })
+    }
+
+    fn start(binary: &Path, args: &[String], log: &Path) -> Result<Child> {
+        // Appended: a restarted process's log follows its predecessor's.
+        let log_file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(log)
+            .with_context(|| format!("cannot open {}", log.display()))?;
+        Process::new(binary)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log_file)
+            .spawn()
+            .with_context(|| format!("cannot start {}", binary.display()))
+    }
+
+    /// A second instance of the same process, beside this one.
+    pub(crate) fn spawn_twin(&self) -> Result<Self> {
+        Self::spawn(self.role, &self.binary, &self.args, &self.log)
+    }
+
+    /// Starts the process again after it died.
+    pub(crate) fn restart(&mut self) -> Result<()> {
+        let _ = self.child.wait();
+        self.child = Self::start(&self.binary, &self.args, &self.log)?;
+        Ok(())
+    }
+
+    pub(crate) fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Its log file.
+    pub(crate) fn log(&self) -> &Path {
+        &self.log
+    }
+
+    /// SIGKILL, as a crash would.
+    pub(crate) fn kill(&mut self) {
+        let _ = self.child.kill();
+    }
+
+    pub(crate) fn exited(&mut self) -> Result<Option<ExitStatus>> {
+        Ok(self.child.try_wait()?)
+    }
+
+    /// SIGTERM, then SIGKILL after [`STOP_GRACE`].
+    pub(crate) fn stop(&mut self) {
+        if let Ok(Some(_)) = self.child.try_wait() {
+            return;
+        }
+        if let Ok(pid) = i32::try_from(self.child.id()) {
+            // SAFETY: kill(2) with a pid we spawned and still own (not yet reaped).
+            unsafe {
+                libc::kill(pid, libc::SIGTERM);
+            }
+        }
+        let start = Instant::now();
+        while start.elapsed() < STOP_GRACE {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(STOP_POLL);
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Managed {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
