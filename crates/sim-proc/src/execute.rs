@@ -16,7 +16,7 @@ pub const EXECUTION_STEPS: usize = 400;
 /// fit needs.
 pub const TRAJECTORY_EVERY: usize = 5;
 /// Weight of the electrical power term, per step (pybullet_envs'
-/// `electricity_cost`, the cost the paper cites [41]).
+/// `electricity_cost`, the cost the paper cites, ref. 41).
 pub const ELECTRICITY_COST: f64 = 2.0;
 /// Weight of the squared-command (stall torque) term, per step
 /// (pybullet_envs' `stall_torque_cost`).

@@ -2,7 +2,7 @@
 //! the environments that distort it, and the execution of one gait.
 //!
 //! This crate is the simulation side of colearn. Its core (the body, the
-//! controller, [`execute`], MAP-Elites) knows the robot and the physics and
+//! controller, [`execute()`], MAP-Elites) knows the robot and the physics and
 //! must not know GPs, clustering, the maze or IPC: results leave it as plain
 //! data ([`Execution`]) in the start frame of the robot. Around it, the robot
 //! in the live pipeline: [`world`] places executions in the maze, [`serve`]
