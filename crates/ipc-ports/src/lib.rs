@@ -9,8 +9,10 @@
 //!
 //! - [`upload`]: episode upload by request-response, robot and archive side.
 //! - [`control`]: swap requests to a running supervisor.
+//! - [`cpu`]: pinning processes and threads to CPUs.
 
 pub mod control;
+pub mod cpu;
 pub mod upload;
 
 use std::fmt::Debug;

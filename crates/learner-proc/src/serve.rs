@@ -33,7 +33,6 @@ pub fn serve(
     let interactions = ports.subscriber::<InteractionMessage>(Topic::Interaction)?;
     let tables = ports.table_publisher(gaits)?;
     let wake_planner = ports.waker(Inbox::Planner)?;
-    let wake_simulator = ports.waker(Inbox::Simulator)?;
     let inbox = ports.inbox(Inbox::Learner)?;
     // A heartbeat after every table: how far this learner has caught up
     // (a supervisor swapping learners waits for it).
@@ -158,6 +157,9 @@ pub fn serve(
         pending.truncate(ipc_ports::INTERACTION_HISTORY);
         if let (true, Some((episode, next))) = (dirty, current) {
             let sent = publish(learner, episode, next)?;
+            // The planner first; the simulator is not woken: it takes the
+            // table (for its prediction error) when the command wakes it.
+            wake_planner.notify()?;
             // Latency only for steps learned one at a time (not replays).
             if let [(e, step, received)] = learned[..] {
                 timings.record(e, step, received, sent);
@@ -172,9 +174,6 @@ pub fn serve(
             health_sequence += 1;
             beat.payload_mut().header.stamp_now();
             beat.send()?;
-            wake_planner.notify()?;
-            // The simulator records the table the planner chose from.
-            wake_simulator.notify()?;
         }
     }
     Ok(timings)

@@ -168,6 +168,10 @@ struct ServeArgs {
     /// Write one CSV row per answered upload here.
     #[arg(long, value_name = "FILE.csv")]
     upload_log: Option<PathBuf>,
+    /// CPUs for the upload thread, comma-separated (default: where the
+    /// process runs); keep it off the control loop's CPU.
+    #[arg(long, value_delimiter = ',', value_name = "CPU,...")]
+    upload_cpus: Vec<usize>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -313,6 +317,7 @@ fn main() -> Result<()> {
                         .unwrap_or_else(sim_proc::uploads::default_session),
                     final_wait: args.upload_wait,
                     log: args.upload_log.clone(),
+                    cpus: args.upload_cpus.clone(),
                 }),
             };
             let records = sim_proc::serve::serve(&config)?;

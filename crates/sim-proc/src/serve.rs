@@ -18,7 +18,7 @@ use ipc_types::{
 use maze::{Maze, Pose};
 
 use crate::environment::Environment;
-use crate::uploads::{RobotUploads, UploadConfig};
+use crate::uploads::{UploadConfig, UploadWorker};
 use crate::world::{EpisodeRecord, MazeWorld};
 
 /// Longest sleep between checks of the inbox.
@@ -67,10 +67,10 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let wake_learner = ports.waker(Inbox::Learner)?;
     let wake_planner = ports.waker(Inbox::Planner)?;
     let inbox = ports.inbox(Inbox::Simulator)?;
-    let mut uploads = match &config.upload {
-        Some(u) => Some(RobotUploads::start(
-            &ports,
-            u,
+    let uploads = match &config.upload {
+        Some(u) => Some(UploadWorker::start(
+            config.names.clone(),
+            u.clone(),
             RepertoireId::of(&repertoire),
         )?),
         None => None,
@@ -122,9 +122,6 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         while !world.is_finished() {
             if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
                 connect_late_joiners(&[&states, &interactions])?;
-                if let Some(u) = &mut uploads {
-                    u.poll()?;
-                }
             }
             let expected = Expected {
                 robot_id: robot,
@@ -178,8 +175,16 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             };
             let done = world.step(gait, predicted)?;
             let e = &done.execution;
+            let executed = step;
+            step += 1;
+            // The next state goes out before the interaction: the learner's
+            // table for the next step follows the interaction, and the
+            // planner, woken by that table, must find the state there.
+            if !world.is_finished() {
+                send_state(header(episode, step), world.pose())?;
+            }
             let mut m = interactions.loan_uninit()?.write_payload(Interaction {
-                header: header(episode, step),
+                header: header(episode, executed),
                 dx: e.displacement[0],
                 dy: e.displacement[1],
                 yaw_change: e.yaw_change,
@@ -191,30 +196,20 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             m.payload_mut().header.stamp_now();
             interaction_sent = Some(m.payload().header.timestamp_ns);
             m.send()?;
-            // The learner is on the loop's critical path: wake it first.
+            // Only the learner is woken: the planner waits for its table,
+            // so waking it here would be one context switch more per step
+            // on the loop's critical path.
             wake_learner.notify()?;
-            step += 1;
-            if !world.is_finished() {
-                send_state(header(episode, step), world.pose())?;
-            }
-            wake_planner.notify()?;
             waiting_since = Instant::now();
-            // Off the critical path: the next command is being worked out.
-            if let Some(u) = &mut uploads {
-                u.poll()?;
-            }
         }
         let record = world.into_record();
-        if let Some(u) = &mut uploads {
-            u.finish_episode(episode, &record)?;
+        if let Some(u) = &uploads {
+            u.finish_episode(episode, record.clone())?;
         }
         records.push(record);
     }
-    if let (Some(u), Some(c)) = (&mut uploads, &config.upload) {
-        u.finish(c.final_wait)?;
-        if let Some(path) = &c.log {
-            u.write_log(path)?;
-        }
+    if let Some(u) = uploads {
+        u.finish()?;
     }
     crate::world::save_records(&records, &config.results)?;
     if let Some(path) = &config.timings {

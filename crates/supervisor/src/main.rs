@@ -75,6 +75,12 @@ enum Command {
         /// robot states, without missing a step. Repeatable.
         #[arg(long, value_name = "ROLE@STATES")]
         swap: Vec<supervisor::live::Swap>,
+        /// auto: the control loop (simulator, learner, planner) shares one
+        /// CPU and the archive and supervisor use the others, so a message
+        /// hop is a context switch rather than the wake-up of an idle CPU;
+        /// none: the OS places every process.
+        #[arg(long, default_value = "auto", value_name = "auto|none")]
+        cpus: supervisor::live::PlacementChoice,
     },
     /// Swap a process of a running pipeline (started by `colearn run` or
     /// `colearn demo`) for a fresh one: the new one starts beside the old,
@@ -207,8 +213,11 @@ fn main() -> Result<()> {
             namespace,
             kill,
             swap,
+            cpus,
         } => {
             let (rep, environment) = e.load()?;
+            let placement = cpus.resolve();
+            eprintln!("run: {placement}");
             eprintln!(
                 "run: {} gaits, environment {environment}, {} starts, model {}, seed {}; processes log to {}",
                 rep.len(),
@@ -233,6 +242,7 @@ fn main() -> Result<()> {
                 timeout: std::time::Duration::from_secs(timeout),
                 kills: kill,
                 swaps: swap,
+                placement,
             })?;
             for (role, at) in &events.restarts {
                 println!("restarted the {role} after {at} robot states");
@@ -446,6 +456,7 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
             role: supervisor::live::Role::Learner,
             after_states: 10,
         }],
+        placement: supervisor::live::PlacementChoice::Auto.resolve(),
     })?;
     print_uploads(&run_dir)?;
     for (role, at) in &events.swaps {

@@ -18,9 +18,11 @@
 //! simulator holds the episode's world; if it dies the run fails.
 
 mod actions;
+mod placement;
 mod process;
 
 pub use actions::{Kill, Role, Swap};
+pub use placement::{Placement, PlacementChoice};
 pub use process::binaries_dir;
 
 use std::collections::HashMap;
@@ -82,6 +84,8 @@ pub struct LiveRun {
     pub kills: Vec<Kill>,
     /// Processes to swap during the run.
     pub swaps: Vec<Swap>,
+    /// Which CPUs the processes run on.
+    pub placement: Placement,
 }
 
 /// What happened to the processes during a run.
@@ -169,6 +173,10 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     // and takes `colearn swap` requests.
     let ports = Ports::new(ServiceNames::new(&namespace, 1))?;
     let control = SwapServer::new(&ports)?;
+    let (control_cpus, analysis_cpus) = (live.placement.control(), live.placement.analysis());
+    if let Err(e) = ipc_ports::cpu::pin(0, analysis_cpus) {
+        eprintln!("run: cannot pin the supervisor to CPU {analysis_cpus:?} ({e})");
+    }
     let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
     let health = ports.subscriber::<Health>(Topic::Health)?;
 
@@ -185,6 +193,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
             namespace.clone(),
         ],
         &live.out.join("archive.log"),
+        analysis_cpus,
     )?;
     let learner = Managed::spawn(
         "learner",
@@ -202,6 +211,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         ]
         .concat(),
         &live.out.join("learner.log"),
+        control_cpus,
     )?;
     let planner = Managed::spawn(
         "planner",
@@ -212,6 +222,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         ]
         .concat(),
         &live.out.join("planner.log"),
+        control_cpus,
     )?;
     let mut services = Services {
         learner,
@@ -247,10 +258,23 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 "--upload-wait".into(),
                 UPLOAD_WAIT.as_secs_f64().to_string(),
             ],
+            if analysis_cpus.is_empty() {
+                Vec::new()
+            } else {
+                vec![
+                    "--upload-cpus".into(),
+                    analysis_cpus
+                        .iter()
+                        .map(usize::to_string)
+                        .collect::<Vec<_>>()
+                        .join(","),
+                ]
+            },
             common.to_vec(),
         ]
         .concat(),
         &live.out.join("sim.log"),
+        control_cpus,
     )?;
 
     let start = Instant::now();

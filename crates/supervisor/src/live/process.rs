@@ -32,15 +32,19 @@ pub(crate) struct Managed {
     binary: PathBuf,
     args: Vec<String>,
     log: PathBuf,
+    cpus: Vec<usize>,
     child: Child,
 }
 
 impl Managed {
+    /// Starts `binary` with `args`, its stderr appended to `log`, on `cpus`
+    /// (empty: anywhere).
     pub(crate) fn spawn(
         role: &'static str,
         binary: &Path,
         args: &[String],
         log: &Path,
+        cpus: &[usize],
     ) -> Result<Self> {
         if !binary.exists() {
             bail!(
@@ -48,41 +52,53 @@ impl Managed {
                 binary.display()
             );
         }
-        let child = Self::start(binary, args, log)?;
+        let child = Self::start(role, binary, args, log, cpus)?;
         Ok(Self {
             role,
             binary: binary.to_path_buf(),
             args: args.to_vec(),
             log: log.to_path_buf(),
+            cpus: cpus.to_vec(),
             child,
         })
     }
 
-    fn start(binary: &Path, args: &[String], log: &Path) -> Result<Child> {
+    fn start(
+        role: &str,
+        binary: &Path,
+        args: &[String],
+        log: &Path,
+        cpus: &[usize],
+    ) -> Result<Child> {
         // Appended: a restarted process's log follows its predecessor's.
         let log_file = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(log)
             .with_context(|| format!("cannot open {}", log.display()))?;
-        Process::new(binary)
+        let child = Process::new(binary)
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log_file)
             .spawn()
-            .with_context(|| format!("cannot start {}", binary.display()))
+            .with_context(|| format!("cannot start {}", binary.display()))?;
+        // Pinned right after the start: its set-up is not latency-critical.
+        if let Err(e) = ipc_ports::cpu::pin(child.id(), cpus) {
+            eprintln!("run: cannot pin the {role} to CPU {cpus:?} ({e}); it runs anywhere");
+        }
+        Ok(child)
     }
 
     /// A second instance of the same process, beside this one.
     pub(crate) fn spawn_twin(&self) -> Result<Self> {
-        Self::spawn(self.role, &self.binary, &self.args, &self.log)
+        Self::spawn(self.role, &self.binary, &self.args, &self.log, &self.cpus)
     }
 
     /// Starts the process again after it died.
     pub(crate) fn restart(&mut self) -> Result<()> {
         let _ = self.child.wait();
-        self.child = Self::start(&self.binary, &self.args, &self.log)?;
+        self.child = Self::start(self.role, &self.binary, &self.args, &self.log, &self.cpus)?;
         Ok(())
     }
 
