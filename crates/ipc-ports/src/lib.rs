@@ -10,9 +10,11 @@
 //! - [`upload`]: episode upload by request-response, robot and archive side.
 //! - [`control`]: swap requests to a running supervisor.
 //! - [`cpu`]: pinning processes and threads to CPUs.
+//! - [`spin`]: polling, for a bounded while, for a message that is due.
 
 pub mod control;
 pub mod cpu;
+pub mod spin;
 pub mod upload;
 
 use std::fmt::Debug;
@@ -283,6 +285,16 @@ impl Ports {
     }
 }
 
+/// Wakes the next process of the loop and gives up the CPU to it: if it
+/// shares this process's CPU it runs now instead of when this process next
+/// sleeps (measured: a same-CPU hop went from ~25 us to a few); if it does
+/// not, the yield returns at once.
+pub fn hand_over(next: &Notifier<Service>) -> Result<()> {
+    next.notify()?;
+    std::thread::yield_now();
+    Ok(())
+}
+
 /// Sleeps on `listener` until a notification or `timeout`; drains every
 /// pending notification so the next wait sleeps again. Returns whether it was
 /// woken (false: the timeout passed, the process is idle). A signal (SIGTERM,
@@ -294,6 +306,46 @@ pub fn sleep_until_woken(listener: &Listener<Service>, timeout: Duration) -> Res
         Err(ListenerWaitError::InterruptSignal) => Ok(false),
         Err(e) => Err(e.into()),
     }
+}
+
+/// Like [`sleep_until_woken`], but the timeout is kept to the microsecond:
+/// the listener's own timed wait rounds it up to the kernel's tick (measured
+/// here: 21.5 ms asked, 23 ms slept), too coarse for sleeping until just
+/// before a message is due. Polls the listener's file descriptor with
+/// `ppoll` (Linux; elsewhere it falls back to [`sleep_until_woken`]) and
+/// drains what woke it. Returns whether it was woken.
+pub fn sleep_precisely_until_woken(
+    listener: &Listener<Service>,
+    timeout: Duration,
+) -> Result<bool> {
+    #[cfg(target_os = "linux")]
+    {
+        use iceoryx2_bb_posix::file_descriptor::FileDescriptorBased;
+        // SAFETY: the descriptor belongs to `listener`, which outlives the
+        // call; ppoll only reads it and writes `revents`.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
+        let mut pollfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: libc::time_t::try_from(timeout.as_secs()).unwrap_or(libc::time_t::MAX),
+            tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+        let ready = unsafe { libc::ppoll(&mut pollfd, 1, &ts, std::ptr::null()) };
+        if ready <= 0 {
+            // Timed out, or a signal (the caller's loop checks for a stop).
+            return Ok(false);
+        }
+        listener
+            .try_wait(|_| {})
+            .map_err(|e| anyhow::anyhow!("cannot drain the wake-up listener: {e:?}"))?;
+        Ok(true)
+    }
+    #[cfg(not(target_os = "linux"))]
+    sleep_until_woken(listener, timeout)
 }
 
 /// Waits until `ready()` holds, checking every millisecond, for at most

@@ -33,6 +33,11 @@ struct Cli {
     /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
     #[arg(long)]
     timings: Option<PathBuf>,
+    /// Poll for the next interaction from shortly before it is due instead
+    /// of sleeping until woken: only for a learner with a CPU it does not
+    /// share with the simulator (`colearn run --cpus poll` decides).
+    #[arg(long)]
+    poll: bool,
 }
 
 fn main() -> Result<()> {
@@ -41,7 +46,12 @@ fn main() -> Result<()> {
     let mut learner = cli.model.learner(&repertoire, cli.capacity)?;
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
-    let timings = learner_proc::serve::serve(&ports, learner.as_mut(), || !ports.stop_requested())?;
+    let timings = learner_proc::serve::serve(
+        &ports,
+        learner.as_mut(),
+        cli.poll.then(ipc_ports::spin::PollPolicy::default),
+        || !ports.stop_requested(),
+    )?;
     if let Some(dir) = &cli.timings {
         let path = dir.join(format!("learner-{}.csv", std::process::id()));
         timings.write(&path, ["interaction_received_ns", "table_sent_ns"])?;

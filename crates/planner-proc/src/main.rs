@@ -24,6 +24,10 @@ struct Cli {
     /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
     #[arg(long)]
     timings: Option<std::path::PathBuf>,
+    /// Poll for the next prediction table from shortly before it is due
+    /// instead of sleeping until woken (`colearn run --cpus poll` decides).
+    #[arg(long)]
+    poll: bool,
 }
 
 fn main() -> Result<()> {
@@ -32,8 +36,13 @@ fn main() -> Result<()> {
     let planner = Planner::new(Maze::paper(), PlannerConfig::default())?;
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
-    let timings =
-        planner_proc::serve::serve(&ports, &planner, cli.gaits, || !ports.stop_requested())?;
+    let timings = planner_proc::serve::serve(
+        &ports,
+        &planner,
+        cli.gaits,
+        cli.poll.then(ipc_ports::spin::PollPolicy::default),
+        || !ports.stop_requested(),
+    )?;
     if let Some(dir) = &cli.timings {
         let path = dir.join(format!("planner-{}.csv", std::process::id()));
         timings.write(&path, ["table_received_ns", "command_sent_ns"])?;

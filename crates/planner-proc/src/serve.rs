@@ -3,10 +3,11 @@
 //! gait's predicted arc, never repeating a gait seen to collide from the same
 //! pose) and commands it.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
+use ipc_ports::spin::{ArrivalPredictor, PollPolicy, poll_when_due};
+use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken};
 use ipc_types::{
     Command, Expected, Health, Interaction, MessageHeader, ProcessRole, ProcessState, RobotState,
     Topic, monotonic_now_ns,
@@ -20,10 +21,15 @@ pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// Serves `planner` for a repertoire of `gaits` gaits until `keep_going` says
 /// stop. Returns the per-step timestamps (table received, command sent).
+///
+/// With `poll`, the planner polls for the next table from shortly before it
+/// is predicted to arrive (one gait execution after its command) instead of
+/// being woken by the learner.
 pub fn serve(
     ports: &Ports,
     planner: &Planner,
     gaits: usize,
+    poll: Option<PollPolicy>,
     mut keep_going: impl FnMut() -> bool,
 ) -> Result<TimingLog> {
     let mut timings = TimingLog::default();
@@ -50,8 +56,21 @@ pub fn serve(
     let mut collided_here: Vec<usize> = Vec::new();
     let mut commanded: Option<(u64, u32)> = None;
 
+    let mut predictor = ArrivalPredictor::new(poll.map_or(Duration::ZERO, |p| p.margin));
+    // When the last command went out, until the poll for the next table is done.
+    let mut table_due: Option<Instant> = None;
+    let mut last_command_sent: Option<u64> = None;
+
     while keep_going() {
-        if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
+        let polled = match (poll, table_due.take()) {
+            (Some(policy), Some(since)) => {
+                poll_when_due(&inbox, since, &predictor, policy, || {
+                    Ok(tables.has_samples()?)
+                })?
+            }
+            _ => false,
+        };
+        if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
             connect_late_joiners(&[&commands, &health])?;
         }
         let episode = state.map_or(0, |s| s.0);
@@ -108,6 +127,9 @@ pub fn serve(
                     let step = Some((header.header.episode, header.header.step));
                     if step != table_step {
                         table_received = received;
+                        if let Some(sent) = last_command_sent.take() {
+                            predictor.observe(Duration::from_nanos(received.saturating_sub(sent)));
+                        }
                     }
                     table_step = step;
                 }
@@ -142,10 +164,15 @@ pub fn serve(
         sequence += 1;
         m.payload_mut().header.stamp_now();
         let sent = m.payload().header.timestamp_ns;
+        // Taken before the hand-over: the simulator may take this CPU for a
+        // whole gait execution before this process runs again.
+        let sent_at = Instant::now();
         m.send()?;
-        wake_simulator.notify()?;
+        hand_over(&wake_simulator)?;
         commanded = Some((episode, step));
         timings.record(episode, step, table_received, sent);
+        last_command_sent = Some(sent);
+        table_due = Some(sent_at);
         let mut beat = health.loan_uninit()?.write_payload(Health::new(
             MessageHeader::new(robot, episode, step, health_sequence),
             pid,

@@ -172,6 +172,11 @@ struct ServeArgs {
     /// process runs); keep it off the control loop's CPU.
     #[arg(long, value_delimiter = ',', value_name = "CPU,...")]
     upload_cpus: Vec<usize>,
+    /// Poll for each command for up to this many microseconds before
+    /// sleeping until woken: only for a simulator on a CPU of its own
+    /// (`colearn run --cpus poll` decides).
+    #[arg(long, value_name = "US")]
+    command_poll_us: Option<u64>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -319,6 +324,7 @@ fn main() -> Result<()> {
                     log: args.upload_log.clone(),
                     cpus: args.upload_cpus.clone(),
                 }),
+                command_poll: args.command_poll_us.map(std::time::Duration::from_micros),
             };
             let records = sim_proc::serve::serve(&config)?;
             eprintln!(

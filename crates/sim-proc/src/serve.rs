@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use dynamics::{Repertoire, RepertoireId};
-use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, sleep_until_woken};
+use ipc_ports::spin::spin_until;
+use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken};
 use ipc_types::{
     Command, Expected, GaitPrediction, Interaction, MessageHeader, RobotState, ServiceNames, Topic,
     monotonic_now_ns,
@@ -52,6 +53,10 @@ pub struct ServeConfig {
     pub timings: Option<PathBuf>,
     /// How to upload the episodes to the archive; `None`: keep them local.
     pub upload: Option<UploadConfig>,
+    /// Poll for each command (it follows the interaction within the
+    /// learner's and planner's computation) for at most this long before
+    /// sleeping: for a simulator with a CPU of its own.
+    pub command_poll: Option<Duration>,
 }
 
 /// Runs the episodes; returns their records (also written to `results`).
@@ -119,8 +124,15 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         // When the last interaction was sent, for the loop latency.
         let mut interaction_sent: Option<u64> = None;
         let mut waiting_since = Instant::now();
+        // A command is due: the state (or interaction) just went out.
+        let mut command_due = true;
         while !world.is_finished() {
-            if !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
+            let polled = match config.command_poll {
+                Some(budget) if command_due => spin_until(budget, || Ok(commands.has_samples()?))?,
+                _ => false,
+            };
+            command_due = false;
+            if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
                 connect_late_joiners(&[&states, &interactions])?;
             }
             let expected = Expected {
@@ -199,8 +211,9 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             // Only the learner is woken: the planner waits for its table,
             // so waking it here would be one context switch more per step
             // on the loop's critical path.
-            wake_learner.notify()?;
+            hand_over(&wake_learner)?;
             waiting_since = Instant::now();
+            command_due = true;
         }
         let record = world.into_record();
         if let Some(u) = &uploads {

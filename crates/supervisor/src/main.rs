@@ -75,11 +75,14 @@ enum Command {
         /// robot states, without missing a step. Repeatable.
         #[arg(long, value_name = "ROLE@STATES")]
         swap: Vec<supervisor::live::Swap>,
-        /// auto: the control loop (simulator, learner, planner) shares one
-        /// CPU and the archive and supervisor use the others, so a message
-        /// hop is a context switch rather than the wake-up of an idle CPU;
-        /// none: the OS places every process.
-        #[arg(long, default_value = "auto", value_name = "auto|none")]
+        /// one: the simulator, learner and planner share one CPU, woken by
+        /// events, so every hop is a context switch rather than the wake-up
+        /// of an idle CPU; poll: the simulator and planner on one CPU and the
+        /// learner on another, each polling for the message it is due
+        /// (lower median, worse tail here, ~15% of a CPU); none: the OS
+        /// places every process. With one and poll the archive and the
+        /// supervisor keep off the learner's CPU.
+        #[arg(long, default_value = "one", value_name = "one|poll|none")]
         cpus: supervisor::live::PlacementChoice,
     },
     /// Swap a process of a running pipeline (started by `colearn run` or
@@ -456,7 +459,7 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
             role: supervisor::live::Role::Learner,
             after_states: 10,
         }],
-        placement: supervisor::live::PlacementChoice::Auto.resolve(),
+        placement: supervisor::live::PlacementChoice::One.resolve(),
     })?;
     print_uploads(&run_dir)?;
     for (role, at) in &events.swaps {

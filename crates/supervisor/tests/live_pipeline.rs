@@ -134,8 +134,12 @@ fn a_live_run_gives_the_in_process_episodes_through_kills_an_outage_and_swaps() 
     // swaps the learner and then the planner, mid-episode: the restarted and
     // swapped processes catch up from the services' history and the run is
     // the same. The archive is killed at the first state and kept down for
-    // 5 s, so the first episode's upload finds no archive and is resent.
+    // 5 s, so the first episode's upload finds no archive and is resent. It
+    // runs with the processes polling for their messages (the plain live run
+    // is woken by events), which must not change a step either.
     let faults = [
+        "--cpus",
+        "poll",
         "--kill",
         "learner@4",
         "--kill",

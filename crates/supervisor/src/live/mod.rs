@@ -32,6 +32,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use ipc_ports::Ports;
 use ipc_ports::control::{PendingSwap, SwapServer};
+use ipc_ports::spin::PollPolicy;
 use ipc_types::{Health, MessageHeader, RobotState, ServiceNames, SwapOutcome, SwapReply, Topic};
 use sim_proc::Damage;
 use sim_proc::world::{EpisodeRecord, load_records};
@@ -173,7 +174,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     // and takes `colearn swap` requests.
     let ports = Ports::new(ServiceNames::new(&namespace, 1))?;
     let control = SwapServer::new(&ports)?;
-    let (control_cpus, analysis_cpus) = (live.placement.control(), live.placement.analysis());
+    let analysis_cpus = live.placement.analysis();
     if let Err(e) = ipc_ports::cpu::pin(0, analysis_cpus) {
         eprintln!("run: cannot pin the supervisor to CPU {analysis_cpus:?} ({e})");
     }
@@ -207,22 +208,32 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 "--capacity".into(),
                 live.max_steps.to_string(),
             ],
+            if live.placement.polls() {
+                vec!["--poll".into()]
+            } else {
+                Vec::new()
+            },
             common.to_vec(),
         ]
         .concat(),
         &live.out.join("learner.log"),
-        control_cpus,
+        live.placement.learner(),
     )?;
     let planner = Managed::spawn(
         "planner",
         &bin.join("planner-proc"),
         &[
             vec!["--gaits".into(), live.gaits.to_string()],
+            if live.placement.polls() {
+                vec!["--poll".into()]
+            } else {
+                Vec::new()
+            },
             common.to_vec(),
         ]
         .concat(),
         &live.out.join("planner.log"),
-        control_cpus,
+        live.placement.planner(),
     )?;
     let mut services = Services {
         learner,
@@ -258,6 +269,14 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 "--upload-wait".into(),
                 UPLOAD_WAIT.as_secs_f64().to_string(),
             ],
+            if live.placement.polls() {
+                vec![
+                    "--command-poll-us".into(),
+                    PollPolicy::default().budget.as_micros().to_string(),
+                ]
+            } else {
+                Vec::new()
+            },
             if analysis_cpus.is_empty() {
                 Vec::new()
             } else {
@@ -274,7 +293,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         ]
         .concat(),
         &live.out.join("sim.log"),
-        control_cpus,
+        live.placement.simulator(),
     )?;
 
     let start = Instant::now();

@@ -1,14 +1,31 @@
-//! Where the pipeline's processes run: the control loop's processes
-//! (simulator, learner, planner) together on one CPU, everything else (the
-//! archive, the supervisor itself) on the others.
+//! Where the pipeline's processes run, and whether they poll.
 //!
-//! Why one CPU for the loop: its three processes never compute at the same
-//! time (each waits for the one before it), so sharing a CPU costs nothing,
-//! while handing a message to a process on another, idle CPU means waking
-//! that CPU, which on a virtual machine costs tens to hundreds of
-//! microseconds per hop. On one CPU a hop is a context switch. The archive's
-//! commits and the supervisor's watching then never take the loop's CPU: real
-//! time control does not wait for analysis.
+//! The control loop is sequential: the simulator executes a gait, the
+//! learner learns from it, the planner chooses the next, the simulator
+//! executes it. Handing a message to a sleeping process on another, idle CPU
+//! of a virtual machine means waking that CPU: tens to hundreds of
+//! microseconds a hop. Two placements avoid it:
+//!
+//! - [`Placement::Shared`] (`--cpus one`, the default): all three on one
+//!   CPU, woken by events; every hop is a context switch, and a sender
+//!   hands the CPU straight to the receiver.
+//! - [`Placement::Split`] (`--cpus poll`, two CPUs or more): the simulator
+//!   and the planner on one CPU, the learner on another, each polling for
+//!   what it is due: the simulator for the command after its interaction,
+//!   the learner and the planner from shortly before their message is
+//!   predicted to arrive (one gait execution after their own last send).
+//!   Every hop then crosses to a process that is already polling; the two
+//!   sharing a CPU yield it to each other at every poll. Its median is a
+//!   quarter of `one`'s, but on this shared 2-vCPU machine its tail is
+//!   worse (a gait execution that runs long, or CPU time taken by the
+//!   host, ends a poll in the usual wake-up) and polling costs about 15% of
+//!   a CPU and slows the physics; see the README's figures.
+//!
+//! Either way the archive, the supervisor and the simulator's upload thread
+//! keep off the learner's CPU (on two CPUs they share the simulator's, whose
+//! physics they barely slow; with three or more they have their own): the
+//! learner, which later issues make the heaviest computation, never waits
+//! for analysis.
 
 use std::str::FromStr;
 
@@ -17,13 +34,24 @@ use ipc_ports::cpu::allowed_cpus;
 /// Where the processes of a run go.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Placement {
-    /// Wherever the OS puts them.
+    /// Wherever the OS puts them; nobody polls.
     Free,
-    /// The control loop on `control`, the rest on `analysis`.
-    Split {
+    /// The simulator, learner and planner on `control`, the rest on
+    /// `analysis`; nobody polls.
+    Shared {
         /// CPUs of the simulator, learner and planner.
         control: Vec<usize>,
-        /// CPUs of the archive and the supervisor.
+        /// CPUs of the archive, the supervisor and the upload thread.
+        analysis: Vec<usize>,
+    },
+    /// The simulator and the planner on `robot`, the learner on `learning`,
+    /// the rest on `analysis`; all three poll.
+    Split {
+        /// CPUs of the simulator and the planner.
+        robot: Vec<usize>,
+        /// CPUs of the learner.
+        learning: Vec<usize>,
+        /// CPUs of the archive, the supervisor and the upload thread.
         analysis: Vec<usize>,
     },
 }
@@ -31,10 +59,11 @@ pub enum Placement {
 /// How the user chooses the placement (`colearn run --cpus`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PlacementChoice {
-    /// The last CPU this process may use for the control loop, the others
-    /// for the rest; [`Placement::Free`] with fewer than two CPUs.
-    Auto,
-    /// No pinning.
+    /// [`Placement::Shared`] with two CPUs or more, else [`Placement::Free`].
+    One,
+    /// [`Placement::Split`] with two CPUs or more, else [`Placement::Free`].
+    Poll,
+    /// [`Placement::Free`].
     Free,
 }
 
@@ -43,9 +72,10 @@ impl FromStr for PlacementChoice {
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
-            "auto" => Ok(Self::Auto),
+            "one" => Ok(Self::One),
+            "poll" => Ok(Self::Poll),
             "none" => Ok(Self::Free),
-            other => Err(format!("expected auto or none, not {other:?}")),
+            other => Err(format!("expected one, poll or none, not {other:?}")),
         }
     }
 }
@@ -53,41 +83,84 @@ impl FromStr for PlacementChoice {
 impl PlacementChoice {
     /// The placement on this machine.
     pub fn resolve(self) -> Placement {
-        match (self, allowed_cpus().as_slice()) {
-            (Self::Auto, [rest @ .., last]) if !rest.is_empty() => Placement::Split {
+        Self::place(self, &allowed_cpus())
+    }
+
+    fn place(self, cpus: &[usize]) -> Placement {
+        match (self, cpus) {
+            (Self::Free, _) | (_, [] | [_]) => Placement::Free,
+            (Self::One, [rest @ .., last]) => Placement::Shared {
                 control: vec![*last],
                 analysis: rest.to_vec(),
             },
-            _ => Placement::Free,
+            (Self::Poll, [first, second]) => Placement::Split {
+                robot: vec![*first],
+                learning: vec![*second],
+                analysis: vec![*first],
+            },
+            (Self::Poll, [rest @ .., learning, robot]) => Placement::Split {
+                robot: vec![*robot],
+                learning: vec![*learning],
+                analysis: rest.to_vec(),
+            },
         }
     }
 }
 
 impl Placement {
-    /// CPUs of the control loop's processes (empty: free).
-    pub fn control(&self) -> &[usize] {
+    /// CPUs of the simulator (empty: anywhere).
+    pub fn simulator(&self) -> &[usize] {
         match self {
             Self::Free => &[],
-            Self::Split { control, .. } => control,
+            Self::Shared { control, .. } => control,
+            Self::Split { robot, .. } => robot,
         }
     }
 
-    /// CPUs of the other processes (empty: free).
+    /// CPUs of the planner (empty: anywhere).
+    pub fn planner(&self) -> &[usize] {
+        self.simulator()
+    }
+
+    /// CPUs of the learner (empty: anywhere).
+    pub fn learner(&self) -> &[usize] {
+        match self {
+            Self::Free => &[],
+            Self::Shared { control, .. } => control,
+            Self::Split { learning, .. } => learning,
+        }
+    }
+
+    /// CPUs of the archive, the supervisor and the upload thread (empty:
+    /// anywhere).
     pub fn analysis(&self) -> &[usize] {
         match self {
             Self::Free => &[],
-            Self::Split { analysis, .. } => analysis,
+            Self::Shared { analysis, .. } | Self::Split { analysis, .. } => analysis,
         }
+    }
+
+    /// Whether the simulator, learner and planner poll for what is due.
+    pub fn polls(&self) -> bool {
+        matches!(self, Self::Split { .. })
     }
 }
 
 impl std::fmt::Display for Placement {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::Free => write!(f, "processes placed by the OS"),
-            Self::Split { control, analysis } => write!(
+            Self::Free => write!(f, "processes placed by the OS, woken by events"),
+            Self::Shared { control, analysis } => write!(
                 f,
-                "control loop on CPU {control:?}, archive and supervisor on CPU {analysis:?}"
+                "simulator, learner and planner on CPU {control:?}, woken by events; archive and supervisor on CPU {analysis:?}"
+            ),
+            Self::Split {
+                robot,
+                learning,
+                analysis,
+            } => write!(
+                f,
+                "simulator and planner on CPU {robot:?}, learner on CPU {learning:?}, polling for what is due; archive and supervisor on CPU {analysis:?}"
             ),
         }
     }
@@ -98,17 +171,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn auto_keeps_the_control_loop_apart_when_it_can() {
-        let cpus = allowed_cpus();
-        match PlacementChoice::Auto.resolve() {
-            Placement::Free => assert!(cpus.len() < 2),
-            Placement::Split { control, analysis } => {
-                assert_eq!(control.len(), 1);
-                assert!(!analysis.contains(&control[0]));
-                assert_eq!(control.len() + analysis.len(), cpus.len());
+    fn placements_keep_the_learner_apart_from_the_rest() {
+        assert_eq!(PlacementChoice::Poll.place(&[0]), Placement::Free);
+        assert_eq!(PlacementChoice::One.place(&[]), Placement::Free);
+        assert_eq!(
+            PlacementChoice::Poll.place(&[0, 1]),
+            Placement::Split {
+                robot: vec![0],
+                learning: vec![1],
+                analysis: vec![0],
             }
-        }
-        assert_eq!(PlacementChoice::Free.resolve(), Placement::Free);
+        );
+        let four = PlacementChoice::Poll.place(&[0, 1, 2, 3]);
+        assert_eq!(four.simulator(), &[3]);
+        assert_eq!(four.planner(), &[3]);
+        assert_eq!(four.learner(), &[2]);
+        assert_eq!(four.analysis(), &[0, 1]);
+        assert!(four.polls());
+        let one = PlacementChoice::One.place(&[0, 1]);
+        assert_eq!(one.simulator(), &[1]);
+        assert_eq!(one.learner(), &[1]);
+        assert_eq!(one.analysis(), &[0]);
+        assert!(!one.polls());
+        assert_eq!(PlacementChoice::Free.place(&[0, 1]), Placement::Free);
         assert!("sometimes".parse::<PlacementChoice>().is_err());
     }
 }

@@ -1,0 +1,196 @@
+//! Waiting for a message that is due soon by polling instead of sleeping.
+//!
+//! Waking a sleeping process on another CPU of a virtual machine costs tens
+//! to hundreds of microseconds (the idle CPU must be woken); reading shared
+//! memory that a process is polling costs well under one. So a receiver
+//! that knows a message is *due* polls for a bounded while, and sleeps on
+//! its wake-up event otherwise: no spinning when idle, and a spin that finds
+//! nothing ends in the usual sleep, so a late message costs the usual wake.
+//!
+//! Two kinds of "due":
+//! - an answer to what the receiver just sent (the simulator waits for the
+//!   command after publishing an interaction: it comes within the learner's
+//!   and planner's computation), polled for at most a fixed budget;
+//! - a periodic message whose arrival an [`ArrivalPredictor`] estimates from
+//!   the recent intervals (the learner's next interaction comes one gait
+//!   execution after its last table): the receiver sleeps until shortly
+//!   before, then polls.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use iceoryx2::port::listener::Listener;
+
+use crate::Service;
+
+/// How long a receiver polls for a message that is due, and (for periodic
+/// messages) how long before the predicted arrival it starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PollPolicy {
+    /// Longest poll; then the receiver sleeps on its wake-up event.
+    pub budget: Duration,
+    /// For a periodic message: poll from this long before the shortest
+    /// recent interval to this long after the longest.
+    pub margin: Duration,
+}
+
+impl Default for PollPolicy {
+    /// A gait execution takes 22 to 26 ms here, now and then up to 40 ms
+    /// (a shared machine), and the learner and planner answer in well under
+    /// a millisecond: polling starts 1 ms before the shortest recent
+    /// interval and goes on for up to 20 ms, so that a slow execution is
+    /// still caught polling. It usually ends within 3 ms, when the message
+    /// comes.
+    fn default() -> Self {
+        Self {
+            budget: Duration::from_millis(20),
+            margin: Duration::from_millis(1),
+        }
+    }
+}
+
+/// Polls `arrived` until it is true (returns true) or `budget` has passed
+/// (returns false). Each check yields the CPU to any other runnable thread
+/// first: the learner and the planner poll on one CPU, and the one whose
+/// message came must not wait for the other's time slice to end.
+pub fn spin_until(budget: Duration, mut arrived: impl FnMut() -> Result<bool>) -> Result<bool> {
+    let start = Instant::now();
+    loop {
+        if arrived()? {
+            return Ok(true);
+        }
+        if start.elapsed() >= budget {
+            return Ok(false);
+        }
+        std::thread::yield_now();
+    }
+}
+
+/// Waits for a periodic message that `predictor` says is due some time
+/// after `since` (the receiver's own last send): sleeps on `listener` until
+/// it is due (a wake-up before looks for the message and sleeps on), then
+/// polls `arrived` for at most `policy.budget`. Returns whether the message
+/// arrived; false at once without a prediction.
+pub fn poll_when_due(
+    listener: &Listener<Service>,
+    since: Instant,
+    predictor: &ArrivalPredictor,
+    policy: PollPolicy,
+    mut arrived: impl FnMut() -> Result<bool>,
+) -> Result<bool> {
+    let Some(from) = predictor.poll_from() else {
+        return Ok(false);
+    };
+    // Sleep until it is due. A wake-up before it is a stale one (of
+    // a message found by polling) or one for another message, which can
+    // wait: look, then sleep on. Bounded, in case the wake-ups never stop.
+    for _ in 0..MAX_EARLY_WAKE_UPS {
+        listener
+            .try_wait(|_| {})
+            .map_err(|e| anyhow::anyhow!("cannot drain the wake-up listener: {e:?}"))?;
+        if arrived()? {
+            return Ok(true);
+        }
+        let wait = (since + from).saturating_duration_since(Instant::now());
+        if wait.is_zero() || !crate::sleep_precisely_until_woken(listener, wait)? {
+            break;
+        }
+    }
+    spin_until(policy.budget, arrived)
+}
+
+/// Wake-ups before a message is due after which [`poll_when_due`] stops
+/// sleeping and polls.
+const MAX_EARLY_WAKE_UPS: usize = 8;
+
+/// Intervals an [`ArrivalPredictor`] remembers.
+const REMEMBERED: usize = 8;
+
+/// Estimates when a periodic message is next due from the last few
+/// intervals between a reference event (the receiver's own send) and the
+/// message's arrival: polling starts `margin` before the shortest of them,
+/// so the usual spread is caught, and an early outlier only costs the usual
+/// wake-up.
+#[derive(Clone, Debug)]
+pub struct ArrivalPredictor {
+    recent: [Duration; REMEMBERED],
+    len: usize,
+    next: usize,
+    margin: Duration,
+}
+
+impl ArrivalPredictor {
+    /// A predictor that starts polling `margin` before the expected arrival.
+    pub fn new(margin: Duration) -> Self {
+        Self {
+            recent: [Duration::ZERO; REMEMBERED],
+            len: 0,
+            next: 0,
+            margin,
+        }
+    }
+
+    /// Records that the message came `interval` after its reference event.
+    pub fn observe(&mut self, interval: Duration) {
+        self.recent[self.next] = interval;
+        self.next = (self.next + 1) % REMEMBERED;
+        self.len = (self.len + 1).min(REMEMBERED);
+    }
+
+    /// Forgets the intervals (a new episode may differ).
+    pub fn reset(&mut self) {
+        self.len = 0;
+        self.next = 0;
+    }
+
+    /// When to start polling, counted from the reference event: the
+    /// shortest recent interval less the margin; `None` before the first
+    /// interval (sleep on the event until then).
+    pub fn poll_from(&self) -> Option<Duration> {
+        let shortest = self.recent[..self.len].iter().min()?;
+        Some(shortest.saturating_sub(self.margin))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polling_starts_a_margin_before_the_shortest_recent_interval() {
+        let ms = Duration::from_millis;
+        let mut p = ArrivalPredictor::new(ms(2));
+        assert_eq!(p.poll_from(), None);
+        p.observe(ms(25));
+        assert_eq!(p.poll_from(), Some(ms(23)));
+        for t in [24, 30] {
+            p.observe(ms(t));
+        }
+        assert_eq!(p.poll_from(), Some(ms(22)));
+        // The oldest intervals are forgotten.
+        for _ in 0..REMEMBERED {
+            p.observe(ms(40));
+        }
+        assert_eq!(p.poll_from(), Some(ms(38)));
+        p.reset();
+        assert_eq!(p.poll_from(), None);
+        // A margin longer than the interval polls at once.
+        let mut q = ArrivalPredictor::new(Duration::from_secs(1));
+        q.observe(ms(5));
+        assert_eq!(q.poll_from(), Some(Duration::ZERO));
+    }
+
+    #[test]
+    fn a_spin_ends_when_the_message_arrives_or_the_budget_is_spent() {
+        let mut calls = 0;
+        assert!(
+            spin_until(Duration::from_secs(10), || {
+                calls += 1;
+                Ok(calls == 3)
+            })
+            .unwrap()
+        );
+        assert_eq!(calls, 3);
+        assert!(!spin_until(Duration::from_millis(1), || Ok(false)).unwrap());
+    }
+}
