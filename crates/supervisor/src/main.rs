@@ -438,7 +438,7 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
     let rep = Repertoire::load(&repertoire)?;
     let run_dir = out.join("run");
     eprintln!(
-        "demo: the live pipeline (simulator, learner and planner processes over iceoryx2), {starts} episodes, leg 1 damaged; the learner is swapped after 10 steps"
+        "demo: the live pipeline (simulator, learner, planner and archive processes over iceoryx2), {starts} episodes, leg 1 damaged; the learner is swapped after 10 steps"
     );
     let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
         repertoire: repertoire.clone(),
@@ -472,9 +472,10 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
     println!("{}", report::table(&results));
     write_outputs(&results, &run_dir)?;
     println!(
-        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv; process logs *.log)\narchive: {} (archive-proc stats --db ...)",
+        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv, uploads.csv; process logs *.log)\narchive: {} (every run's episodes; see `archive-proc stats --db {}`)",
         repertoire.display(),
         run_dir.display(),
+        out.join("archive.db").display(),
         out.join("archive.db").display()
     );
     Ok(())

@@ -76,7 +76,25 @@ impl Managed {
             .append(true)
             .open(log)
             .with_context(|| format!("cannot open {}", log.display()))?;
-        let child = Process::new(binary)
+        let mut command = Process::new(binary);
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: prctl(PR_SET_PDEATHSIG) is async-signal-safe and
+            // touches nothing but the child's own process attributes.
+            unsafe {
+                command.pre_exec(|| {
+                    // A supervisor that dies (even by SIGKILL) takes its
+                    // pipeline with it: SIGTERM, so each process still
+                    // drops its ports cleanly. No orphans keep a namespace.
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
+        }
+        let child = command
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
