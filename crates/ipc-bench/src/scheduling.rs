@@ -154,7 +154,11 @@ pub fn requests(
 ) -> (SchedulingRequest, SchedulingRequest) {
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     let pinned = pin && cpus >= 2;
-    let available: Vec<usize> = if pinned { allowed_cpus() } else { Vec::new() };
+    let available: Vec<usize> = if pinned {
+        ipc_ports::cpu::allowed_cpus()
+    } else {
+        Vec::new()
+    };
     let (sender_cpu, receiver_cpu) = match available.as_slice() {
         [a, b, ..] => (Some(*a), Some(*b)),
         _ => (None, None),
@@ -171,17 +175,4 @@ pub fn requests(
             realtime,
         },
     )
-}
-
-fn allowed_cpus() -> Vec<usize> {
-    // SAFETY: as in `pin_to`.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-            return Vec::new();
-        }
-        (0..libc::CPU_SETSIZE as usize)
-            .filter(|&cpu| libc::CPU_ISSET(cpu, &set))
-            .collect()
-    }
 }

@@ -28,7 +28,10 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::Builder as PublishSubscribeBuilder;
-use ipc_types::{GaitPrediction, PredictionTableHeader, ServiceNames, Topic, capacity};
+use ipc_types::{
+    GaitPrediction, Health, MessageHeader, PredictionTableHeader, ProcessRole, ProcessState,
+    ServiceNames, Topic, capacity,
+};
 
 /// Publishers deliver their history to a subscriber that joined late (a
 /// restarted process) only when they connect to it: on their next send, or
@@ -282,6 +285,59 @@ impl Ports {
     /// This process's wake-up listener.
     pub fn inbox(&self, inbox: Inbox) -> Result<Listener<Service>> {
         Ok(self.wake_service(inbox)?.listener_builder().create()?)
+    }
+}
+
+/// A process's heartbeat on the health service: where it has caught up to
+/// (a supervisor swapping it waits for the new one's to reach the robot's
+/// step).
+pub struct Heartbeat {
+    publisher: FixedPublisher<Health>,
+    role: ProcessRole,
+    pid: u32,
+    robot: u32,
+    sequence: u64,
+}
+
+impl std::fmt::Debug for Heartbeat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Heartbeat")
+            .field("role", &self.role)
+            .field("sequence", &self.sequence)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Heartbeat {
+    /// The heartbeat of this process, in `role`.
+    pub fn new(ports: &Ports, role: ProcessRole) -> Result<Self> {
+        Ok(Self {
+            publisher: ports.publisher::<Health>(Topic::Health)?,
+            role,
+            pid: std::process::id(),
+            robot: ports.names().robot_id(),
+            sequence: 0,
+        })
+    }
+
+    /// Says the process is running and done with `step` of `episode`.
+    pub fn beat(&mut self, episode: u64, step: u32) -> Result<()> {
+        let mut m = self.publisher.loan_uninit()?.write_payload(Health::new(
+            MessageHeader::new(self.robot, episode, step, self.sequence),
+            self.pid,
+            self.role,
+            ProcessState::Running,
+            step,
+        ));
+        self.sequence += 1;
+        m.payload_mut().header.stamp_now();
+        m.send()?;
+        Ok(())
+    }
+
+    /// The publisher, for [`connect_late_joiners`].
+    pub fn publisher(&self) -> &FixedPublisher<Health> {
+        &self.publisher
     }
 }
 

@@ -6,11 +6,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use ipc_ports::spin::{ArrivalPredictor, PollPolicy, poll_when_due};
-use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken};
+use ipc_ports::{
+    Heartbeat, Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken,
+};
 use ipc_types::{
-    Expected, GaitPrediction, Health, Interaction as InteractionMessage, MessageHeader,
-    PredictionTableHeader, ProcessRole, ProcessState, RobotState, Topic, ValidationError,
-    monotonic_now_ns,
+    Expected, GaitPrediction, Interaction as InteractionMessage, MessageHeader,
+    PredictionTableHeader, ProcessRole, RobotState, Topic, ValidationError, monotonic_now_ns,
 };
 
 use crate::{Interaction, Learner};
@@ -43,9 +44,7 @@ pub fn serve(
     let inbox = ports.inbox(Inbox::Learner)?;
     // A heartbeat after every table: how far this learner has caught up
     // (a supervisor swapping learners waits for it).
-    let health = ports.publisher::<Health>(Topic::Health)?;
-    let pid = std::process::id();
-    let mut health_sequence = 0u64;
+    let mut health = Heartbeat::new(ports, ProcessRole::Learner)?;
     let mut sequence = 0u64;
     // The episode being learned and the next interaction expected of it.
     let mut current: Option<(u64, u32)> = None;
@@ -93,7 +92,7 @@ pub fn serve(
             _ => false,
         };
         if !woken && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
-            connect_late_joiners(&[&tables, &health])?;
+            connect_late_joiners(&[&tables, health.publisher()])?;
         }
         // The table is published once per wake-up, for the latest step: a
         // (re)started learner replays the episode from the interaction
@@ -194,16 +193,7 @@ pub fn serve(
             }
             last_table_sent = Some(sent);
             interaction_due = Some(sent_at);
-            let mut beat = health.loan_uninit()?.write_payload(Health::new(
-                MessageHeader::new(robot, episode, next, health_sequence),
-                pid,
-                ProcessRole::Learner,
-                ProcessState::Running,
-                next,
-            ));
-            health_sequence += 1;
-            beat.payload_mut().header.stamp_now();
-            beat.send()?;
+            health.beat(episode, next)?;
         }
     }
     Ok(timings)

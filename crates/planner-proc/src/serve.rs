@@ -7,10 +7,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use ipc_ports::spin::{ArrivalPredictor, PollPolicy, poll_when_due};
-use ipc_ports::{Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken};
+use ipc_ports::{
+    Heartbeat, Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken,
+};
 use ipc_types::{
-    Command, Expected, Health, Interaction, MessageHeader, ProcessRole, ProcessState, RobotState,
-    Topic, monotonic_now_ns,
+    Command, Expected, Interaction, MessageHeader, ProcessRole, RobotState, Topic, monotonic_now_ns,
 };
 use maze::Pose;
 
@@ -44,9 +45,7 @@ pub fn serve(
     let inbox = ports.inbox(Inbox::Planner)?;
     // A heartbeat after every command: how far this planner has caught up
     // (a supervisor swapping planners waits for it).
-    let health = ports.publisher::<Health>(Topic::Health)?;
-    let pid = std::process::id();
-    let mut health_sequence = 0u64;
+    let mut health = Heartbeat::new(ports, ProcessRole::Planner)?;
 
     let mut sequence = 0u64;
     let mut state: Option<(u64, u32, Pose)> = None;
@@ -71,7 +70,7 @@ pub fn serve(
             _ => false,
         };
         if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
-            connect_late_joiners(&[&commands, &health])?;
+            connect_late_joiners(&[&commands, health.publisher()])?;
         }
         let episode = state.map_or(0, |s| s.0);
         let expected = |min_step| Expected {
@@ -173,16 +172,7 @@ pub fn serve(
         timings.record(episode, step, table_received, sent);
         last_command_sent = Some(sent);
         table_due = Some(sent_at);
-        let mut beat = health.loan_uninit()?.write_payload(Health::new(
-            MessageHeader::new(robot, episode, step, health_sequence),
-            pid,
-            ProcessRole::Planner,
-            ProcessState::Running,
-            step,
-        ));
-        health_sequence += 1;
-        beat.payload_mut().header.stamp_now();
-        beat.send()?;
+        health.beat(episode, step)?;
     }
     Ok(timings)
 }

@@ -216,17 +216,24 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             command_due = true;
         }
         let record = world.into_record();
-        if let Some(u) = &uploads {
-            u.finish_episode(episode, record.clone())?;
+        // An upload fault must not stop the robot: the episode is still in
+        // the records, and the fault is reported when the run ends.
+        if let Some(u) = &uploads
+            && let Err(e) = u.finish_episode(episode, record.clone())
+        {
+            eprintln!("sim-proc: episode {episode} not handed to the upload thread: {e:#}");
         }
         records.push(record);
     }
-    if let Some(u) = uploads {
-        u.finish()?;
-    }
+    // The run's results first: waiting for the archive may take a while,
+    // and an upload fault must not lose them.
     crate::world::save_records(&records, &config.results)?;
     if let Some(path) = &config.timings {
         timings.write(path, ["interaction_sent_ns", "next_command_received_ns"])?;
+    }
+    if let Some(u) = uploads {
+        u.finish()
+            .context("uploading the episodes to the archive")?;
     }
     Ok(records)
 }

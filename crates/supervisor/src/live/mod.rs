@@ -196,6 +196,12 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         &live.out.join("archive.log"),
         analysis_cpus,
     )?;
+    // The learner and the planner poll for their messages, or are woken.
+    let poll_flag: Vec<String> = if live.placement.polls() {
+        vec!["--poll".into()]
+    } else {
+        Vec::new()
+    };
     let learner = Managed::spawn(
         "learner",
         &bin.join("learner-proc"),
@@ -208,11 +214,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 "--capacity".into(),
                 live.max_steps.to_string(),
             ],
-            if live.placement.polls() {
-                vec!["--poll".into()]
-            } else {
-                Vec::new()
-            },
+            poll_flag.clone(),
             common.to_vec(),
         ]
         .concat(),
@@ -224,11 +226,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         &bin.join("planner-proc"),
         &[
             vec!["--gaits".into(), live.gaits.to_string()],
-            if live.placement.polls() {
-                vec!["--poll".into()]
-            } else {
-                Vec::new()
-            },
+            poll_flag,
             common.to_vec(),
         ]
         .concat(),
