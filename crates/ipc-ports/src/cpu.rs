@@ -31,6 +31,12 @@ pub fn pin(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
     if cpus.is_empty() {
         return Ok(());
     }
+    if cpus.iter().any(|&c| c >= libc::CPU_SETSIZE as usize) {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("CPU numbers must be below {}", libc::CPU_SETSIZE),
+        ));
+    }
     // SAFETY: as above; sched_setaffinity reads only `set`.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();

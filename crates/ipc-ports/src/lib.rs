@@ -341,10 +341,11 @@ impl Heartbeat {
     }
 }
 
-/// Wakes the next process of the loop and gives up the CPU to it: if it
-/// shares this process's CPU it runs now instead of when this process next
-/// sleeps (measured: a same-CPU hop went from ~25 us to a few); if it does
-/// not, the yield returns at once.
+/// Wakes the next process of the loop and offers it the CPU: if it shares
+/// this process's CPU the scheduler usually runs it now instead of when this
+/// process next sleeps (a yield is a hint, not a hand-off; measured: a
+/// same-CPU hop went from ~25 us to under 10 at p50); if it does not, the
+/// yield returns at once.
 pub fn hand_over(next: &Notifier<Service>) -> Result<()> {
     next.notify()?;
     std::thread::yield_now();

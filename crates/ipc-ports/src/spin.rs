@@ -50,9 +50,9 @@ impl Default for PollPolicy {
 }
 
 /// Polls `arrived` until it is true (returns true) or `budget` has passed
-/// (returns false). Each check yields the CPU to any other runnable thread
-/// first: the learner and the planner poll on one CPU, and the one whose
-/// message came must not wait for the other's time slice to end.
+/// (returns false). After each check that finds nothing it yields the CPU
+/// to any other runnable thread: two processes polling on one CPU, or one
+/// polling beside one computing, must not wait for each other's time slice.
 pub fn spin_until(budget: Duration, mut arrived: impl FnMut() -> Result<bool>) -> Result<bool> {
     let start = Instant::now();
     loop {

@@ -79,6 +79,36 @@ pub fn serve(
             min_step,
             gait_count,
         };
+        // Tables first: a table for step s + 1 is published only after the
+        // interaction of step s, which follows the state of step s + 1, so
+        // once a table is read, the state and interaction it depends on are
+        // already there to be read next.
+        while let Some(sample) = tables.receive()? {
+            let received = monotonic_now_ns();
+            let header = sample.user_header();
+            match header.validate(sample.payload(), &expected(0)) {
+                // A table older than the one held (a swapped-in learner's
+                // first tables) must not replace it.
+                Ok(())
+                    if table_step
+                        .is_some_and(|t| (header.header.episode, header.header.step) < t) => {}
+                Ok(()) => {
+                    for (i, entry) in sample.payload().iter().enumerate() {
+                        means[i] = [entry.mean_dx, entry.mean_dy];
+                        turns[i] = entry.turn;
+                    }
+                    let step = Some((header.header.episode, header.header.step));
+                    if step != table_step {
+                        table_received = received;
+                        if let Some(sent) = last_command_sent.take() {
+                            predictor.observe(Duration::from_nanos(received.saturating_sub(sent)));
+                        }
+                    }
+                    table_step = step;
+                }
+                Err(e) => eprintln!("planner-proc: ignoring a prediction table: {e}"),
+            }
+        }
         while let Some(sample) = states.receive()? {
             let s = *sample.payload();
             match s.validate(&expected(0)) {
@@ -107,32 +137,6 @@ pub fn serve(
                 }
                 (Ok(()), _) => {}
                 (Err(e), _) => eprintln!("planner-proc: ignoring an interaction: {e}"),
-            }
-        }
-        while let Some(sample) = tables.receive()? {
-            let received = monotonic_now_ns();
-            let header = sample.user_header();
-            match header.validate(sample.payload(), &expected(0)) {
-                // A table older than the one held (a swapped-in learner's
-                // first tables) must not replace it.
-                Ok(())
-                    if table_step
-                        .is_some_and(|t| (header.header.episode, header.header.step) < t) => {}
-                Ok(()) => {
-                    for (i, entry) in sample.payload().iter().enumerate() {
-                        means[i] = [entry.mean_dx, entry.mean_dy];
-                        turns[i] = entry.turn;
-                    }
-                    let step = Some((header.header.episode, header.header.step));
-                    if step != table_step {
-                        table_received = received;
-                        if let Some(sent) = last_command_sent.take() {
-                            predictor.observe(Duration::from_nanos(received.saturating_sub(sent)));
-                        }
-                    }
-                    table_step = step;
-                }
-                Err(e) => eprintln!("planner-proc: ignoring a prediction table: {e}"),
             }
         }
         let Some((episode, step, pose)) = state else {

@@ -158,7 +158,8 @@ struct ServeArgs {
     #[arg(long)]
     no_upload: bool,
     /// Session number of this run's episode ids (default: seconds since
-    /// 1970, so two runs of a robot never share an id).
+    /// 1970; moved past any session still waiting in the spool). Two runs
+    /// of a robot uploading to one archive must not share a session.
     #[arg(long)]
     session: Option<u32>,
     /// Seconds to wait after the last episode for the archive to answer the

@@ -92,7 +92,13 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let mut records = Vec::with_capacity(config.starts.len());
     let mut timings = TimingLog::default();
     let mut table_entries: Vec<GaitPrediction> = Vec::with_capacity(repertoire.len());
+    // SIGTERM or SIGINT (the supervisor stopping the run, or dying): finish
+    // with what has been done, records and spool intact.
+    let mut stopped = false;
     for (i, (&start, &seed)) in config.starts.iter().zip(&config.episode_seeds).enumerate() {
+        if stopped {
+            break;
+        }
         let episode = i as u64;
         let mut world = MazeWorld::new(
             Maze::paper(),
@@ -134,6 +140,11 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             command_due = false;
             if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
                 connect_late_joiners(&[&states, &interactions])?;
+            }
+            if ports.stop_requested() {
+                eprintln!("sim-proc: asked to stop at episode {episode} step {step}");
+                stopped = true;
+                break;
             }
             let expected = Expected {
                 robot_id: robot,
@@ -232,8 +243,15 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         timings.write(path, ["interaction_sent_ns", "next_command_received_ns"])?;
     }
     if let Some(u) = uploads {
-        u.finish()
+        // Stopped: no waiting for the archive; the spool keeps the rest.
+        u.finish(stopped)
             .context("uploading the episodes to the archive")?;
+    }
+    if stopped {
+        bail!(
+            "stopped by a signal after {} episode(s); records saved",
+            records.len()
+        );
     }
     Ok(records)
 }

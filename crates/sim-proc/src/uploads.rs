@@ -58,6 +58,7 @@ pub struct UploadReport {
 pub struct UploadWorker {
     episodes: Option<mpsc::Sender<(u64, EpisodeRecord)>>,
     thread: Option<JoinHandle<Result<UploadReport>>>,
+    stop_now: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl UploadWorker {
@@ -70,9 +71,12 @@ impl UploadWorker {
     ) -> Result<Self> {
         let (episodes, inbox) = mpsc::channel::<(u64, EpisodeRecord)>();
         let (ready, started) = mpsc::sync_channel::<Result<()>>(1);
+        let stop_now = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stop_requested = stop_now.clone();
         let thread = std::thread::Builder::new()
             .name("uploads".into())
             .spawn(move || -> Result<UploadReport> {
+                let stop_now = stop_requested;
                 if let Err(e) = ipc_ports::cpu::pin(0, &config.cpus) {
                     eprintln!(
                         "sim-proc: cannot pin the upload thread to CPU {:?} ({e})",
@@ -94,14 +98,27 @@ impl UploadWorker {
                     }
                 };
                 loop {
+                    // A fault with one episode or one poll is logged, not
+                    // fatal: the thread goes on with the others.
                     match inbox.recv_timeout(UPLOAD_POLL) {
-                        Ok((index, record)) => uploads.finish_episode(index, &record)?,
+                        Ok((index, record)) => {
+                            if let Err(e) = uploads.finish_episode(index, &record) {
+                                eprintln!("sim-proc: episode {index}: {e:#}");
+                            }
+                        }
                         Err(mpsc::RecvTimeoutError::Timeout) => {}
                         Err(mpsc::RecvTimeoutError::Disconnected) => break,
                     }
-                    uploads.poll()?;
+                    if let Err(e) = uploads.poll() {
+                        eprintln!("sim-proc: uploads: {e:#}");
+                    }
                 }
-                let left = uploads.finish(config.final_wait)?;
+                let wait = if stop_now.load(std::sync::atomic::Ordering::Relaxed) {
+                    Duration::ZERO
+                } else {
+                    config.final_wait
+                };
+                let left = uploads.finish(wait)?;
                 if let Some(path) = &config.log {
                     uploads.write_log(path)?;
                 }
@@ -117,6 +134,7 @@ impl UploadWorker {
         Ok(Self {
             episodes: Some(episodes),
             thread: Some(thread),
+            stop_now,
         })
     }
 
@@ -130,8 +148,10 @@ impl UploadWorker {
     }
 
     /// Waits for the thread to upload what it holds (at most the configured
-    /// final wait) and returns its report.
-    pub fn finish(mut self) -> Result<UploadReport> {
+    /// final wait, or not at all if `now`) and returns its report.
+    pub fn finish(mut self, now: bool) -> Result<UploadReport> {
+        self.stop_now
+            .store(now, std::sync::atomic::Ordering::Relaxed);
         drop(self.episodes.take());
         let thread = self
             .thread
@@ -144,7 +164,9 @@ impl UploadWorker {
 }
 
 /// The default session: seconds since the Unix epoch, so runs of a robot
-/// started at least a second apart never share an id (until 2106).
+/// started at least a second apart do not share an id (until 2106); a
+/// session still found in the spool is moved past (see
+/// [`RobotUploads::start`]).
 pub fn default_session() -> u32 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -201,6 +223,26 @@ impl RobotUploads {
                 spool.dir().display()
             );
         }
+        let robot = ports.names().robot_id();
+        // This run's ids must not be those of episodes still in the spool
+        // (a run started within the same second, or a repeated --session):
+        // one would replace the other's file.
+        let mut session = config.session;
+        if let Some(newest) = left
+            .iter()
+            .filter(|e| e.id.robot() == robot)
+            .map(|e| e.id.session())
+            .max()
+            .filter(|&s| s >= session)
+        {
+            session = newest
+                .checked_add(1)
+                .context("episode sessions exhausted")?;
+            eprintln!(
+                "sim-proc: session {} is in use in the spool; this run's episodes are session {session}",
+                config.session
+            );
+        }
         for e in left {
             let bytes = postcard::to_allocvec(&e).context("cannot encode a spooled episode")?;
             uploader.submit(e.id.0, e.id.sequence(), bytes);
@@ -208,8 +250,8 @@ impl RobotUploads {
         Ok(Self {
             uploader,
             spool,
-            session: config.session,
-            robot: ports.names().robot_id(),
+            session,
+            robot,
             repertoire,
             answers: Vec::new(),
             rows: Vec::new(),
@@ -222,7 +264,11 @@ impl RobotUploads {
         let Some(episode) = record.to_episode(id, self.repertoire, unix_ms()) else {
             return Ok(()); // no step, nothing to upload
         };
-        self.spool.keep(&episode)?;
+        // Uploaded even if the spool cannot take it (a full disk): it is
+        // then only in memory until answered, which the log says.
+        if let Err(e) = self.spool.keep(&episode) {
+            eprintln!("sim-proc: episode {id} not spooled ({e:#}); uploading it from memory");
+        }
         let bytes = postcard::to_allocvec(&episode).context("cannot encode an episode")?;
         self.uploader.submit(id.0, index, bytes);
         self.poll()

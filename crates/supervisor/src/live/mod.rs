@@ -5,7 +5,8 @@
 //! starts the archive and the receivers first and the simulator last (it
 //! waits for their subscriptions), watches them, and stops them with SIGTERM
 //! when the simulator has written the run's records and its uploads are
-//! answered.
+//! answered (or [`UPLOAD_WAIT`] has passed: what is unanswered stays in the
+//! robot's spool for its next run).
 //!
 //! A learner, planner or archive that dies is started again: the new process
 //! cleans up its predecessor's iceoryx2 resources; a learner or planner
@@ -143,6 +144,33 @@ fn answer(
         };
         // A `colearn swap` that went away cannot be told; nothing is lost.
         let _ = request.send_copy(reply);
+    }
+}
+
+/// Starts `role`'s successor beside it. If it cannot start, the swap is
+/// over at once: failed, answered, recorded; the old process keeps running.
+fn start_swap(
+    services: &mut Services,
+    role: Role,
+    reply_to: Option<PendingSwap>,
+    events: &mut RunEvents,
+    at: (u64, u32),
+) -> Option<SwapInProgress> {
+    let old = services.get_mut(role);
+    match old.spawn_twin() {
+        Ok(new) => Some(SwapInProgress {
+            role,
+            new,
+            started: Instant::now(),
+            reply_to,
+        }),
+        Err(e) => {
+            let why = format!("the new process could not start: {e:#}");
+            eprintln!("run: swap of the {} given up: {why}", role.name());
+            answer(reply_to, role, SwapOutcome::Failed, (old.pid(), 0), at);
+            events.failed_swaps.push((role.name(), why));
+            None
+        }
     }
 }
 
@@ -338,12 +366,13 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                         "run: swapping the {} (asked by colearn swap) after {states_seen} states",
                         role.name()
                     );
-                    swapping = Some(SwapInProgress {
+                    swapping = start_swap(
+                        &mut services,
                         role,
-                        new: services.get_mut(role).spawn_twin()?,
-                        started: Instant::now(),
-                        reply_to: Some(request),
-                    });
+                        Some(request),
+                        &mut events,
+                        current_step,
+                    );
                 }
                 _ => answer(
                     Some(request),
@@ -362,12 +391,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 "run: swapping the {} after {states_seen} states",
                 a.role.name()
             );
-            swapping = Some(SwapInProgress {
-                role: a.role,
-                new: services.get_mut(a.role).spawn_twin()?,
-                started: Instant::now(),
-                reply_to: None,
-            });
+            swapping = start_swap(&mut services, a.role, None, &mut events, current_step);
         }
         // A swap completes when the new process's heartbeat reaches the step.
         let mut caught_up = false;

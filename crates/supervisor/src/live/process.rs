@@ -80,15 +80,21 @@ impl Managed {
         #[cfg(target_os = "linux")]
         {
             use std::os::unix::process::CommandExt;
+            let supervisor = std::process::id();
             // SAFETY: prctl(PR_SET_PDEATHSIG) is async-signal-safe and
             // touches nothing but the child's own process attributes.
             unsafe {
-                command.pre_exec(|| {
+                command.pre_exec(move || {
                     // A supervisor that dies (even by SIGKILL) takes its
                     // pipeline with it: SIGTERM, so each process still
                     // drops its ports cleanly. No orphans keep a namespace.
                     if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                         return Err(std::io::Error::last_os_error());
+                    }
+                    // The supervisor died before the prctl: no signal will
+                    // come, so do not start at all.
+                    if u32::try_from(libc::getppid()).ok() != Some(supervisor) {
+                        return Err(std::io::ErrorKind::BrokenPipe.into());
                     }
                     Ok(())
                 });
