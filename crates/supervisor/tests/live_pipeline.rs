@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 use archive_proc::Archive;
-use sim_proc::map_elites::{self, MapElitesConfig, Preset, RunOptions};
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("colearn-live-{name}-{}", std::process::id()));
@@ -32,19 +33,10 @@ fn binaries_present() {
     }
 }
 
-/// A small repertoire (48 random gaits), quick to build.
+/// [`common::tiny_repertoire`], saved in `dir`.
 fn tiny_repertoire(dir: &Path) -> PathBuf {
     let repertoire = dir.join("tiny.rep");
-    let config = MapElitesConfig {
-        initial_population: 48,
-        iterations: 0,
-        ..MapElitesConfig::preset(Preset::Quick, 5)
-    };
-    map_elites::run(&config, &RunOptions::default(), |_| {})
-        .unwrap()
-        .repertoire
-        .save(&repertoire)
-        .unwrap();
+    common::tiny_repertoire().save(&repertoire).unwrap();
     repertoire
 }
 

@@ -1,22 +1,13 @@
 //! The in-process maze experiment: deterministic for a seed whatever the
 //! thread count, and its bookkeeping (steps, collisions) is consistent.
 
+mod common;
+
+use common::tiny_repertoire;
 use sim_proc::Environment;
-use sim_proc::map_elites::{self, MapElitesConfig, Preset, RunOptions};
 use supervisor::episode::COLLISION_STEPS;
 use supervisor::experiment::{self, MazeExperiment, Model};
 use supervisor::report;
-
-fn tiny_repertoire() -> dynamics::Repertoire {
-    let config = MapElitesConfig {
-        initial_population: 48,
-        iterations: 0,
-        ..MapElitesConfig::preset(Preset::Quick, 5)
-    };
-    map_elites::run(&config, &RunOptions::default(), |_| {})
-        .unwrap()
-        .repertoire
-}
 
 #[test]
 fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
