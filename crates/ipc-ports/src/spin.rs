@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use iceoryx2::port::listener::Listener;
+use ipc_types::monotonic_now_ns;
 
 use crate::Service;
 
@@ -66,40 +67,93 @@ pub fn spin_until(budget: Duration, mut arrived: impl FnMut() -> Result<bool>) -
     }
 }
 
-/// Waits for a periodic message that `predictor` says is due some time
-/// after `since` (the receiver's own last send): sleeps on `listener` until
-/// it is due (a wake-up before looks for the message and sleeps on), then
-/// polls `arrived` for at most `policy.budget`. Returns whether the message
-/// arrived; false at once without a prediction.
-pub fn poll_when_due(
-    listener: &Listener<Service>,
-    since: Instant,
-    predictor: &ArrivalPredictor,
-    policy: PollPolicy,
-    mut arrived: impl FnMut() -> Result<bool>,
-) -> Result<bool> {
-    let Some(from) = predictor.poll_from() else {
-        return Ok(false);
-    };
-    // Sleep until it is due. A wake-up before it is a stale one (of
-    // a message found by polling) or one for another message, which can
-    // wait: look, then sleep on. Bounded, in case the wake-ups never stop.
-    for _ in 0..MAX_EARLY_WAKE_UPS {
-        listener
-            .try_wait(|_| {})
-            .map_err(|e| anyhow::anyhow!("cannot drain the wake-up listener: {e:?}"))?;
-        if arrived()? {
-            return Ok(true);
-        }
-        let wait = (since + from).saturating_duration_since(Instant::now());
-        if wait.is_zero() || !crate::sleep_precisely_until_woken(listener, wait)? {
-            break;
-        }
-    }
-    spin_until(policy.budget, arrived)
+/// The next periodic message a receiver waits for: it answers what the
+/// receiver itself last sent (the learner's next interaction follows its
+/// table by one gait execution, the planner's next table its command), so
+/// the receiver can sleep until shortly before it and then poll.
+///
+/// Times are CLOCK_MONOTONIC nanoseconds, the clock the messages are
+/// stamped with, so the send stamp serves both the prediction and the wait.
+#[derive(Clone, Debug)]
+pub struct DueMessage {
+    policy: Option<PollPolicy>,
+    predictor: ArrivalPredictor,
+    /// When this process last sent what the message answers.
+    sent_ns: Option<u64>,
+    /// Whether a wait for the message is still to be done.
+    due: bool,
 }
 
-/// Wake-ups before a message is due after which [`poll_when_due`] stops
+impl DueMessage {
+    /// Polls as `policy` says, or never (`None`: always woken by events).
+    pub fn new(policy: Option<PollPolicy>) -> Self {
+        Self {
+            policy,
+            predictor: ArrivalPredictor::new(policy.map_or(Duration::ZERO, |p| p.margin)),
+            sent_ns: None,
+            due: false,
+        }
+    }
+
+    /// This process sent, at `sent_ns`, what the next message answers.
+    pub fn sent(&mut self, sent_ns: u64) {
+        self.sent_ns = Some(sent_ns);
+        self.due = true;
+    }
+
+    /// The message came at `received_ns`: the interval since the send
+    /// teaches the prediction.
+    pub fn arrived(&mut self, received_ns: u64) {
+        if let Some(sent) = self.sent_ns.take() {
+            self.predictor
+                .observe(Duration::from_nanos(received_ns.saturating_sub(sent)));
+        }
+    }
+
+    /// Forgets the intervals (after a replay, whose intervals are not a
+    /// gait's).
+    pub fn reset(&mut self) {
+        self.predictor.reset();
+        self.sent_ns = None;
+    }
+
+    /// If the message is due and this receiver polls: sleeps on `listener`
+    /// until shortly before it (a wake-up before looks for the message and
+    /// sleeps on), then polls `arrived` for at most the policy's budget.
+    /// Returns whether the message arrived; false at once otherwise (the
+    /// caller then sleeps on its wake-up event as usual).
+    pub fn wait(
+        &mut self,
+        listener: &Listener<Service>,
+        mut arrived: impl FnMut() -> Result<bool>,
+    ) -> Result<bool> {
+        let due = std::mem::take(&mut self.due);
+        let (Some(policy), Some(sent), Some(from), true) =
+            (self.policy, self.sent_ns, self.predictor.poll_from(), due)
+        else {
+            return Ok(false);
+        };
+        let from_ns = sent.saturating_add(u64::try_from(from.as_nanos()).unwrap_or(u64::MAX));
+        // Sleep until it is due. A wake-up before it is a stale one (of a
+        // message found by polling) or one for another message, which can
+        // wait: look, then sleep on. Bounded, in case the wake-ups never stop.
+        for _ in 0..MAX_EARLY_WAKE_UPS {
+            listener
+                .try_wait(|_| {})
+                .map_err(|e| anyhow::anyhow!("cannot drain the wake-up listener: {e:?}"))?;
+            if arrived()? {
+                return Ok(true);
+            }
+            let wait = Duration::from_nanos(from_ns.saturating_sub(monotonic_now_ns()));
+            if wait.is_zero() || !crate::sleep_precisely_until_woken(listener, wait)? {
+                break;
+            }
+        }
+        spin_until(policy.budget, arrived)
+    }
+}
+
+/// Wake-ups before a message is due after which [`DueMessage::wait`] stops
 /// sleeping and polls.
 const MAX_EARLY_WAKE_UPS: usize = 8;
 

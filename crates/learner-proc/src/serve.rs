@@ -2,10 +2,10 @@
 //! learns every interaction of the episode in order, and publishes the
 //! prediction table for the next step, written straight into shared memory.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Result;
-use ipc_ports::spin::{ArrivalPredictor, PollPolicy, poll_when_due};
+use ipc_ports::spin::{DueMessage, PollPolicy};
 use ipc_ports::{
     Heartbeat, Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken,
 };
@@ -25,7 +25,7 @@ pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
 ///
 /// With `poll`, the learner polls for the next interaction from shortly
 /// before it is predicted to arrive (one gait execution after its table,
-/// [`ArrivalPredictor`]) instead of being woken: for a learner on a CPU of
+/// [`DueMessage`]) instead of being woken: for a learner on a CPU of
 /// its own, where a wake-up costs more than the whole hop.
 pub fn serve(
     ports: &Ports,
@@ -76,21 +76,11 @@ pub fn serve(
         Ok(sent)
     };
 
-    let mut predictor = ArrivalPredictor::new(poll.map_or(Duration::ZERO, |p| p.margin));
-    // When the last table went out (the next interaction is due one gait
-    // execution later), until the poll for that interaction is done.
-    let mut interaction_due: Option<Instant> = None;
-    let mut last_table_sent: Option<u64> = None;
+    // The next interaction, due one gait execution after each table.
+    let mut next_interaction = DueMessage::new(poll);
 
     while keep_going() {
-        let woken = match (poll, interaction_due.take()) {
-            (Some(policy), Some(since)) => {
-                poll_when_due(&inbox, since, &predictor, policy, || {
-                    Ok(interactions.has_samples()?)
-                })?
-            }
-            _ => false,
-        };
+        let woken = next_interaction.wait(&inbox, || Ok(interactions.has_samples()?))?;
         if !woken && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
             connect_late_joiners(&[&tables, health.publisher()])?;
         }
@@ -177,22 +167,17 @@ pub fn serve(
         pending.truncate(ipc_ports::INTERACTION_HISTORY);
         if let (true, Some((episode, next))) = (dirty, current) {
             let sent = publish(learner, episode, next)?;
-            // Taken before the hand-over, which may give this CPU away.
-            let sent_at = Instant::now();
             // The planner first; the simulator is not woken: it takes the
             // table (for its prediction error) when the command wakes it.
             hand_over(&wake_planner)?;
             // Latency only for steps learned one at a time (not replays).
             if let [(e, step, received)] = learned[..] {
                 timings.record(e, step, received, sent);
-                if let Some(t) = last_table_sent {
-                    predictor.observe(Duration::from_nanos(received.saturating_sub(t)));
-                }
+                next_interaction.arrived(received);
             } else if learned.len() > 1 {
-                predictor.reset(); // a replay: its intervals are not a gait's
+                next_interaction.reset(); // a replay: its intervals are not a gait's
             }
-            last_table_sent = Some(sent);
-            interaction_due = Some(sent_at);
+            next_interaction.sent(sent);
             health.beat(episode, next)?;
         }
     }

@@ -3,10 +3,10 @@
 //! gait's predicted arc, never repeating a gait seen to collide from the same
 //! pose) and commands it.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Result;
-use ipc_ports::spin::{ArrivalPredictor, PollPolicy, poll_when_due};
+use ipc_ports::spin::{DueMessage, PollPolicy};
 use ipc_ports::{
     Heartbeat, Inbox, Ports, TimingLog, connect_late_joiners, hand_over, sleep_until_woken,
 };
@@ -55,20 +55,11 @@ pub fn serve(
     let mut collided_here: Vec<usize> = Vec::new();
     let mut commanded: Option<(u64, u32)> = None;
 
-    let mut predictor = ArrivalPredictor::new(poll.map_or(Duration::ZERO, |p| p.margin));
-    // When the last command went out, until the poll for the next table is done.
-    let mut table_due: Option<Instant> = None;
-    let mut last_command_sent: Option<u64> = None;
+    // The next table, due one gait execution after each command.
+    let mut next_table = DueMessage::new(poll);
 
     while keep_going() {
-        let polled = match (poll, table_due.take()) {
-            (Some(policy), Some(since)) => {
-                poll_when_due(&inbox, since, &predictor, policy, || {
-                    Ok(tables.has_samples()?)
-                })?
-            }
-            _ => false,
-        };
+        let polled = next_table.wait(&inbox, || Ok(tables.has_samples()?))?;
         if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
             connect_late_joiners(&[&commands, health.publisher()])?;
         }
@@ -100,9 +91,7 @@ pub fn serve(
                     let step = Some((header.header.episode, header.header.step));
                     if step != table_step {
                         table_received = received;
-                        if let Some(sent) = last_command_sent.take() {
-                            predictor.observe(Duration::from_nanos(received.saturating_sub(sent)));
-                        }
+                        next_table.arrived(received);
                     }
                     table_step = step;
                 }
@@ -166,16 +155,15 @@ pub fn serve(
         });
         sequence += 1;
         m.payload_mut().header.stamp_now();
+        // The send stamp, not the time after the hand-over: the simulator
+        // may take this CPU for a whole gait execution before this process
+        // runs again.
         let sent = m.payload().header.timestamp_ns;
-        // Taken before the hand-over: the simulator may take this CPU for a
-        // whole gait execution before this process runs again.
-        let sent_at = Instant::now();
         m.send()?;
         hand_over(&wake_simulator)?;
         commanded = Some((episode, step));
         timings.record(episode, step, table_received, sent);
-        last_command_sent = Some(sent);
-        table_due = Some(sent_at);
+        next_table.sent(sent);
         health.beat(episode, step)?;
     }
     Ok(timings)
