@@ -13,8 +13,21 @@ pub const EXECUTION_DURATION: f64 = 4.0;
 /// Wraps an angle in radians into (-pi, pi], i.e. (-180, 180] degrees.
 ///
 /// Used for the direction phi and for angular distortions (Sec. V-C: a baseline
-/// of 30 deg and an outcome of 330 deg give a distortion of -60 deg, not 300).
-/// Non-finite input gives NaN.
+/// of 30 deg and an outcome of 330 deg give a distortion of -60 deg, not 300),
+/// and by the robot for the yaw change of an execution. Non-finite input gives
+/// NaN.
+///
+/// The arithmetic is part of the results (it is bit for bit what the yaw
+/// changes and fitted arcs were computed with): `angle + pi` is rounded
+/// before the reduction, so an angle already in range may move by up to an
+/// ulp of pi (0.1 gives 0.1 + 8e-17), and the floats either side of pi give
+/// pi (`angle + pi` rounds to 2 pi).
+///
+/// `maze::wrap_angle` (the maze's headings) is the same rule with other
+/// rounding (it reduces first: 0.1 stays 0.1, -0.1 moves, and the float just
+/// above pi gives the float just above -pi, not pi); the two cannot be merged
+/// without changing results, see the tests pinning both.
+#[must_use]
 pub fn wrap_angle(angle: f64) -> f64 {
     if !angle.is_finite() {
         return f64::NAN;
@@ -226,6 +239,8 @@ mod tests {
         );
         assert_relative_eq!(wrap_angle(-7.0 * PI / 2.0), PI / 2.0, epsilon = 1e-12);
         assert!(wrap_angle(f64::NAN).is_nan());
+        assert!(wrap_angle(f64::INFINITY).is_nan());
+        assert!(wrap_angle(f64::NEG_INFINITY).is_nan());
         for k in -50..50 {
             let a = k as f64 * 0.37;
             let w = wrap_angle(a);
@@ -234,6 +249,40 @@ mod tests {
             let turns = (a - w) / (2.0 * PI);
             assert_relative_eq!(turns, turns.round(), epsilon = 1e-9);
         }
+    }
+
+    /// The exact values at the ends of the interval and the rounding inside it,
+    /// bit for bit: the yaw change of every execution and every fitted phi go
+    /// through this arithmetic, so a change here changes results. (The maze's
+    /// `wrap_angle` rounds differently; its own test pins its values.)
+    #[test]
+    fn wrap_angle_is_bit_exact_at_the_ends_and_inside() {
+        let bits = |x: f64| wrap_angle(x).to_bits();
+        // The ends: -pi maps to pi, pi stays, and pi's neighbours on either
+        // side (and -pi's outside) land on pi too: the shifted angle rounds
+        // to 2 pi (a tie, to even), which reduces to 0.
+        assert_eq!(bits(PI), PI.to_bits());
+        assert_eq!(bits(-PI), PI.to_bits());
+        assert_eq!(bits(PI.next_up()), PI.to_bits());
+        assert_eq!(bits(PI.next_down()), PI.to_bits());
+        assert_eq!(bits((-PI).next_down()), PI.to_bits());
+        assert_eq!(bits((-PI).next_up()), (-PI).next_up().to_bits());
+        assert_eq!(bits(3.0 * PI), PI.to_bits());
+        assert_eq!(bits(-3.0 * PI), PI.to_bits());
+        // Zero and tiny angles: both signs of zero give +0; a tiny angle is
+        // absorbed by the shift.
+        assert_eq!(bits(0.0), 0.0f64.to_bits());
+        assert_eq!(bits(-0.0), 0.0f64.to_bits());
+        assert_eq!(bits(1e-20), 0.0f64.to_bits());
+        assert_eq!(bits(-1e-20), 0.0f64.to_bits());
+        // Inside the interval the shift by pi rounds.
+        assert_eq!(wrap_angle(0.1), 0.100_000_000_000_000_09);
+        assert_eq!(wrap_angle(-0.1), -0.100_000_000_000_000_09);
+        assert_eq!(wrap_angle(1.0), 1.0);
+        assert_eq!(wrap_angle(-3.0), -3.0);
+        // Whole turns away.
+        assert_eq!(wrap_angle(0.1 + 2.0 * PI), 0.099_999_999_999_999_64);
+        assert_eq!(wrap_angle(-0.5 - 4.0 * PI), -0.5);
     }
 
     #[test]

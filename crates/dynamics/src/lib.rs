@@ -12,6 +12,8 @@
 //! - [`episode`]: the episodes robots upload to the archive (Sec. IV-D).
 //! - [`artifact`]: the versioned, checksummed file format of every artifact
 //!   the project writes.
+//! - [`stats`]: the descriptive statistics the benches and tests share
+//!   ([`stats::median`]).
 //!
 //! This crate must know nothing of the physics engine (rapier), of IPC
 //! (iceoryx2) or of processes: it is plain data and numerics, used by the
@@ -24,6 +26,7 @@ pub mod artifact;
 pub mod episode;
 pub mod repertoire;
 pub mod representation;
+pub mod stats;
 pub mod summary;
 pub mod trajectory;
 

@@ -10,6 +10,10 @@ use thiserror::Error;
 
 /// Genes of one gait: 8 motors x (amplitude, phase, duty cycle), each in
 /// [0, 1] (Sec. V-A).
+///
+/// The one definition in the workspace: the robot's controller, which owns
+/// the genome layout (`robot::controller`), re-exports it and asserts at
+/// compile time that its layout (6 genes per leg x 4 legs) fills it.
 pub const GENE_COUNT: usize = 24;
 /// Cells per axis of the MAP-Elites grid (Sec. V-B: 32 x 32).
 pub const GRID_CELLS_PER_AXIS: u16 = 32;

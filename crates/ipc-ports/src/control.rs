@@ -5,14 +5,17 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::PortFactory as _;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use ipc_types::{MessageHeader, ProcessRole, SwapReply, SwapRequest};
 
-use crate::{Ports, Service, service_name};
+use crate::{Error, Ports, Result, Service, service_name};
+
+/// The control service's name in errors.
+const CONTROL: &str = "supervisor's control";
 
 type SwapService = iceoryx2::service::port_factory::request_response::PortFactory<
     Service,
@@ -33,7 +36,7 @@ fn swap_service(ports: &Ports) -> Result<SwapService> {
         .request_response::<SwapRequest, SwapReply>()
         .max_servers(1)
         .open_or_create()
-        .context("cannot open the supervisor's control service")
+        .map_err(|e| Error::service(CONTROL, e))
 }
 
 /// The supervisor's side.
@@ -48,21 +51,23 @@ impl std::fmt::Debug for SwapServer {
 }
 
 impl SwapServer {
-    /// The control server of `ports`' namespace. Fails if another supervisor
-    /// already serves it: two pipelines in one namespace would share
-    /// services.
+    /// The control server of `ports`' namespace. Fails with
+    /// [`Error::AlreadyRunning`] if another supervisor already serves it:
+    /// two pipelines in one namespace would share services.
     pub fn new(ports: &Ports) -> Result<Self> {
+        let already_running = || Error::AlreadyRunning {
+            namespace: ports.names().namespace().to_owned(),
+        };
         let service = swap_service(ports)?;
         if service.dynamic_config().number_of_servers() > 0 {
-            bail!(
-                "a pipeline is already running in namespace {:?}; stop it or give this run another --namespace",
-                ports.names().namespace()
-            );
+            return Err(already_running());
         }
-        let server = service
-            .server_builder()
-            .create()
-            .context("cannot create the supervisor's control server")?;
+        let server = match service.server_builder().create() {
+            Ok(server) => server,
+            // Another supervisor took the one server slot since the check.
+            Err(ServerCreateError::ExceedsMaxSupportedServers) => return Err(already_running()),
+            Err(e) => return Err(Error::port("supervisor's control server")(e)),
+        };
         Ok(Self { server })
     }
 
@@ -73,26 +78,25 @@ impl SwapServer {
 }
 
 /// Asks the supervisor of `ports`' namespace to swap `role`, and waits for
-/// its answer for at most `timeout`.
+/// its answer for at most `timeout`. Fails with [`Error::NotRunning`] if no
+/// supervisor serves the namespace, [`Error::ServerGone`] if it went away
+/// before answering, [`Error::Timeout`] if it did not answer in time.
 pub fn request_swap(ports: &Ports, role: ProcessRole, timeout: Duration) -> Result<SwapReply> {
     let service = swap_service(ports)?;
     if service.dynamic_config().number_of_servers() == 0 {
-        bail!(
-            "no pipeline is running in namespace {:?} (start one with `colearn run`)",
-            ports.names().namespace()
-        );
+        return Err(Error::NotRunning {
+            namespace: ports.names().namespace().to_owned(),
+        });
     }
     let client: Client<Service, SwapRequest, (), SwapReply, ()> = service
         .client_builder()
         .create()
-        .context("cannot create a control client")?;
-    let pending = client
-        .send_copy(SwapRequest {
-            header: MessageHeader::new(ports.names().robot_id(), 0, 0, 0),
-            role: role as u32,
-            reserved: 0,
-        })
-        .context("cannot send the swap request")?;
+        .map_err(Error::port("control client"))?;
+    let pending = client.send_copy(SwapRequest {
+        header: MessageHeader::new(ports.names().robot_id(), 0, 0, 0),
+        role: role as u32,
+        reserved: 0,
+    })?;
     let start = Instant::now();
     loop {
         if let Some(reply) = pending.receive()? {
@@ -102,13 +106,18 @@ pub fn request_swap(ports: &Ports, role: ProcessRole, timeout: Duration) -> Resu
             && !pending.is_connected()
             && !pending.has_response()
         {
-            bail!("the supervisor went away before answering");
+            return Err(Error::ServerGone {
+                server: "supervisor",
+            });
         }
         if start.elapsed() > timeout {
-            bail!("no answer from the supervisor in {timeout:?}");
+            return Err(Error::Timeout {
+                what: "the supervisor's answer".to_owned(),
+                timeout,
+            });
         }
         if ports.stop_requested() {
-            bail!("interrupted");
+            return Err(Error::Interrupted);
         }
         std::thread::sleep(Duration::from_millis(5));
     }

@@ -11,16 +11,19 @@
 //! - [`control`]: swap requests to a running supervisor.
 //! - [`cpu`]: pinning processes and threads to CPUs.
 //! - [`spin`]: polling, for a bounded while, for a message that is due.
+//! - [`Error`]: what can go wrong, typed (a service of another
+//!   configuration, no pipeline running, a transport failure, ...).
 
 pub mod control;
 pub mod cpu;
+mod error;
+pub mod log;
 pub mod spin;
 pub mod upload;
 
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
@@ -33,6 +36,8 @@ use ipc_types::{
     ServiceNames, Topic, capacity,
 };
 
+pub use error::{Error, PortError, Result, ServiceError};
+
 /// Publishers deliver their history to a subscriber that joined late (a
 /// restarted process) only when they connect to it: on their next send, or
 /// when asked. An idle publisher must be asked, see [`connect_late_joiners`].
@@ -43,8 +48,7 @@ pub use iceoryx2::port::update_connections::UpdateConnections;
 /// sleep timed out), off the loop's critical path.
 pub fn connect_late_joiners(publishers: &[&dyn UpdateConnections]) -> Result<()> {
     for p in publishers {
-        p.update_connections()
-            .map_err(|e| anyhow::anyhow!("cannot connect a late subscriber: {e:?}"))?;
+        p.update_connections()?;
     }
     Ok(())
 }
@@ -64,6 +68,11 @@ pub type TableSubscriber = Subscriber<Service, [GaitPrediction], PredictionTable
 /// or newly started learner or planner replays the current episode from them
 /// (the default step budget is 100, so an episode has at most 100).
 pub const INTERACTION_HISTORY: usize = 128;
+
+/// Longest sleep of a waiting process between looks at its inbox (its wake-up
+/// event may be missed by a process that joined late): the bound on how
+/// late a process notices a stop request or a late joiner.
+pub const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// The processes that receive messages, each with its own wake-up event.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,7 +103,10 @@ pub struct Ports {
 }
 
 fn service_name(name: &str) -> Result<ServiceName> {
-    ServiceName::new(name).with_context(|| format!("invalid service name {name:?}"))
+    ServiceName::new(name).map_err(|source| Error::InvalidName {
+        name: name.to_owned(),
+        source,
+    })
 }
 
 fn with_pipeline_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopySend>(
@@ -126,7 +138,7 @@ pub fn clean_up_dead_nodes() -> Result<usize> {
         }
         CallbackProgression::Continue
     })
-    .context("cannot list iceoryx2 nodes")?;
+    .map_err(Error::NodeList)?;
     Ok(cleaned)
 }
 
@@ -146,7 +158,7 @@ impl Ports {
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Service>()
-            .context("cannot create an iceoryx2 node")?;
+            .map_err(Error::NodeCreation)?;
         Ok(Self { node, names })
     }
 
@@ -177,24 +189,24 @@ impl Ports {
             topic,
         )
         .open_or_create()
-        .with_context(|| format!("cannot open the {} service", topic.suffix()))
+        .map_err(|e| Error::service(topic.suffix(), e))
     }
 
     /// A publisher of `topic`'s fixed-size messages.
     pub fn publisher<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedPublisher<T>> {
-        Ok(self
-            .fixed_service::<T>(topic)?
+        self.fixed_service::<T>(topic)?
             .publisher_builder()
             .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
-            .create()?)
+            .create()
+            .map_err(Error::port(format!("{} publisher", topic.suffix())))
     }
 
     /// A subscriber of `topic`'s fixed-size messages.
     pub fn subscriber<T: Debug + ZeroCopySend>(&self, topic: Topic) -> Result<FixedSubscriber<T>> {
-        Ok(self
-            .fixed_service::<T>(topic)?
+        self.fixed_service::<T>(topic)?
             .subscriber_builder()
-            .create()?)
+            .create()
+            .map_err(Error::port(format!("{} subscriber", topic.suffix())))
     }
 
     fn table_service(
@@ -215,23 +227,26 @@ impl Ports {
             Topic::PredictionTable,
         )
         .open_or_create()
-        .context("cannot open the prediction table service")
+        .map_err(|e| Error::service(Topic::PredictionTable.suffix(), e))
     }
 
     /// A publisher of prediction tables of `gaits` entries.
     pub fn table_publisher(&self, gaits: usize) -> Result<TablePublisher> {
-        Ok(self
-            .table_service()?
+        self.table_service()?
             .publisher_builder()
             .initial_max_slice_len(gaits.max(1))
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
-            .create()?)
+            .create()
+            .map_err(Error::port("prediction table publisher"))
     }
 
     /// A subscriber of prediction tables.
     pub fn table_subscriber(&self) -> Result<TableSubscriber> {
-        Ok(self.table_service()?.subscriber_builder().create()?)
+        self.table_service()?
+            .subscriber_builder()
+            .create()
+            .map_err(Error::port("prediction table subscriber"))
     }
 
     /// Waits until `topic` (a fixed-size message service) has at least
@@ -274,17 +289,23 @@ impl Ports {
             .service_builder(&name)
             .event()
             .open_or_create()
-            .context("cannot open a wake-up event service")
+            .map_err(|e| Error::service(format!("{} wake-up", inbox.suffix()), e))
     }
 
     /// The notifier that wakes `inbox`'s process.
     pub fn waker(&self, inbox: Inbox) -> Result<Notifier<Service>> {
-        Ok(self.wake_service(inbox)?.notifier_builder().create()?)
+        self.wake_service(inbox)?
+            .notifier_builder()
+            .create()
+            .map_err(Error::port(format!("{} wake-up notifier", inbox.suffix())))
     }
 
     /// This process's wake-up listener.
     pub fn inbox(&self, inbox: Inbox) -> Result<Listener<Service>> {
-        Ok(self.wake_service(inbox)?.listener_builder().create()?)
+        self.wake_service(inbox)?
+            .listener_builder()
+            .create()
+            .map_err(Error::port(format!("{} wake-up listener", inbox.suffix())))
     }
 }
 
@@ -396,9 +417,7 @@ pub fn sleep_precisely_until_woken(
             // Timed out, or a signal (the caller's loop checks for a stop).
             return Ok(false);
         }
-        listener
-            .try_wait(|_| {})
-            .map_err(|e| anyhow::anyhow!("cannot drain the wake-up listener: {e:?}"))?;
+        listener.try_wait(|_| {})?;
         Ok(true)
     }
     #[cfg(not(target_os = "linux"))]
@@ -411,7 +430,10 @@ pub fn wait_for(what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) 
     let start = Instant::now();
     while !ready() {
         if start.elapsed() > timeout {
-            bail!("timed out after {timeout:?} waiting for {what}");
+            return Err(Error::Timeout {
+                what: what.to_owned(),
+                timeout,
+            });
         }
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -435,15 +457,17 @@ impl TimingLog {
     /// Writes `episode,step,<names>` rows to `path`.
     pub fn write(&self, path: &std::path::Path, names: [&str; 2]) -> Result<()> {
         use std::io::Write;
-        let mut out = std::io::BufWriter::new(
-            std::fs::File::create(path)
-                .with_context(|| format!("cannot create {}", path.display()))?,
-        );
-        writeln!(out, "episode,step,{},{}", names[0], names[1])?;
-        for [e, s, a, b] in &self.rows {
-            writeln!(out, "{e},{s},{a},{b}")?;
-        }
-        out.flush()?;
-        Ok(())
+        let write = || -> std::io::Result<()> {
+            let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+            writeln!(out, "episode,step,{},{}", names[0], names[1])?;
+            for [e, s, a, b] in &self.rows {
+                writeln!(out, "{e},{s},{a},{b}")?;
+            }
+            out.flush()
+        };
+        write().map_err(|source| Error::Io {
+            path: path.to_owned(),
+            source,
+        })
     }
 }

@@ -18,11 +18,10 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::Result;
 use iceoryx2::port::listener::Listener;
 use ipc_types::monotonic_now_ns;
 
-use crate::Service;
+use crate::{Result, Service};
 
 /// How long a receiver polls for a message that is due, and (for periodic
 /// messages) how long before the predicted arrival it starts.
@@ -138,9 +137,7 @@ impl DueMessage {
         // message found by polling) or one for another message, which can
         // wait: look, then sleep on. Bounded, in case the wake-ups never stop.
         for _ in 0..MAX_EARLY_WAKE_UPS {
-            listener
-                .try_wait(|_| {})
-                .map_err(|e| anyhow::anyhow!("cannot drain the wake-up listener: {e:?}"))?;
+            listener.try_wait(|_| {})?;
             if arrived()? {
                 return Ok(true);
             }

@@ -11,7 +11,6 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::Listener;
@@ -23,7 +22,7 @@ use ipc_types::{
     split_episode_id,
 };
 
-use crate::{Ports, Service, service_name};
+use crate::{Error, Ports, Result, Service, service_name};
 
 /// Upload requests a robot has in flight at once; the rest wait their turn.
 pub const UPLOADS_IN_FLIGHT: usize = 4;
@@ -67,7 +66,7 @@ fn upload_service(
         .max_nodes(MAX_UPLOAD_NODES)
         .max_active_requests_per_client(UPLOADS_IN_FLIGHT)
         .open_or_create()
-        .context("cannot open the episode upload service")
+        .map_err(|e| Error::service("episode upload", e))
 }
 
 fn archive_wake_service(
@@ -81,7 +80,7 @@ fn archive_wake_service(
         .max_nodes(MAX_UPLOAD_NODES)
         .max_notifiers(MAX_UPLOAD_CLIENTS)
         .open_or_create()
-        .context("cannot open the archive's wake-up event service")
+        .map_err(|e| Error::service("archive's wake-up", e))
 }
 
 /// An episode the archive has answered.
@@ -140,11 +139,11 @@ impl Uploader {
             .initial_max_slice_len(INITIAL_UPLOAD_BYTES)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .context("cannot create the episode upload client")?;
+            .map_err(Error::port("episode upload client"))?;
         let wake_archive = archive_wake_service(ports)?
             .notifier_builder()
             .create()
-            .context("cannot create the archive's wake-up notifier")?;
+            .map_err(Error::port("archive's wake-up notifier"))?;
         Ok(Self {
             client,
             wake_archive,
@@ -244,19 +243,20 @@ impl Uploader {
             let sequence = self.sequence;
             let robot = self.robot;
             let u = &mut self.uploads[i];
+            let payload_len =
+                u32::try_from(u.bytes.len()).map_err(|_| Error::TooLarge { len: u.bytes.len() })?;
             let mut request = self
                 .client
-                .loan_slice_uninit(u.bytes.len())
-                .context("cannot loan an upload request")?
+                .loan_slice_uninit(u.bytes.len())?
                 .write_from_slice(&u.bytes);
             u.attempts += 1;
             *request.user_header_mut() = EpisodeUploadHeader {
                 header: MessageHeader::new(robot, u.episode_index, 0, sequence),
                 episode_id: split_episode_id(u.id),
-                payload_len: u32::try_from(u.bytes.len()).context("episode too large")?,
+                payload_len,
                 attempt: u.attempts,
             };
-            let pending = request.send().context("cannot send an upload request")?;
+            let pending = request.send()?;
             self.sequence += 1;
             u.first_sent.get_or_insert(now);
             u.in_flight = Some((pending, now));
@@ -298,11 +298,11 @@ impl UploadServer {
         let server = upload_service(ports)?
             .server_builder()
             .create()
-            .context("cannot create the episode upload server")?;
+            .map_err(Error::port("episode upload server"))?;
         let wake = archive_wake_service(ports)?
             .listener_builder()
             .create()
-            .context("cannot create the archive's wake-up listener")?;
+            .map_err(Error::port("archive's wake-up listener"))?;
         Ok(Self {
             server,
             wake,

@@ -272,7 +272,20 @@ fn on_segment(s: &Segment, p: Point) -> bool {
         && p.y <= s.a.y.max(s.b.y)
 }
 
-/// Wrap an angle in radians into `(-pi, pi]`.
+/// Wrap an angle in radians into `(-pi, pi]`: the robot's heading in the
+/// maze (start poses, and the pose after each move in the world and in the
+/// planner's predictions). Non-finite input gives NaN.
+///
+/// The arithmetic is part of the results (Table II's episodes are computed
+/// with it, bit for bit): the angle is reduced into `[0, 2 pi)` first and
+/// then shifted down if above pi, so an angle in `[0, pi]` comes back
+/// unchanged (even -0), one in `(-pi, 0)` may move by up to half an ulp of
+/// 2 pi (-0.1 gives -0.1 + 3.6e-16), and the float just above pi gives the
+/// float just above -pi.
+///
+/// `dynamics::wrap_angle` (yaw changes and arc directions) is the same rule
+/// with other rounding (it shifts by pi before reducing); the two cannot be
+/// merged without changing results, see the tests pinning both.
 #[must_use]
 pub fn wrap_angle(theta: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
@@ -359,6 +372,42 @@ mod tests {
                 assert_eq!(fast, exact, "{s:?} {o:?} r {r} d {d}");
             }
         }
+    }
+
+    /// The exact values at the ends of the interval and the rounding inside it,
+    /// bit for bit: every heading in the maze goes through this arithmetic, so
+    /// a change here changes results. (`dynamics::wrap_angle` rounds
+    /// differently; its own test pins its values.)
+    #[test]
+    fn wrap_angle_is_bit_exact_at_the_ends_and_inside() {
+        use std::f64::consts::PI;
+        let bits = |x: f64| wrap_angle(x).to_bits();
+        // The ends: -pi maps to pi, pi stays; just outside pi lands just
+        // inside -pi, and just outside -pi lands just inside pi.
+        assert_eq!(bits(PI), PI.to_bits());
+        assert_eq!(bits(-PI), PI.to_bits());
+        assert_eq!(bits(PI.next_up()), (-PI).next_up().to_bits());
+        assert_eq!(bits((-PI).next_down()), PI.next_down().to_bits());
+        assert_eq!(bits(PI.next_down()), PI.next_down().to_bits());
+        assert_eq!(bits(3.0 * PI), PI.to_bits());
+        assert_eq!(bits(-3.0 * PI), PI.to_bits());
+        // Zero and tiny angles: both zeros and positive ones stay, negative
+        // ones are absorbed by the turn added to them.
+        assert_eq!(bits(0.0), 0.0f64.to_bits());
+        assert_eq!(bits(-0.0), (-0.0f64).to_bits());
+        assert_eq!(bits(1e-20), 1e-20f64.to_bits());
+        assert_eq!(bits(-1e-20), 0.0f64.to_bits());
+        // Inside the interval: [0, pi] is untouched, (-pi, 0) may round.
+        assert_eq!(wrap_angle(0.1), 0.1);
+        assert_eq!(wrap_angle(-0.1), -0.099_999_999_999_999_64);
+        assert_eq!(wrap_angle(1.0), 1.0);
+        assert_eq!(wrap_angle(-3.0), -3.0);
+        // Whole turns away.
+        assert_eq!(wrap_angle(0.1 + 2.0 * PI), 0.099_999_999_999_999_64);
+        assert_eq!(wrap_angle(-0.5 - 4.0 * PI), -0.5);
+        assert!(wrap_angle(f64::NAN).is_nan());
+        assert!(wrap_angle(f64::INFINITY).is_nan());
+        assert!(wrap_angle(f64::NEG_INFINITY).is_nan());
     }
 
     #[test]

@@ -1,0 +1,345 @@
+//! MAP-Elites (Algorithm 1, Sec. II-A and V-B): a repertoire of diverse,
+//! efficient gaits over the final (x, y) displacement.
+//!
+//! Every iteration picks parents among the filled cells, makes offspring by
+//! Algorithm 3 ([`Crossover`]), evaluates them in parallel and offers them to
+//! the archive in offspring order, so the result depends on the seed only,
+//! never on the thread count. Each iteration draws from its own ChaCha8 stream
+//! (`stream = iteration + 1`; the initial population uses stream 0), so a run
+//! resumed from a checkpoint continues exactly where it stopped.
+
+mod checkpoint;
+mod crossover;
+mod evaluate;
+pub mod repertoire_plot;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use dynamics::{Grid, Offer, Repertoire};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+pub use checkpoint::MapElitesCheckpoint;
+pub use crossover::Crossover;
+pub use evaluate::{evaluate, fitness};
+
+use robot::controller::GENE_COUNT;
+use robot::environment::Environment;
+
+/// Parents per iteration (Sec. V-B: "128 off-springs from 8 selected parents").
+pub const PARENTS: usize = 8;
+/// Offspring per iteration (Sec. V-B).
+pub const OFFSPRING: usize = 128;
+/// Iterations of the paper's run (Sec. V-B: "4000 iterations").
+pub const PAPER_ITERATIONS: usize = 4000;
+/// Random genotypes evaluated before the main loop (Algorithm 1's `G`). The
+/// paper does not state it; 1024 (8 iterations' worth) seeds a few hundred
+/// cells so that parent selection starts diverse.
+pub const PAPER_INITIAL_POPULATION: usize = 1024;
+/// The quick preset's iterations: a useful repertoire in minutes on 2 cores.
+pub const QUICK_ITERATIONS: usize = 100;
+/// The quick preset's initial population.
+pub const QUICK_INITIAL_POPULATION: usize = 512;
+
+/// A named set of MAP-Elites settings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// A useful repertoire in minutes on 2 cores.
+    Quick,
+    /// The paper's run: 4000 iterations of 128 offspring (hours).
+    Paper,
+}
+
+/// Everything that determines a MAP-Elites result (the seed included).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapElitesConfig {
+    /// The archive grid over the final displacement (32x32 on [-4.8, 4.8]^2).
+    pub grid: Grid,
+    /// Random genotypes evaluated first.
+    pub initial_population: usize,
+    /// Main-loop iterations.
+    pub iterations: usize,
+    /// Parents drawn (uniformly, with replacement) from the filled cells.
+    pub parents: usize,
+    /// Offspring per iteration.
+    pub offspring: usize,
+    /// Algorithm 3's rates.
+    pub crossover: Crossover,
+    /// Where gaits are evaluated: the default simulation settings, without
+    /// perturbation, as the paper's baseline (Sec. V-B).
+    pub environment: Environment,
+    /// The seed of the whole run.
+    pub seed: u64,
+}
+
+impl MapElitesConfig {
+    /// The settings of a preset, with `seed`.
+    pub fn preset(preset: Preset, seed: u64) -> Self {
+        let (initial_population, iterations) = match preset {
+            Preset::Quick => (QUICK_INITIAL_POPULATION, QUICK_ITERATIONS),
+            Preset::Paper => (PAPER_INITIAL_POPULATION, PAPER_ITERATIONS),
+        };
+        Self {
+            grid: Grid::default(),
+            initial_population,
+            iterations,
+            parents: PARENTS,
+            offspring: OFFSPRING,
+            crossover: Crossover::default(),
+            environment: Environment::default().with_perturbation(0.0),
+            seed,
+        }
+    }
+
+    /// Checks the settings, naming the first bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        self.grid.validate().map_err(|e| e.to_string())?;
+        self.crossover.validate()?;
+        self.environment.validate().map_err(|e| e.to_string())?;
+        if self.initial_population == 0 {
+            return Err("the initial population must not be empty".into());
+        }
+        if self.parents == 0 || self.offspring == 0 {
+            return Err("parents and offspring must be positive".into());
+        }
+        Ok(())
+    }
+
+    /// Whether a checkpoint made with `other` can be continued with `self`:
+    /// everything must match except the number of iterations.
+    fn same_run_as(&self, other: &Self) -> bool {
+        let mut a = self.clone();
+        a.iterations = other.iterations;
+        a == *other
+    }
+}
+
+/// How to run (none of it changes the result).
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Evaluation threads.
+    pub threads: usize,
+    /// Write a checkpoint every this many iterations (0: never).
+    pub checkpoint_every: usize,
+    /// The checkpoint file.
+    pub checkpoint: Option<PathBuf>,
+    /// Continue from the checkpoint if there is one.
+    pub resume: bool,
+    /// Stop after this many iterations of this call (tests use it to stand in
+    /// for a killed run); `None` runs to the end.
+    pub stop_after: Option<usize>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            checkpoint_every: 10,
+            checkpoint: None,
+            resume: false,
+            stop_after: None,
+        }
+    }
+}
+
+/// Progress after the initial population and after each iteration.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Iterations done (0 after the initial population).
+    pub iteration: usize,
+    /// Iterations in all.
+    pub iterations: usize,
+    /// Filled cells.
+    pub filled: usize,
+    /// QD score: the sum of the elites' fitness.
+    pub qd_score: f64,
+    /// Evaluations so far, this run and any it resumed.
+    pub evaluations: u64,
+    /// Evaluations per second in this call.
+    pub evaluations_per_second: f64,
+}
+
+/// What can go wrong in a MAP-Elites run.
+#[derive(Debug, thiserror::Error)]
+pub enum MapElitesError {
+    /// Bad settings.
+    #[error("invalid MAP-Elites settings: {0}")]
+    Config(String),
+    /// The checkpoint could not be read or written.
+    #[error(transparent)]
+    Checkpoint(#[from] dynamics::ArtifactError),
+    /// The checkpoint belongs to a run with other settings.
+    #[error(
+        "checkpoint {0} was made with other settings (seed, grid, rates or environment); remove it or run without --resume"
+    )]
+    CheckpointMismatch(PathBuf),
+    /// The archive refused a gait (a bug: evaluated gaits are checked).
+    #[error("archive update failed: {0}")]
+    Archive(#[from] dynamics::RepertoireError),
+}
+
+/// The result of a run.
+#[derive(Debug)]
+pub struct MapElitesOutcome {
+    /// The archive.
+    pub repertoire: Repertoire,
+    /// Iterations done in all.
+    pub iterations_done: usize,
+    /// Whether every configured iteration ran.
+    pub complete: bool,
+    /// Evaluations in all.
+    pub evaluations: u64,
+    /// Evaluations that failed (simulation diverged or arc fit failed); they are skipped.
+    pub failed_evaluations: u64,
+}
+
+/// Runs MAP-Elites; `progress` is called after the initial population and
+/// after every iteration.
+pub fn run(
+    config: &MapElitesConfig,
+    options: &RunOptions,
+    mut progress: impl FnMut(&Progress),
+) -> Result<MapElitesOutcome, MapElitesError> {
+    config.validate().map_err(MapElitesError::Config)?;
+    let started = Instant::now();
+    let threads = options.threads.max(1);
+
+    let resumed = match (&options.checkpoint, options.resume) {
+        (Some(path), true) if path.exists() => {
+            let ck = MapElitesCheckpoint::load(path)?;
+            if !config.same_run_as(&ck.config) {
+                return Err(MapElitesError::CheckpointMismatch(path.clone()));
+            }
+            Some(ck)
+        }
+        _ => None,
+    };
+    let (mut repertoire, mut done, mut evaluations, mut failed) = match resumed {
+        Some(ck) => (
+            ck.repertoire,
+            ck.iterations_done,
+            ck.evaluations,
+            ck.failed_evaluations,
+        ),
+        None => {
+            let mut repertoire = Repertoire::empty(config.grid)?;
+            let mut rng = stream(config.seed, 0);
+            let genes: Vec<[f64; GENE_COUNT]> = (0..config.initial_population)
+                .map(|_| std::array::from_fn(|_| rng.random::<f64>()))
+                .collect();
+            let failed = offer_all(config, &mut repertoire, &genes, 0, threads)?;
+            (repertoire, 0, genes.len() as u64, failed)
+        }
+    };
+    let evaluations_at_start = evaluations;
+    let report = |iteration: usize, repertoire: &Repertoire, evaluations: u64| Progress {
+        iteration,
+        iterations: config.iterations,
+        filled: repertoire.filled_cells(),
+        qd_score: repertoire.gaits().iter().map(|g| g.fitness).sum(),
+        evaluations,
+        evaluations_per_second: (evaluations - evaluations_at_start).max(1) as f64
+            / started.elapsed().as_secs_f64(),
+    };
+    progress(&report(done, &repertoire, evaluations));
+
+    let mut this_call = 0;
+    while done < config.iterations && options.stop_after.is_none_or(|n| this_call < n) {
+        let mut rng = stream(config.seed, done as u64 + 1);
+        let elites = repertoire.gaits();
+        let parents: Vec<[f64; GENE_COUNT]> = (0..config.parents)
+            .map(|_| elites[rng.random_range(0..elites.len())].genes)
+            .collect();
+        let children = config
+            .crossover
+            .offspring(&parents, config.offspring, &mut rng);
+        failed += offer_all(config, &mut repertoire, &children, evaluations, threads)?;
+        evaluations += children.len() as u64;
+        done += 1;
+        this_call += 1;
+        progress(&report(done, &repertoire, evaluations));
+        let checkpoint_due = options.checkpoint_every > 0 && done % options.checkpoint_every == 0;
+        if let (Some(path), true) = (&options.checkpoint, checkpoint_due) {
+            MapElitesCheckpoint {
+                config: config.clone(),
+                iterations_done: done,
+                evaluations,
+                failed_evaluations: failed,
+                repertoire: repertoire.clone(),
+            }
+            .save(path)?;
+        }
+    }
+    Ok(MapElitesOutcome {
+        complete: done >= config.iterations,
+        repertoire,
+        iterations_done: done,
+        evaluations,
+        failed_evaluations: failed,
+    })
+}
+
+/// The random stream of one phase of the run.
+fn stream(seed: u64, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index);
+    rng
+}
+
+/// Evaluates `genes` on `threads` threads and offers the gaits to the archive
+/// in order. `first_evaluation` numbers the evaluations (each one's
+/// perturbation seed). Returns how many failed.
+fn offer_all(
+    config: &MapElitesConfig,
+    repertoire: &mut Repertoire,
+    genes: &[[f64; GENE_COUNT]],
+    first_evaluation: u64,
+    threads: usize,
+) -> Result<u64, MapElitesError> {
+    let next = AtomicUsize::new(0);
+    let mut results: Vec<(
+        usize,
+        Option<Result<dynamics::Gait, evaluate::EvaluationError>>,
+    )> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..threads.min(genes.len()))
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(g) = genes.get(i) else { break mine };
+                        let seed = config.seed
+                            ^ (first_evaluation + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                        mine.push((i, evaluate(g, &config.environment, &config.grid, seed)));
+                    }
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("evaluation thread panicked"))
+            .collect()
+    });
+    results.sort_unstable_by_key(|(i, _)| *i);
+    let mut failed = 0;
+    for (_, gait) in results {
+        match gait {
+            Some(Ok(gait)) => {
+                let _: Offer = repertoire.offer(gait)?;
+            }
+            Some(Err(_)) => failed += 1,
+            None => {} // landed outside the grid
+        }
+    }
+    Ok(failed)
+}
+
+/// Where a run keeps its checkpoint by default: beside the output file.
+pub fn default_checkpoint_path(out: &Path) -> PathBuf {
+    let mut name = out.file_name().unwrap_or_default().to_os_string();
+    name.push(".checkpoint");
+    out.with_file_name(name)
+}

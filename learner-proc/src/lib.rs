@@ -1,0 +1,220 @@
+//! Online learning of how every gait of the repertoire moves the robot now.
+//!
+//! After every interaction (a gait executed and its displacement observed) a
+//! learner updates its model and publishes a [`PredictionTable`]: the mean and
+//! variance of (dx, dy) for every gait. Two learners exist so far:
+//!
+//! - [`RteLearner`], the RTE baseline (Sec. III-A, V-E): one GP per output,
+//!   prior mean the gait's simulated displacement, input its simulated (x, y),
+//!   Matern 1/2 with signal variance 4;
+//! - [`NoLearning`], which always predicts the simulated outcomes.
+//!
+//! The infinite mixture of GPs (Sec. IV-E) is still to come.
+//!
+//! This crate knows the repertoire and the GP library; it must not know the
+//! simulator, the maze or the planner. The process is [`LearnerNode`],
+//! plain state fed the messages' plain values; only [`serve`], the thin pump
+//! between it and iceoryx2, knows IPC (through `ipc-ports`).
+
+pub mod node;
+mod rte;
+pub mod serve;
+
+pub use node::LearnerNode;
+
+pub use rte::{RteConfig, RteLearner};
+
+/// The online models a robot can use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Model {
+    /// RTE (Sec. III-A): GPs with the simulated outcomes as prior mean.
+    Rte,
+    /// No learning: always the simulated outcomes.
+    None,
+}
+
+impl Model {
+    /// The name used in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Rte => "rte",
+            Model::None => "none",
+        }
+    }
+
+    /// A fresh learner of this kind over `repertoire`, for episodes of at
+    /// most `max_steps` interactions.
+    pub fn learner(
+        self,
+        repertoire: &Repertoire,
+        max_steps: usize,
+    ) -> Result<Box<dyn Learner + Send>, LearnError> {
+        Ok(match self {
+            Model::Rte => Box::new(RteLearner::new(
+                repertoire,
+                RteConfig {
+                    capacity: max_steps,
+                    ..RteConfig::default()
+                },
+            )?),
+            Model::None => Box::new(NoLearning::new(repertoire)),
+        })
+    }
+}
+
+use dynamics::Repertoire;
+
+/// Mean and variance of the displacement of every gait, in the robot frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PredictionTable {
+    /// Predicted (dx, dy) of gait `i`.
+    pub mean: Vec<[f64; 2]>,
+    /// Predictive variance of dx and dy of gait `i`.
+    pub variance: Vec<[f64; 2]>,
+    /// Predicted turn of gait `i`'s path over the execution, radians
+    /// (anticlockwise positive): the shape a planner can test for collisions.
+    /// Displacement learners keep the simulated one (omega of the arc fit x
+    /// the execution's duration).
+    pub turn: Vec<f64>,
+}
+
+impl PredictionTable {
+    /// The simulated outcomes of `repertoire` with zero variance.
+    pub fn from_repertoire(repertoire: &Repertoire) -> Self {
+        let gaits = repertoire.gaits();
+        Self {
+            mean: gaits.iter().map(|g| g.displacement).collect(),
+            variance: vec![[0.0; 2]; gaits.len()],
+            turn: gaits
+                .iter()
+                .map(|g| g.arc.omega * dynamics::EXECUTION_DURATION)
+                .collect(),
+        }
+    }
+
+    /// Gaits in the table.
+    pub fn len(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Whether the table is empty.
+    pub fn is_empty(&self) -> bool {
+        self.mean.is_empty()
+    }
+}
+
+/// One interaction: a gait executed and what it did (robot frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interaction {
+    /// The gait executed.
+    pub gait: usize,
+    /// Its displacement (dx, dy).
+    pub displacement: [f64; 2],
+    /// The turn of its path over the execution, radians (omega x duration of
+    /// the arc fit), for [`PredictionTable::turn`].
+    pub turn: f64,
+}
+
+impl Interaction {
+    /// An interaction whose path turn is unknown (taken as straight).
+    pub fn displacement_only(gait: usize, displacement: [f64; 2]) -> Self {
+        Self {
+            gait,
+            displacement,
+            turn: 0.0,
+        }
+    }
+}
+
+/// What a learner refuses.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    /// The gait index is not in the repertoire.
+    #[error("unknown gait {gait}: the repertoire has {gaits}")]
+    UnknownGait {
+        /// The index received.
+        gait: usize,
+        /// Gaits in the repertoire.
+        gaits: usize,
+    },
+    /// The observed displacement or turn is not finite.
+    #[error("observed displacement {0:?} or turn {1} is not finite")]
+    NotFinite([f64; 2], f64),
+    /// The episode is longer than the learner was sized for.
+    #[error("episode longer than the learner's capacity of {0} interactions")]
+    Full(usize),
+    /// The GP refused (for example a singular update).
+    #[error(transparent)]
+    Gp(#[from] gp::GpError),
+    /// The repertoire cannot be learned from.
+    #[error("unusable repertoire: {0}")]
+    Repertoire(String),
+}
+
+/// A model of the robot's current dynamics, updated one interaction at a time.
+pub trait Learner {
+    /// A short name for tables and logs.
+    fn name(&self) -> &'static str;
+    /// Forgets the episode: back to the prior.
+    fn reset(&mut self);
+    /// Learns what one executed gait did.
+    fn observe(&mut self, interaction: &Interaction) -> Result<(), LearnError>;
+    /// The current predictions for every gait.
+    fn predictions(&self) -> &PredictionTable;
+    /// Interactions learned since the last reset.
+    fn observations(&self) -> usize;
+}
+
+/// The "no learning" baseline: always the simulated outcomes.
+#[derive(Clone, Debug)]
+pub struct NoLearning {
+    table: PredictionTable,
+    observations: usize,
+}
+
+impl NoLearning {
+    /// Predicts `repertoire`'s simulated outcomes forever.
+    pub fn new(repertoire: &Repertoire) -> Self {
+        Self {
+            table: PredictionTable::from_repertoire(repertoire),
+            observations: 0,
+        }
+    }
+}
+
+impl Learner for NoLearning {
+    fn name(&self) -> &'static str {
+        "none"
+    }
+
+    fn reset(&mut self) {
+        self.observations = 0;
+    }
+
+    fn observe(&mut self, interaction: &Interaction) -> Result<(), LearnError> {
+        check_observation(interaction, self.table.len())?;
+        self.observations += 1;
+        Ok(())
+    }
+
+    fn predictions(&self) -> &PredictionTable {
+        &self.table
+    }
+
+    fn observations(&self) -> usize {
+        self.observations
+    }
+}
+
+pub(crate) fn check_observation(i: &Interaction, gaits: usize) -> Result<(), LearnError> {
+    if i.gait >= gaits {
+        return Err(LearnError::UnknownGait {
+            gait: i.gait,
+            gaits,
+        });
+    }
+    if !(i.displacement.iter().all(|v| v.is_finite()) && i.turn.is_finite()) {
+        return Err(LearnError::NotFinite(i.displacement, i.turn));
+    }
+    Ok(())
+}

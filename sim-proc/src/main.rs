@@ -1,0 +1,394 @@
+//! `sim-proc`: run, plot and benchmark the simulated Ant.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use dynamics::Repertoire;
+use indicatif::{ProgressBar, ProgressStyle};
+use map_elites::{self, MapElitesConfig, Preset, RunOptions};
+use robot::cli::EnvironmentArgs;
+use robot::{Genes, bench, execute, plot};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sim-proc",
+    version,
+    about = "The Ant robot in rapier3d: execute gaits, plot them, benchmark the simulator"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Execute one gait for 4 s and print its outcome.
+    Execute {
+        /// 24 comma-separated genes in [0, 1] (leg-major: hip a,p,d then knee a,p,d).
+        #[arg(long, value_delimiter = ',', conflicts_with_all = ["random", "hold"])]
+        genes: Option<Vec<f64>>,
+        /// Use random genes drawn from this seed instead.
+        #[arg(long)]
+        random: Option<u64>,
+        /// Hold every joint at mid-range (amplitude 0).
+        #[arg(long)]
+        hold: bool,
+        #[command(flatten)]
+        env: EnvironmentArgs,
+        /// Print the trajectory samples too.
+        #[arg(long)]
+        trajectory: bool,
+    },
+    /// Draw the top-view trajectories of a few gaits as a PNG.
+    Plot {
+        /// How many random gaits to draw.
+        #[arg(long, default_value_t = 6)]
+        gaits: usize,
+        /// Seed of the random gaits.
+        #[arg(long, default_value_t = 7)]
+        gait_seed: u64,
+        /// Output PNG.
+        #[arg(long, default_value = "ant.png")]
+        out: PathBuf,
+        #[command(flatten)]
+        env: EnvironmentArgs,
+    },
+    /// Build a gait repertoire by MAP-Elites (Algorithm 1 with Algorithm 3's crossover).
+    #[command(name = "map-elites")]
+    MapElites(MapElitesArgs),
+    /// Summarise a repertoire file, or export it as CSV or as a PNG like Fig. 7.
+    Repertoire {
+        /// The repertoire file.
+        file: PathBuf,
+        /// Write one CSV row per gait here.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Draw the cells coloured by fitness here.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
+    /// Run the robot's world in the live pipeline (spawned by `colearn run`).
+    Serve(ServeArgs),
+    /// Measure simulation throughput on one core and on all cores.
+    Bench {
+        /// Executions (4 s each) per measurement on each thread.
+        #[arg(long, default_value_t = 20)]
+        executions: usize,
+        /// Repetitions; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+    },
+}
+
+#[derive(Args, Debug)]
+struct MapElitesArgs {
+    /// quick: a useful repertoire in minutes; paper: 4000 iterations of 128 (hours).
+    #[arg(long, value_enum, default_value = "quick")]
+    preset: Preset,
+    /// Where to write the repertoire.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue from the checkpoint beside OUT if there is one.
+    #[arg(long)]
+    resume: bool,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Override the preset's iterations.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Override the preset's initial random population.
+    #[arg(long)]
+    initial: Option<usize>,
+    /// Override the offspring per iteration (paper: 128).
+    #[arg(long)]
+    offspring: Option<usize>,
+    /// Override the parents per iteration (paper: 8).
+    #[arg(long)]
+    parents: Option<usize>,
+    /// Evaluation threads (default: all cores). The result does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write a checkpoint every N iterations (0: never).
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// The repertoire file.
+    #[arg(long)]
+    repertoire: PathBuf,
+    /// The environment; the seed drives the starts and the perturbation (as
+    /// `colearn maze`).
+    #[command(flatten)]
+    env: EnvironmentArgs,
+    /// Episodes (random starts).
+    #[arg(long, default_value_t = 10)]
+    starts: usize,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = sim_proc::world::DEFAULT_MAX_STEPS)]
+    max_steps: usize,
+    /// Robot id.
+    #[arg(long, default_value_t = 1)]
+    robot: u32,
+    /// Service namespace (one per run).
+    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+    namespace: String,
+    /// Where to write the episode records.
+    #[arg(long)]
+    results: PathBuf,
+    /// The run's journal (every executed step, written before it is
+    /// published): if the file holds this same run, the run resumes at the
+    /// step it was in (a restarted simulator), else it is started. Without
+    /// it a restarted simulator cannot resume.
+    #[arg(long, value_name = "FILE")]
+    journal: Option<PathBuf>,
+    /// A directory to write per-step timestamps to, for latency (sim-PID.csv).
+    #[arg(long)]
+    timings: Option<PathBuf>,
+    /// Where finished episodes wait until the archive has stored them
+    /// (default: `spool` beside --results). Episodes an earlier run left
+    /// there are uploaded first.
+    #[arg(long, value_name = "DIR")]
+    spool: Option<PathBuf>,
+    /// Keep the episodes local: no upload to the archive.
+    #[arg(long)]
+    no_upload: bool,
+    /// Session number of this run's episode ids (default: seconds since
+    /// 1970; moved past any session still waiting in the spool). Two runs
+    /// of a robot uploading to one archive must not share a session.
+    #[arg(long)]
+    session: Option<u32>,
+    /// Seconds to wait after the last episode for the archive to answer the
+    /// uploads still due; what is left stays in the spool.
+    #[arg(long, default_value = "30", value_parser = parse_seconds)]
+    upload_wait: std::time::Duration,
+    /// Write one CSV row per answered upload here.
+    #[arg(long, value_name = "FILE.csv")]
+    upload_log: Option<PathBuf>,
+    /// CPUs for the upload thread, comma-separated (default: where the
+    /// process runs); keep it off the control loop's CPU.
+    #[arg(long, value_delimiter = ',', value_name = "CPU,...")]
+    upload_cpus: Vec<usize>,
+    /// Poll for each command for up to this many microseconds before
+    /// sleeping until woken: only for a simulator on a CPU of its own
+    /// (`colearn run --cpus poll` decides).
+    #[arg(long, value_name = "US")]
+    command_poll_us: Option<u64>,
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    ipc_ports::log::init("info");
+    match cli.command {
+        Command::Execute {
+            genes,
+            random,
+            hold,
+            env,
+            trajectory,
+        } => {
+            let genes = match (genes, random, hold) {
+                (Some(values), _, _) => Genes::from_slice(&values)?,
+                (None, Some(seed), _) => robot::random_genes(seed),
+                (None, None, true) => Genes::hold(),
+                (None, None, false) => anyhow::bail!("give --genes, --random SEED or --hold"),
+            };
+            let environment = env.environment()?;
+            let e = execute(&genes, &environment, env.seed)?;
+            println!("environment   {environment}");
+            println!(
+                "genes         {}",
+                genes
+                    .values()
+                    .iter()
+                    .map(|g| format!("{g:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            );
+            println!(
+                "displacement  dx {:.4} dy {:.4} (|d| {:.4})",
+                e.displacement[0],
+                e.displacement[1],
+                e.displacement[0].hypot(e.displacement[1])
+            );
+            println!("yaw change    {:.2} deg", e.yaw_change.to_degrees());
+            println!("lifespan      {} / {} steps", e.lifespan, e.steps);
+            println!("electrical    {:.3}", e.electrical_cost);
+            if trajectory {
+                for p in &e.trajectory {
+                    println!("  t {:.2} x {:.4} y {:.4}", p.t, p.x, p.y);
+                }
+            }
+        }
+        Command::Plot {
+            gaits,
+            gait_seed,
+            out,
+            env,
+        } => {
+            let environment = env.environment()?;
+            let genes: Vec<Genes> = (0..gaits)
+                .map(|i| robot::random_genes(gait_seed.wrapping_add(i as u64)))
+                .collect();
+            plot::plot_gaits(&genes, &environment, env.seed, &out)
+                .with_context(|| format!("plotting to {}", out.display()))?;
+            println!("wrote {}", out.display());
+        }
+        Command::MapElites(args) => map_elites(args)?,
+        Command::Repertoire { file, csv, png } => {
+            let repertoire = Repertoire::load(&file)?;
+            println!("{}", repertoire.summary());
+            if let Some(csv) = csv {
+                repertoire
+                    .save_csv(&csv)
+                    .with_context(|| format!("writing {}", csv.display()))?;
+                println!("wrote {}", csv.display());
+            }
+            if let Some(png) = png {
+                let title = format!(
+                    "{} gaits in {} of {} cells",
+                    repertoire.len(),
+                    repertoire.filled_cells(),
+                    repertoire.grid().cell_count()
+                );
+                map_elites::repertoire_plot::plot_repertoire(&repertoire, &title, &png)
+                    .with_context(|| format!("plotting to {}", png.display()))?;
+                println!("wrote {}", png.display());
+            }
+        }
+        Command::Serve(args) => {
+            let environment = args.env.environment()?;
+            let plan =
+                sim_proc::world::episode_plan(&maze::Maze::paper(), args.env.seed, args.starts);
+            let config = sim_proc::serve::ServeConfig {
+                repertoire: args.repertoire,
+                environment,
+                plan,
+                max_steps: args.max_steps,
+                robot_radius: maze::PAPER_ROBOT_RADIUS,
+                journal: args.journal.clone(),
+                names: ipc_types::ServiceNames::new(&args.namespace, args.robot),
+                results: args.results.clone(),
+                startup_timeout: std::time::Duration::from_secs(30),
+                command_timeout: std::time::Duration::from_secs(30),
+                timings: args
+                    .timings
+                    .map(|dir| dir.join(format!("sim-{}.csv", std::process::id()))),
+                upload: (!args.no_upload).then(|| sim_proc::uploads::UploadConfig {
+                    spool: args.spool.clone().unwrap_or_else(|| {
+                        args.results
+                            .parent()
+                            .unwrap_or(std::path::Path::new("."))
+                            .join("spool")
+                    }),
+                    session: args
+                        .session
+                        .unwrap_or_else(sim_proc::uploads::default_session),
+                    resumed: false,
+                    final_wait: args.upload_wait,
+                    log: args.upload_log.clone(),
+                    cpus: args.upload_cpus.clone(),
+                }),
+                command_poll: args.command_poll_us.map(std::time::Duration::from_micros),
+            };
+            let _span = ipc_ports::log::process_span("simulator", args.robot).entered();
+            let records = sim_proc::serve::serve(&config)?;
+            tracing::info!(
+                "{} episodes done, records in {}",
+                records.len(),
+                config.results.display()
+            );
+        }
+        Command::Bench {
+            executions,
+            repeats,
+        } => bench::run(executions, repeats)?,
+    }
+    Ok(())
+}
+
+fn map_elites(args: MapElitesArgs) -> Result<()> {
+    let mut config = MapElitesConfig::preset(args.preset, args.seed);
+    if let Some(n) = args.iterations {
+        config.iterations = n;
+    }
+    if let Some(n) = args.initial {
+        config.initial_population = n;
+    }
+    if let Some(n) = args.offspring {
+        config.offspring = n;
+    }
+    if let Some(n) = args.parents {
+        config.parents = n;
+    }
+    let checkpoint = map_elites::default_checkpoint_path(&args.out);
+    let mut options = RunOptions {
+        checkpoint_every: args.checkpoint_every,
+        checkpoint: Some(checkpoint.clone()),
+        resume: args.resume,
+        ..RunOptions::default()
+    };
+    if let Some(t) = args.threads {
+        options.threads = t;
+    }
+    if args.resume && checkpoint.exists() {
+        eprintln!("resuming from {}", checkpoint.display());
+    } else if args.resume {
+        eprintln!("no checkpoint at {}: starting afresh", checkpoint.display());
+    }
+    eprintln!(
+        "MAP-Elites: {} initial + {} iterations x {} offspring from {} parents, seed {}, {} threads",
+        config.initial_population,
+        config.iterations,
+        config.offspring,
+        config.parents,
+        config.seed,
+        options.threads
+    );
+    let bar = ProgressBar::new(config.iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] it {pos}/{len} {msg} (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let outcome = map_elites::run(&config, &options, |p| {
+        bar.set_position(p.iteration as u64);
+        bar.set_message(format!(
+            "cells {} QD {:.0} evals {} ({:.1}/s)",
+            p.filled, p.qd_score, p.evaluations, p.evaluations_per_second
+        ));
+    })?;
+    bar.finish();
+    let elapsed = started.elapsed().as_secs_f64();
+    outcome
+        .repertoire
+        .save(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    if outcome.complete && checkpoint.exists() {
+        // The run is done; its checkpoint would only confuse a later --resume.
+        std::fs::remove_file(&checkpoint)
+            .with_context(|| format!("removing {}", checkpoint.display()))?;
+    }
+    println!("{}", outcome.repertoire.summary());
+    println!(
+        "{} iterations, {} evaluations ({} failed) in {elapsed:.1} s; wrote {}",
+        outcome.iterations_done,
+        outcome.evaluations,
+        outcome.failed_evaluations,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Seconds (a non-negative, finite number) as a duration.
+fn parse_seconds(s: &str) -> Result<std::time::Duration, String> {
+    let secs: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    std::time::Duration::try_from_secs_f64(secs)
+        .map_err(|_| format!("{s:?}: seconds must be finite and not negative"))
+}

@@ -1,0 +1,378 @@
+//! `sim-proc serve`: the world of one robot in the live pipeline. The pump
+//! moves tables and commands from iceoryx2 into a [`SimNode`], journals each
+//! executed step ([`crate::journal`]) before it publishes the new state and
+//! the interaction, hands each finished episode to the uploads
+//! ([`crate::uploads`]), and writes the episodes' records when the run is
+//! over. A process started on an existing journal of the same run resumes it
+//! at the step it was in.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use dynamics::{Repertoire, RepertoireId};
+use ipc_ports::spin::spin_until;
+use ipc_ports::{
+    INTERACTION_HISTORY, Inbox, Ports, TimingLog, WAKE_TIMEOUT, connect_late_joiners, hand_over,
+    sleep_until_woken,
+};
+use ipc_types::{
+    Command, Interaction, MessageHeader, RobotState, ServiceNames, Topic, ValidationError,
+    monotonic_now_ns,
+};
+use maze::Maze;
+use robot::Environment;
+
+use crate::journal::{Journal, JournalEntry, JournalHeader};
+use crate::node::{CommandRefused, Position, RunPlan, SimNode};
+use crate::uploads::{UploadConfig, UploadWorker, unix_ms};
+use crate::world::EpisodeRecord;
+
+/// What one live run is.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// The repertoire file.
+    pub repertoire: PathBuf,
+    /// The environment the robot is in.
+    pub environment: Environment,
+    /// The episodes' start poses and perturbation seeds, in order.
+    pub plan: Vec<(maze::Pose, u64)>,
+    /// Step budget per episode.
+    pub max_steps: usize,
+    /// Robot radius for collisions.
+    pub robot_radius: f64,
+    /// Which robot and namespace.
+    pub names: ServiceNames,
+    /// Where to write the records when done.
+    pub results: PathBuf,
+    /// The run's journal: resumed if it holds this run, else started.
+    /// `None`: no journal, a restarted process cannot resume.
+    pub journal: Option<PathBuf>,
+    /// How long to wait for the learner and planner at start.
+    pub startup_timeout: Duration,
+    /// How long a step may wait for its command before the run fails.
+    pub command_timeout: Duration,
+    /// Where to write the per-step timestamps (interaction sent, next
+    /// command received), if anywhere.
+    pub timings: Option<PathBuf>,
+    /// How to upload the episodes to the archive; `None`: keep them local.
+    pub upload: Option<UploadConfig>,
+    /// Poll for each command (it follows the interaction within the
+    /// learner's and planner's computation) for at most this long before
+    /// sleeping: for a simulator with a CPU of its own.
+    pub command_poll: Option<Duration>,
+}
+
+/// The node and journal to start from: the run resumed from its journal, or
+/// a new one.
+struct Start {
+    node: SimNode,
+    journal: Option<Journal>,
+    /// Finished episodes the uploads must be given (again), with stamps.
+    to_upload: Vec<(u64, EpisodeRecord, u64)>,
+    /// A step whose interaction may not have gone out.
+    republish: Option<Interaction>,
+}
+
+fn start(config: &ServeConfig, repertoire: Repertoire, session: Option<u32>) -> Result<Start> {
+    let plan = RunPlan {
+        robot: config.names.robot_id(),
+        maze: Maze::paper(),
+        robot_radius: config.robot_radius,
+        environment: config.environment,
+        episodes: config.plan.clone(),
+        max_steps: config.max_steps,
+    };
+    let header = JournalHeader {
+        robot: plan.robot,
+        repertoire: RepertoireId::of(&repertoire),
+        environment: config.environment,
+        plan: config.plan.clone(),
+        max_steps: config.max_steps,
+        session: session.unwrap_or(0),
+    };
+    let Some(path) = &config.journal else {
+        return Ok(Start {
+            node: SimNode::new(plan, repertoire)?,
+            journal: None,
+            to_upload: Vec::new(),
+            republish: None,
+        });
+    };
+    if path.exists() {
+        let (journal, found, entries) = Journal::open(path)?;
+        if !found.same_run(&header) {
+            bail!(
+                "{} is the journal of another run (robot, repertoire, environment, episodes or \
+                 step budget differ); remove it to start afresh",
+                path.display()
+            );
+        }
+        let steps = entries.len();
+        let resumed = SimNode::resume(plan, repertoire, entries)
+            .with_context(|| format!("resuming from {}", path.display()))?;
+        let node = resumed.node;
+        let mut journal = journal;
+        let mut to_upload = Vec::new();
+        for (i, stamp) in resumed.stamps.iter().enumerate() {
+            let stamp = match stamp {
+                Some(s) => *s,
+                None => {
+                    // Ended, but never handed to the uploads: stamp it now.
+                    let s = unix_ms();
+                    journal.append(&JournalEntry::Finished {
+                        episode: i as u64,
+                        recorded_at_ms: s,
+                    })?;
+                    s
+                }
+            };
+            to_upload.push((i as u64, node.records()[i].clone(), stamp));
+        }
+        journal.sync()?;
+        tracing::info!(
+            "resuming the run from {} ({steps} entries): {} episode(s) done, now at {:?}",
+            path.display(),
+            node.records().len(),
+            node.position().map(|p| (p.episode, p.step))
+        );
+        return Ok(Start {
+            node,
+            journal: Some(journal),
+            to_upload,
+            republish: resumed.last_interaction,
+        });
+    }
+    Ok(Start {
+        node: SimNode::new(plan, repertoire)?,
+        journal: Some(Journal::create(path, &header)?),
+        to_upload: Vec::new(),
+        republish: None,
+    })
+}
+
+/// The session a journal at `path` holds, if it is there and readable.
+fn journaled_session(path: Option<&PathBuf>) -> Option<u32> {
+    let path = path.filter(|p| p.exists())?;
+    Journal::open(path)
+        .ok()
+        .map(|(_, header, _)| header.session)
+}
+
+/// Runs the episodes; returns their records (also written to `results`).
+pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
+    // A restarted learner or planner replays the episode from the
+    // interaction service's history, which must hold a whole episode.
+    if config.max_steps > INTERACTION_HISTORY {
+        bail!(
+            "a step budget of {} is more than the {INTERACTION_HISTORY} interactions the live \
+             pipeline keeps for a restarted learner or planner to catch up",
+            config.max_steps
+        );
+    }
+    let repertoire = Repertoire::load(&config.repertoire)?;
+    let repertoire_id = RepertoireId::of(&repertoire);
+    let robot = config.names.robot_id();
+    // A resumed run keeps its session; a new one takes the configured one.
+    let resumed_session = journaled_session(config.journal.as_ref());
+    let upload = config.upload.clone().map(|mut u| {
+        if let Some(s) = resumed_session {
+            u.session = s;
+            u.resumed = true;
+        }
+        u
+    });
+    let Start {
+        mut node,
+        mut journal,
+        to_upload,
+        republish,
+    } = start(
+        config,
+        repertoire,
+        upload.as_ref().map(|u| u.session).or(resumed_session),
+    )?;
+    let ports = Ports::new(config.names.clone())?;
+    let states = ports.publisher::<RobotState>(Topic::RobotState)?;
+    let interactions = ports.publisher::<Interaction>(Topic::Interaction)?;
+    let commands = ports.subscriber::<Command>(Topic::Command)?;
+    let tables = ports.table_subscriber()?;
+    let wake_learner = ports.waker(Inbox::Learner)?;
+    let wake_planner = ports.waker(Inbox::Planner)?;
+    let inbox = ports.inbox(Inbox::Simulator)?;
+    let uploads = match upload {
+        Some(u) => Some(UploadWorker::start(config.names.clone(), u, repertoire_id)?),
+        None => None,
+    };
+    if let Some(u) = &uploads {
+        for (index, record, stamp) in to_upload {
+            u.finish_episode(index, record, stamp)?;
+        }
+    }
+    // The learner and the planner both listen to states and interactions.
+    ports.wait_for_subscribers::<RobotState>(Topic::RobotState, 2, config.startup_timeout)?;
+    ports.wait_for_subscribers::<Interaction>(Topic::Interaction, 2, config.startup_timeout)?;
+    let mut sequence = 0u64;
+    let mut next_sequence = || {
+        sequence += 1;
+        sequence - 1
+    };
+    let send_state = |sequence: u64, at: Position| -> Result<()> {
+        let mut m = states.loan_uninit()?.write_payload(RobotState {
+            header: MessageHeader::new(robot, at.episode, at.step, sequence),
+            x: at.pose.x,
+            y: at.pose.y,
+            theta: at.pose.theta,
+        });
+        m.payload_mut().header.stamp_now();
+        m.send()?;
+        Ok(())
+    };
+    let send_interaction = |sequence: u64, mut i: Interaction| -> Result<u64> {
+        i.header.sequence = sequence;
+        let mut m = interactions.loan_uninit()?.write_payload(i);
+        m.payload_mut().header.stamp_now();
+        let sent = m.payload().header.timestamp_ns;
+        m.send()?;
+        Ok(sent)
+    };
+
+    let mut timings = TimingLog::default();
+    // The current state must go out: an episode's start, or a resumed run.
+    let mut announce = true;
+    let mut republish = republish;
+    // When the last interaction was sent, for the loop latency.
+    let mut interaction_sent: Option<u64> = None;
+    let mut waiting_since = Instant::now();
+    // A command is due: the state (or interaction) just went out.
+    let mut command_due = true;
+    // SIGTERM or SIGINT (the supervisor stopping the run, or dying): finish
+    // with what has been done, records, journal and spool intact.
+    let mut stopped = false;
+    while let Some(at) = node.position() {
+        if announce {
+            send_state(next_sequence(), at)?;
+            if let Some(i) = republish.take() {
+                // The previous process may have died between journaling
+                // this step and publishing it; a duplicate is stale.
+                send_interaction(next_sequence(), i)?;
+            }
+            wake_learner.notify()?;
+            wake_planner.notify()?;
+            announce = false;
+            waiting_since = Instant::now();
+            command_due = true;
+        }
+        let polled = match config.command_poll {
+            Some(budget) if command_due => spin_until(budget, || Ok(commands.has_samples()?))?,
+            _ => false,
+        };
+        command_due = false;
+        if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
+            connect_late_joiners(&[&states, &interactions])?;
+        }
+        if ports.stop_requested() {
+            tracing::info!("asked to stop at episode {} step {}", at.episode, at.step);
+            stopped = true;
+            break;
+        }
+        while let Some(sample) = tables.receive()? {
+            match node.on_table(sample.user_header(), sample.payload()) {
+                Ok(_) | Err(ValidationError::Stale { .. }) => {}
+                Err(e) => tracing::warn!("ignoring a prediction table: {e}"),
+            }
+        }
+        let mut executed = None;
+        while let Some(sample) = commands.receive()? {
+            let received = monotonic_now_ns();
+            if executed.is_some() {
+                continue; // one step per wake-up: the rest is for later steps
+            }
+            match node.on_command(sample.payload()) {
+                Ok(e) => {
+                    if let (Some(sent), true) = (interaction_sent.take(), at.step > 0) {
+                        timings.record(at.episode, at.step - 1, sent, received);
+                    }
+                    executed = Some(e);
+                }
+                Err(CommandRefused::Invalid(ValidationError::Stale { .. })) => {}
+                Err(CommandRefused::World(e)) => {
+                    return Err(e).context(format!(
+                        "executing the command of episode {} step {}",
+                        at.episode, at.step
+                    ));
+                }
+                Err(e) => tracing::warn!("ignoring a command: {e}"),
+            }
+        }
+        let Some(done) = executed else {
+            if waiting_since.elapsed() > config.command_timeout {
+                bail!(
+                    "no command for episode {} step {} in {:?}: is the planner running?",
+                    at.episode,
+                    at.step,
+                    config.command_timeout
+                );
+            }
+            continue;
+        };
+        // Journaled before anything is published: a replacement process
+        // resumes after this step, or executes it again, never both.
+        if let Some(j) = &mut journal {
+            j.append(&done.journal)?;
+        }
+        // The next state goes out before the interaction: the learner's
+        // table for the next step follows the interaction, and the planner,
+        // woken by that table, must find the state there.
+        match node.position() {
+            Some(next) if next.episode == at.episode => send_state(next_sequence(), next)?,
+            _ => announce = true, // a new episode (or the end) is announced next
+        }
+        interaction_sent = Some(send_interaction(next_sequence(), done.interaction)?);
+        // Only the learner is woken: the planner waits for its table, so
+        // waking it here would be one context switch more per step on the
+        // loop's critical path.
+        hand_over(&wake_learner)?;
+        waiting_since = Instant::now();
+        command_due = true;
+        if let Some(record) = done.finished {
+            let stamp = unix_ms();
+            if let Some(j) = &mut journal {
+                j.append(&JournalEntry::Finished {
+                    episode: at.episode,
+                    recorded_at_ms: stamp,
+                })?;
+                j.sync()?;
+            }
+            // An upload fault must not stop the robot: the episode is still
+            // in the records, and the fault is reported when the run ends.
+            if let Some(u) = &uploads
+                && let Err(e) = u.finish_episode(at.episode, record, stamp)
+            {
+                tracing::error!(
+                    "episode {} not handed to the upload thread: {e:#}",
+                    at.episode
+                );
+            }
+        }
+    }
+    let records = node.records().to_vec();
+    // The run's results first: waiting for the archive may take a while,
+    // and an upload fault must not lose them.
+    crate::world::save_records(&records, &config.results)?;
+    if let Some(path) = &config.timings {
+        timings.write(path, ["interaction_sent_ns", "next_command_received_ns"])?;
+    }
+    if let Some(u) = uploads {
+        // Stopped: no waiting for the archive; the spool keeps the rest.
+        u.finish(stopped)
+            .context("uploading the episodes to the archive")?;
+    }
+    if stopped {
+        bail!(
+            "stopped by a signal after {} episode(s); records saved",
+            records.len()
+        );
+    }
+    Ok(records)
+}

@@ -1,0 +1,499 @@
+//! `colearn run`: the maze experiment as the live pipeline, one process per
+//! role (simulator, learner, planner, archive) talking over iceoryx2.
+//!
+//! The supervisor finds the process binaries beside its own executable,
+//! starts the archive and the receivers first and the simulator last (it
+//! waits for their subscriptions), watches them, and stops them with SIGTERM
+//! when the simulator has written the run's records and its uploads are
+//! answered (or [`UPLOAD_WAIT`] has passed: what is unanswered stays in the
+//! robot's spool for its next run).
+//!
+//! A learner, planner or archive that dies is started again: the new process
+//! cleans up its predecessor's iceoryx2 resources; a learner or planner
+//! replays the current episode from the services' history before it
+//! publishes, and the robot resends any upload the archive did not answer,
+//! so the run goes on as if nothing happened. A simulator that dies is
+//! started again on its journal and resumes the episode at the step it was
+//! in. A learner or planner can also be swapped while the robot runs
+//! (`--swap`, or `colearn swap ROLE` from another shell): the new one starts
+//! beside the old, and the old one is stopped once the new one's heartbeat
+//! shows it has caught up.
+//!
+//! Every decision is [`Supervision`]'s (plain state, tested without
+//! processes); [`run`] carries its actions out. The watch loop polls: its
+//! inputs are iceoryx2 subscribers and child exits, which no channel carries.
+
+mod actions;
+mod placement;
+mod process;
+mod supervision;
+
+pub use actions::{Kill, Role, Swap};
+pub use placement::{Placement, PlacementChoice};
+pub use process::binaries_dir;
+pub use supervision::{Action, Limits, RunEvents, Supervision};
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use ipc_ports::Ports;
+use ipc_ports::control::{PendingSwap, SwapServer};
+use ipc_ports::spin::PollPolicy;
+use ipc_types::{Health, MessageHeader, RobotState, ServiceNames, SwapOutcome, SwapReply, Topic};
+use robot::cli::EnvironmentArgs;
+use sim_proc::world::{EpisodeRecord, load_records};
+
+use crate::experiment::Model;
+use process::Managed;
+
+/// How often the supervisor looks at its processes.
+const WATCH_PERIOD: Duration = Duration::from_millis(20);
+/// Restarts allowed per role before the run fails.
+pub const MAX_RESTARTS: usize = 5;
+/// How long a swap's new process may take to catch up before the swap is
+/// given up (the old process keeps running).
+pub const SWAP_TIMEOUT: Duration = Duration::from_secs(60);
+/// How long the robot waits after its last episode for the archive's
+/// answers (a run's archive outage must end before this).
+pub const UPLOAD_WAIT: Duration = Duration::from_secs(60);
+
+/// One live run.
+#[derive(Clone, Debug)]
+pub struct LiveRun {
+    /// The repertoire file.
+    pub repertoire: PathBuf,
+    /// Gaits in it.
+    pub gaits: usize,
+    /// The environment, and the seed of the starts and the perturbation
+    /// (the same episodes as `colearn maze` with these options).
+    pub environment: EnvironmentArgs,
+    /// The learner's model.
+    pub model: Model,
+    /// Episodes.
+    pub starts: usize,
+    /// Step budget per episode.
+    pub max_steps: usize,
+    /// The robot's id (its services and its episodes' ids).
+    pub robot: u32,
+    /// Where the records and logs go.
+    pub out: PathBuf,
+    /// The episode archive (created if missing; it keeps every run's
+    /// episodes).
+    pub archive: PathBuf,
+    /// The iceoryx2 namespace: one running pipeline per namespace.
+    pub namespace: String,
+    /// The whole run fails after this long.
+    pub timeout: Duration,
+    /// Processes to kill (SIGKILL) during the run; they are restarted.
+    pub kills: Vec<Kill>,
+    /// Processes to swap during the run.
+    pub swaps: Vec<Swap>,
+    /// Which CPUs the processes run on.
+    pub placement: Placement,
+}
+
+/// The run's processes.
+struct Processes {
+    simulator: Managed,
+    learner: Managed,
+    planner: Managed,
+    archive: Managed,
+    /// A swap's successor, while it catches up.
+    successor: Option<(Role, Managed)>,
+    /// The `colearn swap` request waiting for the swap under way.
+    reply_to: Option<PendingSwap>,
+}
+
+impl Processes {
+    fn get_mut(&mut self, role: Role) -> &mut Managed {
+        match role {
+            Role::Simulator => &mut self.simulator,
+            Role::Learner => &mut self.learner,
+            Role::Planner => &mut self.planner,
+            Role::Archive => &mut self.archive,
+        }
+    }
+
+    /// Answers the `colearn swap` that asked for the swap of `role`, if one did.
+    fn answer(
+        &mut self,
+        robot: u32,
+        role: Role,
+        outcome: SwapOutcome,
+        pids: (u32, u32),
+        at: (u64, u32),
+    ) {
+        if let Some(request) = self.reply_to.take() {
+            answer(
+                request,
+                robot,
+                role.process_role() as u32,
+                outcome,
+                pids,
+                at,
+            );
+        }
+    }
+}
+
+fn answer(
+    request: PendingSwap,
+    robot: u32,
+    role: u32,
+    outcome: SwapOutcome,
+    pids: (u32, u32),
+    at: (u64, u32),
+) {
+    let reply = SwapReply {
+        header: MessageHeader::new(robot, at.0, at.1, 0),
+        role,
+        outcome: outcome as u32,
+        old_pid: pids.0,
+        new_pid: pids.1,
+    };
+    // A `colearn swap` that went away cannot be told; nothing is lost.
+    let _ = request.send_copy(reply);
+}
+
+/// Runs the episodes over the live pipeline and returns their records and
+/// what happened to the processes.
+pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
+    let bin = binaries_dir()?;
+    std::fs::create_dir_all(&live.out)
+        .with_context(|| format!("creating {}", live.out.display()))?;
+    let namespace = live.namespace.clone();
+    let results = live.out.join("records.bin");
+    let _ = std::fs::remove_file(&results);
+    // A new run: a journal left by an earlier one is not resumed.
+    let journal = live.out.join("journal.bin");
+    let _ = std::fs::remove_file(&journal);
+    let uploads = live.out.join("uploads.csv");
+    let _ = std::fs::remove_file(&uploads);
+    let repertoire = live.repertoire.display().to_string();
+    let timings = live.out.join("timings");
+    let _ = std::fs::remove_dir_all(&timings);
+    std::fs::create_dir_all(&timings).with_context(|| format!("creating {}", timings.display()))?;
+    let common = [
+        "--namespace".to_string(),
+        namespace.clone(),
+        "--robot".to_string(),
+        live.robot.to_string(),
+        "--timings".to_string(),
+        timings.display().to_string(),
+    ];
+    for role in ["learner", "planner", "sim", "archive"] {
+        let _ = std::fs::remove_file(live.out.join(format!("{role}.log")));
+    }
+    // The supervisor watches progress and heartbeats like any subscriber,
+    // and takes `colearn swap` requests.
+    let ports = Ports::new(ServiceNames::new(&namespace, live.robot))?;
+    let control = SwapServer::new(&ports)?;
+    let analysis_cpus = live.placement.analysis();
+    if let Err(e) = ipc_ports::cpu::pin(0, analysis_cpus) {
+        tracing::warn!("cannot pin the supervisor to CPU {analysis_cpus:?} ({e})");
+    }
+    let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
+    let health = ports.subscriber::<Health>(Topic::Health)?;
+
+    let archive = Managed::spawn(
+        "archive",
+        &bin.join("archive-proc"),
+        &[
+            "serve".into(),
+            "--db".into(),
+            live.archive.display().to_string(),
+            "--repertoire".into(),
+            repertoire.clone(),
+            "--namespace".into(),
+            namespace.clone(),
+        ],
+        &live.out.join("archive.log"),
+        analysis_cpus,
+    )?;
+    // The learner and the planner poll for their messages, or are woken.
+    let poll_flag: Vec<String> = if live.placement.polls() {
+        vec!["--poll".into()]
+    } else {
+        Vec::new()
+    };
+    let learner = Managed::spawn(
+        "learner",
+        &bin.join("learner-proc"),
+        &[
+            vec![
+                "--repertoire".into(),
+                repertoire.clone(),
+                "--model".into(),
+                live.model.name().into(),
+                "--capacity".into(),
+                live.max_steps.to_string(),
+            ],
+            poll_flag.clone(),
+            common.to_vec(),
+        ]
+        .concat(),
+        &live.out.join("learner.log"),
+        live.placement.learner(),
+    )?;
+    let planner = Managed::spawn(
+        "planner",
+        &bin.join("planner-proc"),
+        &[
+            vec!["--gaits".into(), live.gaits.to_string()],
+            poll_flag,
+            common.to_vec(),
+        ]
+        .concat(),
+        &live.out.join("planner.log"),
+        live.placement.planner(),
+    )?;
+    let simulator = Managed::spawn(
+        "simulator",
+        &bin.join("sim-proc"),
+        &[
+            vec![
+                "serve".into(),
+                "--repertoire".into(),
+                repertoire,
+                "--starts".into(),
+                live.starts.to_string(),
+                "--max-steps".into(),
+                live.max_steps.to_string(),
+                "--results".into(),
+                results.display().to_string(),
+                "--journal".into(),
+                journal.display().to_string(),
+                "--spool".into(),
+                live.out.join("spool").display().to_string(),
+                "--upload-log".into(),
+                uploads.display().to_string(),
+                "--upload-wait".into(),
+                UPLOAD_WAIT.as_secs_f64().to_string(),
+            ],
+            live.environment.to_flags(),
+            if live.placement.polls() {
+                vec![
+                    "--command-poll-us".into(),
+                    PollPolicy::default().budget.as_micros().to_string(),
+                ]
+            } else {
+                Vec::new()
+            },
+            if analysis_cpus.is_empty() {
+                Vec::new()
+            } else {
+                vec![
+                    "--upload-cpus".into(),
+                    analysis_cpus
+                        .iter()
+                        .map(usize::to_string)
+                        .collect::<Vec<_>>()
+                        .join(","),
+                ]
+            },
+            common.to_vec(),
+        ]
+        .concat(),
+        &live.out.join("sim.log"),
+        live.placement.simulator(),
+    )?;
+    let mut processes = Processes {
+        simulator,
+        learner,
+        planner,
+        archive,
+        successor: None,
+        reply_to: None,
+    };
+
+    let start = Instant::now();
+    let mut supervision = Supervision::new(
+        Limits {
+            max_restarts: MAX_RESTARTS,
+            swap_timeout: SWAP_TIMEOUT,
+        },
+        live.kills.clone(),
+        live.swaps.clone(),
+    );
+    let mut actions: Vec<Action> = Vec::new();
+    'watch: loop {
+        let now = Instant::now();
+        while let Some(s) = states.receive()? {
+            supervision.on_state(s.payload().header.episode, s.payload().header.step);
+        }
+        actions.extend(supervision.due(now));
+        // Swaps: one at a time, from the command line or `colearn swap`.
+        while let Some(request) = control.receive()? {
+            let role = request.payload().role;
+            match supervision.on_swap_request(role, now) {
+                Action::Answer { role, outcome } => {
+                    answer(request, live.robot, role, outcome, (0, 0), supervision.at())
+                }
+                action => {
+                    processes.reply_to = Some(request);
+                    actions.push(action);
+                }
+            }
+        }
+        while let Some(h) = health.receive()? {
+            actions.extend(supervision.on_heartbeat(h.payload()));
+        }
+        let successor_exited = match &mut processes.successor {
+            Some((_, p)) => p.exited()?.map(|status| status.to_string()),
+            None => None,
+        };
+        actions.extend(supervision.check_swap(successor_exited, now));
+        for role in [Role::Simulator, Role::Learner, Role::Planner, Role::Archive] {
+            if let Some(status) = processes.get_mut(role).exited()? {
+                actions.extend(supervision.on_exit(
+                    role,
+                    status.success(),
+                    &status.to_string(),
+                    now,
+                ));
+            }
+        }
+        for action in actions.drain(..) {
+            match action {
+                Action::Kill { role, down_for } => {
+                    tracing::info!(
+                        "killing the {} (SIGKILL) after {} states{}",
+                        role.name(),
+                        supervision.states_seen(),
+                        if down_for.is_zero() {
+                            String::new()
+                        } else {
+                            format!(", down for {down_for:?}")
+                        }
+                    );
+                    processes.get_mut(role).kill();
+                }
+                Action::StartSwap { role } => {
+                    tracing::info!(
+                        "swapping the {}{} after {} states",
+                        role.name(),
+                        if supervision.swap_asked() {
+                            " (asked by colearn swap)"
+                        } else {
+                            ""
+                        },
+                        supervision.states_seen()
+                    );
+                    match processes.get_mut(role).spawn_twin() {
+                        Ok(new) => {
+                            supervision.swap_started(new.pid());
+                            processes.successor = Some((role, new));
+                        }
+                        Err(e) => {
+                            let why = format!("the new process could not start: {e:#}");
+                            if let Some(a) = supervision.swap_not_started(why) {
+                                actions_after(&mut processes, a, live.robot, &supervision);
+                            }
+                        }
+                    }
+                }
+                Action::CompleteSwap { role } => {
+                    let Some((_, new)) = processes.successor.take() else {
+                        continue;
+                    };
+                    let new_pid = new.pid();
+                    let mut old = std::mem::replace(processes.get_mut(role), new);
+                    let old_pid = old.pid();
+                    old.stop();
+                    tracing::info!("the new {} caught up; the old one is stopped", role.name());
+                    processes.answer(
+                        live.robot,
+                        role,
+                        SwapOutcome::Done,
+                        (old_pid, new_pid),
+                        supervision.at(),
+                    );
+                }
+                a @ Action::AbandonSwap { .. } => {
+                    actions_after(&mut processes, a, live.robot, &supervision);
+                }
+                Action::Answer { .. } => {} // answered where the request was taken
+                Action::Restart { role } => {
+                    let p = processes.get_mut(role);
+                    tracing::warn!("the {} died; restarting it", role.name());
+                    p.restart()?;
+                }
+                Action::Fail { role, why } => {
+                    bail!("{why}; see {}", processes.get_mut(role).log().display());
+                }
+                Action::Finish => break 'watch,
+            }
+        }
+        if start.elapsed() > live.timeout {
+            bail!("the run did not finish in {:?}", live.timeout);
+        }
+        std::thread::sleep(WATCH_PERIOD);
+    }
+    if let Some(role) = supervision.end() {
+        if let Some((_, mut new)) = processes.successor.take() {
+            new.stop();
+        }
+        processes.answer(
+            live.robot,
+            role,
+            SwapOutcome::RunEnded,
+            (0, 0),
+            supervision.at(),
+        );
+    }
+    processes.learner.stop();
+    processes.planner.stop();
+    // Last: the robot has had its answers, and SIGTERM lets the archive
+    // finish the request it holds.
+    processes.archive.stop();
+    let records =
+        load_records(&results).with_context(|| format!("reading {}", results.display()))?;
+    Ok((records, supervision.events().clone()))
+}
+
+/// Carries out an abandoned swap: the successor stopped, the asker answered.
+fn actions_after(processes: &mut Processes, action: Action, robot: u32, supervision: &Supervision) {
+    let Action::AbandonSwap { role, why } = action else {
+        return;
+    };
+    tracing::warn!(
+        "swap of the {} given up: {why}; the old one keeps running",
+        role.name()
+    );
+    if let Some((_, mut new)) = processes.successor.take() {
+        new.stop();
+    }
+    let old_pid = processes.get_mut(role).pid();
+    processes.answer(
+        robot,
+        role,
+        SwapOutcome::Failed,
+        (old_pid, 0),
+        supervision.at(),
+    );
+}
+
+/// How the run's uploads went, from the simulator's upload log: (episodes
+/// stored, of which sent more than once, rejected).
+pub fn upload_summary(out: &Path) -> Result<(usize, usize, usize)> {
+    let path = out.join("uploads.csv");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let (mut stored, mut resent, mut rejected) = (0, 0, 0);
+    for line in text.lines().skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        let [_, outcome, attempts, _] = fields[..] else {
+            bail!("{}: malformed row {line:?}", path.display());
+        };
+        match outcome {
+            "stored" | "already-stored" => stored += 1,
+            "rejected" => rejected += 1,
+            _ => {}
+        }
+        if attempts.parse::<u32>().unwrap_or(0) > 1 {
+            resent += 1;
+        }
+    }
+    Ok((stored, resent, rejected))
+}

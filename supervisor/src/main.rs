@@ -1,0 +1,480 @@
+//! `colearn`: run colearn's experiments.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use dynamics::Repertoire;
+use indicatif::{ProgressBar, ProgressStyle};
+use robot::cli::EnvironmentArgs;
+use robot::{Damage, Environment};
+use supervisor::episode::DEFAULT_MAX_STEPS;
+use supervisor::experiment::{self, MazeExperiment, Model};
+use supervisor::{figures, report};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "colearn",
+    version,
+    about = "Collaborative online adaptation of legged robots: experiments and pipeline"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// A short tour: builds a quick repertoire if there is none (about 3
+    /// minutes on 2 cores), then runs the live multi-process pipeline in
+    /// Table I's env 2 (leg 1 damaged, friction 0.85, torque 0.92) with RTE,
+    /// swapping the learner mid-run, and says where everything went.
+    Demo {
+        /// Where the repertoire, records, logs and figures go.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Episodes.
+        #[arg(long, default_value_t = 3)]
+        starts: usize,
+        /// Seed of MAP-Elites and of the run.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// The maze experiment as the live multi-process pipeline over iceoryx2
+    /// (simulator, learner and planner processes); same options and table as `maze`.
+    Run {
+        #[command(flatten)]
+        episodes: EpisodeArgs,
+        /// The learner's model.
+        #[arg(long, value_enum, default_value = "rte")]
+        model: Model,
+        /// Directory for the records, logs, CSV files and figures.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+        /// Fail the run after this many seconds.
+        #[arg(long, default_value_t = 3600)]
+        timeout: u64,
+        /// The episode archive the robot uploads to (default: OUT/archive.db).
+        /// It is kept across runs: each run adds its episodes.
+        #[arg(long, value_name = "FILE")]
+        archive: Option<PathBuf>,
+        /// The iceoryx2 namespace of the pipeline (one run per namespace;
+        /// `colearn swap` finds the run by it).
+        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+        namespace: String,
+        /// The robot's id: its services' names and its episodes' ids.
+        #[arg(long, default_value_t = 1)]
+        robot: u32,
+        /// Fault injection: SIGKILL ROLE (sim, learner, planner or archive)
+        /// after that many robot states, and restart it at once or after
+        /// SECONDS; it catches up (the simulator resumes from its journal)
+        /// and nothing is lost. Repeatable.
+        #[arg(long, value_name = "ROLE@STATES[+SECONDS]")]
+        kill: Vec<supervisor::live::Kill>,
+        /// Swap ROLE (learner or planner) for a fresh process after that many
+        /// robot states, without missing a step. Repeatable.
+        #[arg(long, value_name = "ROLE@STATES")]
+        swap: Vec<supervisor::live::Swap>,
+        /// one: the simulator, learner and planner share one CPU, woken by
+        /// events, so every hop is a context switch rather than the wake-up
+        /// of an idle CPU; poll: the simulator and planner on one CPU and the
+        /// learner on another, each polling for the message it is due
+        /// (lower median, worse tail here, ~15% of a CPU); none: the OS
+        /// places every process. With one and poll the archive and the
+        /// supervisor keep off the learner's CPU.
+        #[arg(long, default_value = "one", value_name = "one|poll|none")]
+        cpus: supervisor::live::PlacementChoice,
+    },
+    /// Swap a process of a running pipeline (started by `colearn run` or
+    /// `colearn demo`) for a fresh one: the new one starts beside the old,
+    /// catches up, and only then is the old one stopped, so no control step
+    /// is missed. Prints how it went; fails if the swap did not complete.
+    Swap {
+        /// learner or planner.
+        role: supervisor::live::Role,
+        /// The running pipeline's namespace.
+        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
+        namespace: String,
+        /// Give up waiting for the answer after this many seconds.
+        #[arg(long, default_value_t = 120)]
+        timeout: u64,
+    },
+    /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
+    Maze {
+        #[command(flatten)]
+        episodes: EpisodeArgs,
+        /// Models to compare, comma-separated (each over the same starts).
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "rte")]
+        model: Vec<Model>,
+        /// Directory for the CSV files and figures.
+        #[arg(long, default_value = "out/maze")]
+        out: PathBuf,
+        /// Threads running episodes (default: all cores); results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+/// The robot, its environment and the episodes: what `maze` and `run` share.
+#[derive(Args, Debug)]
+struct EpisodeArgs {
+    /// The repertoire (from `sim-proc map-elites`).
+    #[arg(long)]
+    repertoire: PathBuf,
+    /// The environment; the seed drives the starts and the perturbation.
+    #[command(flatten)]
+    env: EnvironmentArgs,
+    /// Random starts (episodes).
+    #[arg(long, default_value_t = 10)]
+    starts: usize,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
+    max_steps: usize,
+}
+
+impl EpisodeArgs {
+    /// The repertoire and the checked environment.
+    fn load(&self) -> Result<(Repertoire, Environment)> {
+        let rep = Repertoire::load(&self.repertoire)?;
+        let environment = self.env.environment()?;
+        anyhow::ensure!(self.starts > 0, "--starts must be at least 1");
+        Ok((rep, environment))
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum BenchCommand {
+    /// One hop of every message type, and prediction tables of 753 and 10,000
+    /// gaits, over iceoryx2 and over a Unix-socket + postcard baseline in the
+    /// same run; receiver polling and woken by an event. The receiver runs in
+    /// a second process.
+    Ipc {
+        /// A few samples only (seconds).
+        #[arg(long)]
+        quick: bool,
+        /// Run the receiver in a thread instead of a second process.
+        #[arg(long)]
+        thread: bool,
+        /// Do not pin sender and receiver to CPUs.
+        #[arg(long)]
+        no_pin: bool,
+        /// Do not raise their priority (nice -20).
+        #[arg(long)]
+        no_priority: bool,
+        /// Run them under SCHED_FIFO: the only way to see tail latencies on a
+        /// machine shared with other work (it holds a CPU for seconds).
+        #[arg(long)]
+        realtime: bool,
+    },
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    ipc_ports::log::init("info");
+    let _span = ipc_ports::log::process_span("supervisor", 0).entered();
+    match cli.command {
+        Command::Demo { out, starts, seed } => demo(&out, starts, seed)?,
+        Command::Bench(BenchCommand::Ipc {
+            quick,
+            thread,
+            no_pin,
+            no_priority,
+            realtime,
+        }) => {
+            // The receiver is this same command re-run in a child process
+            // (ipc_bench::run knows which side it is): nothing before it.
+            let mut config = if quick {
+                ipc_bench::BenchConfig::quick()
+            } else {
+                ipc_bench::BenchConfig::standard()
+            };
+            if thread {
+                config.receiver = ipc_bench::ReceiverKind::Thread;
+            }
+            config.pin_cpus = !no_pin;
+            config.raise_priority = !no_priority;
+            config.realtime = realtime;
+            let report = ipc_bench::run(&config)?;
+            print!("{report}");
+        }
+        Command::Run {
+            episodes: e,
+            model,
+            out,
+            timeout,
+            archive,
+            namespace,
+            robot,
+            kill,
+            swap,
+            cpus,
+        } => {
+            let (rep, environment) = e.load()?;
+            let placement = cpus.resolve();
+            tracing::info!("{placement}");
+            tracing::info!(
+                "{} gaits, environment {environment}, {} starts, model {}, seed {}; processes log to {}",
+                rep.len(),
+                e.starts,
+                model.name(),
+                e.env.seed,
+                out.display()
+            );
+            let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
+                repertoire: e.repertoire.clone(),
+                gaits: rep.len(),
+                environment: e.env,
+                model,
+                starts: e.starts,
+                max_steps: e.max_steps,
+                robot,
+                out: out.clone(),
+                archive: archive.unwrap_or_else(|| out.join("archive.db")),
+                namespace,
+                timeout: std::time::Duration::from_secs(timeout),
+                kills: kill,
+                swaps: swap,
+                placement,
+            })?;
+            for (role, at) in &events.restarts {
+                println!("restarted the {role} after {at} robot states");
+            }
+            print_uploads(&out)?;
+            let latency = supervisor::latency::measure(&out.join("timings"))?;
+            print!("{}", supervisor::latency::table(&latency));
+            supervisor::latency::write_csv(&latency, &out.join("latency.csv"))?;
+            println!("wrote {}", out.join("latency.csv").display());
+            for (role, at) in &events.swaps {
+                println!("swapped the {role}; the old one stopped after {at} robot states");
+            }
+            for (role, why) in &events.failed_swaps {
+                println!("swap of the {role} given up: {why}");
+            }
+            let results = vec![report::ModelResults {
+                model: model.name().to_string(),
+                episodes,
+            }];
+            println!("{}", report::table(&results));
+            write_outputs(&results, &out)?;
+        }
+        Command::Swap {
+            role,
+            namespace,
+            timeout,
+        } => swap(role, &namespace, timeout)?,
+        Command::Maze {
+            episodes: e,
+            model,
+            out,
+            threads,
+        } => {
+            let (rep, environment) = e.load()?;
+            let (starts, seed) = (e.starts, e.env.seed);
+            let experiment = MazeExperiment {
+                environment,
+                models: model,
+                starts,
+                max_steps: e.max_steps,
+                seed,
+                threads: threads
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+            };
+            eprintln!(
+                "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",
+                rep.len(),
+                experiment.models.len()
+            );
+            let bar = ProgressBar::new((starts * experiment.models.len()) as u64);
+            bar.set_style(
+                ProgressStyle::with_template("{elapsed_precise} [{bar:30}] episodes {pos}/{len}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            let results = experiment::run(&experiment, &rep, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            println!("{}", report::table(&results));
+
+            write_outputs(&results, &out)?;
+        }
+    }
+    Ok(())
+}
+
+/// `colearn swap`.
+fn swap(role: supervisor::live::Role, namespace: &str, timeout: u64) -> Result<()> {
+    use ipc_types::SwapOutcome;
+    anyhow::ensure!(
+        role.swappable(),
+        "only the learner and the planner can be swapped, not the {}",
+        role.name()
+    );
+    let ports = ipc_ports::Ports::new(ipc_types::ServiceNames::new(namespace, 1))?;
+    eprintln!(
+        "swap: asking the pipeline in namespace {namespace:?} to swap its {}",
+        role.name()
+    );
+    let reply = ipc_ports::control::request_swap(
+        &ports,
+        role.process_role(),
+        std::time::Duration::from_secs(timeout),
+    )?;
+    let at = format!(
+        "episode {} step {}",
+        reply.header.episode, reply.header.step
+    );
+    match reply.outcome() {
+        Some(SwapOutcome::Done) => {
+            println!(
+                "swapped the {}: process {} replaced process {} at {at}, no step missed",
+                role.name(),
+                reply.new_pid,
+                reply.old_pid
+            );
+            Ok(())
+        }
+        Some(SwapOutcome::Busy) => anyhow::bail!("another swap is under way; try again after it"),
+        Some(SwapOutcome::NotSwappable) => {
+            anyhow::bail!("the pipeline refused: {} cannot be swapped", role.name())
+        }
+        Some(SwapOutcome::Failed) => anyhow::bail!(
+            "the new {} did not catch up (see the run's logs); process {} keeps running",
+            role.name(),
+            reply.old_pid
+        ),
+        Some(SwapOutcome::RunEnded) => anyhow::bail!("the run ended before the swap completed"),
+        None => anyhow::bail!("the supervisor sent an unknown outcome {}", reply.outcome),
+    }
+}
+
+/// Prints how the run's episode uploads went.
+fn print_uploads(out: &std::path::Path) -> Result<()> {
+    let (stored, resent, rejected) = supervisor::live::upload_summary(out)?;
+    println!(
+        "archive: {stored} episodes stored ({resent} sent more than once), {rejected} rejected; log {}",
+        out.join("archive.log").display()
+    );
+    Ok(())
+}
+
+/// Writes the experiment's CSV files and figures into `out`.
+fn write_outputs(results: &[report::ModelResults], out: &std::path::Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let episodes_csv = out.join("episodes.csv");
+    report::write_episodes_csv(results, BufWriter::new(File::create(&episodes_csv)?))
+        .with_context(|| format!("writing {}", episodes_csv.display()))?;
+    let summary_csv = out.join("summary.csv");
+    report::write_summary_csv(results, BufWriter::new(File::create(&summary_csv)?))
+        .with_context(|| format!("writing {}", summary_csv.display()))?;
+    let steps_csv = out.join("steps.csv");
+    report::write_steps_csv(results, BufWriter::new(File::create(&steps_csv)?))
+        .with_context(|| format!("writing {}", steps_csv.display()))?;
+    let maze = maze::Maze::paper();
+    let trajectories = out.join("trajectories.png");
+    figures::plot_trajectories(&maze, results, &trajectories)?;
+    let progress = out.join("progress.png");
+    figures::plot_progress(&maze, results, &progress)?;
+    for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `colearn demo`.
+fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
+    use map_elites::{self, MapElitesConfig, Preset, RunOptions};
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let repertoire = out.join("repertoire.rep");
+    if repertoire.exists() {
+        eprintln!("demo: using the repertoire {}", repertoire.display());
+    } else {
+        let config = MapElitesConfig::preset(Preset::Quick, seed);
+        eprintln!(
+            "demo: building a quick repertoire ({} + {} x {} evaluations of 4 s gaits)...",
+            config.initial_population, config.iterations, config.offspring
+        );
+        let bar = ProgressBar::new(config.iterations as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] it {pos}/{len} {msg}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        let options = RunOptions {
+            checkpoint: Some(map_elites::default_checkpoint_path(&repertoire)),
+            resume: true,
+            ..RunOptions::default()
+        };
+        let outcome = map_elites::run(&config, &options, |p| {
+            bar.set_position(p.iteration as u64);
+            bar.set_message(format!(
+                "cells {} ({:.0} evals/s)",
+                p.filled, p.evaluations_per_second
+            ));
+        })?;
+        bar.finish_and_clear();
+        outcome.repertoire.save(&repertoire)?;
+        let _ = std::fs::remove_file(map_elites::default_checkpoint_path(&repertoire));
+        eprintln!(
+            "demo: {}",
+            outcome
+                .repertoire
+                .summary()
+                .to_string()
+                .lines()
+                .next()
+                .unwrap_or("")
+        );
+    }
+    let rep = Repertoire::load(&repertoire)?;
+    let run_dir = out.join("run");
+    eprintln!(
+        "demo: the live pipeline (simulator, learner, planner and archive processes over iceoryx2), {starts} episodes, leg 1 damaged; the learner is swapped after 10 steps"
+    );
+    let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
+        repertoire: repertoire.clone(),
+        gaits: rep.len(),
+        environment: EnvironmentArgs {
+            damage: Damage::Leg(1),
+            friction: 0.85,
+            torque: 0.92,
+            perturbation: robot::environment::DEFAULT_PERTURBATION,
+            seed,
+        },
+        model: Model::Rte,
+        starts,
+        max_steps: DEFAULT_MAX_STEPS,
+        robot: 1,
+        out: run_dir.clone(),
+        archive: out.join("archive.db"),
+        namespace: ipc_types::DEFAULT_NAMESPACE.into(),
+        timeout: std::time::Duration::from_secs(1800),
+        kills: Vec::new(),
+        swaps: vec![supervisor::live::Swap {
+            role: supervisor::live::Role::Learner,
+            after_states: 10,
+        }],
+        placement: supervisor::live::PlacementChoice::One.resolve(),
+    })?;
+    print_uploads(&run_dir)?;
+    for (role, at) in &events.swaps {
+        println!("swapped the {role} after {at} robot states, no step missed");
+    }
+    let results = vec![report::ModelResults {
+        model: "rte".into(),
+        episodes,
+    }];
+    println!("{}", report::table(&results));
+    write_outputs(&results, &run_dir)?;
+    println!(
+        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv, uploads.csv; process logs *.log)\narchive: {} (every run's episodes; see `archive-proc stats --db {}`)",
+        repertoire.display(),
+        run_dir.display(),
+        out.join("archive.db").display(),
+        out.join("archive.db").display()
+    );
+    Ok(())
+}
