@@ -47,7 +47,9 @@ impl MessageKind {
         }
     }
 
-    /// Bytes of the message in shared memory (header + payload).
+    /// Bytes of the message as laid out in memory (its header and payload;
+    /// a table's header and entries), without iceoryx2's own sample header:
+    /// what sizes a benchmark subscriber's queue.
     pub fn shared_memory_bytes(self) -> usize {
         match self {
             Self::RobotState => size_of::<RobotState>(),
@@ -157,6 +159,34 @@ impl CaseSpec {
             }
             _ => fixed_size_pace,
         }
+    }
+}
+
+/// What the sender of one case sent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Sent {
+    /// Messages, warm-up included.
+    pub messages: u64,
+    /// Bytes the transport moved for them: over iceoryx2, each sample's
+    /// iceoryx2 header, user header and payload, written once into shared
+    /// memory (the receiver reads them in place); over the baseline, each
+    /// length-prefixed postcard frame written to the socket (which the
+    /// kernel copies, and the receiver reads and decodes).
+    pub bytes: u64,
+}
+
+impl Sent {
+    /// Counts one message of `bytes`.
+    pub fn add(&mut self, bytes: usize) {
+        self.messages += 1;
+        self.bytes += bytes as u64;
+    }
+
+    /// Bytes per message, rounded (0 if none was sent).
+    pub fn bytes_per_message(&self) -> u64 {
+        (self.bytes + self.messages / 2)
+            .checked_div(self.messages)
+            .unwrap_or(0)
     }
 }
 

@@ -1,7 +1,9 @@
 //! The iceoryx2 side: publish-subscribe with loaned samples written in place,
 //! the receiver polling `receive()` or woken by an iceoryx2 event.
 
-use crate::cases::{CaseSpec, FixedMessage, MessageKind, Wake, bench_header, gait_prediction};
+use crate::cases::{
+    CaseSpec, FixedMessage, MessageKind, Sent, Wake, bench_header, gait_prediction,
+};
 use crate::control::{CaseOutcome, ControlChannel, ToReceiver, ToSender};
 use crate::pacing::Pacer;
 use anyhow::{Context, Result, bail};
@@ -95,14 +97,23 @@ fn listener(node: &Node<ipc::Service>, spec: &CaseSpec) -> Result<Option<Listene
     Ok(Some(event.listener_builder().create()?))
 }
 
+/// Bytes of one sample in shared memory, as the sender wrote it: from the
+/// start of iceoryx2's own header, through the user header, to the end of
+/// the payload (padding between them included: it is in the sample too).
+fn sample_bytes<H, U, P: ?Sized>(header: &H, _user_header: &U, payload: &P) -> usize {
+    let start = std::ptr::from_ref(header).addr();
+    let end = std::ptr::from_ref(payload).cast::<u8>().addr() + size_of_val(payload);
+    end - start
+}
+
 /// Starts the receiver on `spec`, waits until it is ready, then sends
-/// `spec.messages` messages `pace` apart. Returns the number sent.
+/// `spec.messages` messages `pace` apart. Returns what it sent.
 pub fn send_case(
     node: &Node<ipc::Service>,
     spec: &CaseSpec,
     pace: Duration,
     control: &mut ControlChannel,
-) -> Result<u64> {
+) -> Result<Sent> {
     match spec.kind {
         MessageKind::RobotState => send_fixed::<RobotState>(node, spec, pace, control),
         MessageKind::Interaction => send_fixed::<Interaction>(node, spec, pace, control),
@@ -126,7 +137,7 @@ fn send_fixed<T: FixedMessage>(
     spec: &CaseSpec,
     pace: Duration,
     control: &mut ControlChannel,
-) -> Result<u64> {
+) -> Result<Sent> {
     let name = service_name(&names(spec).topic(spec.kind.topic()))?;
     let service = with_bench_capacities(
         node.service_builder(&name).publish_subscribe::<T>(),
@@ -147,17 +158,20 @@ fn send_fixed<T: FixedMessage>(
     }
 
     let mut pacer = Pacer::new(pace);
+    let mut sent = Sent::default();
     for sequence in 0..spec.messages {
         pacer.wait();
         let sample = publisher.loan_uninit()?;
         let mut sample = sample.write_payload(T::sample(bench_header(sequence)));
+        let bytes = sample_bytes(sample.header(), sample.user_header(), sample.payload());
         sample.payload_mut().header_mut().stamp_now();
         sample.send()?;
         if let Some(notifier) = &notifier {
             notifier.notify()?;
         }
+        sent.add(bytes);
     }
-    Ok(spec.messages)
+    Ok(sent)
 }
 
 fn send_table(
@@ -166,7 +180,7 @@ fn send_table(
     gaits: u32,
     pace: Duration,
     control: &mut ControlChannel,
-) -> Result<u64> {
+) -> Result<Sent> {
     let name = service_name(&names(spec).topic(spec.kind.topic()))?;
     let service = with_bench_capacities(
         node.service_builder(&name)
@@ -191,6 +205,7 @@ fn send_table(
     }
 
     let mut pacer = Pacer::new(pace);
+    let mut sent = Sent::default();
     for sequence in 0..spec.messages {
         pacer.wait();
         // The learner writes its predictions straight into shared memory.
@@ -202,14 +217,16 @@ fn send_table(
             gait_count: gaits,
             mixture_weight_count: 1,
         };
+        let bytes = sample_bytes(sample.header(), sample.user_header(), sample.payload());
         // Stamped last: the table is complete, handed to iceoryx2 now.
-        table_header.header.stamp_now();
+        sample.user_header_mut().header.stamp_now();
         sample.send()?;
         if let Some(notifier) = &notifier {
             notifier.notify()?;
         }
+        sent.add(bytes);
     }
-    Ok(spec.messages)
+    Ok(sent)
 }
 
 /// How the receiver waits when its queue is empty.
@@ -277,8 +294,10 @@ fn receive_fixed<T: FixedMessage>(
     while (outcome.latencies.len() as u64) < spec.messages {
         match subscriber.receive()? {
             Some(sample) => {
+                // Held once copied out of shared memory, as the baseline's
+                // receiver holds it once decoded.
+                let message = std::hint::black_box(*sample.payload());
                 let now = monotonic_now_ns();
-                let message = sample.payload();
                 let header = message.header();
                 outcome
                     .latencies
@@ -325,18 +344,21 @@ fn receive_table(
         latencies: Vec::with_capacity(spec.messages as usize),
         invalid: 0,
     };
+    let mut table = TableCopy::default();
     let mut last_arrival = Instant::now();
     while (outcome.latencies.len() as u64) < spec.messages {
         match subscriber.receive()? {
             Some(sample) => {
+                // Held once every entry is read, as the baseline's receiver
+                // holds the table once it has decoded every entry.
+                let table_header = *sample.user_header();
+                table.read(sample.payload());
                 let now = monotonic_now_ns();
-                let table_header = sample.user_header();
                 outcome.latencies.push((
                     table_header.header.sequence,
                     table_header.header.age_ns(now),
                 ));
-                // Checked after the stamp: reading every entry is the
-                // planner's work, not the hop's.
+                // Checked after the stamp, as the baseline checks.
                 if table_header.validate(sample.payload(), &expected).is_err() {
                     outcome.invalid += 1;
                 }
@@ -347,4 +369,68 @@ fn receive_table(
         }
     }
     Ok(outcome)
+}
+
+/// What a receiver takes from a prediction table: every entry's fields,
+/// copied out of shared memory into buffers reused from table to table (as
+/// the planner copies the means and turns it plans with).
+#[derive(Debug, Default)]
+struct TableCopy {
+    means: Vec<[f64; 2]>,
+    variances: Vec<[f64; 2]>,
+    turns: Vec<f64>,
+}
+
+impl TableCopy {
+    /// Reads every entry of `entries`.
+    fn read(&mut self, entries: &[GaitPrediction]) {
+        self.means.clear();
+        self.variances.clear();
+        self.turns.clear();
+        for e in entries {
+            self.means.push([e.mean_dx, e.mean_dy]);
+            self.variances.push([e.var_dx, e.var_dy]);
+            self.turns.push(e.turn);
+        }
+        // The copies are used: the reads cannot be optimised away.
+        std::hint::black_box((&self.means, &self.variances, &self.turns));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_table_copy_holds_every_entry() {
+        let entries: Vec<GaitPrediction> = (0..5).map(|g| gait_prediction(g, 3)).collect();
+        let mut table = TableCopy::default();
+        table.read(&entries);
+        table.read(&entries[..3]);
+        assert_eq!(table.means.len(), 3);
+        for (i, e) in entries[..3].iter().enumerate() {
+            assert_eq!(table.means[i], [e.mean_dx, e.mean_dy]);
+            assert_eq!(table.variances[i], [e.var_dx, e.var_dy]);
+            assert_eq!(table.turns[i], e.turn);
+        }
+    }
+
+    #[test]
+    fn sample_bytes_spans_header_to_payload_end() {
+        #[repr(C)]
+        struct Chunk {
+            header: [u64; 5],
+            user_header: u32,
+            payload: [GaitPrediction; 3],
+        }
+        let c = Chunk {
+            header: [0; 5],
+            user_header: 0,
+            payload: [gait_prediction(0, 0); 3],
+        };
+        assert_eq!(
+            sample_bytes(&c.header, &c.user_header, &c.payload[..]),
+            size_of::<Chunk>()
+        );
+    }
 }

@@ -14,8 +14,13 @@
 //! read) or woken (an iceoryx2 event the sender notifies after each send / a
 //! blocking read). A message is stamped (CLOCK_MONOTONIC) when it is complete
 //! and handed to the transport; the receiver records `now - stamp` when it
-//! holds the message (for the baseline: after decoding), into an
-//! hdrhistogram. Sends are paced so queues stay empty; the first messages of
+//! holds the message, into an hdrhistogram: over iceoryx2 once it has copied
+//! the message out of shared memory (a table: every entry's fields, into
+//! buffers it reuses, as the planner does), over the baseline once it has
+//! decoded it. Each transport's `bytes` column is what it moved per message:
+//! over iceoryx2 the shared-memory sample (iceoryx2's header, the user
+//! header, the payload), written once; over the baseline the length-prefixed
+//! postcard frame written to the socket. Sends are paced so queues stay empty; the first messages of
 //! each case are a warm-up and not recorded.
 //!
 //! **Scheduling.** On a small machine busy with other work, the tails are the

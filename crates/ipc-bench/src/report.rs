@@ -24,6 +24,12 @@ pub struct CaseResult {
     pub transport: Transport,
     /// How the receiver waited.
     pub wake: Wake,
+    /// Bytes the transport moved per message: over iceoryx2, the sample
+    /// (iceoryx2's header, the user header, the payload) written once into
+    /// shared memory; over the baseline, the length-prefixed postcard frame
+    /// written to the socket. Mean over the case (postcard's integers vary
+    /// in length).
+    pub bytes: u64,
     /// Messages sent, warm-up included.
     pub sent: u64,
     /// Messages received, warm-up included.
@@ -130,10 +136,14 @@ impl BenchReport {
     }
 }
 
-fn triple(case: Option<&CaseResult>) -> String {
+/// One transport's columns: bytes moved per message, then p50 / p99 / max.
+fn figures(case: Option<&CaseResult>) -> String {
     match case {
-        Some(c) => format!("{:>8.2} {:>8.2} {:>9.2}", c.p50_us, c.p99_us, c.max_us),
-        None => format!("{:>8} {:>8} {:>9}", "-", "-", "-"),
+        Some(c) => format!(
+            "{:>7} {:>8.2} {:>8.2} {:>9.2}",
+            c.bytes, c.p50_us, c.p99_us, c.max_us
+        ),
+        None => format!("{:>7} {:>8} {:>8} {:>9}", "-", "-", "-", "-"),
     }
 }
 
@@ -152,12 +162,11 @@ impl fmt::Display for BenchReport {
         writeln!(f, "scheduling: {}", self.scheduling)?;
         writeln!(
             f,
-            "{:<24} {:>8} {:<8} | {:^27} | {:^27} | {:>6} {:>6} | recorded iox/base (invalid)",
+            "{:<24} {:<8} | {:^35} | {:^35} | {:>6} {:>6} | recorded iox/base (invalid)",
             "message",
-            "bytes",
             "wake",
-            "iceoryx2 p50 / p99 / max",
-            "baseline p50 / p99 / max",
+            "iceoryx2 bytes, p50 / p99 / max",
+            "baseline bytes, p50 / p99 / max",
             "p50 x",
             "p99 x",
         )?;
@@ -171,12 +180,11 @@ impl fmt::Display for BenchReport {
                 let invalid = iox.map_or(0, |c| c.invalid) + base.map_or(0, |c| c.invalid);
                 writeln!(
                     f,
-                    "{:<24} {:>8} {:<8} | {} | {} | {:>6.3} {:>6.3} | {} {} ({invalid})",
+                    "{:<24} {:<8} | {} | {} | {:>6.3} {:>6.3} | {} {} ({invalid})",
                     kind.to_string(),
-                    kind.shared_memory_bytes(),
                     wake.to_string(),
-                    triple(iox),
-                    triple(base),
+                    figures(iox),
+                    figures(base),
                     self.p50_ratio(kind, wake),
                     self.p99_ratio(kind, wake),
                     counts(iox),
@@ -184,6 +192,10 @@ impl fmt::Display for BenchReport {
                 )?;
             }
         }
+        writeln!(
+            f,
+            "(bytes = moved per message: iceoryx2, the shared-memory sample (header, user header, payload) written once; baseline, the length-prefixed postcard frame written to the socket)"
+        )?;
         writeln!(
             f,
             "(p50 x, p99 x = iceoryx2 / baseline; recorded = latencies kept / messages sent, warm-up included in sent)"
@@ -204,6 +216,10 @@ mod tests {
             kind,
             transport,
             wake,
+            bytes: match transport {
+                Transport::Iceoryx2 => 64,
+                Transport::UnixSocketPostcard => 40,
+            },
             sent: 10,
             received: 10,
             recorded: 8,
@@ -238,6 +254,14 @@ mod tests {
         assert!(report.is_complete());
         assert_eq!(report.p99_ratio(MessageKind::Command, Wake::Polling), 0.25);
         let text = report.to_string();
+        // Each transport's columns start with the bytes it moved.
+        let row = text
+            .lines()
+            .find(|l| l.starts_with("Command") && l.contains("polling"))
+            .unwrap();
+        let columns: Vec<&str> = row.split('|').map(str::trim).collect();
+        assert!(columns[1].starts_with("64 "), "{row}");
+        assert!(columns[2].starts_with("40 "), "{row}");
         let last: Vec<&str> = text.lines().rev().take(2).collect();
         assert_eq!(
             last,

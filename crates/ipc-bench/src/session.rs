@@ -1,7 +1,7 @@
 //! One benchmark run: the run directory, the receiver (child process or
 //! thread), and the cases in order.
 
-use crate::cases::{CaseSpec, MessageKind, Transport, Wake};
+use crate::cases::{CaseSpec, MessageKind, Sent, Transport, Wake};
 use crate::control::{CaseOutcome, ControlChannel, ToReceiver, ToSender};
 use crate::report::{BenchReport, CaseResult, ReceiverKind};
 use crate::scheduling::{SchedulingGuard, requests};
@@ -188,7 +188,7 @@ fn run_cases(
                     ToSender::Failed(why) => bail!("{kind} over {transport}, {wake}: {why}"),
                     ToSender::Ready | ToSender::Scheduled(_) => bail!("receiver out of step"),
                 };
-                results.push(summarise(&spec, sent, config.warmup as u64, &outcome)?);
+                results.push(summarise(&spec, &sent, config.warmup as u64, &outcome)?);
             }
         }
     }
@@ -196,7 +196,12 @@ fn run_cases(
     Ok((results, scheduling))
 }
 
-fn summarise(spec: &CaseSpec, sent: u64, warmup: u64, outcome: &CaseOutcome) -> Result<CaseResult> {
+fn summarise(
+    spec: &CaseSpec,
+    sent: &Sent,
+    warmup: u64,
+    outcome: &CaseOutcome,
+) -> Result<CaseResult> {
     let mut histogram = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
         .context("cannot create a histogram")?;
     for &(sequence, latency_ns) in &outcome.latencies {
@@ -215,7 +220,8 @@ fn summarise(spec: &CaseSpec, sent: u64, warmup: u64, outcome: &CaseOutcome) -> 
         kind: spec.kind,
         transport: spec.transport,
         wake: spec.wake,
-        sent,
+        bytes: sent.bytes_per_message(),
+        sent: sent.messages,
         received: outcome.latencies.len() as u64,
         recorded: histogram.len(),
         invalid: outcome.invalid,

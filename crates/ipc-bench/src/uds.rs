@@ -2,7 +2,9 @@
 //! to a Unix-domain stream socket, read and decoded by the receiver, which
 //! either spins on a non-blocking socket or blocks in `read`.
 
-use crate::cases::{CaseSpec, FixedMessage, MessageKind, Wake, bench_header, gait_prediction};
+use crate::cases::{
+    CaseSpec, FixedMessage, MessageKind, Sent, Wake, bench_header, gait_prediction,
+};
 use crate::control::{
     CaseOutcome, ControlChannel, Frame, FrameReader, ToReceiver, ToSender, encode_frame,
 };
@@ -38,8 +40,8 @@ struct TableIn {
 }
 
 /// Binds the case's socket, starts the receiver, accepts its connection,
-/// then sends `spec.messages` messages `pace` apart. Returns the number sent.
-pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) -> Result<u64> {
+/// then sends `spec.messages` messages `pace` apart. Returns what it sent.
+pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) -> Result<Sent> {
     let path = Path::new(&spec.socket_path);
     let _ = std::fs::remove_file(path);
     let listener =
@@ -55,13 +57,14 @@ pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) 
 
     let mut frame = Vec::new();
     let mut pacer = Pacer::new(pace);
+    let mut sent = Sent::default();
+    let s = &mut stream;
+    let f = &mut frame;
     match spec.kind {
-        MessageKind::RobotState => send_fixed::<RobotState>(spec, &mut stream, &mut frame, pacer)?,
-        MessageKind::Interaction => {
-            send_fixed::<Interaction>(spec, &mut stream, &mut frame, pacer)?
-        }
-        MessageKind::Command => send_fixed::<Command>(spec, &mut stream, &mut frame, pacer)?,
-        MessageKind::Health => send_fixed::<Health>(spec, &mut stream, &mut frame, pacer)?,
+        MessageKind::RobotState => send_fixed::<RobotState>(spec, s, f, pacer, &mut sent)?,
+        MessageKind::Interaction => send_fixed::<Interaction>(spec, s, f, pacer, &mut sent)?,
+        MessageKind::Command => send_fixed::<Command>(spec, s, f, pacer, &mut sent)?,
+        MessageKind::Health => send_fixed::<Health>(spec, s, f, pacer, &mut sent)?,
         MessageKind::PredictionTable { gaits } => {
             let mut entries = Vec::with_capacity(gaits as usize);
             for sequence in 0..spec.messages {
@@ -80,12 +83,13 @@ pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) 
                     header,
                     entries: &entries,
                 };
-                encode_frame(&table, &mut frame)?;
-                stream.write_all(&frame)?;
+                encode_frame(&table, f)?;
+                s.write_all(f)?;
+                sent.add(f.len());
             }
         }
     }
-    Ok(spec.messages)
+    Ok(sent)
 }
 
 fn send_fixed<T: FixedMessage>(
@@ -93,6 +97,7 @@ fn send_fixed<T: FixedMessage>(
     stream: &mut UnixStream,
     frame: &mut Vec<u8>,
     mut pacer: Pacer,
+    sent: &mut Sent,
 ) -> Result<()> {
     for sequence in 0..spec.messages {
         pacer.wait();
@@ -100,6 +105,7 @@ fn send_fixed<T: FixedMessage>(
         message.header_mut().stamp_now();
         encode_frame(&message, frame)?;
         stream.write_all(frame)?;
+        sent.add(frame.len());
     }
     Ok(())
 }

@@ -31,6 +31,15 @@ fn main() {
         if case.received != case.sent || case.invalid != 0 {
             failures.push(format!("{case:?}"));
         }
+        // What the transport moved: at least the message, over iceoryx2
+        // with iceoryx2's own header in the sample too.
+        let least = match case.transport {
+            Transport::Iceoryx2 => case.kind.shared_memory_bytes() + 1,
+            Transport::UnixSocketPostcard => 5,
+        };
+        if (case.bytes as usize) < least {
+            failures.push(format!("{} bytes: {case:?}", case.bytes));
+        }
     }
     let table = MessageKind::PredictionTable { gaits: 10_000 };
     if report

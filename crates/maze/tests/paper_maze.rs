@@ -289,8 +289,14 @@ fn bad_specs_are_rejected() {
 }
 
 #[test]
-fn spec_round_trips_through_serde_types() {
-    // MazeSpec is plain data: a clone rebuilds the same maze.
+fn spec_round_trips_through_serde() {
+    // Encoded (postcard, as the pipeline's files and messages are) and
+    // decoded, the spec is the same, to the bit, and builds the same maze.
     let spec: MazeSpec = Maze::paper_spec();
-    assert_eq!(Maze::new(spec.clone()).unwrap(), Maze::new(spec).unwrap());
+    let bytes = postcard::to_allocvec(&spec).unwrap();
+    let decoded: MazeSpec = postcard::from_bytes(&bytes).unwrap();
+    assert_eq!(decoded, spec);
+    assert_eq!(Maze::new(decoded).unwrap(), Maze::paper());
+    // A truncated encoding is an error, not a different maze.
+    assert!(postcard::from_bytes::<MazeSpec>(&bytes[..bytes.len() - 1]).is_err());
 }
