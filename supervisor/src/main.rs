@@ -27,8 +27,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// A short tour: builds a quick repertoire if there is none (about 3
-    /// minutes on 2 cores), then runs the live multi-process pipeline in
+    /// A short tour: builds a quick repertoire if there is none (a few
+    /// minutes, once), then runs the live multi-process pipeline in
     /// Table I's env 2 (leg 1 damaged, friction 0.85, torque 0.92) with RTE,
     /// swapping the learner mid-run, and says where everything went.
     Demo {
@@ -84,9 +84,9 @@ enum Command {
         /// events, so every hop is a context switch rather than the wake-up
         /// of an idle CPU; poll: the simulator and planner on one CPU and the
         /// learner on another, each polling for the message it is due
-        /// (lower median, worse tail here, ~15% of a CPU); none: the OS
-        /// places every process. With one and poll the archive and the
-        /// supervisor keep off the learner's CPU.
+        /// (lower median, but a worse tail on a shared VM and more CPU
+        /// time); none: the OS places every process. With one and poll the
+        /// archive and the supervisor keep off the learner's CPU.
         #[arg(long, default_value = "one", value_name = "one|poll|none")]
         cpus: supervisor::live::PlacementChoice,
     },
@@ -176,7 +176,11 @@ enum BenchCommand {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     ipc_ports::log::init("info");
-    let _span = ipc_ports::log::process_span("supervisor", 0).entered();
+    let robot = match &cli.command {
+        Command::Run { robot, .. } => *robot,
+        _ => 1,
+    };
+    let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     match cli.command {
         Command::Demo { out, starts, seed } => demo(&out, starts, seed)?,
         Command::Bench(BenchCommand::Ipc {
