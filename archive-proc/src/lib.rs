@@ -1,6 +1,7 @@
-//! The archive of colearn (DESIGN.md sections 1, 4 and 6): the durable store
-//! of the episodes robots upload (Sec. IV-D of the paper), and later the
-//! clustering of those episodes.
+//! The archive of colearn (its design: `docs/architecture.md`): the durable
+//! store of the episodes robots upload (Sec. IV-D of the paper,
+//! "Collaborative Learning with Dirichlet Process Clustering for Rapid Online
+//! Adaptation in Robotics"), and later the clustering of those episodes.
 //!
 //! - [`store`]: [`Archive`], an SQLite file (WAL, durable commits) holding
 //!   [`dynamics::Episode`]s keyed by their [`dynamics::EpisodeId`]. Storing

@@ -12,7 +12,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// The request user header of an episode upload. The request payload is a
 /// `[u8]` slice: the episode, postcard-encoded (`dynamics::Episode`), which
 /// is variable-sized and read once, so a serialised form is the right fit
-/// (DESIGN.md section 6: serde + postcard for large messages).
+/// (large messages travel as serde + postcard; see `docs/architecture.md`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("colearn.EpisodeUploadHeader.v1")]

@@ -14,8 +14,9 @@ pub const RTE_SIGNAL_VARIANCE: f64 = 4.0;
 /// similar distortion" plausibly holds for damage and payload.
 pub const RTE_LENGTH_SCALE: f64 = 1.0;
 /// Observation noise variance, m^2. The paper does not give it; 0.01 is a
-/// standard deviation of 0.1 m, the spread of one gait's endpoint over
-/// repeated executions in the simulator (0.13 m median, crates/sim-proc/README.md).
+/// standard deviation of 0.1 m, about the spread of one gait's endpoint over
+/// repeated executions in the simulator (measured in the calibration of
+/// `crates/robot/README.md`).
 pub const RTE_NOISE_VARIANCE: f64 = 0.01;
 /// Interactions one episode may hold by default.
 pub const DEFAULT_CAPACITY: usize = 1024;

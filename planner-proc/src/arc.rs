@@ -1,11 +1,12 @@
 //! The predicted path of a gait as a circular arc, for the collision term.
 //!
 //! The paper's planner tests the transition `s -> ŝ'` (Eq. 56) and gives no
-//! path shape. The Ant's gaits turn a lot, though (in a quick repertoire half
-//! of them by more than 29 deg over an execution), and an arc's bulge from its
-//! chord is about `L tau / 8`: 0.5 m for a 4 m step turning 60 deg, as much
-//! as a fifth of the 2.5 m tunnel. A planner that knows a gait's turn tests
-//! the arc with that turn through `s` and `ŝ'` instead of the chord.
+//! path shape. The Ant's gaits turn a lot, though (a quick repertoire's
+//! median turn over an execution is in `docs/measurements.md`), and an arc's
+//! bulge from its chord is about `L tau / 8`: 0.5 m for a 4 m step turning
+//! 60 deg, as much as a fifth of the 2.5 m tunnel. A planner that knows a
+//! gait's turn tests the arc with that turn through `s` and `ŝ'` instead of
+//! the chord.
 
 use maze::Point;
 

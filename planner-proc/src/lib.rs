@@ -16,8 +16,10 @@
 //! robot radius 0.41 of a wall, and `k = 100`. [`Planner::choose_along_arcs`]
 //! tests instead the arc with each gait's predicted turn (see [`arc`]): the
 //! Ant's gaits curve too much for the chord to stand in for the path. The best
-//! gait wins, ties to the lowest index. [`Planner::choose`] is allocation-free and costs a few tens of
-//! microseconds for the paper's 753 gaits.
+//! gait wins, ties to the lowest index. [`Planner::choose`] is allocation-free
+//! and cheap next to a gait execution even for the paper's 753 gaits (timed by
+//! `cargo run --release -p planner-proc --example choose_bench`; figures in
+//! `docs/measurements.md`).
 //!
 //! ```
 //! use planner_proc::{Maze, Observation, Planner, PlannerConfig, Pose};

@@ -32,7 +32,8 @@ use serde::{Deserialize, Serialize};
 use crate::world::StepRecord;
 
 const MAGIC: &[u8; 8] = b"COLJRNL1";
-/// Larger frames are corruption, not a step (a step's record is ~10 KiB).
+/// Larger frames are corruption, not a step (a step's record is orders of
+/// magnitude smaller; see `docs/measurements.md`).
 const MAX_FRAME: u32 = 16 << 20;
 
 /// What run a journal belongs to: a replacement resumes only the same run.

@@ -340,7 +340,7 @@ mod tests {
     const ROBOT: u32 = 1;
     const MAX_STEPS: usize = 5;
 
-    /// One tiny repertoire for every test here (it takes a second to build).
+    /// One tiny repertoire for every test here (building it is the slow part).
     fn repertoire() -> Repertoire {
         static REPERTOIRE: std::sync::OnceLock<Repertoire> = std::sync::OnceLock::new();
         REPERTOIRE.get_or_init(::tests::tiny_repertoire).clone()

@@ -5,9 +5,10 @@
 //! uploaded first.
 //!
 //! [`UploadWorker`] does all of it on a thread of its own: spool writes are
-//! synced to disk and removals touch the file system, which takes hundreds
-//! of microseconds, and none of that may sit in the control loop (measured:
-//! the command hop's p99 went from ~30 us to ~330 us when the loop did it).
+//! synced to disk and removals touch the file system, which is slow next to
+//! a hop of the control loop, and none of that may sit in the loop (done
+//! there, it multiplied the command hop's tail latency; figures in
+//! `docs/measurements.md`).
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;

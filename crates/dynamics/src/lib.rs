@@ -18,7 +18,8 @@
 //! This crate must know nothing of the physics engine (rapier), of IPC
 //! (iceoryx2) or of processes: it is plain data and numerics, used by the
 //! simulator, the learner, the planner and the archive alike. Equation and
-//! section numbers refer to the paper (`paper.txt`).
+//! section numbers refer to the paper, "Collaborative Learning with Dirichlet
+//! Process Clustering for Rapid Online Adaptation in Robotics".
 
 pub mod arc;
 pub mod arc_fit;

@@ -191,9 +191,9 @@ fn barely_moving_robot_gives_a_finite_arc() {
 }
 
 /// On a short arc (radius 3 m, 38 deg) with 3 cm noise, over 100 seeds, the
-/// Kasa estimate shrinks the radius by more than 8 % on average (it measured
-/// -12 %), while the geometric fit of Eq. 33 stays within 3 % (it measured
-/// +1 %).
+/// Kasa estimate shrinks the radius by more than 8 % on average, while the
+/// geometric fit of Eq. 33 stays within 3 % (the biases this test last saw
+/// are in `docs/measurements.md`).
 #[test]
 fn kasa_is_biased_on_short_noisy_arcs_and_the_geometric_fit_is_not() {
     let radius = 3.0;

@@ -364,9 +364,9 @@ impl Heartbeat {
 
 /// Wakes the next process of the loop and offers it the CPU: if it shares
 /// this process's CPU the scheduler usually runs it now instead of when this
-/// process next sleeps (a yield is a hint, not a hand-off; measured: a
-/// same-CPU hop went from ~25 us to under 10 at p50); if it does not, the
-/// yield returns at once.
+/// process next sleeps (a yield is a hint, not a hand-off, but it more than
+/// halved a same-CPU hop's median; see `docs/measurements.md`); if it does
+/// not, the yield returns at once.
 pub fn hand_over(next: &Notifier<Service>) -> Result<()> {
     next.notify()?;
     std::thread::yield_now();
@@ -387,11 +387,11 @@ pub fn sleep_until_woken(listener: &Listener<Service>, timeout: Duration) -> Res
 }
 
 /// Like [`sleep_until_woken`], but the timeout is kept to the microsecond:
-/// the listener's own timed wait rounds it up to the kernel's tick (measured
-/// here: 21.5 ms asked, 23 ms slept), too coarse for sleeping until just
-/// before a message is due. Polls the listener's file descriptor with
-/// `ppoll` (Linux; elsewhere it falls back to [`sleep_until_woken`]) and
-/// drains what woke it. Returns whether it was woken.
+/// the listener's own timed wait rounds it up to the kernel's tick (see
+/// `docs/measurements.md`), too coarse for sleeping until just before a
+/// message is due. Polls the listener's file descriptor with `ppoll` (Linux;
+/// elsewhere it falls back to [`sleep_until_woken`]) and drains what woke
+/// it. Returns whether it was woken.
 pub fn sleep_precisely_until_woken(
     listener: &Listener<Service>,
     timeout: Duration,

@@ -1,11 +1,12 @@
 //! Waiting for a message that is due soon by polling instead of sleeping.
 //!
-//! Waking a sleeping process on another CPU of a virtual machine costs tens
-//! to hundreds of microseconds (the idle CPU must be woken); reading shared
-//! memory that a process is polling costs well under one. So a receiver
-//! that knows a message is *due* polls for a bounded while, and sleeps on
-//! its wake-up event otherwise: no spinning when idle, and a spin that finds
-//! nothing ends in the usual sleep, so a late message costs the usual wake.
+//! Waking a sleeping process on another CPU of a virtual machine is slow
+//! (the idle CPU must be woken); reading shared memory that a process is
+//! polling is orders of magnitude faster (figures, and the commands that
+//! measure them, in `docs/measurements.md`). So a receiver that knows a
+//! message is *due* polls for a bounded while, and sleeps on its wake-up
+//! event otherwise: no spinning when idle, and a spin that finds nothing ends
+//! in the usual sleep, so a late message costs the usual wake.
 //!
 //! Two kinds of "due":
 //! - an answer to what the receiver just sent (the simulator waits for the
@@ -35,12 +36,13 @@ pub struct PollPolicy {
 }
 
 impl Default for PollPolicy {
-    /// A gait execution takes 22 to 26 ms here, now and then up to 40 ms
-    /// (a shared machine), and the learner and planner answer in well under
-    /// a millisecond: polling starts 1 ms before the shortest recent
-    /// interval and goes on for up to 20 ms, so that a slow execution is
-    /// still caught polling. It usually ends within 3 ms, when the message
-    /// comes.
+    /// A gait execution's duration varies, and on a shared machine now and
+    /// then runs well over its usual length, while the learner and planner
+    /// answer much faster than that: polling starts 1 ms before the shortest
+    /// recent interval and goes on for up to 20 ms, so that a slow execution
+    /// is still caught polling. A poll usually ends long before the budget,
+    /// when the message comes. The durations these margins were chosen from
+    /// are in `docs/measurements.md`.
     fn default() -> Self {
         Self {
             budget: Duration::from_millis(20),

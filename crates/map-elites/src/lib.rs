@@ -36,8 +36,8 @@ pub const OFFSPRING: usize = 128;
 /// Iterations of the paper's run (Sec. V-B: "4000 iterations").
 pub const PAPER_ITERATIONS: usize = 4000;
 /// Random genotypes evaluated before the main loop (Algorithm 1's `G`). The
-/// paper does not state it; 1024 (8 iterations' worth) seeds a few hundred
-/// cells so that parent selection starts diverse.
+/// paper does not state it; 1024 (8 iterations' worth) seeds enough cells
+/// that parent selection starts diverse (how many: `docs/measurements.md`).
 pub const PAPER_INITIAL_POPULATION: usize = 1024;
 /// The quick preset's iterations: a useful repertoire in minutes on 2 cores.
 pub const QUICK_ITERATIONS: usize = 100;

@@ -2,7 +2,7 @@
 //! standing sag, how far random gaits go, how torque scale, friction and
 //! damage slow them, and how much the perturbation spreads one gait.
 //!
-//! `cargo run --release -p sim-proc --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE]`
+//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE]`
 //! (defaults: 200 gaits, the calibrated motors).
 
 use dynamics::stats::median;

@@ -31,7 +31,8 @@ pub const PYBULLET_TORQUE_PER_ACTION: f64 = 250.0;
 /// (see the crate README). At 250 N m the 0.91 kg Ant tracks its targets
 /// almost perfectly, so torque scale 0.7 hardly changes a gait; at 25 N m, with
 /// ant.xml's armature, the motors saturate in fast swings, so a payload slows
-/// the robot, while its gaits still reach 3 m and more in 4 s.
+/// the robot, while its fastest gaits still go several metres in 4 s (the
+/// calibration table of the crate README).
 pub const TORQUE_PER_ACTION: f64 = 25.0;
 /// The torso counts as touching the ground when its centre is this close to
 /// one radius above it.
@@ -134,12 +135,13 @@ impl AntSimulation {
         world.gravity = Vector::new(0.0, 0.0, -ant::GRAVITY as f32);
         world.integration_parameters.dt = DT as f32;
         // Without friction in the position-correction pass, penetration
-        // recovery lets the feet creep: a holding robot drifted 4.6 cm in 4 s
-        // with it off, 0.1 mm with it on.
+        // recovery lets the feet creep: a holding robot drifts centimetres in
+        // 4 s with it off, a fraction of a millimetre with it on (the crate
+        // README's calibration).
         world.integration_parameters.friction_in_bias_pass = true;
         // Two substeps of 5 ms: the statistics of 200 random gaits (median and
-        // p90 distance in four environments) match four substeps within a few
-        // per cent, at 1.5x the speed.
+        // p90 distance in four environments) match four substeps closely, and
+        // a step is cheaper (the crate README's calibration).
         world.integration_parameters.num_solver_iterations = SOLVER_SUBSTEPS;
         let ant = ant::build(&mut world, environment.friction, calibration.armature);
         let noise = (environment.perturbation > 0.0)

@@ -3,8 +3,8 @@
 //! The control loop is sequential: the simulator executes a gait, the
 //! learner learns from it, the planner chooses the next, the simulator
 //! executes it. Handing a message to a sleeping process on another, idle CPU
-//! of a virtual machine means waking that CPU: tens to hundreds of
-//! microseconds a hop. Two placements avoid it:
+//! of a virtual machine means waking that CPU, which costs far more than the
+//! hop itself. Two placements avoid it:
 //!
 //! - [`Placement::Shared`] (`--cpus one`, the default): all three on one
 //!   CPU, woken by events; every hop is a context switch, and a sender
@@ -15,11 +15,12 @@
 //!   the learner and the planner from shortly before their message is
 //!   predicted to arrive (one gait execution after their own last send).
 //!   Every hop then crosses to a process that is already polling; the two
-//!   sharing a CPU yield it to each other at every poll. Its median is a
-//!   quarter of `one`'s, but on this shared 2-vCPU machine its tail is
+//!   sharing a CPU yield it to each other at every poll. Its median is
+//!   lower than `one`'s, but on a shared virtual machine its tail can be
 //!   worse (a gait execution that runs long, or CPU time taken by the
-//!   host, ends a poll in the usual wake-up) and polling costs about 15% of
-//!   a CPU and slows the physics; see the README's figures.
+//!   host, ends a poll in the usual wake-up), and polling costs CPU time and
+//!   slows the physics; see the README's figures and
+//!   `docs/measurements.md`.
 //!
 //! Either way the archive, the supervisor and the simulator's upload thread
 //! keep off the learner's CPU (on two CPUs they share the simulator's, whose
