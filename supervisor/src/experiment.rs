@@ -40,48 +40,29 @@ pub fn run(
         .models
         .iter()
         .map(|&model| {
-            let next = std::sync::atomic::AtomicUsize::new(0);
-            let threads = experiment.threads.clamp(1, plan.len().max(1));
-            let mut episodes = std::thread::scope(|s| {
-                let workers: Vec<_> = (0..threads)
-                    .map(|_| {
-                        s.spawn(|| -> Result<Vec<_>, EpisodeError> {
-                            let mut learner = model.learner(repertoire, experiment.max_steps)?;
-                            let mut mine = Vec::new();
-                            loop {
-                                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                                let Some(&(start, seed)) = plan.get(i) else {
-                                    return Ok(mine);
-                                };
-                                mine.push((
-                                    i,
-                                    run_episode(
-                                        repertoire,
-                                        &planner,
-                                        learner.as_mut(),
-                                        &experiment.environment,
-                                        start,
-                                        experiment.max_steps,
-                                        seed,
-                                    )?,
-                                ));
-                                progress();
-                            }
-                        })
-                    })
-                    .collect();
-                workers
-                    .into_iter()
-                    .map(|w| w.join().expect("episode thread panicked"))
-                    .collect::<Result<Vec<_>, _>>()
-            })?
-            .into_iter()
-            .flatten()
-            .collect::<Vec<_>>();
-            episodes.sort_by_key(|(i, _)| *i);
+            let episodes = parallel::map_ordered(
+                &plan,
+                experiment.threads,
+                || -> Result<_, EpisodeError> {
+                    Ok(model.learner(repertoire, experiment.max_steps)?)
+                },
+                |learner, _, &(start, seed)| {
+                    let episode = run_episode(
+                        repertoire,
+                        &planner,
+                        learner.as_mut(),
+                        &experiment.environment,
+                        start,
+                        experiment.max_steps,
+                        seed,
+                    )?;
+                    progress();
+                    Ok::<_, EpisodeError>(episode)
+                },
+            )?;
             Ok(ModelResults {
                 model: model.name().to_string(),
-                episodes: episodes.into_iter().map(|(_, e)| e).collect(),
+                episodes,
             })
         })
         .collect()

@@ -14,7 +14,6 @@ mod evaluate;
 pub mod repertoire_plot;
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use dynamics::{Grid, Offer, Repertoire};
@@ -299,33 +298,19 @@ fn offer_all(
     first_evaluation: u64,
     threads: usize,
 ) -> Result<u64, MapElitesError> {
-    let next = AtomicUsize::new(0);
-    let mut results: Vec<(
-        usize,
-        Option<Result<dynamics::Gait, evaluate::EvaluationError>>,
-    )> = std::thread::scope(|s| {
-        let workers: Vec<_> = (0..threads.min(genes.len()))
-            .map(|_| {
-                s.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(g) = genes.get(i) else { break mine };
-                        let seed = config.seed
-                            ^ (first_evaluation + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-                        mine.push((i, evaluate(g, &config.environment, &config.grid, seed)));
-                    }
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("evaluation thread panicked"))
-            .collect()
-    });
-    results.sort_unstable_by_key(|(i, _)| *i);
+    let results = parallel::map_ordered(
+        genes,
+        threads,
+        || Ok::<_, std::convert::Infallible>(()),
+        |(), i, g| {
+            let seed =
+                config.seed ^ (first_evaluation + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            Ok(evaluate(g, &config.environment, &config.grid, seed))
+        },
+    )
+    .unwrap_or_else(|never| match never {});
     let mut failed = 0;
-    for (_, gait) in results {
+    for gait in results {
         match gait {
             Some(Ok(gait)) => {
                 let _: Offer = repertoire.offer(gait)?;
