@@ -12,7 +12,9 @@
 use crate::data::Dataset;
 use crate::error::{GpError, Result};
 use crate::likelihood::{GpModel, Workspace};
-use crate::numerics::{cholesky_in_place, solve_lower_in_place, solve_upper_transposed_in_place};
+use crate::numerics::{
+    Nalgebra, cholesky_buffer, solve_lower_in_place, solve_upper_transposed_in_place,
+};
 
 /// Eq. 47 (allocates a workspace).
 pub fn gls_weights(model: &GpModel, data: &[Dataset]) -> Result<Vec<f64>> {
@@ -30,7 +32,7 @@ pub fn gls_weights_with(model: &GpModel, data: &[Dataset], ws: &mut Workspace) -
     let mut z = Vec::new();
     for set in data {
         // ws.alpha = L^{-1} (y - constant - table), the weights left out.
-        model.factorise_mean(set, ws, false)?;
+        model.factorise_mean::<Nalgebra>(set, ws, false)?;
         let n = set.len();
         // Z = L^{-1} X, column by column (q columns of length n).
         z.resize(q * n, 0.0);
@@ -51,7 +53,7 @@ pub fn gls_weights_with(model: &GpModel, data: &[Dataset], ws: &mut Workspace) -
         }
     }
     crate::error::check_finite(&a, "GLS normal matrix")?;
-    if !cholesky_in_place(&mut a, q) {
+    if !cholesky_buffer(&mut a, q) {
         return Err(GpError::NotPositiveDefinite { jitter: 0.0 });
     }
     solve_lower_in_place(&a, q, &mut b);

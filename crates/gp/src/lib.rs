@@ -15,8 +15,9 @@
 //! - [`OnlineGp`]: `O(n^2 + P n)` conditioning on one more observation with
 //!   the posterior over a fixed candidate set of `P` points kept current,
 //!   plus the running log marginal likelihood;
-//! - [`numerics`]: Cholesky with a documented [`JitterPolicy`], and
-//!   log-sum-exp helpers for mixture weights (Eq. 45, 53).
+//! - [`numerics`]: Cholesky, triangular solves and inverse on nalgebra, with
+//!   a documented [`JitterPolicy`], and log-sum-exp helpers for mixture
+//!   weights (Eq. 45, 53).
 //!
 //! # Example
 //!
@@ -55,9 +56,14 @@
 //! - Kernel values below [`PROFILE_FLOOR`] (`1e-150`) are exactly 0, which
 //!   keeps subnormal arithmetic out of the factorisations.
 //! - `exp` is a polynomial implementation ([`numerics::exp`], relative error
-//!   below `4e-16`) so kernel loops vectorise; dense loops are compiled twice
-//!   and dispatched at run time to AVX2 when available. Neither path uses fused
-//!   multiply-adds and summation orders are fixed, so both give the same bits.
+//!   below `4e-16`) so kernel loops vectorise; the kernel, gradient and online
+//!   loops are compiled twice and dispatched at run time to AVX2 when
+//!   available. Neither path uses fused multiply-adds and summation orders
+//!   are fixed, so both give the same bits.
+//! - The batch dense algebra (Cholesky, triangular solves, inverse) is
+//!   nalgebra's, on the workspace buffers (no allocation per evaluation; no
+//!   fused multiply-adds either, so results do not depend on the CPU); the
+//!   online model's packed, one-row-at-a-time factor is its own.
 //! - Storage conventions: points are row-major; a Cholesky factor is kept as
 //!   `U = L^T` in the upper triangle of a row-major buffer (see [`numerics`]).
 //!

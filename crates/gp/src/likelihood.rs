@@ -24,8 +24,7 @@ use crate::kernel::{Kernel, KernelKind, SQRT_3, SQRT_5, profile_in_place, sq_dis
 use crate::mean::MeanFunction;
 use crate::noise::NoiseModel;
 use crate::numerics::{
-    JitterPolicy, LN_2PI, cholesky_with_policy, dot, half_log_det, inverse_from_cholesky,
-    solve_lower_in_place, solve_upper_transposed_in_place,
+    DenseAlgebra, JitterPolicy, LN_2PI, Nalgebra, cholesky_with_policy, dot, half_log_det,
 };
 
 /// A Gaussian-process model for one output: hyperparameters only, no data.
@@ -168,12 +167,12 @@ impl GpModel {
     /// `(ln p(y), extra jitter)`. `ws.k` keeps the kernel matrix (upper
     /// triangle, base jitter on the diagonal, no noise).
     pub(crate) fn factorise(&self, data: &Dataset, ws: &mut Workspace) -> Result<(f64, f64)> {
-        self.factorise_mean(data, ws, true)
+        self.factorise_mean::<Nalgebra>(data, ws, true)
     }
 
     /// [`Self::factorise`], optionally leaving the linear part of the mean
     /// out of the residual (GLS estimates it).
-    pub(crate) fn factorise_mean(
+    pub(crate) fn factorise_mean<A: DenseAlgebra>(
         &self,
         data: &Dataset,
         ws: &mut Workspace,
@@ -208,7 +207,7 @@ impl GpModel {
         for i in 0..n {
             ws.k[i * n + i] += self.noise.variance_at(data.scale_at(i));
         }
-        let extra = cholesky_with_policy(&ws.k, &mut ws.l, n, var, &self.jitter)?;
+        let extra = cholesky_with_policy::<A>(&ws.k, &mut ws.l, n, var, &self.jitter)?;
         for i in 0..n {
             ws.k[i * n + i] = diag_kernel;
         }
@@ -220,7 +219,7 @@ impl GpModel {
             }
             ws.alpha[i] = data.targets()[i] - m;
         }
-        solve_lower_in_place(&ws.l, n, &mut ws.alpha);
+        A::solve_lower(&ws.l, n, &mut ws.alpha);
         let lml = -0.5 * dot(&ws.alpha[..n], &ws.alpha[..n])
             - half_log_det(&ws.l, n)
             - 0.5 * n as f64 * LN_2PI;
@@ -246,7 +245,7 @@ impl GpModel {
     /// `ln p(y | theta)` and its gradient (see [`LmlGradient`]).
     pub fn log_marginal_likelihood_gradient(&self, data: &Dataset) -> Result<(f64, LmlGradient)> {
         let mut g = vec![0.0; self.n_parameters()];
-        let lml = self.lml_gradient_into(data, &mut Workspace::new(), &mut g)?;
+        let lml = self.lml_gradient_into::<Nalgebra>(data, &mut Workspace::new(), &mut g)?;
         let nw = self.mean.n_weights();
         let d = self.dim();
         Ok((
@@ -260,23 +259,49 @@ impl GpModel {
         ))
     }
 
-    /// `ln p(y)`; *adds* its gradient (layout of [`Self::parameters`]) to `grad`.
-    pub(crate) fn lml_gradient_into(
+    /// [`Self::log_marginal_likelihood_with`] with the dense kernels of `A`
+    /// (the bench's same-run baseline comparison; see
+    /// [`crate::numerics::DenseAlgebra`]). Not a stable API.
+    #[doc(hidden)]
+    pub fn log_marginal_likelihood_with_algebra<A: DenseAlgebra>(
+        &self,
+        data: &Dataset,
+        ws: &mut Workspace,
+    ) -> Result<f64> {
+        self.factorise_mean::<A>(data, ws, true).map(|(lml, _)| lml)
+    }
+
+    /// `ln p(y)`, *adding* its gradient (layout of [`Self::parameters`]) to
+    /// `grad`, with the dense kernels of `A` (the bench's same-run baseline
+    /// comparison; see [`crate::numerics::DenseAlgebra`]). Not a stable API.
+    #[doc(hidden)]
+    pub fn lml_gradient_with_algebra<A: DenseAlgebra>(
         &self,
         data: &Dataset,
         ws: &mut Workspace,
         grad: &mut [f64],
     ) -> Result<f64> {
-        let (lml, _) = self.factorise(data, ws)?;
+        crate::error::check_len(grad.len(), self.n_parameters(), "gradient")?;
+        self.lml_gradient_into::<A>(data, ws, grad)
+    }
+
+    /// `ln p(y)`; *adds* its gradient (layout of [`Self::parameters`]) to `grad`.
+    pub(crate) fn lml_gradient_into<A: DenseAlgebra>(
+        &self,
+        data: &Dataset,
+        ws: &mut Workspace,
+        grad: &mut [f64],
+    ) -> Result<f64> {
+        let (lml, _) = self.factorise_mean::<A>(data, ws, true)?;
         let n = data.len();
         let d = self.dim();
         let nw = self.mean.n_weights();
         let var = self.kernel.signal_variance;
         let kind = self.kernel.kind;
-        solve_upper_transposed_in_place(&ws.l, n, &mut ws.alpha[..n]);
+        A::solve_upper_transposed(&ws.l, n, &mut ws.alpha[..n]);
         ws.tmp.resize(n * n, 0.0);
         ws.inv.resize(n * n, 0.0);
-        inverse_from_cholesky(&ws.l, n, &mut ws.tmp, &mut ws.inv);
+        A::inverse(&ws.l, n, &mut ws.tmp, &mut ws.inv);
         let alpha = &ws.alpha[..n];
         // Mean weights: X^T a.
         let inputs = data.inputs();

@@ -33,6 +33,7 @@ use crate::data::Dataset;
 use crate::error::{GpError, Result};
 use crate::gls::gls_weights_with;
 use crate::likelihood::{GpModel, Workspace};
+use crate::numerics::Nalgebra;
 
 /// How to fit. Bounds are in natural units (not logs); all `(lower, upper)`
 /// with `0 < lower < upper` except the weights, which may be infinite.
@@ -175,7 +176,7 @@ impl Objective<'_> {
         let result = model.set_parameters(x).and_then(|()| {
             let mut total = 0.0;
             for set in self.data {
-                total += model.lml_gradient_into(set, &mut st.ws, &mut grad)?;
+                total += model.lml_gradient_into::<Nalgebra>(set, &mut st.ws, &mut grad)?;
             }
             Ok(total)
         });

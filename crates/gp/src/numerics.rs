@@ -1,14 +1,25 @@
-//! Dense linear algebra on small row-major buffers, the jitter policy, and
+//! Dense linear algebra on row-major buffers, the jitter policy, and
 //! log-sum-exp helpers for mixture weights (Eq. 45, 50, 53).
+//!
+//! The Cholesky factorisation, the triangular solves and the inverse from
+//! the factor are nalgebra's ([`nalgebra::Cholesky`],
+//! `solve_lower_triangular_unchecked_mut`, `tr_solve_lower_triangular_unchecked_mut`,
+//! `dot`), run on the caller's buffers (issue 10, item 5). Hand-written here
+//! are only the vector helpers [`dot`] (fixed summation order; the online
+//! model uses it, and its results are bit for bit what they were), [`axpy`]
+//! and [`exp`]. `cargo run --release -p gp --example bench` times the
+//! hand-written kernels this module had before against these, in the same
+//! run; none was 2x faster on the sizes that matter (16 to 512), so none was
+//! kept (the figures: `docs/measurements.md`).
 //!
 //! All matrices here are square, `n x n`, row-major, plain `&[f64]` slices
 //! (so callers keep the storage in a reusable workspace: no allocation per
 //! evaluation). Symmetric inputs are read from their **upper** triangle, and a
-//! Cholesky factor `A = L L^T` is stored as `U = L^T` in the upper triangle
-//! (equivalently: `L` in column-major order). That layout makes every inner
-//! loop of the factorisation, the solves and the inverse a contiguous axpy or
-//! dot with no dependency chain between iterations.
+//! Cholesky factor `A = L L^T` is stored as `U = L^T` in the upper triangle.
+//! That is `L` in column-major order, nalgebra's layout: the buffers are
+//! nalgebra matrices and views without any copy or transposition.
 
+use nalgebra::{Cholesky, DMatrix, DMatrixView, DMatrixViewMut, DVectorViewMut, Dyn, VecStorage};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GpError, Result};
@@ -112,132 +123,162 @@ macro_rules! simd_dispatch {
 }
 pub(crate) use simd_dispatch;
 
-simd_dispatch!(
-    /// In-place Cholesky factorisation `A = L L^T = U^T U` of the symmetric
-    /// row-major `n x n` matrix `a`, read from its upper triangle. On success
-    /// the upper triangle holds `U = L^T` (the strict lower triangle is left
-    /// untouched). Returns `false` if a pivot is not strictly positive and
-    /// finite; `a` is then partly overwritten.
-    pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool => cholesky_impl
-);
-
-simd_dispatch!(
-    /// Solves `L x = b` in place (`b` becomes `x`), with `L^T` stored in the
-    /// upper triangle of `u` as returned by [`cholesky_in_place`].
-    pub fn solve_lower_in_place(u: &[f64], n: usize, b: &mut [f64]) => solve_lower_impl
-);
-
-simd_dispatch!(
-    /// Writes `(L L^T)^{-1}` (full, symmetric) into `out`, using `tmp` (`n x n`)
-    /// for `L^{-1}`; `u` as returned by [`cholesky_in_place`]. Cost about
-    /// `n^3 / 3` multiply-adds.
-    pub fn inverse_from_cholesky(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) => inverse_impl
-);
-
-/// Right-looking (kji) Cholesky on the upper triangle: after row `k` of `U`
-/// is final, the trailing rows get contiguous axpy updates.
-#[inline(always)]
-fn cholesky_impl(a: &mut [f64], n: usize) -> bool {
-    debug_assert!(a.len() >= n * n);
-    for k in 0..n {
-        let (head, tail) = a.split_at_mut((k + 1) * n);
-        let row_k = &mut head[k * n..];
-        let d = row_k[k];
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let piv = d.sqrt();
-        row_k[k] = piv;
-        let inv = 1.0 / piv;
-        row_k[k + 1..].iter_mut().for_each(|v| *v *= inv);
-        let row_k = &head[k * n..];
-        for i in k + 1..n {
-            let uki = row_k[i];
-            if uki != 0.0 {
-                let row_i = &mut tail[(i - k - 1) * n..(i - k) * n];
-                axpy(-uki, &row_k[i..], &mut row_i[i..]);
-            }
-        }
-    }
-    true
+/// The factor `L` (lower, column-major) of a row-major buffer holding `U = L^T`
+/// in its upper triangle, as an nalgebra view (no copy).
+fn lower_view(u: &[f64], n: usize) -> DMatrixView<'_, f64> {
+    DMatrixView::from_slice(&u[..n * n], n, n)
 }
 
-#[inline(always)]
-fn solve_lower_impl(u: &[f64], n: usize, b: &mut [f64]) {
-    // L = U^T: forward substitution by columns of L = rows of U.
+/// True if every diagonal entry of the factor is strictly positive and finite.
+fn pivots_ok(l: &DMatrix<f64>) -> bool {
+    (0..l.nrows()).all(|i| {
+        let d = l[(i, i)];
+        d > 0.0 && d.is_finite()
+    })
+}
+
+/// [`nalgebra::Cholesky`] of the `n x n` buffer `a` (`a.len() == n * n`), in
+/// place and without allocating: the buffer is moved into an owned
+/// `DMatrix`, factorised, and moved back. Same layout and contract as
+/// [`cholesky_in_place`].
+pub(crate) fn cholesky_buffer(a: &mut Vec<f64>, n: usize) -> bool {
+    debug_assert_eq!(a.len(), n * n);
+    // Wrapping the storage moves the buffer: no copy, no allocation.
+    let m = DMatrix::from_data(VecStorage::new(Dyn(n), Dyn(n), std::mem::take(a)));
+    // `new_unchecked` gives the matrix back even when a pivot fails (`new`
+    // would drop it, and the buffer with it); a failed pivot leaves a zero,
+    // negative-root NaN or infinite diagonal entry, checked below. Otherwise
+    // it is the same arithmetic as `Cholesky::new`.
+    let l = Cholesky::new_unchecked(m).unpack_dirty();
+    let ok = pivots_ok(&l);
+    *a = l.data.into();
+    ok
+}
+
+/// In-place Cholesky factorisation `A = L L^T = U^T U` of the symmetric
+/// row-major `n x n` matrix `a`, read from its upper triangle. On success
+/// the upper triangle holds `U = L^T` (the strict lower triangle is left
+/// untouched). Returns `false` if a pivot is not strictly positive and
+/// finite; `a` is then partly overwritten.
+///
+/// This is [`nalgebra::Cholesky`] (the row-major upper triangle is the
+/// column-major lower triangle nalgebra reads). nalgebra factorises an owned
+/// matrix, so this copies `a` into one (one allocation); the crate's own
+/// paths factorise their workspace buffers in place without allocating.
+pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
+    let a = &mut a[..n * n];
+    let mut m = a.to_vec();
+    let ok = cholesky_buffer(&mut m, n);
+    a.copy_from_slice(&m);
+    ok
+}
+
+/// Solves `L x = b` in place (`b` becomes `x`), with `L^T` stored in the
+/// upper triangle of `u` as returned by [`cholesky_in_place`]. nalgebra's
+/// forward substitution on a view of `u`; no allocation.
+pub fn solve_lower_in_place(u: &[f64], n: usize, b: &mut [f64]) {
+    let mut x = DVectorViewMut::from_slice(&mut b[..n], n);
+    lower_view(u, n).solve_lower_triangular_unchecked_mut(&mut x);
+}
+
+/// Solves `L^T x = b` in place (`b` becomes `x`), with `L^T` stored in the
+/// upper triangle of `u` as returned by [`cholesky_in_place`]. nalgebra's
+/// back substitution on a view of `u`; no allocation.
+pub fn solve_upper_transposed_in_place(u: &[f64], n: usize, b: &mut [f64]) {
+    let mut x = DVectorViewMut::from_slice(&mut b[..n], n);
+    lower_view(u, n).tr_solve_lower_triangular_unchecked_mut(&mut x);
+}
+
+/// Writes `(L L^T)^{-1}` (full, symmetric) into `out` (`n x n`), using
+/// `tmp` (`n x n`) for `M = L^{-1}`; `u` as returned by
+/// [`cholesky_in_place`]. No allocation. nalgebra's triangular solve and
+/// dot product, exploiting the triangular structure (about `n^3 / 3`
+/// multiply-adds): column `j` of `M` is zero above row `j`, so only the
+/// trailing block `L[j.., j..] m = e_1` is solved; then
+/// `(M^T M)_ij = M[j.., i] . M[j.., j]` for `i <= j`. (nalgebra's
+/// `Cholesky::inverse` solves `L L^T X = I` with dense right-hand sides:
+/// three times the work, and about three times the time in the bench.)
+pub fn inverse_from_cholesky(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) {
+    let l = lower_view(u, n);
+    let mut m = DMatrixViewMut::from_slice(&mut tmp[..n * n], n, n);
+    m.fill(0.0);
     for j in 0..n {
-        let row = &u[j * n..(j + 1) * n];
-        let x = b[j] / row[j];
-        b[j] = x;
-        if x != 0.0 {
-            axpy(-x, &row[j + 1..], &mut b[j + 1..n]);
+        m[(j, j)] = 1.0;
+        l.view((j, j), (n - j, n - j))
+            .solve_lower_triangular_unchecked_mut(&mut m.view_mut((j, j), (n - j, 1)));
+    }
+    let m = DMatrixView::from_slice(&tmp[..n * n], n, n);
+    for j in 0..n {
+        let mj = m.view((j, j), (n - j, 1));
+        for i in 0..=j {
+            let v = m.view((j, i), (n - j, 1)).dot(&mj);
+            out[i * n + j] = v;
+            out[j * n + i] = v;
         }
     }
 }
 
-#[inline(always)]
-fn inverse_impl(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) {
-    // M = L^{-1} (lower, rows in `tmp`), right-looking like the factorisation:
-    // once row k is final, subtract U_kj * M_k from every later row j.
-    // M_k is zero after column k.
-    tmp[..n * n].fill(0.0);
-    for k in 0..n {
-        tmp[k * n + k] = 1.0;
+/// The dense kernels of the batch paths (likelihood, gradient), as a type
+/// parameter. The crate always uses [`Nalgebra`]; the trait exists so that
+/// `examples/bench.rs` can run the very same end-to-end likelihood and
+/// gradient code on its copy of the pre-nalgebra hand-written kernels, in
+/// the same run (issue 10, item 5). Not a stable API.
+#[doc(hidden)]
+pub trait DenseAlgebra {
+    /// [`cholesky_in_place`] on a buffer of exactly `n * n` entries, without
+    /// allocating.
+    fn cholesky(a: &mut Vec<f64>, n: usize) -> bool;
+    /// [`solve_lower_in_place`].
+    fn solve_lower(u: &[f64], n: usize, b: &mut [f64]);
+    /// [`solve_upper_transposed_in_place`].
+    fn solve_upper_transposed(u: &[f64], n: usize, b: &mut [f64]);
+    /// [`inverse_from_cholesky`].
+    fn inverse(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]);
+}
+
+/// The kernels of this module (nalgebra): what every path of the crate uses.
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy)]
+pub struct Nalgebra;
+
+impl DenseAlgebra for Nalgebra {
+    fn cholesky(a: &mut Vec<f64>, n: usize) -> bool {
+        cholesky_buffer(a, n)
     }
-    for k in 0..n {
-        let (head, tail) = tmp.split_at_mut((k + 1) * n);
-        let mk = &mut head[k * n..k * n + k + 1];
-        let inv = 1.0 / u[k * n + k];
-        mk.iter_mut().for_each(|v| *v *= inv);
-        let urow = &u[k * n..(k + 1) * n];
-        for j in k + 1..n {
-            let ukj = urow[j];
-            if ukj != 0.0 {
-                let mj = &mut tail[(j - k - 1) * n..(j - k - 1) * n + k + 1];
-                axpy(-ukj, mk, mj);
-            }
-        }
+    fn solve_lower(u: &[f64], n: usize, b: &mut [f64]) {
+        solve_lower_in_place(u, n, b);
     }
-    // K^{-1} = M^T M = sum_k M_k^T M_k: rank-one updates of the lower
-    // triangle with contiguous rows, then mirror.
-    out[..n * n].fill(0.0);
-    for k in 0..n {
-        let mk = &tmp[k * n..k * n + k + 1];
-        for i in 0..=k {
-            let mki = mk[i];
-            if mki != 0.0 {
-                axpy(mki, &mk[..=i], &mut out[i * n..i * n + i + 1]);
-            }
-        }
+    fn solve_upper_transposed(u: &[f64], n: usize, b: &mut [f64]) {
+        solve_upper_transposed_in_place(u, n, b);
     }
-    for i in 0..n {
-        for j in 0..i {
-            out[j * n + i] = out[i * n + j];
-        }
+    fn inverse(u: &[f64], n: usize, tmp: &mut [f64], out: &mut [f64]) {
+        inverse_from_cholesky(u, n, tmp, out);
     }
 }
 
-/// Factorises `k + jitter * I` following `policy`, copying `k` into `l`.
+/// Factorises `k + jitter * I` following `policy`, copying `k` into `l`
+/// (resized to `n * n`; no allocation once it has had that capacity).
 /// `scale` is the signal variance the relative jitter multiplies. The base
 /// jitter must already be on the diagonal of `k`. Returns the extra absolute
 /// jitter that had to be added (0 when the first attempt succeeded).
-pub(crate) fn cholesky_with_policy(
+pub(crate) fn cholesky_with_policy<A: DenseAlgebra>(
     k: &[f64],
-    l: &mut [f64],
+    l: &mut Vec<f64>,
     n: usize,
     scale: f64,
     policy: &JitterPolicy,
 ) -> Result<f64> {
     let mut extra = 0.0;
     let mut relative = policy.base.max(f64::EPSILON);
+    l.resize(n * n, 0.0);
     loop {
-        l[..n * n].copy_from_slice(&k[..n * n]);
+        l.copy_from_slice(&k[..n * n]);
         if extra > 0.0 {
             for i in 0..n {
                 l[i * n + i] += extra;
             }
         }
-        if cholesky_in_place(l, n) {
+        if A::cholesky(l, n) {
             return Ok(extra);
         }
         relative *= policy.growth;
@@ -247,16 +288,6 @@ pub(crate) fn cholesky_with_policy(
             });
         }
         extra = relative * scale;
-    }
-}
-
-/// Solves `L^T x = b` in place (`b` becomes `x`), with `L^T` stored in the
-/// upper triangle of `u` as returned by [`cholesky_in_place`].
-pub fn solve_upper_transposed_in_place(u: &[f64], n: usize, b: &mut [f64]) {
-    for i in (0..n).rev() {
-        let row = &u[i * n..(i + 1) * n];
-        let s = dot(&row[i + 1..], &b[i + 1..n]);
-        b[i] = (b[i] - s) / row[i];
     }
 }
 
@@ -397,27 +428,50 @@ mod tests {
 
     #[test]
     fn cholesky_solves_and_inverts() {
-        let n = 7;
-        let a = spd(n);
-        let mut l = a.clone();
-        assert!(cholesky_in_place(&mut l, n));
-        let b: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
-        let mut x = b.clone();
-        solve_lower_in_place(&l, n, &mut x);
-        solve_upper_transposed_in_place(&l, n, &mut x);
-        for i in 0..n {
-            let ax: f64 = (0..n).map(|j| a[i * n + j] * x[j]).sum();
-            assert!((ax - b[i]).abs() < 1e-12);
-        }
-        let mut tmp = vec![0.0; n * n];
-        let mut inv = vec![0.0; n * n];
-        inverse_from_cholesky(&l, n, &mut tmp, &mut inv);
-        for i in 0..n {
-            for j in 0..n {
-                let e: f64 = (0..n).map(|k| a[i * n + k] * inv[k * n + j]).sum();
-                assert!((e - f64::from(u8::from(i == j))).abs() < 1e-12);
+        for n in [1, 7, 70] {
+            let a = spd(n);
+            let mut l = a.clone();
+            assert!(cholesky_in_place(&mut l, n));
+            for i in 0..n {
+                for j in 0..i {
+                    assert_eq!(l[i * n + j], a[i * n + j], "strict lower triangle kept");
+                }
+            }
+            let b: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
+            let mut x = b.clone();
+            solve_lower_in_place(&l, n, &mut x);
+            solve_upper_transposed_in_place(&l, n, &mut x);
+            for i in 0..n {
+                let ax: f64 = (0..n).map(|j| a[i * n + j] * x[j]).sum();
+                assert!((ax - b[i]).abs() < 1e-12);
+            }
+            let mut tmp = vec![0.0; n * n];
+            let mut inv = vec![0.0; n * n];
+            inverse_from_cholesky(&l, n, &mut tmp, &mut inv);
+            for i in 0..n {
+                for j in 0..n {
+                    let e: f64 = (0..n).map(|k| a[i * n + k] * inv[k * n + j]).sum();
+                    assert!((e - f64::from(u8::from(i == j))).abs() < 1e-12);
+                    assert_eq!(inv[i * n + j], inv[j * n + i]);
+                }
             }
         }
+    }
+
+    #[test]
+    fn cholesky_buffer_rejects_bad_pivots_and_keeps_its_storage() {
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let n = 3;
+            let mut a = spd(n);
+            a[2 * n + 2] = bad;
+            let ptr = a.as_ptr();
+            assert!(!cholesky_buffer(&mut a, n), "pivot {bad}");
+            assert_eq!((a.as_ptr(), a.len()), (ptr, n * n));
+            a.copy_from_slice(&spd(n));
+            assert!(cholesky_buffer(&mut a, n));
+            assert_eq!(a.as_ptr(), ptr);
+        }
+        assert!(cholesky_in_place(&mut [], 0));
     }
 
     #[test]
@@ -425,15 +479,19 @@ mod tests {
         let n = 3;
         let k = vec![1.0; n * n]; // rank one
         let mut l = vec![0.0; n * n];
-        let extra = cholesky_with_policy(&k, &mut l, n, 1.0, &JitterPolicy::default()).unwrap();
+        let extra =
+            cholesky_with_policy::<Nalgebra>(&k, &mut l, n, 1.0, &JitterPolicy::default()).unwrap();
         assert!(extra > 0.0 && extra <= DEFAULT_MAX_JITTER);
         let bad = vec![-1.0; n * n];
         assert!(matches!(
-            cholesky_with_policy(&bad, &mut l, n, 1.0, &JitterPolicy::default()),
+            cholesky_with_policy::<Nalgebra>(&bad, &mut l, n, 1.0, &JitterPolicy::default()),
             Err(GpError::NotPositiveDefinite { .. })
         ));
         let nan = vec![f64::NAN; n * n];
-        assert!(cholesky_with_policy(&nan, &mut l, n, 1.0, &JitterPolicy::default()).is_err());
+        assert!(
+            cholesky_with_policy::<Nalgebra>(&nan, &mut l, n, 1.0, &JitterPolicy::default())
+                .is_err()
+        );
     }
 
     #[test]

@@ -8,7 +8,7 @@ use std::cell::Cell;
 
 use gp::{
     Dataset, GpModel, Kernel, KernelKind, MeanFunction, NoiseModel, OnlineConfig, OnlineGp,
-    Workspace,
+    Workspace, numerics::Nalgebra,
 };
 
 /// Counts allocations made by the current thread (tests run in parallel).
@@ -79,6 +79,36 @@ fn likelihood_with_workspace_does_not_allocate() {
         "the Gibbs likelihood path allocated"
     );
     assert!(total.is_finite());
+}
+
+#[test]
+fn gradient_with_workspace_does_not_allocate() {
+    // The dense algebra of the gradient (nalgebra's solves and the inverse
+    // from the factor) runs on the workspace buffers.
+    let mut rng = common::rng(33);
+    let model = GpModel::new(
+        Kernel::new(KernelKind::Matern32, vec![0.8, 1.1, 1.3, 0.9, 1.6], 1.2).unwrap(),
+        MeanFunction::linear(vec![0.2, -0.1, 0.3, 0.0, 0.4]),
+        NoiseModel::new(0.05).unwrap(),
+    )
+    .unwrap();
+    let sets: Vec<Dataset> = [64, 20, 6, 64]
+        .iter()
+        .map(|&n| common::synthetic(&mut rng, &model, n, 2.0))
+        .collect();
+    let mut ws = Workspace::new();
+    let mut grad = vec![0.0; model.n_parameters()];
+    model
+        .lml_gradient_with_algebra::<Nalgebra>(&sets[0], &mut ws, &mut grad)
+        .unwrap(); // warm-up sizes the buffers
+    let before = allocations();
+    for s in &sets {
+        model
+            .lml_gradient_with_algebra::<Nalgebra>(s, &mut ws, &mut grad)
+            .unwrap();
+    }
+    assert_eq!(allocations() - before, 0, "the gradient path allocated");
+    assert!(grad.iter().all(|g| g.is_finite()));
 }
 
 #[test]
