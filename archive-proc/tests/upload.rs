@@ -6,7 +6,7 @@ use archive_proc::Archive;
 use archive_proc::serve::handle_upload;
 use dynamics::Episode;
 use ipc_types::{EpisodeUploadHeader, MessageHeader, UploadOutcome, split_episode_id};
-use tests::archive_fixtures::{REPERTOIRE, TempDb, episode};
+use tests::archive_fixtures::{TempDb, episode};
 
 fn request(e: &Episode) -> (EpisodeUploadHeader, Vec<u8>) {
     let bytes = postcard::to_allocvec(e).unwrap();

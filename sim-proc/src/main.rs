@@ -78,7 +78,21 @@ enum Command {
         /// Repetitions; the median is reported.
         #[arg(long, default_value_t = 5)]
         repeats: usize,
+        /// Also run MuJoCo's own Ant (crates/robot/bench/ant.xml) on the
+        /// same gaits in the same run and print the ratio.
+        #[arg(long, value_name = "mujoco")]
+        compare: Option<Peer>,
+        /// The Python with the `mujoco` package (for --compare mujoco).
+        #[arg(long, default_value = "python3")]
+        python: PathBuf,
     },
+}
+
+/// A simulator to compare with.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Peer {
+    /// MuJoCo, through its Python package.
+    Mujoco,
 }
 
 #[derive(Args, Debug)]
@@ -305,7 +319,12 @@ fn main() -> Result<()> {
         Command::Bench {
             executions,
             repeats,
-        } => bench::run(executions, repeats)?,
+            compare,
+            python,
+        } => {
+            let peer = compare.map(|Peer::Mujoco| bench::MujocoPeer::beside_the_crate(python));
+            bench::run(executions, repeats, peer.as_ref())?
+        }
     }
     Ok(())
 }

@@ -1,8 +1,13 @@
-//! `sim-proc bench`: simulation throughput on one core and on all cores.
+//! `sim-proc bench`: simulation throughput on one core and on all cores, and
+//! optionally MuJoCo's own Ant on the same gaits in the same run
+//! (`bench/mujoco_bench.py`, `bench/ant.xml` beside this crate).
 
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
 use dynamics::stats::median;
 
 use crate::controller::Genes;
@@ -10,12 +15,17 @@ use crate::environment::Environment;
 use crate::execute::{EXECUTION_STEPS, execute};
 use crate::simulation::AntSimulation;
 
+/// The gaits of one measurement: random genes from consecutive seeds.
+fn gaits(executions: usize, first_seed: u64) -> Vec<Genes> {
+    (0..executions)
+        .map(|i| crate::random_genes(first_seed + i as u64))
+        .collect()
+}
+
 /// Runs `executions` random gaits on one thread; returns steps per second.
 fn one_thread(executions: usize, first_seed: u64) -> Result<f64> {
     let env = Environment::default();
-    let genes: Vec<Genes> = (0..executions)
-        .map(|i| crate::random_genes(first_seed + i as u64))
-        .collect();
+    let genes = gaits(executions, first_seed);
     let start = Instant::now();
     for (i, g) in genes.iter().enumerate() {
         std::hint::black_box(execute(g, &env, i as u64)?);
@@ -23,8 +33,81 @@ fn one_thread(executions: usize, first_seed: u64) -> Result<f64> {
     Ok((executions * EXECUTION_STEPS) as f64 / start.elapsed().as_secs_f64())
 }
 
+/// The MuJoCo peer to compare with.
+#[derive(Clone, Debug)]
+pub struct MujocoPeer {
+    /// A Python with the `mujoco` package.
+    pub python: PathBuf,
+    /// `mujoco_bench.py`.
+    pub script: PathBuf,
+}
+
+impl MujocoPeer {
+    /// The script of this crate's `bench/` folder, run by `python`.
+    pub fn beside_the_crate(python: PathBuf) -> Self {
+        Self {
+            python,
+            script: Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/mujoco_bench.py"),
+        }
+    }
+
+    /// MuJoCo's single-thread steps per second (median of `repeats`) on
+    /// `genes`, in the same robot: colearn's torque per action unit and
+    /// friction (see `bench/README.md` for what the two models share).
+    fn steps_per_second(&self, genes: &[Genes], repeats: usize) -> Result<f64> {
+        if !self.script.exists() {
+            bail!(
+                "{} not found: --compare mujoco runs from a checkout of the repository",
+                self.script.display()
+            );
+        }
+        let input = serde_json::json!({
+            "genes": genes.iter().map(|g| g.values().to_vec()).collect::<Vec<_>>(),
+            "steps": EXECUTION_STEPS,
+            "repeats": repeats,
+            "torque_per_action": crate::simulation::TORQUE_PER_ACTION,
+            "friction": crate::environment::DEFAULT_FRICTION,
+        });
+        let mut child = Command::new(&self.python)
+            .arg(&self.script)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("cannot run {}", self.python.display()))?;
+        child
+            .stdin
+            .take()
+            .context("no stdin for the MuJoCo bench")?
+            .write_all(input.to_string().as_bytes())?;
+        let out = child.wait_with_output()?;
+        match out.status.code() {
+            Some(0) => {}
+            Some(2) => bail!(
+                "{} has no mujoco package; install it: python3 -m venv .venv && \
+                 .venv/bin/pip install mujoco, then --python .venv/bin/python",
+                self.python.display()
+            ),
+            _ => bail!(
+                "the MuJoCo bench failed ({}); see its message above",
+                out.status
+            ),
+        }
+        let answer: serde_json::Value =
+            serde_json::from_slice(&out.stdout).context("the MuJoCo bench printed no JSON line")?;
+        if let Some(version) = answer["mujoco_version"].as_str() {
+            println!("MuJoCo {version} ({})", self.python.display());
+        }
+        answer["steps_per_second_median"]
+            .as_f64()
+            .context("the MuJoCo bench's answer has no steps_per_second_median")
+    }
+}
+
 /// Prints the throughput figures; the last line is `steps/s per core: N`.
-pub fn run(executions: usize, repeats: usize) -> Result<()> {
+/// With `peer`, MuJoCo's Ant runs the one-core measurement's gaits too, in
+/// the same run, and the ratio is printed.
+pub fn run(executions: usize, repeats: usize, peer: Option<&MujocoPeer>) -> Result<()> {
     let executions = executions.max(1);
     let repeats = repeats.max(1);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -84,6 +167,15 @@ pub fn run(executions: usize, repeats: usize) -> Result<()> {
         all / EXECUTION_STEPS as f64,
         all / single
     );
+    if let Some(peer) = peer {
+        // The gaits of the first one-core measurement, each run `repeats`
+        // times; MuJoCo times its stepping only, colearn its whole execution.
+        let mujoco = peer.steps_per_second(&gaits(executions, 0), repeats)?;
+        println!(
+            "MuJoCo, one core:         {mujoco:.0} steps/s; colearn / MuJoCo = {:.2}x",
+            single / mujoco
+        );
+    }
     println!("steps/s per core: {}", single.round() as u64);
     Ok(())
 }
