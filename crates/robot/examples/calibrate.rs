@@ -2,8 +2,10 @@
 //! standing sag, how far random gaits go, how torque scale, friction and
 //! damage slow them, and how much the perturbation spreads one gait.
 //!
-//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE]`
-//! (defaults: 200 gaits, the calibrated motors).
+//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...]`
+//! (defaults: 200 gaits, the calibrated motors and solver substeps). With
+//! several substep counts, the same figures are printed for each, in one run,
+//! with the time they took.
 
 use dynamics::stats::median;
 use robot::ant::reset_height;
@@ -19,7 +21,16 @@ fn percentile(v: &[f64], p: f64) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (settings, args): (Vec<String>, Vec<String>) = std::env::args()
+        .skip(1)
+        .partition(|a| a.starts_with("substeps="));
+    let substeps: Vec<usize> = match settings.last() {
+        Some(s) => s["substeps=".len()..]
+            .split(',')
+            .map(str::parse)
+            .collect::<Result<_, _>>()?,
+        None => vec![robot::simulation::SOLVER_SUBSTEPS],
+    };
     let n: usize = args.first().map_or(Ok(200), |s| s.parse())?;
     anyhow::ensure!(n > 0, "GAITS must be at least 1");
     let mut calibration = MotorCalibration::default();
@@ -27,11 +38,26 @@ fn main() -> anyhow::Result<()> {
         calibration.torque_per_action = t.parse()?;
         calibration.armature = a.parse()?;
     }
-    let config = ExecutionConfig {
-        calibration,
-        ..ExecutionConfig::default()
-    };
-    let run = |g: &Genes, env: &Environment, seed: u64| execute_with(&config, g, env, seed, |_| {});
+    for solver_substeps in substeps {
+        let started = std::time::Instant::now();
+        println!("== {solver_substeps} solver substep(s) per step");
+        figures(
+            &ExecutionConfig {
+                calibration,
+                solver_substeps,
+                ..ExecutionConfig::default()
+            },
+            n,
+        )?;
+        println!("   ({:.1} s)", started.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// Prints the calibration figures of `config` over `n` random gaits.
+fn figures(config: &ExecutionConfig, n: usize) -> anyhow::Result<()> {
+    let calibration = config.calibration;
+    let run = |g: &Genes, env: &Environment, seed: u64| execute_with(config, g, env, seed, |_| {});
     println!(
         "motors: {} N m per action unit, armature {} kg m^2; {n} random gaits",
         calibration.torque_per_action, calibration.armature

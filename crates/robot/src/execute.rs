@@ -33,6 +33,8 @@ pub struct ExecutionConfig {
     pub trajectory_every: usize,
     /// The motor calibration (the default is the calibrated robot).
     pub calibration: MotorCalibration,
+    /// Rapier solver substeps per step (the default is the calibrated one).
+    pub solver_substeps: usize,
 }
 
 impl Default for ExecutionConfig {
@@ -41,6 +43,7 @@ impl Default for ExecutionConfig {
             steps: EXECUTION_STEPS,
             trajectory_every: TRAJECTORY_EVERY,
             calibration: MotorCalibration::default(),
+            solver_substeps: crate::simulation::SOLVER_SUBSTEPS,
         }
     }
 }
@@ -90,7 +93,13 @@ pub fn execute_with(
             "steps and trajectory sampling must be positive".into(),
         ));
     }
-    let mut sim = AntSimulation::with_calibration(genes, environment, seed, &config.calibration)?;
+    let mut sim = AntSimulation::with_settings(
+        genes,
+        environment,
+        seed,
+        &config.calibration,
+        config.solver_substeps,
+    )?;
     let [x0, y0, _] = sim.torso_position();
     let yaw0 = sim.torso_yaw();
     let (sin0, cos0) = yaw0.sin_cos();

@@ -129,8 +129,26 @@ impl AntSimulation {
         seed: u64,
         calibration: &MotorCalibration,
     ) -> Result<Self, SimError> {
+        Self::with_settings(genes, environment, seed, calibration, SOLVER_SUBSTEPS)
+    }
+
+    /// [`AntSimulation::with_calibration`] with `solver_substeps` rapier
+    /// substeps per step (at least 1), to judge other settings against the
+    /// calibrated ones (`examples/calibrate.rs`).
+    pub fn with_settings(
+        genes: &Genes,
+        environment: &Environment,
+        seed: u64,
+        calibration: &MotorCalibration,
+        solver_substeps: usize,
+    ) -> Result<Self, SimError> {
         environment.validate()?;
         calibration.validate()?;
+        if solver_substeps == 0 {
+            return Err(SimError::InvalidConfig(
+                "at least one solver substep".into(),
+            ));
+        }
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -ant::GRAVITY as f32);
         world.integration_parameters.dt = DT as f32;
@@ -142,7 +160,7 @@ impl AntSimulation {
         // Two substeps of 5 ms: the statistics of 200 random gaits (median and
         // p90 distance in four environments) match four substeps closely, and
         // a step is cheaper (the crate README's calibration).
-        world.integration_parameters.num_solver_iterations = SOLVER_SUBSTEPS;
+        world.integration_parameters.num_solver_iterations = solver_substeps;
         let ant = ant::build(&mut world, environment.friction, calibration.armature);
         let noise = (environment.perturbation > 0.0)
             .then(|| Normal::new(0.0, environment.perturbation).expect("validated std"));
