@@ -63,15 +63,9 @@ fn main() -> ExitCode {
         Command::Serve { .. } => "info",
         _ => "warn",
     };
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
-        )
-        .with_writer(std::io::stderr)
-        // Colour codes only on a terminal, not in a supervisor's log file.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    ipc_ports::log::init(default_level);
+    // The archive serves every robot of the namespace: robot 0 is "all".
+    let _span = ipc_ports::log::process_span("archive", 0).entered();
     let result = match cli.command {
         Command::Export { db, out } => export(&db, &out),
         Command::Stats { db } => stats(&db),

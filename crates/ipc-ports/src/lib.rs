@@ -153,7 +153,7 @@ impl Ports {
         // A predecessor killed with SIGKILL left its resources behind.
         let cleaned = clean_up_dead_nodes()?;
         if cleaned > 0 {
-            eprintln!("cleaned up {cleaned} dead iceoryx2 node(s)");
+            tracing::info!("cleaned up {cleaned} dead iceoryx2 node(s)");
         }
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)

@@ -340,8 +340,8 @@ impl UploadServer {
             self.sequence += 1;
             // A robot that vanished cannot be answered; it resends when back.
             if let Err(e) = active.send_copy(receipt) {
-                eprintln!(
-                    "archive: cannot answer robot {} about episode {:032x}: {e:?}",
+                tracing::warn!(
+                    "cannot answer robot {} about episode {:032x}: {e:?}",
                     h.robot_id,
                     join_episode_id(request.header.episode_id)
                 );
