@@ -2,7 +2,7 @@
 //! standing sag, how far random gaits go, how torque scale, friction and
 //! damage slow them, and how much the perturbation spreads one gait.
 //!
-//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...]`
+//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [model=multibody,jointed]`
 //! (defaults: 200 gaits, the calibrated motors and solver substeps). With
 //! several substep counts, the same figures are printed for each, in one run,
 //! with the time they took.
@@ -10,7 +10,8 @@
 use dynamics::stats::median;
 use robot::ant::reset_height;
 use robot::{
-    Damage, Environment, ExecutionConfig, Genes, MotorCalibration, execute_with, random_genes,
+    BodyModel, Damage, Environment, ExecutionConfig, Genes, MotorCalibration, execute_with,
+    random_genes,
 };
 
 /// Nearest-rank percentile of a non-empty sample, `p` in [0, 1].
@@ -21,16 +22,30 @@ fn percentile(v: &[f64], p: f64) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    let (settings, args): (Vec<String>, Vec<String>) = std::env::args()
-        .skip(1)
-        .partition(|a| a.starts_with("substeps="));
-    let substeps: Vec<usize> = match settings.last() {
-        Some(s) => s["substeps=".len()..]
-            .split(',')
-            .map(str::parse)
-            .collect::<Result<_, _>>()?,
-        None => vec![robot::simulation::SOLVER_SUBSTEPS],
-    };
+    let (settings, args): (Vec<String>, Vec<String>) =
+        std::env::args().skip(1).partition(|a| a.contains('='));
+    let mut substeps = vec![robot::simulation::SOLVER_SUBSTEPS];
+    let mut bodies = vec![BodyModel::Multibody];
+    for setting in &settings {
+        match setting.split_once('=') {
+            Some(("substeps", list)) => {
+                substeps = list.split(',').map(str::parse).collect::<Result<_, _>>()?
+            }
+            Some(("model", list)) => {
+                bodies = list
+                    .split(',')
+                    .map(|m| match m {
+                        "multibody" => Ok(BodyModel::Multibody),
+                        "jointed" => Ok(BodyModel::Jointed),
+                        other => Err(anyhow::anyhow!("model {other:?}: multibody or jointed")),
+                    })
+                    .collect::<Result<_, _>>()?
+            }
+            _ => anyhow::bail!(
+                "unknown setting {setting:?}: substeps=N,... or model=multibody,jointed"
+            ),
+        }
+    }
     let n: usize = args.first().map_or(Ok(200), |s| s.parse())?;
     anyhow::ensure!(n > 0, "GAITS must be at least 1");
     let mut calibration = MotorCalibration::default();
@@ -38,18 +53,21 @@ fn main() -> anyhow::Result<()> {
         calibration.torque_per_action = t.parse()?;
         calibration.armature = a.parse()?;
     }
-    for solver_substeps in substeps {
-        let started = std::time::Instant::now();
-        println!("== {solver_substeps} solver substep(s) per step");
-        figures(
-            &ExecutionConfig {
-                calibration,
-                solver_substeps,
-                ..ExecutionConfig::default()
-            },
-            n,
-        )?;
-        println!("   ({:.1} s)", started.elapsed().as_secs_f64());
+    for &body in &bodies {
+        for &solver_substeps in &substeps {
+            let started = std::time::Instant::now();
+            println!("== {body:?}, {solver_substeps} solver substep(s) per step");
+            figures(
+                &ExecutionConfig {
+                    calibration,
+                    solver_substeps,
+                    body,
+                    ..ExecutionConfig::default()
+                },
+                n,
+            )?;
+            println!("   ({:.1} s)", started.elapsed().as_secs_f64());
+        }
     }
     Ok(())
 }

@@ -35,6 +35,8 @@ pub struct ExecutionConfig {
     pub calibration: MotorCalibration,
     /// Rapier solver substeps per step (the default is the calibrated one).
     pub solver_substeps: usize,
+    /// How the bodies are held together (the default is the calibrated one).
+    pub body: crate::simulation::BodyModel,
 }
 
 impl Default for ExecutionConfig {
@@ -44,6 +46,7 @@ impl Default for ExecutionConfig {
             trajectory_every: TRAJECTORY_EVERY,
             calibration: MotorCalibration::default(),
             solver_substeps: crate::simulation::SOLVER_SUBSTEPS,
+            body: crate::simulation::BodyModel::Multibody,
         }
     }
 }
@@ -99,6 +102,7 @@ pub fn execute_with(
         seed,
         &config.calibration,
         config.solver_substeps,
+        config.body,
     )?;
     let [x0, y0, _] = sim.torso_position();
     let yaw0 = sim.torso_yaw();

@@ -21,13 +21,14 @@ pub mod cli;
 pub mod controller;
 pub mod environment;
 pub mod execute;
+pub mod jointed;
 pub mod plot;
 pub mod simulation;
 
 pub use controller::{GENE_COUNT, Genes, PeriodicController};
 pub use environment::{Damage, Environment};
 pub use execute::{Execution, ExecutionConfig, execute, execute_with};
-pub use simulation::{AntSimulation, MotorCalibration};
+pub use simulation::{AntSimulation, BodyModel, MotorCalibration};
 
 /// What can go wrong when asking for a simulation.
 #[derive(Debug, thiserror::Error)]

@@ -10,6 +10,7 @@ use crate::SimError;
 use crate::ant::{self, AntHandles, DAMAGED_KNEE_DEG, JOINTS_PER_LEG, MOTORS, TORSO_RADIUS};
 use crate::controller::{Genes, PeriodicController};
 use crate::environment::Environment;
+use crate::jointed::JointedAnt;
 
 /// Simulation step, seconds (Sec. V-A: 100 steps per 1 s period).
 pub const DT: f64 = 0.01;
@@ -84,10 +85,27 @@ pub fn gains(joint: usize) -> (f64, f64) {
     }
 }
 
+/// How the Ant's bodies are held together.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BodyModel {
+    /// One multibody in reduced coordinates (the calibrated robot).
+    #[default]
+    Multibody,
+    /// Free bodies and impulse joints: a speed candidate without armature
+    /// ([`crate::jointed`]).
+    Jointed,
+}
+
+/// The Ant's bodies in the world.
+enum Body {
+    Multibody(AntHandles),
+    Jointed(JointedAnt),
+}
+
 /// A live simulation of one Ant.
 pub struct AntSimulation {
     world: PhysicsWorld,
-    ant: AntHandles,
+    ant: Body,
     controller: PeriodicController,
     environment: Environment,
     rng: ChaCha8Rng,
@@ -129,7 +147,14 @@ impl AntSimulation {
         seed: u64,
         calibration: &MotorCalibration,
     ) -> Result<Self, SimError> {
-        Self::with_settings(genes, environment, seed, calibration, SOLVER_SUBSTEPS)
+        Self::with_settings(
+            genes,
+            environment,
+            seed,
+            calibration,
+            SOLVER_SUBSTEPS,
+            BodyModel::Multibody,
+        )
     }
 
     /// [`AntSimulation::with_calibration`] with `solver_substeps` rapier
@@ -141,6 +166,7 @@ impl AntSimulation {
         seed: u64,
         calibration: &MotorCalibration,
         solver_substeps: usize,
+        body: BodyModel,
     ) -> Result<Self, SimError> {
         environment.validate()?;
         calibration.validate()?;
@@ -161,7 +187,16 @@ impl AntSimulation {
         // p90 distance in four environments) match four substeps closely, and
         // a step is cheaper (the crate README's calibration).
         world.integration_parameters.num_solver_iterations = solver_substeps;
-        let ant = ant::build(&mut world, environment.friction, calibration.armature);
+        let ant = match body {
+            BodyModel::Multibody => Body::Multibody(ant::build(
+                &mut world,
+                environment.friction,
+                calibration.armature,
+            )),
+            BodyModel::Jointed => {
+                Body::Jointed(crate::jointed::build(&mut world, environment.friction))
+            }
+        };
         let noise = (environment.perturbation > 0.0)
             .then(|| Normal::new(0.0, environment.perturbation).expect("validated std"));
         Ok(Self {
@@ -181,37 +216,54 @@ impl AntSimulation {
         self.step
     }
 
-    fn multibody(&self) -> &Multibody {
-        self.world
+    fn multibody<'a>(world: &'a PhysicsWorld, ant: &AntHandles) -> &'a Multibody {
+        world
             .multibody_joints
-            .get_multibody(self.ant.multibody)
+            .get_multibody(ant.multibody)
             .expect("the Ant's multibody lives as long as the world")
+    }
+
+    fn torso(&self) -> RigidBodyHandle {
+        match &self.ant {
+            Body::Multibody(a) => a.torso,
+            Body::Jointed(a) => a.torso,
+        }
     }
 
     /// Joint angles (radians): hips about the vertical, knees as flexion.
     pub fn joint_angles(&self) -> [f64; MOTORS] {
-        let mb = self.multibody();
-        self.ant.motor_links.map(|id| {
-            let link = mb.link(id).expect("motor link");
-            f64::from(link.joint.coords()[JointAxis::AngX as usize])
-        })
+        match &self.ant {
+            Body::Multibody(ant) => {
+                let mb = Self::multibody(&self.world, ant);
+                ant.motor_links.map(|id| {
+                    let link = mb.link(id).expect("motor link");
+                    f64::from(link.joint.coords()[JointAxis::AngX as usize])
+                })
+            }
+            Body::Jointed(ant) => std::array::from_fn(|m| ant.hinge(&self.world, m).0),
+        }
     }
 
     /// Joint angular velocities, rad/s.
     pub fn joint_velocities(&self) -> [f64; MOTORS] {
-        let v = self.multibody().generalized_velocity();
-        self.ant.motor_dofs.map(|dof| f64::from(v[dof]))
+        match &self.ant {
+            Body::Multibody(ant) => {
+                let v = Self::multibody(&self.world, ant).generalized_velocity();
+                ant.motor_dofs.map(|dof| f64::from(v[dof]))
+            }
+            Body::Jointed(ant) => std::array::from_fn(|m| ant.hinge(&self.world, m).1),
+        }
     }
 
     /// Torso centre, world frame.
     pub fn torso_position(&self) -> [f64; 3] {
-        let p = self.world.bodies[self.ant.torso].translation();
+        let p = self.world.bodies[self.torso()].translation();
         [f64::from(p.x), f64::from(p.y), f64::from(p.z)]
     }
 
     /// Torso heading: the angle of its forward (x) axis projected on the ground.
     pub fn torso_yaw(&self) -> f64 {
-        let forward = self.world.bodies[self.ant.torso].rotation() * Vector::X;
+        let forward = self.world.bodies[self.torso()].rotation() * Vector::X;
         f64::from(forward.y).atan2(f64::from(forward.x))
     }
 
@@ -247,29 +299,47 @@ impl AntSimulation {
             targets[motor] = (target, rate);
         }
 
-        let multibody = self
-            .world
-            .multibody_joints
-            .get_multibody_mut(self.ant.multibody)
-            .expect("the Ant's multibody lives as long as the world");
-        for (motor, &link_id) in self.ant.motor_links.iter().enumerate() {
-            let (kp, kd) = gains(motor % JOINTS_PER_LEG);
-            let (target, rate) = targets[motor];
-            // Rapier's implicit motor: force = stiffness * e + damping * de/dt,
-            // clamped to max_force. With stiffness = Kp * T, damping = Kd * T
-            // and max_force = T this is Eq. 54 with its +-1 clamp, in N m,
-            // solved implicitly so the stiff PD stays stable at dt = 0.01.
-            let link = multibody.link_mut(link_id).expect("motor link");
-            link.joint
-                .data
-                .set_motor(
-                    JointAxis::AngX,
-                    target as f32,
-                    rate as f32,
-                    (kp * torque) as f32,
-                    (kd * torque) as f32,
-                )
-                .set_motor_max_force(JointAxis::AngX, (ACTION_LIMIT * torque) as f32);
+        match &self.ant {
+            Body::Multibody(ant) => {
+                let multibody = self
+                    .world
+                    .multibody_joints
+                    .get_multibody_mut(ant.multibody)
+                    .expect("the Ant's multibody lives as long as the world");
+                for (motor, &link_id) in ant.motor_links.iter().enumerate() {
+                    let (kp, kd) = gains(motor % JOINTS_PER_LEG);
+                    let (target, rate) = targets[motor];
+                    // Rapier's implicit motor: force = stiffness * e + damping
+                    // * de/dt, clamped to max_force. With stiffness = Kp * T,
+                    // damping = Kd * T and max_force = T this is Eq. 54 with
+                    // its +-1 clamp, in N m, solved implicitly so the stiff
+                    // PD stays stable at dt = 0.01.
+                    let link = multibody.link_mut(link_id).expect("motor link");
+                    link.joint
+                        .data
+                        .set_motor(
+                            JointAxis::AngX,
+                            target as f32,
+                            rate as f32,
+                            (kp * torque) as f32,
+                            (kd * torque) as f32,
+                        )
+                        .set_motor_max_force(JointAxis::AngX, (ACTION_LIMIT * torque) as f32);
+                }
+            }
+            Body::Jointed(ant) => {
+                for (motor, &(target, rate)) in targets.iter().enumerate() {
+                    let (kp, kd) = gains(motor % JOINTS_PER_LEG);
+                    let pd = crate::jointed::HingeMotor {
+                        target,
+                        rate,
+                        kp: kp * torque,
+                        kd: kd * torque,
+                        max_torque: ACTION_LIMIT * torque,
+                    };
+                    ant.set_motor(&mut self.world, motor, &pd);
+                }
+            }
         }
         self.world.step();
         self.step += 1;
