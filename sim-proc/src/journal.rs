@@ -16,8 +16,12 @@
 //! episode in progress; the run is then started again.
 //!
 //! Format: the magic, then frames of `[len: u32 LE][crc32: u32 LE][postcard]`;
-//! the first frame is the [`JournalHeader`], the rest [`JournalEntry`]s. A
-//! torn last frame (the kill came mid-write) is dropped on open.
+//! the first frame is the [`JournalHeader`] (written with the magic to a
+//! temporary file that is then renamed, so a journal always has its header),
+//! the rest [`JournalEntry`]s. An incomplete last frame (the kill came
+//! mid-write: what it held was never published) is dropped on open; a
+//! complete frame that does not check or decode is corruption, an error, and
+//! nothing is cut.
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -125,20 +129,45 @@ impl Journal {
             path: path.to_path_buf(),
             source,
         };
-        let mut file = OpenOptions::new()
-            .create(true)
-            .write(true)
-            .truncate(true)
-            .open(path)
-            .map_err(io)?;
-        file.write_all(MAGIC).map_err(io)?;
-        let mut journal = Self {
+        let mut first = MAGIC.to_vec();
+        first.extend_from_slice(&frame(header)?);
+        let temporary = path.with_extension("journal-new");
+        {
+            let mut file = File::create(&temporary).map_err(io)?;
+            file.write_all(&first).map_err(io)?;
+            file.sync_all().map_err(io)?;
+        }
+        std::fs::rename(&temporary, path).map_err(io)?;
+        let file = OpenOptions::new().append(true).open(path).map_err(io)?;
+        Ok(Self {
             file,
             path: path.to_path_buf(),
-        };
-        journal.write_frame(header)?;
-        journal.sync()?;
-        Ok(journal)
+        })
+    }
+
+    /// The header of the journal at `path`, without opening it for writing;
+    /// `None` if there is no file.
+    pub fn read_header(path: &Path) -> Result<Option<JournalHeader>, JournalError> {
+        if !path.exists() {
+            return Ok(None);
+        }
+        let bytes = std::fs::read(path).map_err(|source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let body = bytes
+            .strip_prefix(MAGIC)
+            .ok_or_else(|| JournalError::NotAJournal {
+                path: path.to_path_buf(),
+                why: "no magic".into(),
+            })?;
+        match (FrameReader { bytes: body }).next_frame() {
+            Some(Ok(h)) => Ok(Some(h)),
+            _ => Err(JournalError::NotAJournal {
+                path: path.to_path_buf(),
+                why: "no readable header".into(),
+            }),
+        }
     }
 
     /// Opens the journal at `path` to go on appending: its header and every
@@ -171,25 +200,27 @@ impl Journal {
         };
         at += frames.consumed(body);
         let mut entries = Vec::new();
-        let mut torn = false;
         while !frames.bytes.is_empty() {
             match frames.next_frame::<JournalEntry>() {
                 Some(Ok(e)) => {
                     entries.push(e);
                     at = MAGIC.len() + frames.consumed(body);
                 }
-                _ => {
-                    torn = true;
+                Some(Err(())) => {
+                    return Err(not(&format!(
+                        "entry {} is corrupt or of another version",
+                        entries.len() + 1
+                    )));
+                }
+                None => {
+                    tracing::warn!(
+                        "{}: dropping an incomplete last entry after {} entries",
+                        path.display(),
+                        entries.len()
+                    );
                     break;
                 }
             }
-        }
-        if torn {
-            tracing::warn!(
-                "{}: dropping a torn or corrupt tail after {} entries",
-                path.display(),
-                entries.len()
-            );
         }
         file.set_len(at as u64).map_err(io)?;
         file.seek(SeekFrom::End(0)).map_err(io)?;
@@ -217,11 +248,7 @@ impl Journal {
     }
 
     fn write_frame<T: Serialize>(&mut self, value: &T) -> Result<(), JournalError> {
-        let payload = postcard::to_allocvec(value)?;
-        let mut frame = Vec::with_capacity(payload.len() + 8);
-        frame.extend_from_slice(&(payload.len() as u32).to_le_bytes());
-        frame.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-        frame.extend_from_slice(&payload);
+        let frame = frame(value)?;
         self.file
             .write_all(&frame)
             .map_err(|source| JournalError::Io {
@@ -229,6 +256,16 @@ impl Journal {
                 source,
             })
     }
+}
+
+/// `value` as one frame: length, checksum, postcard.
+fn frame<T: Serialize>(value: &T) -> Result<Vec<u8>, JournalError> {
+    let payload = postcard::to_allocvec(value)?;
+    let mut frame = Vec::with_capacity(payload.len() + 8);
+    frame.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    frame.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    frame.extend_from_slice(&payload);
+    Ok(frame)
 }
 
 /// Reads frames off the front of a byte slice.
@@ -340,7 +377,7 @@ mod tests {
     }
 
     #[test]
-    fn a_corrupt_entry_ends_the_journal_there_and_garbage_is_refused() {
+    fn a_corrupt_entry_is_an_error_that_cuts_nothing_and_garbage_is_refused() {
         let p = path("corrupt");
         let mut j = Journal::create(&p, &header()).unwrap();
         j.append(&step(0)).unwrap();
@@ -350,13 +387,19 @@ mod tests {
         let last = bytes.len() - 3;
         bytes[last] ^= 0xff;
         std::fs::write(&p, &bytes).unwrap();
-        assert_eq!(Journal::open(&p).unwrap().2, [step(0)]);
+        assert!(matches!(
+            Journal::open(&p),
+            Err(JournalError::NotAJournal { .. })
+        ));
+        assert_eq!(std::fs::read(&p).unwrap(), bytes, "nothing was cut");
+        assert_eq!(Journal::read_header(&p).unwrap(), Some(header()));
         std::fs::write(&p, b"not a journal at all").unwrap();
         assert!(matches!(
             Journal::open(&p),
             Err(JournalError::NotAJournal { .. })
         ));
         std::fs::remove_file(&p).unwrap();
+        assert_eq!(Journal::read_header(&p).unwrap(), None);
     }
 
     #[test]

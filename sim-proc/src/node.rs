@@ -195,7 +195,10 @@ impl SimNode {
             .take()
             .map(MazeWorld::into_record)
             .unwrap_or_else(|| EpisodeRecord {
-                start: self.plan.episodes[episode as usize].0,
+                start: usize::try_from(episode)
+                    .ok()
+                    .and_then(|e| self.plan.episodes.get(e))
+                    .map_or_else(Pose::default, |p| p.0),
                 steps: Vec::new(),
                 steps_to_exit: None,
             });
@@ -255,6 +258,15 @@ impl SimNode {
         self.entries.extend_from_slice(entries);
         self.table = Some((at.episode, at.step));
         Ok(true)
+    }
+
+    /// Whether `command` is for the current step and that step's table has
+    /// not arrived (it gives the step's record its prediction).
+    pub fn awaits_table(&self, command: &Command) -> bool {
+        self.position().is_some_and(|at| {
+            let step = (command.header.episode, command.header.step);
+            step == (at.episode, at.step) && self.table != Some(step)
+        })
     }
 
     /// Executes a command for the current step.
@@ -445,8 +457,10 @@ mod tests {
             mixture_weight_count: 0,
         };
         assert!(!node.on_table(&header, &entries).unwrap(), "a later step's");
+        assert!(node.awaits_table(&command(at, 2)), "no table of step 0 yet");
         header.header.step = 0;
         assert!(node.on_table(&header, &entries).unwrap());
+        assert!(!node.awaits_table(&command(at, 2)));
         let done = node.on_command(&command(at, 2)).unwrap();
         let JournalEntry::Step { record, .. } = done.journal else {
             panic!("a step is journaled as a step");

@@ -28,6 +28,10 @@ use crate::node::{CommandRefused, Position, RunPlan, SimNode};
 use crate::uploads::{UploadConfig, UploadWorker, unix_ms};
 use crate::world::EpisodeRecord;
 
+/// How long a command waits for its step's prediction table (see the pump):
+/// longer than a learner's idle wake-up, which delivers its history.
+pub const TABLE_WAIT: Duration = Duration::from_secs(1);
+
 /// What one live run is.
 #[derive(Clone, Debug)]
 pub struct ServeConfig {
@@ -100,7 +104,10 @@ fn start(config: &ServeConfig, repertoire: Repertoire, session: Option<u32>) -> 
         });
     };
     if path.exists() {
-        let (journal, found, entries) = Journal::open(path)?;
+        // Checked before the journal is opened for appending (which may
+        // drop an incomplete last entry): another run's journal is left as
+        // it is.
+        let found = Journal::read_header(path)?.unwrap_or_else(|| header.clone());
         if !found.same_run(&header) {
             bail!(
                 "{} is the journal of another run (robot, repertoire, environment, episodes or \
@@ -108,6 +115,7 @@ fn start(config: &ServeConfig, repertoire: Repertoire, session: Option<u32>) -> 
                 path.display()
             );
         }
+        let (journal, _, entries) = Journal::open(path)?;
         let steps = entries.len();
         let resumed = SimNode::resume(plan, repertoire, entries)
             .with_context(|| format!("resuming from {}", path.display()))?;
@@ -151,14 +159,6 @@ fn start(config: &ServeConfig, repertoire: Repertoire, session: Option<u32>) -> 
     })
 }
 
-/// The session a journal at `path` holds, if it is there and readable.
-fn journaled_session(path: Option<&PathBuf>) -> Option<u32> {
-    let path = path.filter(|p| p.exists())?;
-    Journal::open(path)
-        .ok()
-        .map(|(_, header, _)| header.session)
-}
-
 /// Runs the episodes; returns their records (also written to `results`).
 pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     // A restarted learner or planner replays the episode from the
@@ -173,8 +173,13 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let repertoire = Repertoire::load(&config.repertoire)?;
     let repertoire_id = RepertoireId::of(&repertoire);
     let robot = config.names.robot_id();
-    // A resumed run keeps its session; a new one takes the configured one.
-    let resumed_session = journaled_session(config.journal.as_ref());
+    // A resumed run keeps its session; a new one takes the configured one,
+    // moved past any still in the spool by the uploads, and only then is
+    // it journaled.
+    let resumed_session = match &config.journal {
+        Some(path) => Journal::read_header(path)?.map(|h| h.session),
+        None => None,
+    };
     let upload = config.upload.clone().map(|mut u| {
         if let Some(s) = resumed_session {
             u.session = s;
@@ -182,16 +187,20 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         }
         u
     });
+    let uploads = match upload {
+        Some(u) => Some(UploadWorker::start(config.names.clone(), u, repertoire_id)?),
+        None => None,
+    };
+    let session = uploads
+        .as_ref()
+        .map(UploadWorker::session)
+        .or(resumed_session);
     let Start {
         mut node,
         mut journal,
         to_upload,
         republish,
-    } = start(
-        config,
-        repertoire,
-        upload.as_ref().map(|u| u.session).or(resumed_session),
-    )?;
+    } = start(config, repertoire, session)?;
     let ports = Ports::new(config.names.clone())?;
     let states = ports.publisher::<RobotState>(Topic::RobotState)?;
     let interactions = ports.publisher::<Interaction>(Topic::Interaction)?;
@@ -200,10 +209,6 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let wake_learner = ports.waker(Inbox::Learner)?;
     let wake_planner = ports.waker(Inbox::Planner)?;
     let inbox = ports.inbox(Inbox::Simulator)?;
-    let uploads = match upload {
-        Some(u) => Some(UploadWorker::start(config.names.clone(), u, repertoire_id)?),
-        None => None,
-    };
     if let Some(u) = &uploads {
         for (index, record, stamp) in to_upload {
             u.finish_episode(index, record, stamp)?;
@@ -246,6 +251,8 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let mut waiting_since = Instant::now();
     // A command is due: the state (or interaction) just went out.
     let mut command_due = true;
+    // A command waiting for its step's table: (command, received, since).
+    let mut held: Option<(Command, u64, Instant)> = None;
     // SIGTERM or SIGINT (the supervisor stopping the run, or dying): finish
     // with what has been done, records, journal and spool intact.
     let mut stopped = false;
@@ -283,12 +290,27 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
             }
         }
         let mut executed = None;
-        while let Some(sample) = commands.receive()? {
-            let received = monotonic_now_ns();
+        let mut next_command = held.take();
+        loop {
+            let (command, received, since) = match next_command.take() {
+                Some(waiting) => waiting,
+                None => match commands.receive()? {
+                    Some(sample) => (*sample.payload(), monotonic_now_ns(), Instant::now()),
+                    None => break,
+                },
+            };
             if executed.is_some() {
                 continue; // one step per wake-up: the rest is for later steps
             }
-            match node.on_command(sample.payload()) {
+            // The step's table gives the record its prediction. It always
+            // comes before the command, except to a simulator that just
+            // resumed: both then come from the services' history, in either
+            // order. The command waits for the table, a bounded while.
+            if node.awaits_table(&command) && since.elapsed() < TABLE_WAIT {
+                held = Some((command, received, since));
+                continue;
+            }
+            match node.on_command(&command) {
                 Ok(e) => {
                     if let (Some(sent), true) = (interaction_sent.take(), at.step > 0) {
                         timings.record(at.episode, at.step - 1, sent, received);

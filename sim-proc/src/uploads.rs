@@ -66,6 +66,7 @@ pub struct UploadWorker {
     episodes: Option<channel::Sender<(u64, EpisodeRecord, u64)>>,
     thread: Option<JoinHandle<Result<UploadReport>>>,
     stop_now: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    session: u32,
 }
 
 impl UploadWorker {
@@ -77,7 +78,7 @@ impl UploadWorker {
         repertoire: RepertoireId,
     ) -> Result<Self> {
         let (episodes, inbox) = channel::unbounded::<(u64, EpisodeRecord, u64)>();
-        let (ready, started) = mpsc::sync_channel::<Result<()>>(1);
+        let (ready, started) = mpsc::sync_channel::<Result<u32>>(1);
         let stop_now = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let stop_requested = stop_now.clone();
         // The thread logs as the process does (role and robot on each line).
@@ -100,7 +101,7 @@ impl UploadWorker {
                     });
                 let (_ports, mut uploads) = match set_up {
                     Ok(x) => {
-                        let _ = ready.send(Ok(()));
+                        let _ = ready.send(Ok(x.1.session));
                         x
                     }
                     Err(e) => {
@@ -145,14 +146,22 @@ impl UploadWorker {
                 })
             })
             .context("cannot start the upload thread")?;
-        started
+        let session = started
             .recv()
             .context("the upload thread died while starting")??;
         Ok(Self {
             episodes: Some(episodes),
             thread: Some(thread),
             stop_now,
+            session,
         })
+    }
+
+    /// The session this run's episodes are uploaded under: the configured
+    /// one, or past the sessions still waiting in the spool (see
+    /// [`RobotUploads::start`]). A journal must record this one.
+    pub fn session(&self) -> u32 {
+        self.session
     }
 
     /// Hands the `index`-th episode of the run, stamped `recorded_at_ms`, to

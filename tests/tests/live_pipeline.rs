@@ -237,12 +237,20 @@ fn colearn_swap_replaces_the_processes_of_a_running_pipeline_without_missing_a_s
 fn a_step_budget_beyond_the_replay_history_is_refused_before_anything_starts() {
     let dir = temp_dir("budget");
     let repertoire = tiny_repertoire(&dir);
-    let out = colearn("run", &repertoire, &["--max-steps", "500"], &dir.join("live"))
-        .output()
-        .unwrap();
+    let out = colearn(
+        "run",
+        &repertoire,
+        &["--max-steps", "500"],
+        &dir.join("live"),
+    )
+    .output()
+    .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--max-steps 500"), "{err}");
-    assert!(!dir.join("live").join("sim.log").exists(), "no process started");
+    assert!(
+        !dir.join("live").join("sim.log").exists(),
+        "no process started"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

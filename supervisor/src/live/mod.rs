@@ -416,8 +416,12 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 Action::Answer { .. } => {} // answered where the request was taken
                 Action::Restart { role } => {
                     let p = processes.get_mut(role);
-                    tracing::warn!("the {} died; restarting it", role.name());
-                    p.restart()?;
+                    // A swap completed in this same round may have put a
+                    // live successor in the dead process's place.
+                    if p.exited()?.is_some() {
+                        tracing::warn!("the {} died; restarting it", role.name());
+                        p.restart()?;
+                    }
                 }
                 Action::Fail { role, why } => {
                     bail!("{why}; see {}", processes.get_mut(role).log().display());
