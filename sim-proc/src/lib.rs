@@ -10,6 +10,7 @@
 //! finished episode to the archive without ever losing one. It must not know GPs, clustering
 //! or planning: it only executes the gaits it is commanded.
 
+pub mod cli;
 pub mod journal;
 pub mod node;
 pub mod serve;

@@ -131,19 +131,9 @@ struct MapElitesArgs {
 
 #[derive(Args, Debug)]
 struct ServeArgs {
-    /// The repertoire file.
-    #[arg(long)]
-    repertoire: PathBuf,
-    /// The environment; the seed drives the starts and the perturbation (as
-    /// `colearn maze`).
+    /// The repertoire, the environment and the episodes (as `colearn maze`).
     #[command(flatten)]
-    env: EnvironmentArgs,
-    /// Episodes (random starts).
-    #[arg(long, default_value_t = 10)]
-    starts: usize,
-    /// Step budget per episode.
-    #[arg(long, default_value_t = sim_proc::world::DEFAULT_MAX_STEPS)]
-    max_steps: usize,
+    episodes: sim_proc::cli::EpisodeArgs,
     /// Robot id.
     #[arg(long, default_value_t = 1)]
     robot: u32,
@@ -274,14 +264,14 @@ fn main() -> Result<()> {
             }
         }
         Command::Serve(args) => {
-            let environment = args.env.environment()?;
-            let plan =
-                sim_proc::world::episode_plan(&maze::Maze::paper(), args.env.seed, args.starts);
+            let (_, environment) = args.episodes.load()?;
+            let e = &args.episodes;
+            let plan = sim_proc::world::episode_plan(&maze::Maze::paper(), e.env.seed, e.starts);
             let config = sim_proc::serve::ServeConfig {
-                repertoire: args.repertoire,
+                repertoire: e.repertoire.clone(),
                 environment,
                 plan,
-                max_steps: args.max_steps,
+                max_steps: e.max_steps,
                 robot_radius: maze::PAPER_ROBOT_RADIUS,
                 journal: args.journal.clone(),
                 names: ipc_types::ServiceNames::new(&args.namespace, args.robot),

@@ -5,11 +5,12 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 use dynamics::Repertoire;
 use indicatif::{ProgressBar, ProgressStyle};
+use robot::Damage;
 use robot::cli::EnvironmentArgs;
-use robot::{Damage, Environment};
+use sim_proc::cli::EpisodeArgs;
 use supervisor::episode::DEFAULT_MAX_STEPS;
 use supervisor::experiment::{self, MazeExperiment, Model};
 use supervisor::{figures, report};
@@ -118,33 +119,6 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-}
-
-/// The robot, its environment and the episodes: what `maze` and `run` share.
-#[derive(Args, Debug)]
-struct EpisodeArgs {
-    /// The repertoire (from `sim-proc map-elites`).
-    #[arg(long)]
-    repertoire: PathBuf,
-    /// The environment; the seed drives the starts and the perturbation.
-    #[command(flatten)]
-    env: EnvironmentArgs,
-    /// Random starts (episodes).
-    #[arg(long, default_value_t = 10)]
-    starts: usize,
-    /// Step budget per episode.
-    #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
-    max_steps: usize,
-}
-
-impl EpisodeArgs {
-    /// The repertoire and the checked environment.
-    fn load(&self) -> Result<(Repertoire, Environment)> {
-        let rep = Repertoire::load(&self.repertoire)?;
-        let environment = self.env.environment()?;
-        anyhow::ensure!(self.starts > 0, "--starts must be at least 1");
-        Ok((rep, environment))
-    }
 }
 
 #[derive(Subcommand, Debug)]

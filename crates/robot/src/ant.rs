@@ -108,10 +108,25 @@ pub struct AntHandles {
     pub motor_dofs: [usize; MOTORS],
 }
 
-/// Builds the ground (friction `friction`) and the Ant at its reset pose, with
-/// `armature` (kg m^2, normally [`ARMATURE`]) on every hinge.
+/// The ground and the Ant's bodies, inserted, with the hinges that are to
+/// join them: what the multibody ([`build`]) and the jointed candidate
+/// ([`crate::jointed`]) share.
+pub(crate) struct Parts {
+    /// The torso.
+    pub torso: RigidBodyHandle,
+    /// The torso sphere collider.
+    pub torso_collider: ColliderHandle,
+    /// The ground collider.
+    pub ground_collider: ColliderHandle,
+    /// Every hinge, leg-major (hip, knee): parent, child, the joint.
+    pub hinges: Vec<(RigidBodyHandle, RigidBodyHandle, RevoluteJointBuilder)>,
+}
+
+/// Inserts the ground (friction `friction`) and the Ant's bodies at the
+/// reset pose, every shin turned about its knee by `shin_flexion` radians
+/// (0 for the multibody, whose joint coordinates place them).
 /// Rapier works in f32; the f64 constants are converted here, once.
-pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandles {
+pub(crate) fn insert_parts(world: &mut PhysicsWorld, friction: f64, shin_flexion: f32) -> Parts {
     let r = LIMB_RADIUS as f32;
     let robot = InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And);
     let limb = |a: Vector, b: Vector| {
@@ -148,7 +163,7 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
             .collision_groups(robot),
     );
 
-    let mut joints = Vec::with_capacity(MOTORS);
+    let mut hinges = Vec::with_capacity(MOTORS);
     for [dx, dy] in LEG_DIRECTIONS {
         let d = Vector::new(dx as f32, dy as f32, 0.0);
         let aux = d * AUX_LENGTH as f32;
@@ -156,6 +171,8 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
         let shin = d * SHIN_LENGTH as f32;
         world.insert_collider(limb(Vector::ZERO, aux), Some(torso));
 
+        // z x d: a positive angle about it turns the shin downwards (flexion).
+        let knee_axis = Vector::Z.cross(d);
         let hip_at = Vector::new(0.0, 0.0, h) + aux;
         let (thigh_body, _) = world.insert(
             RigidBodyBuilder::dynamic()
@@ -163,12 +180,13 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
                 .can_sleep(false),
             limb(Vector::ZERO, thigh),
         );
-        let (shin_body, _) = world.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(hip_at + thigh)
-                .can_sleep(false),
-            limb(Vector::ZERO, shin),
-        );
+        let mut shin_builder = RigidBodyBuilder::dynamic()
+            .translation(hip_at + thigh)
+            .can_sleep(false);
+        if shin_flexion != 0.0 {
+            shin_builder = shin_builder.rotation(knee_axis * shin_flexion);
+        }
+        let (shin_body, _) = world.insert(shin_builder, limb(Vector::ZERO, shin));
 
         let [hip_lo, hip_hi] = joint_range(0);
         let hip = RevoluteJointBuilder::new(Vector::Z)
@@ -177,8 +195,8 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
             .limits([hip_lo as f32, hip_hi as f32])
             .motor_model(MotorModel::ForceBased)
             .contacts_enabled(false);
-        // z x d: a positive angle about it turns the shin downwards (flexion).
-        let knee_axis = Vector::Z.cross(d);
+        // The knee axis is the same in the shin's frame when the shin is
+        // turned about it, so the hinge reads `shin_flexion` at reset.
         let [knee_lo, knee_hi] = joint_range(1);
         let knee = RevoluteJointBuilder::new(knee_axis)
             .local_anchor1(thigh)
@@ -186,9 +204,31 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
             .limits([knee_lo as f32, knee_hi as f32])
             .motor_model(MotorModel::ForceBased)
             .contacts_enabled(false);
-        joints.push(world.insert_multibody_joint(torso, thigh_body, hip));
-        joints.push(world.insert_multibody_joint(thigh_body, shin_body, knee));
+        hinges.push((torso, thigh_body, hip));
+        hinges.push((thigh_body, shin_body, knee));
     }
+    Parts {
+        torso,
+        torso_collider,
+        ground_collider,
+        hinges,
+    }
+}
+
+/// Builds the ground (friction `friction`) and the Ant at its reset pose, as
+/// one multibody, with `armature` (kg m^2, normally [`ARMATURE`]) on every
+/// hinge.
+pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandles {
+    let Parts {
+        torso,
+        torso_collider,
+        ground_collider,
+        hinges,
+    } = insert_parts(world, friction, 0.0);
+    let joints: Vec<_> = hinges
+        .into_iter()
+        .map(|(parent, child, hinge)| world.insert_multibody_joint(parent, child, hinge))
+        .collect();
 
     let link = *world
         .multibody_joints

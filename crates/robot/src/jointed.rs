@@ -11,14 +11,7 @@
 
 use rapier3d::prelude::*;
 
-use crate::ant::{
-    AUX_LENGTH, DENSITY, JOINT_DAMPING, LEG_DIRECTIONS, LIMB_RADIUS, MOTORS, SHIN_LENGTH,
-    THIGH_LENGTH, TORSO_RADIUS, joint_centre, joint_range, reset_height,
-};
-
-/// Collision groups, as the multibody's.
-const ROBOT_GROUP: Group = Group::GROUP_1;
-const GROUND_GROUP: Group = Group::GROUP_2;
+use crate::ant::{JOINT_DAMPING, MOTORS, Parts, insert_parts, joint_centre};
 
 /// Handles of the jointed Ant inside a [`PhysicsWorld`].
 #[derive(Clone, Debug)]
@@ -37,86 +30,17 @@ pub struct JointedAnt {
 
 /// Builds the ground and the jointed Ant at the multibody's reset pose.
 pub fn build(world: &mut PhysicsWorld, friction: f64) -> JointedAnt {
-    let r = LIMB_RADIUS as f32;
-    let robot = InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And);
-    let limb = |a: Vector, b: Vector| {
-        ColliderBuilder::capsule_from_endpoints(a, b, r)
-            .density(DENSITY as f32)
-            .friction(1.0)
-            .friction_combine_rule(CoefficientCombineRule::Multiply)
-            .restitution(0.0)
-            .collision_groups(robot)
-    };
-    let ground_body = world.insert_body(RigidBodyBuilder::fixed());
-    let ground_collider = world.insert_collider(
-        ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
-            .friction(friction as f32)
-            .friction_combine_rule(CoefficientCombineRule::Multiply)
-            .collision_groups(InteractionGroups::new(
-                GROUND_GROUP,
-                ROBOT_GROUP,
-                InteractionTestMode::And,
-            )),
-        Some(ground_body),
-    );
-    let h = reset_height() as f32;
-    let (torso, torso_collider) = world.insert(
-        RigidBodyBuilder::dynamic()
-            .translation(Vector::new(0.0, 0.0, h))
-            .can_sleep(false),
-        ColliderBuilder::ball(TORSO_RADIUS as f32)
-            .density(DENSITY as f32)
-            .friction(1.0)
-            .friction_combine_rule(CoefficientCombineRule::Multiply)
-            .collision_groups(robot),
-    );
-    let mut joints = Vec::with_capacity(MOTORS);
-    let mut bodies = Vec::with_capacity(MOTORS);
-    let flexion = joint_centre(1) as f32;
-    for [dx, dy] in LEG_DIRECTIONS {
-        let d = Vector::new(dx as f32, dy as f32, 0.0);
-        let aux = d * AUX_LENGTH as f32;
-        let thigh = d * THIGH_LENGTH as f32;
-        let shin = d * SHIN_LENGTH as f32;
-        world.insert_collider(limb(Vector::ZERO, aux), Some(torso));
-        let hip_at = Vector::new(0.0, 0.0, h) + aux;
-        let (thigh_body, _) = world.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(hip_at)
-                .can_sleep(false),
-            limb(Vector::ZERO, thigh),
-        );
-        // z x d: a positive angle about it turns the shin down (flexion); the
-        // shin starts at mid-range flexion, as the multibody's reset pose.
-        let knee_axis = Vector::Z.cross(d);
-        let (shin_body, _) = world.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(hip_at + thigh)
-                .rotation(knee_axis * flexion)
-                .can_sleep(false),
-            limb(Vector::ZERO, shin),
-        );
-        let [hip_lo, hip_hi] = joint_range(0);
-        let hip = RevoluteJointBuilder::new(Vector::Z)
-            .local_anchor1(aux)
-            .local_anchor2(Vector::ZERO)
-            .limits([hip_lo as f32, hip_hi as f32])
-            .motor_model(MotorModel::ForceBased)
-            .contacts_enabled(false);
-        let [knee_lo, knee_hi] = joint_range(1);
-        // The knee axis is the same in both bodies' frames (the shin is
-        // turned about it), so the hinge reads the flexion at reset.
-        let knee = RevoluteJointBuilder::new(knee_axis)
-            .local_anchor1(thigh)
-            .local_anchor2(Vector::ZERO)
-            .limits([knee_lo as f32, knee_hi as f32])
-            .motor_model(MotorModel::ForceBased)
-            .contacts_enabled(false);
-        joints.push(world.insert_impulse_joint(torso, thigh_body, hip));
-        bodies.push((torso, thigh_body));
-        joints.push(world.insert_impulse_joint(thigh_body, shin_body, knee));
-        bodies.push((thigh_body, shin_body));
-    }
+    let Parts {
+        torso,
+        torso_collider,
+        ground_collider,
+        hinges,
+    } = insert_parts(world, friction, joint_centre(1) as f32);
+    let bodies: Vec<_> = hinges.iter().map(|(p, c, _)| (*p, *c)).collect();
+    let joints: Vec<_> = hinges
+        .into_iter()
+        .map(|(parent, child, hinge)| world.insert_impulse_joint(parent, child, hinge))
+        .collect();
     JointedAnt {
         torso,
         torso_collider,
