@@ -26,11 +26,13 @@ const PROCESS_PACKAGES: [&str; 5] = [
 /// profile on first use.
 ///
 /// Cargo builds the binaries of a package only for that package's own
-/// integration tests, so this crate asks Cargo for them itself: once per
-/// test process, with the same target directory and profile as the test, so
-/// that it is a no-op when `cargo test --workspace` has already built them
-/// and a build of just those five binaries after `cargo clean`. Cargo holds
-/// its build lock only while compiling, not while tests run.
+/// integration tests, so this crate asks Cargo for them itself, once per
+/// test process, with the test's profile: a no-op when `cargo test
+/// --workspace` has already built them, a build of just those five binaries
+/// after `cargo clean`. Cargo holds its build lock only while compiling, not
+/// while tests run. Where the binaries are is read from Cargo's own report
+/// of what it built (`--message-format=json`), so a custom target directory
+/// or build target changes nothing.
 pub fn binaries_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| match build_binaries() {
@@ -45,15 +47,12 @@ pub fn binary(name: &str) -> PathBuf {
 }
 
 fn build_binaries() -> Result<PathBuf, String> {
-    // This test runs as <target>/<profile dir>/deps/<test>-<hash>.
+    // This test runs as <target dir>[/<triple>]/<profile dir>/deps/<test>-<hash>.
     let exe = std::env::current_exe().map_err(|e| format!("no current executable: {e}"))?;
     let profile_dir = exe
         .parent()
         .and_then(Path::parent)
         .ok_or_else(|| format!("{} is not in a Cargo target directory", exe.display()))?;
-    let target_dir = profile_dir
-        .parent()
-        .ok_or_else(|| format!("{} has no parent", profile_dir.display()))?;
     let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
         Some("debug") => "dev",
         Some(other) => other,
@@ -65,19 +64,55 @@ fn build_binaries() -> Result<PathBuf, String> {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
     let mut command = Command::new(&cargo);
     command
-        .args(["build", "--bins", "--profile", profile, "--manifest-path"])
+        .args([
+            "build",
+            "--bins",
+            "--message-format=json-render-diagnostics",
+        ])
+        .args(["--profile", profile, "--manifest-path"])
         .arg(&manifest)
-        .env("CARGO_TARGET_DIR", target_dir);
+        .stderr(std::process::Stdio::inherit());
+    // The test's own target directory (Cargo marks its root with
+    // CACHEDIR.TAG), and its build target if it has one, so that the
+    // binaries come from the same build as the test.
+    let above = profile_dir.parent();
+    if let Some(root) = above.filter(|d| d.join("CACHEDIR.TAG").exists()) {
+        command.env("CARGO_TARGET_DIR", root);
+    } else if let Some((root, triple)) = above.and_then(|d| {
+        let root = d.parent().filter(|r| r.join("CACHEDIR.TAG").exists())?;
+        Some((root, d.file_name()?))
+    }) {
+        command
+            .env("CARGO_TARGET_DIR", root)
+            .arg("--target")
+            .arg(triple);
+    }
     for package in PROCESS_PACKAGES {
         command.args(["-p", package]);
     }
-    let status = command
-        .status()
+    let out = command
+        .output()
         .map_err(|e| format!("cannot run {}: {e}", Path::new(&cargo).display()))?;
-    if !status.success() {
-        return Err(format!("{command:?} failed ({status})"));
+    if !out.status.success() {
+        return Err(format!("{command:?} failed ({})", out.status));
     }
-    Ok(profile_dir.to_path_buf())
+    // The directory of the `colearn` executable Cargo reports: the
+    // supervisor finds the other processes beside it.
+    let colearn = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|line| serde_json::from_str::<serde_json::Value>(line).ok())
+        .filter(|m| m["reason"] == "compiler-artifact" && m["target"]["name"] == "colearn")
+        .find_map(|m| m["executable"].as_str().map(PathBuf::from))
+        .ok_or_else(|| format!("{command:?} reported no colearn executable"))?;
+    let dir = colearn
+        .parent()
+        .ok_or_else(|| format!("{} has no directory", colearn.display()))?;
+    for name in ["sim-proc", "learner-proc", "planner-proc", "archive-proc"] {
+        if !dir.join(name).exists() {
+            return Err(format!("{name} is not beside {}", colearn.display()));
+        }
+    }
+    Ok(dir.to_path_buf())
 }
 
 /// A fresh directory for one test, in the system's temporary directory.
