@@ -221,3 +221,22 @@ fn errors_say_what_is_wrong() {
     let text = message.validate(&EXPECTED).unwrap_err().to_string();
     assert!(text.contains("900") && text.contains("753"), "{text}");
 }
+
+#[test]
+fn an_interaction_with_reserved_bytes_set_is_refused() {
+    assert!(interaction().validate(&EXPECTED).is_ok());
+    for byte in 0..3 {
+        let mut message = interaction();
+        message.reserved[byte] = 1;
+        assert!(
+            matches!(
+                message.validate(&EXPECTED),
+                Err(ValidationError::InvalidValue {
+                    field: "reserved",
+                    ..
+                })
+            ),
+            "reserved byte {byte}"
+        );
+    }
+}

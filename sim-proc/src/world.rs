@@ -419,3 +419,49 @@ pub fn episode_plan(maze: &Maze, seed: u64, count: usize) -> Vec<(Pose, u64)> {
         .map(|(i, start)| (start, seed.wrapping_add(1 + i as u64) << 20))
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(gait: usize) -> StepRecord {
+        StepRecord {
+            gait,
+            predicted: [0.0; 2],
+            observed: [0.5, 0.1],
+            yaw_change: 0.2,
+            arc: ArcParams::new(0.1, 0.05, 0.02),
+            collided: false,
+            collision_piece: None,
+            pose: Pose::new(0.5, 0.1, 0.2),
+            steps_used: 1,
+            effective_distance: 0.5,
+            path: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_record_becomes_an_episode_or_says_why_not() {
+        let id = EpisodeId::new(1, 2, 3);
+        let mut record = EpisodeRecord {
+            start: Pose::default(),
+            steps: Vec::new(),
+            steps_to_exit: None,
+        };
+        assert_eq!(
+            record.to_episode(id, RepertoireId(9), 0),
+            Err(RecordError::Empty)
+        );
+        record.steps.push(step(4));
+        let episode = record.to_episode(id, RepertoireId(9), 7).unwrap();
+        assert_eq!(episode.interactions[0].gait, 4);
+        assert_eq!((episode.robot, episode.recorded_at_ms), (1, 7));
+        // A gait index no repertoire file can hold (a damaged records
+        // file): an error, never a silently wrong gait.
+        record.steps.push(step(u32::MAX as usize + 1));
+        assert_eq!(
+            record.to_episode(id, RepertoireId(9), 7),
+            Err(RecordError::Gait(u32::MAX as usize + 1))
+        );
+    }
+}
