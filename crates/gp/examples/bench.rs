@@ -545,7 +545,8 @@ fn sample(rng: &mut ChaCha8Rng, model: &GpModel, x: &Points) -> Vec<f64> {
 /// them against the crate's nalgebra kernels. Nothing in the crate uses them.
 #[allow(dead_code)]
 mod baseline {
-    use gp::numerics::DenseAlgebra;
+    // The vector helpers did not change: the crate's own are the baseline's.
+    use gp::numerics::{DenseAlgebra, axpy, dot};
 
     /// The pre-nalgebra kernels, for `GpModel::*_with_algebra`.
     #[derive(Debug)]
@@ -701,38 +702,6 @@ mod baseline {
             let row = &u[i * n..(i + 1) * n];
             let s = dot(&row[i + 1..], &b[i + 1..n]);
             b[i] = (b[i] - s) / row[i];
-        }
-    }
-
-    /// Dot product of two equal-length slices (fixed summation order).
-    #[inline(always)]
-    pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-        // Four lanes of independent accumulators, in chunks of exactly four: one
-        // vector operation per chunk, at most three scalar leftovers (the inner
-        // loops here are short), and a summation order that does not depend on
-        // the vector width.
-        let n = a.len().min(b.len());
-        let (a, b) = (&a[..n], &b[..n]);
-        let mut acc = [0.0f64; 4];
-        let mut ca = a.chunks_exact(4);
-        let mut cb = b.chunks_exact(4);
-        for (x, y) in (&mut ca).zip(&mut cb) {
-            for k in 0..4 {
-                acc[k] += x[k] * y[k];
-            }
-        }
-        let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-        for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-            s += x * y;
-        }
-        s
-    }
-
-    /// `y += alpha * x` over equal-length slices.
-    #[inline(always)]
-    pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-        for (yi, xi) in y.iter_mut().zip(x) {
-            *yi += alpha * xi;
         }
     }
 }
