@@ -25,11 +25,15 @@ pub struct EpisodeArgs {
 }
 
 impl EpisodeArgs {
+    /// The checked environment (and at least one start).
+    pub fn environment(&self) -> anyhow::Result<robot::Environment> {
+        anyhow::ensure!(self.starts > 0, "--starts must be at least 1");
+        Ok(self.env.environment()?)
+    }
+
     /// The repertoire and the checked environment.
     pub fn load(&self) -> anyhow::Result<(dynamics::Repertoire, robot::Environment)> {
-        let repertoire = dynamics::Repertoire::load(&self.repertoire)?;
-        let environment = self.env.environment()?;
-        anyhow::ensure!(self.starts > 0, "--starts must be at least 1");
-        Ok((repertoire, environment))
+        let environment = self.environment()?;
+        Ok((dynamics::Repertoire::load(&self.repertoire)?, environment))
     }
 }

@@ -120,6 +120,8 @@ pub enum JournalError {
 pub struct Journal {
     file: File,
     path: PathBuf,
+    /// One frame's bytes, reused by every append (no allocation per step).
+    buffer: Vec<u8>,
 }
 
 impl Journal {
@@ -129,8 +131,9 @@ impl Journal {
             path: path.to_path_buf(),
             source,
         };
-        let mut first = MAGIC.to_vec();
-        first.extend_from_slice(&frame(header)?);
+        let mut first = Vec::new();
+        encode_frame(header, &mut first)?;
+        first.splice(0..0, MAGIC.iter().copied());
         let temporary = path.with_extension("journal-new");
         {
             let mut file = File::create(&temporary).map_err(io)?;
@@ -142,6 +145,7 @@ impl Journal {
         Ok(Self {
             file,
             path: path.to_path_buf(),
+            buffer: Vec::new(),
         })
     }
 
@@ -228,6 +232,7 @@ impl Journal {
             Self {
                 file,
                 path: path.to_path_buf(),
+                buffer: Vec::new(),
             },
             header,
             entries,
@@ -248,9 +253,9 @@ impl Journal {
     }
 
     fn write_frame<T: Serialize>(&mut self, value: &T) -> Result<(), JournalError> {
-        let frame = frame(value)?;
+        encode_frame(value, &mut self.buffer)?;
         self.file
-            .write_all(&frame)
+            .write_all(&self.buffer)
             .map_err(|source| JournalError::Io {
                 path: self.path.clone(),
                 source,
@@ -258,14 +263,17 @@ impl Journal {
     }
 }
 
-/// `value` as one frame: length, checksum, postcard.
-fn frame<T: Serialize>(value: &T) -> Result<Vec<u8>, JournalError> {
-    let payload = postcard::to_allocvec(value)?;
-    let mut frame = Vec::with_capacity(payload.len() + 8);
-    frame.extend_from_slice(&(payload.len() as u32).to_le_bytes());
-    frame.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-    frame.extend_from_slice(&payload);
-    Ok(frame)
+/// `value` as one frame in `out` (replacing its contents): length,
+/// checksum, postcard.
+fn encode_frame<T: Serialize>(value: &T, out: &mut Vec<u8>) -> Result<(), JournalError> {
+    out.clear();
+    out.extend_from_slice(&[0; 8]);
+    *out = postcard::to_extend(value, std::mem::take(out))?;
+    let len = (out.len() - 8) as u32;
+    let crc = crc32fast::hash(&out[8..]);
+    out[..4].copy_from_slice(&len.to_le_bytes());
+    out[4..8].copy_from_slice(&crc.to_le_bytes());
+    Ok(())
 }
 
 /// Reads frames off the front of a byte slice.

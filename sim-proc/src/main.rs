@@ -264,7 +264,8 @@ fn main() -> Result<()> {
             }
         }
         Command::Serve(args) => {
-            let (_, environment) = args.episodes.load()?;
+            // The repertoire is loaded by the serve loop itself.
+            let environment = args.episodes.environment()?;
             let e = &args.episodes;
             let plan = sim_proc::world::episode_plan(&maze::Maze::paper(), e.env.seed, e.starts);
             let config = sim_proc::serve::ServeConfig {

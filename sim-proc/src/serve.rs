@@ -159,17 +159,24 @@ fn start(config: &ServeConfig, repertoire: Repertoire, session: Option<u32>) -> 
     })
 }
 
-/// Runs the episodes; returns their records (also written to `results`).
-pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
-    // A restarted learner or planner replays the episode from the
-    // interaction service's history, which must hold a whole episode.
-    if config.max_steps > INTERACTION_HISTORY {
+/// Refuses a step budget the live pipeline cannot replay: a restarted
+/// learner or planner catches up from the interaction service's history,
+/// which must hold a whole episode. (The in-process experiment has no such
+/// limit.)
+pub fn check_step_budget(max_steps: usize) -> Result<()> {
+    if max_steps > INTERACTION_HISTORY {
         bail!(
-            "a step budget of {} is more than the {INTERACTION_HISTORY} interactions the live \
-             pipeline keeps for a restarted learner or planner to catch up",
-            config.max_steps
+            "--max-steps {max_steps} is more than the {INTERACTION_HISTORY} interactions the \
+             live pipeline keeps for a restarted learner or planner to catch up; use at most \
+             {INTERACTION_HISTORY} (colearn maze has no such limit)"
         );
     }
+    Ok(())
+}
+
+/// Runs the episodes; returns their records (also written to `results`).
+pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
+    check_step_budget(config.max_steps)?;
     let repertoire = Repertoire::load(&config.repertoire)?;
     let repertoire_id = RepertoireId::of(&repertoire);
     let robot = config.names.robot_id();

@@ -193,17 +193,8 @@ fn main() -> Result<()> {
             cpus,
         } => {
             let (rep, environment) = e.load()?;
-            // A restarted learner or planner replays the episode from the
-            // interaction service's history, which must hold all of it.
-            anyhow::ensure!(
-                e.max_steps <= ipc_ports::INTERACTION_HISTORY,
-                "--max-steps {} is more than the {} interactions the live pipeline keeps for a \
-                 restarted learner or planner to catch up; use at most {} (colearn maze has no \
-                 such limit)",
-                e.max_steps,
-                ipc_ports::INTERACTION_HISTORY,
-                ipc_ports::INTERACTION_HISTORY
-            );
+            // Refused before any process starts (the simulator would refuse it too).
+            sim_proc::serve::check_step_budget(e.max_steps)?;
             let placement = cpus.resolve();
             tracing::info!("{placement}");
             tracing::info!(

@@ -51,7 +51,7 @@ pub fn build(world: &mut PhysicsWorld, friction: f64) -> JointedAnt {
 }
 
 impl JointedAnt {
-    /// Hinge `motor`'s axis in the world and its angle and rate.
+    /// Hinge `motor`'s angle (rad, the joint's convention) and rate (rad/s).
     pub fn hinge(&self, world: &PhysicsWorld, motor: usize) -> (f64, f64) {
         let joint = &world
             .impulse_joints

@@ -387,8 +387,16 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                         }
                         Err(e) => {
                             let why = format!("the new process could not start: {e:#}");
-                            if let Some(a) = supervision.swap_not_started(why) {
-                                actions_after(&mut processes, a, live.robot, &supervision);
+                            if let Some(Action::AbandonSwap { role, why }) =
+                                supervision.swap_not_started(why)
+                            {
+                                abandon_swap(
+                                    &mut processes,
+                                    role,
+                                    &why,
+                                    live.robot,
+                                    supervision.at(),
+                                );
                             }
                         }
                     }
@@ -410,8 +418,8 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                         supervision.at(),
                     );
                 }
-                a @ Action::AbandonSwap { .. } => {
-                    actions_after(&mut processes, a, live.robot, &supervision);
+                Action::AbandonSwap { role, why } => {
+                    abandon_swap(&mut processes, role, &why, live.robot, supervision.at());
                 }
                 Action::Answer { .. } => {} // answered where the request was taken
                 Action::Restart { role } => {
@@ -457,10 +465,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
 }
 
 /// Carries out an abandoned swap: the successor stopped, the asker answered.
-fn actions_after(processes: &mut Processes, action: Action, robot: u32, supervision: &Supervision) {
-    let Action::AbandonSwap { role, why } = action else {
-        return;
-    };
+fn abandon_swap(processes: &mut Processes, role: Role, why: &str, robot: u32, at: (u64, u32)) {
     tracing::warn!(
         "swap of the {} given up: {why}; the old one keeps running",
         role.name()
@@ -469,13 +474,7 @@ fn actions_after(processes: &mut Processes, action: Action, robot: u32, supervis
         new.stop();
     }
     let old_pid = processes.get_mut(role).pid();
-    processes.answer(
-        robot,
-        role,
-        SwapOutcome::Failed,
-        (old_pid, 0),
-        supervision.at(),
-    );
+    processes.answer(robot, role, SwapOutcome::Failed, (old_pid, 0), at);
 }
 
 /// How the run's uploads went, from the simulator's upload log: (episodes
