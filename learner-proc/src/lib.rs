@@ -57,7 +57,7 @@ impl Model {
                     ..RteConfig::default()
                 },
             )?),
-            Model::None => Box::new(NoLearning::new(repertoire)),
+            Model::None => Box::new(NoLearning::new(repertoire)?),
         })
     }
 }
@@ -79,17 +79,25 @@ pub struct PredictionTable {
 }
 
 impl PredictionTable {
-    /// The simulated outcomes of `repertoire` with zero variance.
-    pub fn from_repertoire(repertoire: &Repertoire) -> Self {
-        let gaits = repertoire.gaits();
-        Self {
-            mean: gaits.iter().map(|g| g.displacement).collect(),
-            variance: vec![[0.0; 2]; gaits.len()],
-            turn: gaits
+    /// The deployment baselines of `repertoire` (the mean perturbed outcome
+    /// of each gait, `dynamics::Baseline`) with zero variance; an error if a
+    /// gait has none.
+    pub fn from_repertoire(repertoire: &Repertoire) -> Result<Self, LearnError> {
+        let baselines = repertoire
+            .gaits()
+            .iter()
+            .enumerate()
+            .map(|(i, g)| g.require_baseline(i))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| LearnError::Repertoire(e.to_string()))?;
+        Ok(Self {
+            mean: baselines.iter().map(|b| b.displacement).collect(),
+            variance: vec![[0.0; 2]; baselines.len()],
+            turn: baselines
                 .iter()
-                .map(|g| g.arc.omega * dynamics::EXECUTION_DURATION)
+                .map(|b| b.arc.omega * dynamics::EXECUTION_DURATION)
                 .collect(),
-        }
+        })
     }
 
     /// Gaits in the table.
@@ -165,7 +173,7 @@ pub trait Learner {
     fn observations(&self) -> usize;
 }
 
-/// The "no learning" baseline: always the simulated outcomes.
+/// The "no learning" baseline: always the gaits' deployment baselines.
 #[derive(Clone, Debug)]
 pub struct NoLearning {
     table: PredictionTable,
@@ -173,12 +181,12 @@ pub struct NoLearning {
 }
 
 impl NoLearning {
-    /// Predicts `repertoire`'s simulated outcomes forever.
-    pub fn new(repertoire: &Repertoire) -> Self {
-        Self {
-            table: PredictionTable::from_repertoire(repertoire),
+    /// Predicts `repertoire`'s deployment baselines forever.
+    pub fn new(repertoire: &Repertoire) -> Result<Self, LearnError> {
+        Ok(Self {
+            table: PredictionTable::from_repertoire(repertoire)?,
             observations: 0,
-        }
+        })
     }
 }
 

@@ -46,7 +46,8 @@ impl Default for RteConfig {
 }
 
 /// RTE: two GPs (dx, dy) sharing one Matern 1/2 kernel over the gaits'
-/// simulated displacements, prior mean the simulated outcome of each gait.
+/// simulated displacements (their deployment baselines), prior mean the
+/// baseline outcome of each gait.
 ///
 /// The path turn of the table is not part of RTE's model: an executed gait's
 /// turn becomes the one last observed (so a planner does not repeat a gait
@@ -64,7 +65,7 @@ impl RteLearner {
         if repertoire.is_empty() {
             return Err(LearnError::Repertoire("it has no gaits".into()));
         }
-        let prior = PredictionTable::from_repertoire(repertoire);
+        let prior = PredictionTable::from_repertoire(repertoire)?;
         let candidates = Points::from_rows(&prior.mean)?;
         let column = |d: usize| prior.mean.iter().map(|m| m[d]).collect::<Vec<_>>();
         let kernel = Kernel::isotropic(
@@ -161,6 +162,11 @@ mod tests {
                     arc_fit_loss: 0.0,
                     lifespan_steps: 400,
                     electrical_cost: 1.0,
+                    baseline: Some(dynamics::Baseline::single(
+                        displacement,
+                        ArcParams::new(0.5, 0.01, 0.0),
+                        0.0,
+                    )),
                 }
             })
             .collect();
@@ -237,12 +243,15 @@ mod tests {
     #[test]
     fn no_learning_always_predicts_the_simulation() {
         let repertoire = line_repertoire(5);
-        let mut none = crate::NoLearning::new(&repertoire);
+        let mut none = crate::NoLearning::new(&repertoire).unwrap();
         let before = none.predictions().clone();
         none.observe(&Interaction::displacement_only(2, [3.0, 3.0]))
             .unwrap();
         assert_eq!(none.predictions(), &before);
-        assert_eq!(before.mean[2], repertoire.gaits()[2].displacement);
+        assert_eq!(
+            Some(before.mean[2]),
+            repertoire.gaits()[2].baseline.map(|b| b.displacement)
+        );
         assert!(
             none.observe(&Interaction::displacement_only(9, [0.0, 0.0]))
                 .is_err()

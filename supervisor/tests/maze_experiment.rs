@@ -61,7 +61,12 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
     // only at the first step.
     let rte = &one[0].episodes[0];
     let first = &rte.steps[0];
-    assert_eq!(first.predicted, repertoire.gaits()[first.gait].displacement);
+    assert_eq!(
+        Some(first.predicted),
+        repertoire.gaits()[first.gait]
+            .baseline
+            .map(|b| b.displacement)
+    );
 }
 
 #[test]

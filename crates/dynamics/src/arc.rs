@@ -160,6 +160,25 @@ impl ArcParams {
         [chord * heading.cos(), chord * heading.sin()]
     }
 
+    /// The Jacobian of [`Self::position_at`] with respect to (v, omega,
+    /// phi): `[d/dv, d/domega, d/dphi]`, each an (x, y) pair, in the chord
+    /// form (no cancellation for small omega). The gradient of Eq. 55's
+    /// descent.
+    pub fn position_jacobian(&self, t: f64) -> [[f64; 2]; 3] {
+        let u = 0.5 * self.omega * t;
+        let (s, ds) = (sinc(u), sinc_derivative(u));
+        let (sin, cos) = (self.phi + u).sin_cos();
+        let vt = self.v * t;
+        [
+            [t * s * cos, t * s * sin],
+            [
+                0.5 * t * vt * (ds * cos - s * sin),
+                0.5 * t * vt * (ds * sin + s * cos),
+            ],
+            [-vt * s * sin, vt * s * cos],
+        ]
+    }
+
     /// The endpoint after the standard execution ([`EXECUTION_DURATION`]).
     pub fn endpoint(&self) -> [f64; 2] {
         self.position_at(EXECUTION_DURATION)
@@ -210,6 +229,38 @@ impl ArcParams {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    #[test]
+    fn the_position_jacobian_matches_finite_differences() {
+        for arc in [
+            ArcParams::new(0.6, 0.3, 0.4),
+            ArcParams::new(0.2, -1.1, -2.5),
+            ArcParams::new(0.5, 1e-7, 1.0),
+        ] {
+            let jac = arc.position_jacobian(EXECUTION_DURATION);
+            let h = 1e-6;
+            for (p, column) in jac.iter().enumerate() {
+                let shifted = |d: f64| {
+                    let mut a = arc;
+                    match p {
+                        0 => a.v += d,
+                        1 => a.omega += d,
+                        _ => a.phi += d,
+                    }
+                    a.endpoint()
+                };
+                let (plus, minus) = (shifted(h), shifted(-h));
+                for k in 0..2 {
+                    let numeric = (plus[k] - minus[k]) / (2.0 * h);
+                    assert!(
+                        (numeric - column[k]).abs() < 1e-6,
+                        "{arc:?} d/d{p} [{k}]: {numeric} vs {}",
+                        column[k]
+                    );
+                }
+            }
+        }
+    }
 
     /// Eq. 37 exactly as the paper writes it.
     fn paper_endpoint(arc: &ArcParams, t: f64) -> [f64; 2] {

@@ -40,6 +40,8 @@ pub enum ArtifactKind {
     Repertoire,
     /// The distortion basis (SVD/PCA coordinates of each gait).
     DistortionBasis,
+    /// Every gait's outcomes in the basis environments (Sec. V-C).
+    DistortionData,
     /// Prior samples of GP parameters.
     PriorSamples,
     /// An adaptation system (the clusters and their GP parameters).
@@ -54,9 +56,10 @@ pub enum ArtifactKind {
 
 impl ArtifactKind {
     /// Every kind.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 8] = [
         Self::Repertoire,
         Self::DistortionBasis,
+        Self::DistortionData,
         Self::PriorSamples,
         Self::AdaptationSystem,
         Self::MapElitesCheckpoint,
@@ -69,6 +72,7 @@ impl ArtifactKind {
         match self {
             Self::Repertoire => *b"REPT",
             Self::DistortionBasis => *b"BASE",
+            Self::DistortionData => *b"DIST",
             Self::PriorSamples => *b"PRIO",
             Self::AdaptationSystem => *b"ADAP",
             Self::MapElitesCheckpoint => *b"MECK",
@@ -94,6 +98,7 @@ impl ArtifactKind {
         match self {
             Self::Repertoire => "repertoire",
             Self::DistortionBasis => "distortion basis",
+            Self::DistortionData => "distortion data",
             Self::PriorSamples => "prior samples",
             Self::AdaptationSystem => "adaptation system",
             Self::MapElitesCheckpoint => "MAP-Elites checkpoint",
@@ -122,6 +127,25 @@ pub trait Artifact: Serialize + DeserializeOwned {
     fn validate(&self) -> Result<(), String> {
         Ok(())
     }
+}
+
+/// A 64-bit content digest of `value`: FNV-1a of its postcard encoding, the
+/// same on every machine for the same value bit for bit. Artifacts record the
+/// digests of the artifacts they were made from, so a stale input is caught.
+pub fn content_id<A: Serialize>(value: &A) -> u64 {
+    // Encoding plain data into a Vec cannot fail; should it ever, an empty
+    // encoding still gives a deterministic (if shared) id.
+    let bytes = postcard::to_allocvec(value).unwrap_or_default();
+    fnv1a64(&bytes)
+}
+
+/// 64-bit FNV-1a.
+pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    bytes
+        .iter()
+        .fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 /// The header of an artifact file.

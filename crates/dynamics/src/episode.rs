@@ -97,10 +97,7 @@ impl RepertoireId {
     /// the same repertoire (grid, gaits, genes and outcomes, bit for bit) has
     /// the same id on every machine.
     pub fn of(repertoire: &Repertoire) -> Self {
-        // Encoding a plain-data value into a Vec cannot fail; should it ever,
-        // an empty encoding still gives a deterministic (if shared) id.
-        let bytes = postcard::to_allocvec(repertoire).unwrap_or_default();
-        Self(fnv1a64(&bytes))
+        Self(crate::artifact::content_id(repertoire))
     }
 }
 
@@ -108,15 +105,6 @@ impl fmt::Display for RepertoireId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{:016x}", self.0)
     }
-}
-
-/// 64-bit FNV-1a.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    bytes
-        .iter()
-        .fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 /// One interaction of an episode: a gait executed and what it did, in the
@@ -418,6 +406,7 @@ mod tests {
             arc_fit_loss: 0.0,
             lifespan_steps: 400,
             electrical_cost: 1.0,
+            baseline: None,
         };
         let a = Repertoire::new(grid, vec![gait(1.0)]).unwrap();
         let b = Repertoire::new(grid, vec![gait(1.0), gait(-2.0)]).unwrap();
@@ -425,6 +414,7 @@ mod tests {
         assert_ne!(RepertoireId::of(&a), RepertoireId::of(&b));
         assert_eq!(RepertoireId(0xab).to_string(), "00000000000000ab");
         // FNV-1a reference values.
+        use crate::artifact::fnv1a64;
         assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
         assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
     }

@@ -12,6 +12,12 @@
 //! - [`episode`]: the episodes robots upload to the archive (Sec. IV-D).
 //! - [`artifact`]: the versioned, checksummed file format of every artifact
 //!   the project writes.
+//! - [`baseline`]: a gait's deployment baseline (the mean of perturbed
+//!   executions in the default environment);
+//! - [`environment`], [`distortion_data`], [`basis`] and [`priors`]: the
+//!   offline pipeline's artifacts (Sec. IV-A to IV-D, V-C/D): outcomes in the
+//!   basis environments, the distortion basis with each gait's coordinates,
+//!   and the Monte Carlo prior samples of GP parameters.
 //! - [`stats`]: the descriptive statistics the benches and tests share
 //!   ([`stats::median`]).
 //!
@@ -24,7 +30,12 @@
 pub mod arc;
 pub mod arc_fit;
 pub mod artifact;
+pub mod baseline;
+pub mod basis;
+pub mod distortion_data;
+pub mod environment;
 pub mod episode;
+pub mod priors;
 pub mod repertoire;
 pub mod representation;
 pub mod stats;
@@ -33,9 +44,14 @@ pub mod trajectory;
 
 pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
-pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind};
+pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind, content_id};
+pub use baseline::{BASELINE_EVALUATIONS, Baseline};
+pub use basis::{DistortionBasis, OutputCoordinates, RepresentationBasis};
+pub use distortion_data::{DistortionData, Outcome};
+pub use environment::EnvironmentLabel;
 pub use episode::{Episode, EpisodeError, EpisodeId, EpisodeInteraction, RepertoireId};
-pub use repertoire::{GENE_COUNT, Gait, Grid, Offer, Repertoire, RepertoireError};
+pub use priors::{GpParams, PriorInteraction, PriorSample, PriorSamples};
+pub use repertoire::{GENE_COUNT, Gait, Grid, Offer, Repertoire, RepertoireError, UPGRADE_COMMAND};
 pub use representation::{ArcDistortion, DisplacementDistortion, Representation};
 pub use summary::{DirectionCoverage, RepertoireSummary};
 pub use trajectory::{TrajectoryError, TrajectoryPoint};

@@ -4,6 +4,7 @@
 
 use crate::arc::ArcParams;
 use crate::artifact::{self, Artifact, ArtifactError, ArtifactKind};
+use crate::baseline::Baseline;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use thiserror::Error;
@@ -134,6 +135,10 @@ pub struct Gait {
     pub lifespan_steps: u32,
     /// Electrical cost of the execution.
     pub electrical_cost: f64,
+    /// Its deployment baseline ([`Baseline`]): `None` until `sim-proc
+    /// baseline` (or the end of a MAP-Elites run) has measured it. Every
+    /// model reads the baseline, never the single noise-free draw above.
+    pub baseline: Option<Baseline>,
 }
 
 impl Gait {
@@ -158,10 +163,18 @@ impl Gait {
             ("arc_fit_loss", self.arc_fit_loss),
             ("electrical_cost", self.electrical_cost),
         ];
-        match fields.iter().find(|(_, value)| !value.is_finite()) {
-            Some((name, value)) => Err(format!("{name} is {value}")),
-            None => Ok(()),
+        if let Some((name, value)) = fields.iter().find(|(_, value)| !value.is_finite()) {
+            return Err(format!("{name} is {value}"));
         }
+        self.baseline.as_ref().map_or(Ok(()), Baseline::check)
+    }
+
+    /// Its deployment baseline, or the error that names the command that
+    /// measures it.
+    pub fn require_baseline(&self, index: usize) -> Result<&Baseline, RepertoireError> {
+        self.baseline
+            .as_ref()
+            .ok_or(RepertoireError::MissingBaseline { index })
     }
 }
 
@@ -198,6 +211,14 @@ pub enum RepertoireError {
         index: usize,
         /// What is wrong.
         reason: String,
+    },
+    /// A gait has no deployment baseline yet.
+    #[error(
+        "gait {index} has no deployment baseline; measure it with `sim-proc baseline --repertoire FILE --out FILE`"
+    )]
+    MissingBaseline {
+        /// Index of the gait.
+        index: usize,
     },
     /// More gaits than a u32 index can count.
     #[error("a repertoire holds at most u32::MAX gaits")]
@@ -408,13 +429,18 @@ impl Repertoire {
 
 impl Artifact for Repertoire {
     const KIND: ArtifactKind = ArtifactKind::Repertoire;
-    /// Version 1: grid, then gaits with the fields of [`Gait`] in order.
-    const FORMAT_VERSION: u32 = 1;
+    /// Version 2: grid, then gaits with the fields of [`Gait`] in order
+    /// (version 1 had no `baseline`).
+    const FORMAT_VERSION: u32 = 2;
 
     fn validate(&self) -> Result<(), String> {
         Repertoire::validate(self).map_err(|e| e.to_string())
     }
 }
+
+/// The command that turns an older or unmeasured repertoire into one every
+/// model can use.
+pub const UPGRADE_COMMAND: &str = "sim-proc baseline --repertoire FILE --out FILE";
 
 impl Repertoire {
     /// Saves the repertoire as an artifact file (atomically).
@@ -422,8 +448,124 @@ impl Repertoire {
         artifact::save(self, path)
     }
 
-    /// Loads a repertoire artifact file, checking it fully.
+    /// Loads a repertoire artifact file, checking it fully, including that
+    /// every gait has its deployment baseline: what the models, the planner
+    /// and the offline pipeline need. A version-1 file (before baselines) or
+    /// one without baselines is refused with the command that upgrades it.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ArtifactError> {
-        artifact::load(path)
+        let path = path.as_ref();
+        let repertoire = Self::load_unmeasured(path)?;
+        if let Some(index) = repertoire.gaits.iter().position(|g| g.baseline.is_none()) {
+            return Err(ArtifactError::Invalid {
+                file: path.to_path_buf(),
+                kind: ArtifactKind::Repertoire,
+                reason: RepertoireError::MissingBaseline { index }.to_string(),
+            });
+        }
+        Ok(repertoire)
+    }
+
+    /// Loads a repertoire whose gaits may lack baselines, reading format 1
+    /// too (its gaits then have none): what `sim-proc baseline` upgrades.
+    pub fn load_unmeasured(path: impl AsRef<Path>) -> Result<Self, ArtifactError> {
+        let path = path.as_ref();
+        match artifact::load::<Self>(path) {
+            Err(ArtifactError::UnsupportedVersion { found: 1, .. }) => {
+                let legacy: RepertoireV1 = artifact::load(path)?;
+                Ok(legacy.into())
+            }
+            other => other,
+        }
+    }
+
+    /// Whether every gait has its deployment baseline.
+    pub fn is_measured(&self) -> bool {
+        self.gaits.iter().all(|g| g.baseline.is_some())
+    }
+
+    /// Sets gait `i`'s baseline for every `i` (the lengths must match).
+    pub fn set_baselines(&mut self, baselines: Vec<Baseline>) -> Result<(), RepertoireError> {
+        if baselines.len() != self.gaits.len() {
+            return Err(RepertoireError::InvalidGait {
+                index: baselines.len().min(self.gaits.len()),
+                reason: format!(
+                    "{} baselines for {} gaits",
+                    baselines.len(),
+                    self.gaits.len()
+                ),
+            });
+        }
+        for (gait, baseline) in self.gaits.iter_mut().zip(baselines) {
+            gait.baseline = Some(baseline);
+        }
+        self.validate()
+    }
+
+    /// The repertoire of the gaits at `indices` (in that order), with the
+    /// same grid: the filtered repertoire of the offline pipeline.
+    pub fn subset(&self, indices: &[usize]) -> Result<Self, RepertoireError> {
+        let gaits = indices
+            .iter()
+            .map(|&i| {
+                self.gaits
+                    .get(i)
+                    .copied()
+                    .ok_or(RepertoireError::InvalidGait {
+                        index: i,
+                        reason: format!("no such gait (the repertoire has {})", self.gaits.len()),
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(self.grid, gaits)
+    }
+}
+
+/// Format 1 of the repertoire: gaits without baselines. Read only, to upgrade.
+#[derive(Deserialize, Serialize)]
+struct RepertoireV1 {
+    grid: Grid,
+    gaits: Vec<GaitV1>,
+}
+
+#[derive(Deserialize, Serialize)]
+struct GaitV1 {
+    genes: [f64; GENE_COUNT],
+    cell: [u16; 2],
+    fitness: f64,
+    displacement: [f64; 2],
+    yaw_change: f64,
+    arc: ArcParams,
+    arc_fit_loss: f64,
+    lifespan_steps: u32,
+    electrical_cost: f64,
+}
+
+impl Artifact for RepertoireV1 {
+    const KIND: ArtifactKind = ArtifactKind::Repertoire;
+    const FORMAT_VERSION: u32 = 1;
+}
+
+impl From<RepertoireV1> for Repertoire {
+    fn from(v1: RepertoireV1) -> Self {
+        let gaits = v1
+            .gaits
+            .into_iter()
+            .map(|g| Gait {
+                genes: g.genes,
+                cell: g.cell,
+                fitness: g.fitness,
+                displacement: g.displacement,
+                yaw_change: g.yaw_change,
+                arc: g.arc,
+                arc_fit_loss: g.arc_fit_loss,
+                lifespan_steps: g.lifespan_steps,
+                electrical_cost: g.electrical_cost,
+                baseline: None,
+            })
+            .collect();
+        Self::from(RepertoireRecord {
+            grid: v1.grid,
+            gaits,
+        })
     }
 }

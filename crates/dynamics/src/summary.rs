@@ -153,14 +153,19 @@ impl Repertoire {
     }
 
     /// Writes one CSV row per gait after a header: index, cell_x, cell_y,
-    /// fitness, dx, dy, yaw, v, omega, phi, then gene_0 .. gene_23. Angles in
+    /// fitness, dx, dy, yaw, v, omega, phi (the MAP-Elites evaluation), then
+    /// gene_0 .. gene_23, then the deployment baseline's dx, dy, v, omega,
+    /// phi and the spread of dx and dy (empty without a baseline). Angles in
     /// radians; numbers in Rust's shortest round-trip form.
     pub fn write_csv<W: Write>(&self, mut out: W) -> io::Result<()> {
         write!(out, "index,cell_x,cell_y,fitness,dx,dy,yaw,v,omega,phi")?;
         for i in 0..GENE_COUNT {
             write!(out, ",gene_{i}")?;
         }
-        writeln!(out)?;
+        writeln!(
+            out,
+            ",baseline_dx,baseline_dy,baseline_v,baseline_omega,baseline_phi,spread_dx,spread_dy"
+        )?;
         for (index, g) in self.gaits().iter().enumerate() {
             write!(
                 out,
@@ -178,7 +183,20 @@ impl Repertoire {
             for gene in g.genes {
                 write!(out, ",{gene}")?;
             }
-            writeln!(out)?;
+            match &g.baseline {
+                Some(b) => writeln!(
+                    out,
+                    ",{},{},{},{},{},{},{}",
+                    b.displacement[0],
+                    b.displacement[1],
+                    b.arc.v,
+                    b.arc.omega,
+                    b.arc.phi,
+                    b.spread[0],
+                    b.spread[1]
+                )?,
+                None => writeln!(out, ",,,,,,,")?,
+            }
         }
         out.flush()
     }

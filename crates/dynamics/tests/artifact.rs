@@ -1,5 +1,6 @@
 //! The artifact file format: round trips and every kind of bad file.
 
+use dynamics::Baseline;
 use dynamics::artifact::{self, HEADER_LEN, inspect};
 use dynamics::{
     ArcParams, Artifact, ArtifactError, ArtifactKind, GENE_COUNT, Gait, Grid, Repertoire,
@@ -33,6 +34,11 @@ fn repertoire() -> Repertoire {
             arc_fit_loss: 1e-3,
             lifespan_steps: 400,
             electrical_cost: 3.5,
+            baseline: Some(Baseline::single(
+                d,
+                ArcParams::new(0.4 + i as f64, 0.1, -1.0),
+                1e-3,
+            )),
         })
         .collect();
     Repertoire::new(grid, gaits).unwrap()
@@ -51,11 +57,11 @@ impl Artifact for FakeBasis {
 
 /// The repertoire type at a newer format version than the one on disk.
 #[derive(Debug, Serialize, Deserialize)]
-struct RepertoireV2(Repertoire);
+struct RepertoireV3(Repertoire);
 
-impl Artifact for RepertoireV2 {
+impl Artifact for RepertoireV3 {
     const KIND: ArtifactKind = ArtifactKind::Repertoire;
-    const FORMAT_VERSION: u32 = 2;
+    const FORMAT_VERSION: u32 = 3;
 }
 
 fn saved(test: &str) -> (PathBuf, Vec<u8>) {
@@ -236,13 +242,13 @@ fn wrong_kind_is_refused() {
 #[test]
 fn wrong_version_is_refused() {
     let (path, _) = saved("wrong_version");
-    let error = artifact::load::<RepertoireV2>(&path).unwrap_err();
+    let error = artifact::load::<RepertoireV3>(&path).unwrap_err();
     assert!(
         matches!(
             error,
             ArtifactError::UnsupportedVersion {
-                found: 1,
-                supported: 2,
+                found: 2,
+                supported: 3,
                 ..
             }
         ),
@@ -251,7 +257,7 @@ fn wrong_version_is_refused() {
     assert!(
         error
             .to_string()
-            .contains("format version 1, this build reads version 2"),
+            .contains("format version 2, this build reads version 3"),
         "{error}"
     );
     assert_names_file(&error, &path);
@@ -272,7 +278,7 @@ fn payload_that_breaks_invariants_is_refused() {
     };
     let payload = postcard::to_allocvec(&raw).unwrap();
     let mut bytes = b"CLRNREPT".to_vec();
-    bytes.extend_from_slice(&1u32.to_le_bytes());
+    bytes.extend_from_slice(&2u32.to_le_bytes());
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
     bytes.extend_from_slice(&payload);
@@ -282,6 +288,54 @@ fn payload_that_breaks_invariants_is_refused() {
     assert!(matches!(error, ArtifactError::Invalid { .. }), "{error}");
     assert!(error.to_string().contains("both occupy cell"), "{error}");
     assert_names_file(&error, &path);
+}
+
+#[test]
+fn a_format_1_repertoire_is_refused_with_the_upgrade_command_and_read_for_upgrading() {
+    // Format 1: the gaits without their baselines.
+    #[derive(Serialize)]
+    struct GaitV1 {
+        genes: [f64; GENE_COUNT],
+        cell: [u16; 2],
+        fitness: f64,
+        displacement: [f64; 2],
+        yaw_change: f64,
+        arc: ArcParams,
+        arc_fit_loss: f64,
+        lifespan_steps: u32,
+        electrical_cost: f64,
+    }
+    let good = repertoire();
+    let gaits: Vec<GaitV1> = good
+        .gaits()
+        .iter()
+        .map(|g| GaitV1 {
+            genes: g.genes,
+            cell: g.cell,
+            fitness: g.fitness,
+            displacement: g.displacement,
+            yaw_change: g.yaw_change,
+            arc: g.arc,
+            arc_fit_loss: g.arc_fit_loss,
+            lifespan_steps: g.lifespan_steps,
+            electrical_cost: g.electrical_cost,
+        })
+        .collect();
+    let payload = postcard::to_allocvec(&(*good.grid(), gaits)).unwrap();
+    let mut bytes = b"CLRNREPT".to_vec();
+    bytes.extend_from_slice(&1u32.to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    let path = scratch("format1").join("repertoire.clrn");
+    fs::write(&path, &bytes).unwrap();
+    let error = Repertoire::load(&path).unwrap_err();
+    assert!(error.to_string().contains("sim-proc baseline"), "{error}");
+    assert_names_file(&error, &path);
+    let old = Repertoire::load_unmeasured(&path).unwrap();
+    assert_eq!(old.len(), good.len());
+    assert!(old.gaits().iter().all(|g| g.baseline.is_none()));
+    assert_eq!(old.gaits()[1].genes, good.gaits()[1].genes);
 }
 
 #[test]

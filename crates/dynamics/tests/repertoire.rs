@@ -15,6 +15,7 @@ fn gait(displacement: [f64; 2], fitness: f64) -> Gait {
         arc_fit_loss: 1e-4,
         lifespan_steps: 400,
         electrical_cost: 12.5,
+        baseline: None,
     }
 }
 

@@ -1,0 +1,115 @@
+//! The Monte Carlo prior samples (Sec. IV-D, V-D; Eq. 41-43): GP parameters
+//! fitted by maximum likelihood in many random simulated environments, the
+//! prior H of the Dirichlet-process mixture.
+
+use serde::{Deserialize, Serialize};
+
+use crate::arc::{ArcParams, NoiseEpsilons};
+use crate::artifact::{Artifact, ArtifactKind};
+use crate::environment::EnvironmentLabel;
+use crate::episode::RepertoireId;
+
+/// The parameters of one output's GP: mean `X_d w` (Eq. 31), Matern 3/2
+/// with one length scale per basis dimension, signal variance and noise
+/// variance (times Eq. 40's relative noise for arc, Eq. 43).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GpParams {
+    /// Linear mean weights w_d, one per basis dimension.
+    pub weights: Vec<f64>,
+    /// Kernel length scales, one per basis dimension.
+    pub length_scales: Vec<f64>,
+    /// Kernel signal variance.
+    pub signal_variance: f64,
+    /// Noise variance sigma_n^2.
+    pub noise_variance: f64,
+}
+
+impl GpParams {
+    fn check(&self, dims: usize) -> Result<(), String> {
+        if self.weights.len() != dims || self.length_scales.len() != dims {
+            return Err(format!(
+                "{} weights and {} length scales for {dims} dimensions",
+                self.weights.len(),
+                self.length_scales.len()
+            ));
+        }
+        let positive = self
+            .length_scales
+            .iter()
+            .chain([&self.signal_variance, &self.noise_variance])
+            .all(|v| v.is_finite() && *v > 0.0);
+        if !positive || self.weights.iter().any(|w| !w.is_finite()) {
+            return Err(format!("non-finite or non-positive parameters {self:?}"));
+        }
+        Ok(())
+    }
+}
+
+/// One interaction of a prior environment: a gait of the kept repertoire
+/// executed once there.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PriorInteraction {
+    /// Index into the kept repertoire.
+    pub gait: u32,
+    /// Observed final displacement, metres.
+    pub displacement: [f64; 2],
+    /// The arc fitted to the observed trajectory.
+    pub arc: ArcParams,
+}
+
+/// One prior sample: an environment, its interactions and the parameters
+/// fitted to them, per representation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PriorSample {
+    /// Where the interactions were simulated (never read by the models).
+    pub environment: EnvironmentLabel,
+    /// The interactions the parameters were fitted to.
+    pub interactions: Vec<PriorInteraction>,
+    /// Parameters for dx and dy.
+    pub displacement: Vec<GpParams>,
+    /// Parameters for v, omega and phi.
+    pub arc: Vec<GpParams>,
+    /// Log marginal likelihood of the fit, per output, displacement then arc.
+    pub log_likelihood: Vec<f64>,
+}
+
+/// The prior samples of one distortion basis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PriorSamples {
+    /// The distortion basis whose coordinates are the inputs
+    /// ([`crate::artifact::content_id`]).
+    pub basis: u64,
+    /// The kept repertoire the gait indices refer to.
+    pub kept_repertoire: RepertoireId,
+    /// Seed of the environments, gait draws, executions and fits.
+    pub seed: u64,
+    /// Eq. 40's epsilons used for the arc noise (D of Eq. 43).
+    pub noise_epsilons: NoiseEpsilons,
+    /// Basis sizes (displacement, arc): the dimensions of the parameters.
+    pub dims: [usize; 2],
+    /// The samples.
+    pub samples: Vec<PriorSample>,
+}
+
+impl Artifact for PriorSamples {
+    const KIND: ArtifactKind = ArtifactKind::PriorSamples;
+    /// Version 1: the fields of [`PriorSamples`] in order.
+    const FORMAT_VERSION: u32 = 1;
+
+    fn validate(&self) -> Result<(), String> {
+        for (l, sample) in self.samples.iter().enumerate() {
+            if sample.displacement.len() != 2 || sample.arc.len() != 3 {
+                return Err(format!("sample {l}: wrong number of outputs"));
+            }
+            for p in &sample.displacement {
+                p.check(self.dims[0])
+                    .map_err(|r| format!("sample {l}: {r}"))?;
+            }
+            for p in &sample.arc {
+                p.check(self.dims[1])
+                    .map_err(|r| format!("sample {l}: {r}"))?;
+            }
+        }
+        Ok(())
+    }
+}
