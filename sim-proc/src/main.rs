@@ -70,6 +70,19 @@ enum Command {
     },
     /// Run the robot's world in the live pipeline (spawned by `colearn run`).
     Serve(ServeArgs),
+    /// Offline stage 1: measure every gait's deployment baseline (the mean
+    /// of K perturbed executions in the default environment); upgrades a
+    /// repertoire of format 1.
+    Baseline(offline::cli::BaselineArgs),
+    /// Offline stage 2: every gait in the basis environments (5 damage
+    /// states x random friction and torque); resumable.
+    Distortions(offline::cli::DistortionsArgs),
+    /// Offline stage 3: the distortion basis (SVD, arc refinement, elbow),
+    /// the error filter, the kept repertoire and the gaits' coordinates.
+    Basis(offline::cli::BasisArgs),
+    /// Offline stage 4: the prior samples (GP fits in random environments)
+    /// and their held-out test.
+    Priors(offline::cli::PriorsArgs),
     /// Measure simulation throughput on one core and on all cores.
     Bench {
         /// Executions (4 s each) per measurement on each thread.
@@ -127,6 +140,10 @@ struct MapElitesArgs {
     /// Write a checkpoint every N iterations (0: never).
     #[arg(long, default_value_t = 10)]
     checkpoint_every: usize,
+    /// Perturbed executions per gait of the deployment baseline measured
+    /// when the run completes (issue 12: 8).
+    #[arg(long, default_value_t = dynamics::BASELINE_EVALUATIONS)]
+    baseline_evaluations: u32,
 }
 
 #[derive(Args, Debug)]
@@ -242,6 +259,10 @@ fn main() -> Result<()> {
             println!("wrote {}", out.display());
         }
         Command::MapElites(args) => map_elites(args)?,
+        Command::Baseline(args) => offline::cli::baseline(&args)?,
+        Command::Distortions(args) => offline::cli::distortions(&args)?,
+        Command::Basis(args) => offline::cli::basis(&args)?,
+        Command::Priors(args) => offline::cli::priors(&args)?,
         Command::Repertoire { file, csv, png } => {
             let repertoire = Repertoire::load(&file)?;
             println!("{}", repertoire.summary());
@@ -384,6 +405,20 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         // The run is done; its checkpoint would only confuse a later --resume.
         std::fs::remove_file(&checkpoint)
             .with_context(|| format!("removing {}", checkpoint.display()))?;
+    }
+    if outcome.complete {
+        // Every model reads the deployment baseline, not the noise-free
+        // MAP-Elites draw: measure it before anyone uses the repertoire.
+        let mut settings =
+            offline::OfflineSettings::preset(offline::Preset::Paper, args.seed, options.threads);
+        settings.baseline_evaluations = args.baseline_evaluations;
+        offline::chain::baseline_stage(&args.out, &args.out, &settings)?;
+    } else {
+        eprintln!(
+            "the run stopped early: {} has no baselines yet (`{}`)",
+            args.out.display(),
+            dynamics::UPGRADE_COMMAND
+        );
     }
     println!("{}", outcome.repertoire.summary());
     println!(

@@ -119,6 +119,13 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// The whole offline chain (Sec. IV-A to IV-D): deployment baselines,
+    /// distortions in the basis environments, the basis and its error
+    /// filter, the gaits' coordinates, the prior samples with their held-out
+    /// test, and Fig. 8-11. Stages whose output in OUT is current are
+    /// skipped; a stopped run resumes. The last line reads
+    /// `offline: s_xy=S s_arc=S kept=K/N priors=L`.
+    Offline(offline::cli::ChainArgs),
 }
 
 #[derive(Subcommand, Debug)]
@@ -247,6 +254,7 @@ fn main() -> Result<()> {
             namespace,
             timeout,
         } => swap(role, &namespace, timeout)?,
+        Command::Offline(args) => offline::cli::run_chain(&args)?,
         Command::Maze {
             episodes: e,
             model,
@@ -398,6 +406,7 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
         bar.finish_and_clear();
         outcome.repertoire.save(&repertoire)?;
         let _ = std::fs::remove_file(map_elites::default_checkpoint_path(&repertoire));
+        eprintln!("demo: measuring each gait's deployment baseline...");
         eprintln!(
             "demo: {}",
             outcome
@@ -409,6 +418,11 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
                 .unwrap_or("")
         );
     }
+    // Measures the baselines of a fresh repertoire, and upgrades one a
+    // previous version of the demo left (a no-op when they are current).
+    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let settings = offline::OfflineSettings::preset(offline::Preset::Paper, seed, threads);
+    offline::chain::baseline_stage(&repertoire, &repertoire, &settings)?;
     let rep = Repertoire::load(&repertoire)?;
     let run_dir = out.join("run");
     eprintln!(

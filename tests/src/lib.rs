@@ -131,8 +131,17 @@ pub fn tiny_repertoire() -> dynamics::Repertoire {
         iterations: 0,
         ..MapElitesConfig::preset(Preset::Quick, 5)
     };
-    match map_elites::run(&config, &RunOptions::default(), |_| {}) {
+    let mut repertoire = match map_elites::run(&config, &RunOptions::default(), |_| {}) {
         Ok(outcome) => outcome.repertoire,
         Err(e) => panic!("building the tiny repertoire: {e}"),
+    };
+    // Two perturbed executions per gait: a baseline, cheaply.
+    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    match offline::baseline::measure(&repertoire, 2, 5, threads, &|_| {}) {
+        Ok(b) => repertoire
+            .set_baselines(b)
+            .unwrap_or_else(|e| panic!("tiny repertoire baselines: {e}")),
+        Err(e) => panic!("measuring the tiny repertoire's baselines: {e}"),
     }
+    repertoire
 }

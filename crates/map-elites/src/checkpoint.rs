@@ -25,7 +25,8 @@ pub struct MapElitesCheckpoint {
 
 impl Artifact for MapElitesCheckpoint {
     const KIND: ArtifactKind = ArtifactKind::MapElitesCheckpoint;
-    const FORMAT_VERSION: u32 = 1;
+    /// Version 2: the repertoire's gaits gained their (optional) baseline.
+    const FORMAT_VERSION: u32 = 2;
 
     fn validate(&self) -> Result<(), String> {
         self.repertoire.validate().map_err(|e| e.to_string())?;

@@ -41,6 +41,7 @@ pub fn evaluate(
             arc_fit_loss: arc.loss,
             lifespan_steps: e.lifespan as u32,
             electrical_cost: e.electrical_cost,
+            baseline: None,
         }))
     };
     run().transpose()

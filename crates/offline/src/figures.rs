@@ -1,0 +1,252 @@
+//! Fig. 8-11 of the paper from the offline artifacts.
+
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use dynamics::{DistortionBasis, Repertoire, RepresentationBasis, fit_arc};
+use plotters::prelude::*;
+
+use crate::baseline::DEFAULT_ENVIRONMENT;
+use crate::execution;
+use crate::seeds::{Stage, derive};
+
+/// Gaits drawn in Fig. 8 (Sec. V-C: "6 elementary policies").
+pub const FIG8_GAITS: usize = 6;
+
+/// Draws Fig. 8 to 11 into `dir` as `fig08.png` ... `fig11.png`.
+pub fn all(measured: &Repertoire, basis: &DistortionBasis, dir: &Path, seed: u64) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    fig08(measured, &dir.join("fig08.png"), seed)?;
+    curves(
+        basis,
+        |b| &b.error_all,
+        |b| b.size_all,
+        &format!(
+            "Fig. 9: endpoint error against basis size ({} gaits)",
+            basis.gaits
+        ),
+        &dir.join("fig09.png"),
+    )?;
+    curves(
+        basis,
+        |b| &b.error_kept,
+        |b| b.size,
+        &format!(
+            "Fig. 10: the same after filtering ({} of {} gaits)",
+            basis.kept.len(),
+            basis.gaits
+        ),
+        &dir.join("fig10.png"),
+    )?;
+    fig11(measured, basis, &dir.join("fig11.png"))
+}
+
+/// Six gaits spread over the repertoire by distance travelled (the 1/7 to
+/// 6/7 quantiles), each executed once in the default environment, with the
+/// arc fitted to its trajectory dashed.
+fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
+    figure::init();
+    let mut order: Vec<usize> = (0..measured.len()).collect();
+    let dist = |i: usize| {
+        let d = measured.gaits()[i]
+            .baseline
+            .map_or([0.0; 2], |b| b.displacement);
+        d[0].hypot(d[1])
+    };
+    order.sort_by(|&a, &b| dist(a).total_cmp(&dist(b)));
+    let picks: Vec<usize> = (1..=FIG8_GAITS)
+        .filter_map(|k| order.get(k * order.len() / (FIG8_GAITS + 1)).copied())
+        .collect();
+    let mut paths = Vec::new();
+    for &g in &picks {
+        let s = derive(seed, Stage::Baseline, &[u64::MAX, g as u64]);
+        let (_, trajectory) = execution::run(&measured.gaits()[g], g, &DEFAULT_ENVIRONMENT, s)?;
+        let arc = fit_arc(&trajectory)?.params;
+        let fitted: Vec<(f64, f64)> = trajectory
+            .iter()
+            .map(|p| {
+                let [x, y] = arc.position_at(p.t);
+                (x, y)
+            })
+            .collect();
+        let actual: Vec<(f64, f64)> = trajectory.iter().map(|p| (p.x, p.y)).collect();
+        paths.push((g, actual, fitted));
+    }
+    let extent = paths
+        .iter()
+        .flat_map(|(_, a, f)| a.iter().chain(f))
+        .fold(0.5_f64, |m, &(x, y)| m.max(x.abs()).max(y.abs()))
+        * 1.1;
+    let root = BitMapBackend::new(out, (900, 860)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Fig. 8: six gaits in the default environment, arc fits dashed",
+            (figure::FONT, 20),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(-extent..extent, -extent..extent)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m, forward)")
+        .y_desc("y (m, left)")
+        .label_style((figure::FONT, 15))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (k, (g, actual, fitted)) in paths.iter().enumerate() {
+        let colour = figure::series_color(k);
+        chart
+            .draw_series(LineSeries::new(
+                actual.iter().copied(),
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("gait {g}"))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(DashedLineSeries::new(
+                fitted.iter().copied(),
+                6,
+                4,
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font((figure::FONT, 14))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// An error-curve figure: both representations, their chosen sizes marked.
+fn curves(
+    basis: &DistortionBasis,
+    curve: impl Fn(&RepresentationBasis) -> &Vec<f64>,
+    chosen: impl Fn(&RepresentationBasis) -> usize,
+    title: &str,
+    out: &Path,
+) -> Result<()> {
+    figure::init();
+    let series = [("displacement", &basis.displacement), ("arc", &basis.arc)];
+    let max_s = series
+        .iter()
+        .map(|(_, b)| curve(b).len())
+        .max()
+        .unwrap_or(1);
+    let top = series
+        .iter()
+        .flat_map(|(_, b)| curve(b).iter().copied())
+        .fold(0.0_f64, f64::max)
+        * 1.1;
+    let root = BitMapBackend::new(out, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (figure::FONT, 20))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(0.5..max_s as f64 + 0.5, 0.0..top.max(1e-9))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("basis size s")
+        .y_desc("mean squared endpoint error (m^2)")
+        .label_style((figure::FONT, 15))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (k, (name, b)) in series.iter().enumerate() {
+        let colour = figure::series_color(k);
+        let points: Vec<(f64, f64)> = curve(b)
+            .iter()
+            .enumerate()
+            .map(|(i, &e)| ((i + 1) as f64, e))
+            .collect();
+        let s = chosen(b);
+        chart
+            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("{name} (elbow s = {s})"))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+        if let Some(&p) = points.get(s - 1) {
+            chart
+                .draw_series(std::iter::once(Circle::new(p, 9, colour.stroke_width(2))))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font((figure::FONT, 15))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// The kept repertoire in task space (its cells coloured by fitness), the
+/// dropped gaits' cells in grey.
+fn fig11(measured: &Repertoire, basis: &DistortionBasis, out: &Path) -> Result<()> {
+    figure::init();
+    let grid = measured.grid();
+    let [w, h] = grid.cell_size();
+    let kept: std::collections::HashSet<usize> = basis.kept.iter().map(|&i| i as usize).collect();
+    let (lo, hi) = measured
+        .gaits()
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), g| {
+            (l.min(g.fitness), h.max(g.fitness))
+        });
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let root = BitMapBackend::new(out, (860, 860)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Fig. 11: kept repertoire ({} of {} gaits; dropped in grey)",
+                kept.len(),
+                measured.len()
+            ),
+            (figure::FONT, 20),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("final x displacement (forward)")
+        .y_desc("final y displacement (left)")
+        .label_style((figure::FONT, 15))
+        .max_light_lines(1)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .draw_series(measured.gaits().iter().enumerate().map(|(i, g)| {
+            let [cx, cy] = grid.cell_centre(g.cell);
+            let colour = if kept.contains(&i) {
+                ViridisRGB::get_color_normalized(g.fitness, lo, lo + span).filled()
+            } else {
+                RGBColor(200, 200, 200).filled()
+            };
+            Rectangle::new(
+                [(cx - w / 2.0, cy - h / 2.0), (cx + w / 2.0, cy + h / 2.0)],
+                colour,
+            )
+        }))
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}

@@ -1,0 +1,159 @@
+//! How well the prior samples predict: in a prior environment, the GP of
+//! each output with the sample's parameters, conditioned on that
+//! environment's interactions, predicts the final positions of other gaits
+//! executed there; compared with the bare baselines (issue 12, "Held out").
+
+use dynamics::{
+    ArcParams, Baseline, DistortionBasis, EnvironmentLabel, NoiseEpsilons, PriorInteraction,
+    PriorSample, Repertoire,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{OfflineError, Result};
+use crate::priors::{self, OUTPUTS};
+use crate::seeds::{Stage, derive};
+
+/// Sec. V-D has no held-out test; issue 12 asks for 16 environments.
+pub const HELD_OUT_ENVIRONMENTS: usize = 16;
+/// Held-out gaits per environment (issue 12: 64).
+pub const HELD_OUT_GAITS: usize = 64;
+
+/// The result in one environment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeldOut {
+    /// The environment.
+    pub environment: EnvironmentLabel,
+    /// Held-out gaits predicted.
+    pub gaits: usize,
+    /// RMSE (m) of the final position predicted by the bare baselines.
+    pub baseline_rmse: f64,
+    /// RMSE (m) of the displacement model's prediction.
+    pub displacement_rmse: f64,
+    /// RMSE (m) of the arc model's prediction (Eq. 37 of the predicted arc).
+    pub arc_rmse: f64,
+}
+
+/// Final positions predicted for a list of gaits.
+pub type Endpoints = Vec<[f64; 2]>;
+
+/// Predicted final positions of `test` gaits by the displacement model and
+/// by the arc model, each output's GP (parameters of `sample`) conditioned
+/// on `train`.
+pub fn predict_endpoints(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    sample: &PriorSample,
+    train: &[PriorInteraction],
+    test: &[usize],
+    eps: &NoiseEpsilons,
+) -> Result<(Endpoints, Endpoints)> {
+    let mut means: Vec<Vec<f64>> = Vec::with_capacity(OUTPUTS);
+    for output in 0..OUTPUTS {
+        let params = if output < 2 {
+            &sample.displacement[output]
+        } else {
+            &sample.arc[output - 2]
+        };
+        let data = priors::dataset(basis, baselines, train, output, eps)?;
+        let gp_error = |source| OfflineError::Gp {
+            what: format!("held-out prediction of output {output}"),
+            source,
+        };
+        let posterior = priors::model(params)?.condition(&data).map_err(gp_error)?;
+        let points = priors::inputs(basis, output, test)?;
+        means.push(posterior.predict(&points, None).map_err(gp_error)?.mean);
+    }
+    let xy = test
+        .iter()
+        .enumerate()
+        .map(|(k, &g)| {
+            let b = baselines[g].displacement;
+            [b[0] + means[0][k], b[1] + means[1][k]]
+        })
+        .collect();
+    let arc = test
+        .iter()
+        .enumerate()
+        .map(|(k, &g)| {
+            let b = baselines[g].arc;
+            ArcParams::new(
+                b.v + means[2][k],
+                b.omega + means[3][k],
+                b.phi + means[4][k],
+            )
+            .endpoint()
+        })
+        .collect();
+    Ok((xy, arc))
+}
+
+/// Root mean squared distance between two lists of points.
+pub fn rmse(predicted: &[[f64; 2]], actual: &[[f64; 2]]) -> f64 {
+    let sum: f64 = predicted
+        .iter()
+        .zip(actual)
+        .map(|(p, a)| (p[0] - a[0]).powi(2) + (p[1] - a[1]).powi(2))
+        .sum();
+    (sum / predicted.len().max(1) as f64).sqrt()
+}
+
+/// Evaluates the first `environments` samples on `per_env` gaits each that
+/// the sample did not see, executed in its environment.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    kept: &Repertoire,
+    basis: &DistortionBasis,
+    samples: &[PriorSample],
+    eps: &NoiseEpsilons,
+    environments: usize,
+    per_env: usize,
+    seed: u64,
+    threads: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<HeldOut>> {
+    let baselines = priors::baselines(kept)?;
+    let chosen = &samples[..environments.min(samples.len())];
+    let draws: Vec<Vec<usize>> = chosen
+        .iter()
+        .enumerate()
+        .map(|(e, s)| {
+            let seen: std::collections::HashSet<u32> =
+                s.interactions.iter().map(|i| i.gait).collect();
+            let unseen: Vec<usize> = (0..kept.len())
+                .filter(|g| !seen.contains(&(*g as u32)))
+                .collect();
+            let mut rng = ChaCha8Rng::seed_from_u64(derive(seed, Stage::HeldOut, &[e as u64]));
+            rand::seq::index::sample(&mut rng, unseen.len(), per_env.min(unseen.len()))
+                .into_iter()
+                .map(|k| unseen[k])
+                .collect()
+        })
+        .collect();
+    let labels: Vec<EnvironmentLabel> = chosen.iter().map(|s| s.environment).collect();
+    let observed = priors::collect(kept, &labels, &draws, 1, seed, threads, progress)?;
+    chosen
+        .iter()
+        .zip(&draws)
+        .zip(&observed)
+        .map(|((sample, test), seen)| {
+            if test.is_empty() {
+                return Err(OfflineError::Invalid(
+                    "no held-out gaits: the kept repertoire is no larger than the interactions"
+                        .into(),
+                ));
+            }
+            let actual: Vec<[f64; 2]> = seen.iter().map(|i| i.displacement).collect();
+            let bare: Vec<[f64; 2]> = test.iter().map(|&g| baselines[g].displacement).collect();
+            let (xy, arc) =
+                predict_endpoints(basis, &baselines, sample, &sample.interactions, test, eps)?;
+            Ok(HeldOut {
+                environment: sample.environment,
+                gaits: test.len(),
+                baseline_rmse: rmse(&bare, &actual),
+                displacement_rmse: rmse(&xy, &actual),
+                arc_rmse: rmse(&arc, &actual),
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,285 @@
+//! The Monte Carlo prior samples (Sec. IV-D, V-D; Eq. 41-43): in each of many
+//! random environments, a few random gaits of the kept repertoire are
+//! executed and one GP per output is fitted to their distortions by bounded
+//! maximum likelihood.
+//!
+//! Each output's GP: input the gait's coordinates X_d, mean X_d w_d
+//! (Eq. 31), Matern 3/2 with one length scale per basis dimension (Sec. V-D:
+//! "Matern 3/2 fits better to our data"), signal variance, and noise
+//! sigma_n^2 I for displacement or sigma_n^2 D for arc (Eq. 43), D the
+//! relative noises of Eq. 40 of each observed arc, normalised to median 1 in
+//! each environment so sigma_n^2 keeps its units.
+
+use dynamics::{
+    ArcParams, Baseline, DistortionBasis, EXECUTION_DURATION, EnvironmentLabel, GpParams,
+    NoiseEpsilons, PriorInteraction, PriorSample, Repertoire, Representation, stats, wrap_angle,
+};
+use gp::{Dataset, GpModel, Kernel, KernelKind, MeanFunction, MleConfig, NoiseModel, Points};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{OfflineError, Result};
+use crate::execution;
+use crate::seeds::{Stage, derive};
+
+/// Sec. V-D: "we randomly sampled 128 environments".
+pub const PRIOR_ENVIRONMENTS: usize = 128;
+/// Sec. V-D: "with 64 interaction data for each environment".
+pub const PRIOR_INTERACTIONS: usize = 64;
+/// Eq. 40's epsilon for each parameter, as a fraction of that parameter's
+/// median endpoint sensitivity over the kept repertoire's baselines: large
+/// enough that a gait that hardly moves (sensitivity ~0 to omega and phi)
+/// gets a finite, large relative noise, small enough not to touch typical
+/// gaits. The paper says only "a positive small constant".
+pub const EPSILON_FRACTION: f64 = 0.01;
+/// The kernel of every prior sample (Sec. V-D).
+pub const PRIOR_KERNEL: KernelKind = KernelKind::Matern32;
+
+/// The outputs of both representations, in the order the samples store
+/// their log likelihoods: dx, dy, v, omega, phi.
+pub const OUTPUTS: usize = 5;
+
+/// Eq. 40's epsilons for `kept` (see [`EPSILON_FRACTION`]).
+pub fn noise_epsilons(kept: &Repertoire) -> Result<NoiseEpsilons> {
+    let sens: Vec<_> = baselines(kept)?
+        .iter()
+        .map(|b| b.arc.endpoint_sensitivity(EXECUTION_DURATION))
+        .collect();
+    let median = |f: &dyn Fn(&dynamics::arc::EndpointSensitivity) -> f64| {
+        let v: Vec<f64> = sens.iter().map(f).collect();
+        stats::median(&v).unwrap_or(1.0).max(f64::MIN_POSITIVE) * EPSILON_FRACTION
+    };
+    Ok(NoiseEpsilons {
+        v: median(&|s| s.v),
+        omega: median(&|s| s.omega),
+        phi: median(&|s| s.phi),
+    })
+}
+
+/// Every gait's baseline, or the error naming the command that measures it.
+pub fn baselines(repertoire: &Repertoire) -> Result<Vec<Baseline>> {
+    repertoire
+        .gaits()
+        .iter()
+        .enumerate()
+        .map(|(i, g)| g.require_baseline(i).copied().map_err(Into::into))
+        .collect()
+}
+
+/// `per_env` distinct gaits of `gaits` for each of `envs` environments
+/// (without replacement within an environment), seeded.
+pub fn draw_gaits(envs: usize, per_env: usize, gaits: usize, seed: u64) -> Vec<Vec<usize>> {
+    (0..envs)
+        .map(|e| {
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(derive(seed, Stage::PriorEnvironments, &[e as u64]));
+            rand::seq::index::sample(&mut rng, gaits, per_env.min(gaits)).into_vec()
+        })
+        .collect()
+}
+
+/// Executes the drawn gaits of `kept` in their environments, in parallel
+/// over every (environment, gait) pair; `progress(done)`.
+pub fn collect(
+    kept: &Repertoire,
+    environments: &[EnvironmentLabel],
+    draws: &[Vec<usize>],
+    stage: u64,
+    seed: u64,
+    threads: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<Vec<PriorInteraction>>> {
+    let jobs: Vec<(usize, usize)> = draws
+        .iter()
+        .enumerate()
+        .flat_map(|(e, gaits)| gaits.iter().map(move |&g| (e, g)))
+        .collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results = parallel::map_ordered(
+        &jobs,
+        threads,
+        || Ok(()),
+        |(), _, &(e, g)| {
+            let s = derive(seed, Stage::PriorExecutions, &[stage, e as u64, g as u64]);
+            let (o, _) = execution::run(&kept.gaits()[g], g, &environments[e], s)?;
+            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            Ok::<_, OfflineError>(PriorInteraction {
+                gait: g as u32,
+                displacement: o.displacement,
+                arc: o.arc,
+            })
+        },
+    )?;
+    let mut out = Vec::with_capacity(draws.len());
+    let mut it = results.into_iter();
+    for gaits in draws {
+        out.push(it.by_ref().take(gaits.len()).collect());
+    }
+    Ok(out)
+}
+
+/// The distortion of output `output` (0 dx, 1 dy, 2 v, 3 omega, 4 phi) of
+/// an interaction against its gait's baseline (angles wrapped).
+pub fn distortion(output: usize, observed: &PriorInteraction, baseline: &Baseline) -> f64 {
+    match output {
+        0 => observed.displacement[0] - baseline.displacement[0],
+        1 => observed.displacement[1] - baseline.displacement[1],
+        2 => observed.arc.v - baseline.arc.v,
+        3 => observed.arc.omega - baseline.arc.omega,
+        _ => wrap_angle(observed.arc.phi - baseline.arc.phi),
+    }
+}
+
+/// The representation and index within it of output `output`.
+pub fn split_output(output: usize) -> (Representation, usize) {
+    if output < 2 {
+        (Representation::Displacement, output)
+    } else {
+        (Representation::Arc, output - 2)
+    }
+}
+
+/// The coordinates of output `output` for `gaits`.
+pub fn inputs(basis: &DistortionBasis, output: usize, gaits: &[usize]) -> Result<Points> {
+    let (repr, k) = split_output(output);
+    let coords = &basis.of(repr).coordinates[k];
+    let rows: Vec<&[f64]> = gaits.iter().map(|&g| coords.row(g)).collect();
+    Points::from_rows(&rows).map_err(|source| OfflineError::Gp {
+        what: format!("inputs of {}", coords.output),
+        source,
+    })
+}
+
+/// Eq. 40's relative noise of parameter `k` (0 v, 1 omega, 2 phi) of `arc`.
+fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
+    let r = arc.relative_noise(EXECUTION_DURATION, eps);
+    [r.v, r.omega, r.phi][k]
+}
+
+/// The data set of output `output` of one environment's interactions: the
+/// distortions at the gaits' coordinates, with Eq. 43's noise scale (median
+/// 1) for the arc outputs.
+pub fn dataset(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    interactions: &[PriorInteraction],
+    output: usize,
+    eps: &NoiseEpsilons,
+) -> Result<Dataset> {
+    let gaits: Vec<usize> = interactions.iter().map(|i| i.gait as usize).collect();
+    let targets = interactions
+        .iter()
+        .map(|i| distortion(output, i, &baselines[i.gait as usize]))
+        .collect();
+    let gp_error = |source| OfflineError::Gp {
+        what: format!("data set of output {output}"),
+        source,
+    };
+    let data = Dataset::new(inputs(basis, output, &gaits)?, targets).map_err(gp_error)?;
+    match split_output(output) {
+        (Representation::Displacement, _) => Ok(data),
+        (Representation::Arc, k) => {
+            let raw: Vec<f64> = interactions
+                .iter()
+                .map(|i| relative_noise(&i.arc, k, eps))
+                .collect();
+            let median = stats::median(&raw).unwrap_or(1.0);
+            let scale = raw.iter().map(|r| r / median).collect();
+            data.with_noise_scale(scale).map_err(gp_error)
+        }
+    }
+}
+
+/// The GP of one output with parameters `params`.
+pub fn model(params: &GpParams) -> Result<GpModel> {
+    let gp_error = |source| OfflineError::Gp {
+        what: "prior sample model".into(),
+        source,
+    };
+    GpModel::new(
+        Kernel::new(
+            PRIOR_KERNEL,
+            params.length_scales.clone(),
+            params.signal_variance,
+        )
+        .map_err(gp_error)?,
+        MeanFunction::linear(params.weights.clone()),
+        NoiseModel::new(params.noise_variance).map_err(gp_error)?,
+    )
+    .map_err(gp_error)
+}
+
+/// The bounds of the fits: length scales in the unit-variance coordinates
+/// from a twentieth of the coordinates' spread to far beyond it (a
+/// dimension the data ignore); variances from negligible to far above the
+/// distortions' (m^2, (m/s)^2, (rad/s)^2, rad^2: all below 10 here).
+pub fn mle_config(seed: u64) -> MleConfig {
+    MleConfig {
+        length_scale_bounds: (0.05, 100.0),
+        signal_variance_bounds: (1e-6, 1e2),
+        noise_variance_bounds: (1e-6, 1e2),
+        restarts: 2,
+        seed,
+        ..MleConfig::default()
+    }
+}
+
+/// Fits one output's GP to `data` (Eq. 41-43).
+pub fn fit(data: &Dataset, dims: usize, seed: u64) -> Result<(GpParams, f64)> {
+    let y = data.targets();
+    let mean = y.iter().sum::<f64>() / y.len().max(1) as f64;
+    let var = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / y.len().max(1) as f64).max(1e-4);
+    let start = GpParams {
+        weights: vec![0.0; dims],
+        length_scales: vec![1.0; dims],
+        signal_variance: var,
+        noise_variance: 0.1 * var,
+    };
+    let fit = gp::fit_mle(
+        &model(&start)?,
+        std::slice::from_ref(data),
+        &mle_config(seed),
+    )
+    .map_err(|source| OfflineError::Gp {
+        what: "maximum-likelihood fit".into(),
+        source,
+    })?;
+    let m = fit.model;
+    Ok((
+        GpParams {
+            weights: m.mean.weights.clone().unwrap_or_else(|| vec![0.0; dims]),
+            length_scales: m.kernel.length_scales.clone(),
+            signal_variance: m.kernel.signal_variance,
+            noise_variance: m.noise.variance,
+        },
+        fit.log_marginal_likelihood,
+    ))
+}
+
+/// Fits every output of one environment's interactions: a prior sample.
+pub fn fit_sample(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    environment: EnvironmentLabel,
+    interactions: Vec<PriorInteraction>,
+    eps: &NoiseEpsilons,
+    seed: u64,
+) -> Result<PriorSample> {
+    let mut params = Vec::with_capacity(OUTPUTS);
+    let mut log_likelihood = Vec::with_capacity(OUTPUTS);
+    for output in 0..OUTPUTS {
+        let data = dataset(basis, baselines, &interactions, output, eps)?;
+        let dims = basis.of(split_output(output).0).size;
+        let (p, lml) = fit(&data, dims, derive(seed, Stage::Fits, &[output as u64]))?;
+        params.push(p);
+        log_likelihood.push(lml);
+    }
+    let arc = params.split_off(2);
+    Ok(PriorSample {
+        environment,
+        interactions,
+        displacement: params,
+        arc,
+        log_likelihood,
+    })
+}
