@@ -202,8 +202,10 @@ fn csv_has_a_header_and_one_row_per_gait() {
             "index", "cell_x", "cell_y", "fitness", "dx", "dy", "yaw", "v", "omega", "phi"
         ]
     );
-    assert_eq!(header.len(), 10 + GENE_COUNT);
+    assert_eq!(header.len(), 10 + GENE_COUNT + 7);
     assert_eq!(header[10 + GENE_COUNT - 1], "gene_23");
+    assert_eq!(header[10 + GENE_COUNT], "baseline_dx");
+    assert_eq!(header[10 + GENE_COUNT + 6], "spread_dy");
     for (i, line) in lines[1..].iter().enumerate() {
         let fields: Vec<&str> = line.split(',').collect();
         assert_eq!(fields.len(), header.len());
@@ -216,6 +218,14 @@ fn csv_has_a_header_and_one_row_per_gait() {
         assert_eq!(fields[8].parse::<f64>().unwrap(), g.arc.omega);
         // Numbers round-trip exactly.
         assert_eq!(fields[11].parse::<f64>().unwrap(), g.genes[1]);
+        // Without a baseline its columns are empty.
+        match &g.baseline {
+            Some(b) => assert_eq!(
+                fields[10 + GENE_COUNT].parse::<f64>().unwrap(),
+                b.displacement[0]
+            ),
+            None => assert_eq!(fields[10 + GENE_COUNT], ""),
+        }
     }
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dynamics-repertoire.csv");
     repertoire.save_csv(&path).unwrap();

@@ -106,10 +106,17 @@ fn a_killed_run_resumes_to_the_same_repertoire() {
     assert_eq!(resumed.evaluations, uninterrupted.evaluations);
     assert_eq!(resumed.repertoire, uninterrupted.repertoire);
 
-    // The saved repertoire file round-trips.
+    // The saved repertoire file round-trips; it has no deployment baselines
+    // yet (the command line measures them after the run), so the models'
+    // loader refuses it and names the command.
     let file = dir.join("run.rep");
     resumed.repertoire.save(&file).unwrap();
-    assert_eq!(Repertoire::load(&file).unwrap(), uninterrupted.repertoire);
+    assert_eq!(
+        Repertoire::load_unmeasured(&file).unwrap(),
+        uninterrupted.repertoire
+    );
+    let refused = Repertoire::load(&file).unwrap_err().to_string();
+    assert!(refused.contains("sim-proc baseline"), "{refused}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

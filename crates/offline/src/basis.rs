@@ -416,6 +416,62 @@ mod tests {
     }
 
     #[test]
+    fn the_arc_refinement_lowers_the_endpoint_loss() {
+        use dynamics::{EnvironmentLabel, Outcome};
+        let (gaits, envs) = (30, 6);
+        let baselines: Vec<Baseline> = (0..gaits)
+            .map(|i| {
+                let arc = ArcParams::new(
+                    0.2 + 0.02 * i as f64,
+                    0.1 - 0.007 * i as f64,
+                    0.2 * i as f64 - 3.0,
+                );
+                Baseline::single(arc.endpoint(), arc, 0.0)
+            })
+            .collect();
+        let outcomes = (0..envs)
+            .map(|j| {
+                (0..gaits)
+                    .map(|i| {
+                        let b = baselines[i].arc;
+                        let (fi, fj) = (i as f64, j as f64);
+                        let arc = ArcParams::new(
+                            b.v * (0.7 + 0.05 * fj),
+                            b.omega + 0.02 * (fj - 2.0) * (fi / 30.0),
+                            b.phi + 0.1 * (fj * 0.7 + fi * 0.3).sin(),
+                        );
+                        let e = arc.endpoint();
+                        // The measured endpoint is off the arc's (a real
+                        // trajectory is no perfect arc).
+                        let wobble = 0.05 * (fi * 1.3 + fj).cos();
+                        Outcome {
+                            displacement: [e[0] + wobble, e[1] - wobble],
+                            arc,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let label = EnvironmentLabel {
+            damaged_leg: None,
+            friction: 1.0,
+            torque_scale: 1.0,
+        };
+        let data = DistortionData {
+            repertoire: RepertoireId(0),
+            gaits: gaits as u32,
+            seed: 0,
+            environments: vec![label; envs],
+            outcomes,
+        };
+        let rows: Vec<usize> = (0..gaits).collect();
+        let m = Matrices::new(&baselines, &data, &rows);
+        let svd = m.arc.clone().map(|a| right_singular_vectors(&a));
+        let (_, loss) = refine(&m, ArcBasis::from_svd(&svd, 2), 300, REFINE_LEARNING_RATE);
+        assert!(loss[1] < loss[0], "loss {loss:?}");
+    }
+
+    #[test]
     fn singular_vectors_are_sorted_by_importance() {
         let a = DMatrix::from_row_slice(3, 2, &[3.0, 0.0, 0.0, 0.1, 3.0, 0.0]);
         let u = right_singular_vectors(&a);

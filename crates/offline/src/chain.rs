@@ -4,9 +4,10 @@
 //! settings). A stopped chain resumes where it stopped: the distortion data
 //! is saved after every environment.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
+pub use dynamics::OfflinePaths as StagePaths;
 use dynamics::{
     DistortionBasis, DistortionData, PriorSamples, Repertoire, RepertoireId, artifact, content_id,
 };
@@ -84,40 +85,6 @@ impl OfflineSettings {
                 seed,
                 threads,
             },
-        }
-    }
-}
-
-/// Where the chain keeps its artifacts in its directory.
-#[derive(Clone, Debug)]
-pub struct StagePaths {
-    /// The repertoire with its baselines.
-    pub repertoire: PathBuf,
-    /// The outcomes in the basis environments.
-    pub distortions: PathBuf,
-    /// The distortion basis.
-    pub basis: PathBuf,
-    /// The kept repertoire (the gaits every model shares).
-    pub kept: PathBuf,
-    /// The prior samples.
-    pub priors: PathBuf,
-    /// The held-out test's table.
-    pub heldout: PathBuf,
-    /// Fig. 8-11.
-    pub figures: PathBuf,
-}
-
-impl StagePaths {
-    /// The paths in `dir`.
-    pub fn in_dir(dir: &Path) -> Self {
-        Self {
-            repertoire: dir.join("repertoire.rep"),
-            distortions: dir.join("distortions.dist"),
-            basis: dir.join("basis.basis"),
-            kept: dir.join("kept.rep"),
-            priors: dir.join("priors.prior"),
-            heldout: dir.join("heldout.csv"),
-            figures: dir.join("figures"),
         }
     }
 }
@@ -252,6 +219,12 @@ pub fn basis_stage(
     });
     stage("basis", current, || {
         let (basis, kept) = basis::compute(measured, data, &s.basis)?;
+        if let [first, last] = basis.arc.refinement_loss[..] {
+            eprintln!(
+                "basis: arc refinement (Eq. 55, {} iterations at s = {}): mean loss {first:.5} -> {last:.5} m^2",
+                s.basis.refine_iterations, basis.arc.size
+            );
+        }
         artifact::save(&basis, out)?;
         kept.save(kept_out)?;
         Ok((basis, kept))
