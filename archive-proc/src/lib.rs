@@ -1,7 +1,7 @@
 //! The archive of colearn (its design: `docs/architecture.md`): the durable
 //! store of the episodes robots upload (Sec. IV-D of the paper,
 //! "Collaborative Learning with Dirichlet Process Clustering for Rapid Online
-//! Adaptation in Robotics"), and later the clustering of those episodes.
+//! Adaptation in Robotics"), and the clustering of those episodes.
 //!
 //! - [`store`]: [`Archive`], an SQLite file (WAL, durable commits) holding
 //!   [`dynamics::Episode`]s keyed by their [`dynamics::EpisodeId`]. Storing
@@ -15,7 +15,9 @@
 //!
 //! The store knows nothing of Gaussian processes, of the simulator or of IPC:
 //! it takes and gives plain [`dynamics::Episode`]s; only [`serve`] knows the
-//! transport. Clustering will read [`Archive::episodes`].
+//! transport. [`cluster`] clusters [`Archive::episodes`] by dynamics with the
+//! `dpmm` sampler into an adaptation system; [`cluster_report`] judges it
+//! against the labels of generated data and draws Fig. 13.
 //!
 //! ```
 //! use archive_proc::{Archive, StoreOutcome};
@@ -50,6 +52,9 @@
 //! # }
 //! ```
 
+pub mod cluster;
+pub mod cluster_bench;
+pub mod cluster_report;
 pub mod error;
 pub mod export;
 pub mod inspect;

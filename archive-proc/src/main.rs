@@ -40,6 +40,41 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         db: PathBuf,
     },
+    /// Cluster the archive's episodes by dynamics (collapsed Gibbs sampling
+    /// of a Dirichlet-process mixture of GPs, Sec. IV-D) into an adaptation
+    /// system, with a report against the episodes' labels if they have any.
+    /// The last line reads `cluster: REPR E episodes, C clusters,
+    /// misclassified M, ARI A`.
+    Cluster(ClusterArgs),
+    /// Draw Fig. 13: the labelled episodes by cluster, one panel per
+    /// adaptation system (e.g. the xy and the arc clustering).
+    Fig13 {
+        /// The archive.
+        #[arg(long, value_name = "FILE")]
+        db: PathBuf,
+        /// The offline directory.
+        #[arg(long, value_name = "DIR")]
+        offline: PathBuf,
+        /// The adaptation systems to draw.
+        #[arg(long = "system", value_name = "SYSTEM", required = true)]
+        systems: Vec<PathBuf>,
+        /// The PNG to write.
+        #[arg(long, value_name = "FILE.png")]
+        out: PathBuf,
+    },
+    /// Measure the sampler on synthetic archives: likelihood-table time,
+    /// sweeps per second and peak memory against the number of episodes.
+    BenchCluster {
+        /// Archive sizes (episodes), comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "1000,10000")]
+        episodes: Vec<usize>,
+        /// Sweeps timed per size.
+        #[arg(long, default_value_t = 3)]
+        sweeps: usize,
+        /// Threads for the likelihood table (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Answer the robots' episode uploads (iceoryx2 request-response), each
     /// after the episode is durably stored, until SIGTERM or SIGINT.
     Serve {
@@ -56,6 +91,137 @@ enum Command {
     },
 }
 
+/// `archive-proc cluster`.
+#[derive(Debug, clap::Args)]
+struct ClusterArgs {
+    /// The archive (must exist).
+    #[arg(long, value_name = "FILE")]
+    db: PathBuf,
+    /// The offline directory (`colearn offline --out DIR`): kept
+    /// repertoire, basis and prior samples.
+    #[arg(long, value_name = "DIR")]
+    offline: PathBuf,
+    /// The dynamics representation: xy (displacement, 2 GPs) or arc (3 GPs).
+    #[arg(long, value_enum, default_value_t = Repr::Xy)]
+    representation: Repr,
+    /// Where to write the adaptation system.
+    #[arg(long, value_name = "SYSTEM")]
+    out: PathBuf,
+    /// Directory of the report (default: OUT with `.report` appended).
+    #[arg(long, value_name = "DIR")]
+    report: Option<PathBuf>,
+    /// Gibbs sweeps (Sec. V-D: 200; with --from, the sweeps added).
+    #[arg(long, default_value_t = dpmm::gibbs::SWEEPS)]
+    sweeps: usize,
+    /// Seed of the sampler.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// CRP concentration alpha (Sec. V-D: 1).
+    #[arg(long, default_value_t = dpmm::gibbs::ALPHA)]
+    alpha: f64,
+    /// Interactions that make a cluster large (Eq. 46; Sec. V-D: 30).
+    #[arg(long, default_value_t = dpmm::gibbs::LARGE_THRESHOLD)]
+    large_threshold: usize,
+    /// Write every episode's log likelihood under every prior sample here
+    /// (rows: episodes with their ids; columns: samples).
+    #[arg(long, value_name = "FILE.csv")]
+    export_likelihoods: Option<PathBuf>,
+    /// Start from this system's configuration and place the episodes it
+    /// does not know (incremental clustering; e.g. --sweeps 20).
+    #[arg(long, value_name = "SYSTEM")]
+    from: Option<PathBuf>,
+    /// Threads for the likelihood table (default: all cores). The result
+    /// does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Repr {
+    /// Displacement-based: dx, dy.
+    Xy,
+    /// Arc-based: v, omega, phi.
+    Arc,
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+}
+
+fn cluster(args: &ClusterArgs) -> Result<()> {
+    use archive_proc::{cluster, cluster_report};
+    let archive = Archive::open_existing(&args.db)?;
+    let inputs = cluster::OfflineInputs::load(&args.offline)?;
+    let from = match &args.from {
+        Some(p) => Some(dynamics::artifact::load::<dynamics::AdaptationSystem>(p)?),
+        None => None,
+    };
+    let options = cluster::ClusterOptions {
+        representation: match args.representation {
+            Repr::Xy => dynamics::Representation::Displacement,
+            Repr::Arc => dynamics::Representation::Arc,
+        },
+        gibbs: dpmm::GibbsConfig {
+            alpha: args.alpha,
+            sweeps: args.sweeps,
+            large_threshold: args.large_threshold,
+            seed: args.seed,
+        },
+        threads: args.threads.unwrap_or_else(cores),
+        export_likelihoods: args.export_likelihoods.clone(),
+        from,
+    };
+    let outcome = cluster::cluster(&archive, &inputs, &options)?;
+    dynamics::artifact::save(&outcome.system, &args.out)?;
+    let labels = archive.labels()?;
+    let report_dir = args.report.clone().unwrap_or_else(|| {
+        let mut name = args.out.as_os_str().to_os_string();
+        name.push(".report");
+        PathBuf::from(name)
+    });
+    let (text, agreement) = cluster_report::write(&outcome, &labels, &report_dir)?;
+    print!("{text}");
+    println!("report in {}", report_dir.display());
+    let (m, ari) = agreement.map_or(("-".to_string(), "-".to_string()), |a| {
+        (a.misclassified.to_string(), format!("{:.3}", a.ari))
+    });
+    println!(
+        "cluster: {} {} episodes, {} clusters, misclassified {m}, ARI {ari}",
+        cluster_report::short_name(options.representation),
+        outcome.episodes.len(),
+        outcome.system.clusters.len()
+    );
+    Ok(())
+}
+
+fn fig13(db: &Path, offline: &Path, systems: &[PathBuf], out: &Path) -> Result<()> {
+    use archive_proc::{cluster, cluster_report};
+    let archive = Archive::open_existing(db)?;
+    let inputs = cluster::OfflineInputs::load(offline)?;
+    let episodes = archive.episodes()?;
+    let mut panels = Vec::new();
+    for path in systems {
+        let system: dynamics::AdaptationSystem = dynamics::artifact::load(path)?;
+        let of: std::collections::HashMap<_, _> = system.assignment.iter().copied().collect();
+        let (mine, clusters): (Vec<_>, Vec<_>) = episodes
+            .iter()
+            .filter_map(|e| of.get(&e.id).map(|&c| (e.clone(), c as usize)))
+            .unzip();
+        panels.push((
+            format!(
+                "{} clustering: {} clusters (colour); environments (marker)",
+                cluster_report::short_name(system.representation),
+                system.clusters.len()
+            ),
+            mine,
+            clusters,
+        ));
+    }
+    cluster_report::fig13(&inputs, &panels, &archive.labels()?, out)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // A server logs every upload; the one-shot commands only problems.
@@ -69,6 +235,18 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Export { db, out } => export(&db, &out),
         Command::Stats { db } => stats(&db),
+        Command::Cluster(args) => cluster(&args),
+        Command::Fig13 {
+            db,
+            offline,
+            systems,
+            out,
+        } => fig13(&db, &offline, &systems, &out),
+        Command::BenchCluster {
+            episodes,
+            sweeps,
+            threads,
+        } => archive_proc::cluster_bench::run(&episodes, sweeps, threads.unwrap_or_else(cores)),
         Command::Serve {
             db,
             repertoire,

@@ -69,6 +69,17 @@ pub const MIGRATIONS: &[&str] = &[
         PRIMARY KEY (episode, idx)
     ) STRICT, WITHOUT ROWID;
     ",
+    // 1 -> 2: the true environment of generated episodes (Table I's data),
+    // kept to evaluate a clustering; the clustering never reads it.
+    "
+    CREATE TABLE episode_labels (
+        episode BLOB PRIMARY KEY REFERENCES episodes (id),
+        label TEXT NOT NULL,
+        damaged_leg INTEGER CHECK (damaged_leg IS NULL OR damaged_leg BETWEEN 1 AND 4),
+        friction REAL NOT NULL,
+        torque_scale REAL NOT NULL
+    ) STRICT, WITHOUT ROWID;
+    ",
 ];
 
 /// Whether a table exists.

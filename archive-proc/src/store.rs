@@ -22,7 +22,7 @@ use crate::rows::{
     read_header, read_interaction,
 };
 use crate::schema;
-use dynamics::{Episode, EpisodeId, EpisodeInteraction, RepertoireId};
+use dynamics::{EnvironmentLabel, Episode, EpisodeId, EpisodeInteraction, RepertoireId};
 use rusqlite::{Connection, OpenFlags, OptionalExtension, TransactionBehavior, params};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -357,6 +357,84 @@ impl Archive {
             }
             Ok(())
         })?;
+        Ok(out)
+    }
+
+    /// Records the true environment of stored episode `id` (generated
+    /// data), replacing any earlier label: for evaluating a clustering only.
+    pub fn set_label(
+        &mut self,
+        id: EpisodeId,
+        name: &str,
+        environment: &EnvironmentLabel,
+    ) -> Result<(), ArchiveError> {
+        if !self.contains(id)? {
+            return Err(ArchiveError::bad_row(
+                &self.path,
+                format!("no episode {id} to label"),
+            ));
+        }
+        self.conn
+            .execute(
+                "INSERT INTO episode_labels (episode, label, damaged_leg, friction, torque_scale)
+                 VALUES (?1, ?2, ?3, ?4, ?5)
+                 ON CONFLICT (episode) DO UPDATE SET label = excluded.label,
+                     damaged_leg = excluded.damaged_leg, friction = excluded.friction,
+                     torque_scale = excluded.torque_scale",
+                params![
+                    &id.to_be_bytes()[..],
+                    name,
+                    environment.damaged_leg,
+                    environment.friction,
+                    environment.torque_scale
+                ],
+            )
+            .map(|_| ())
+            .map_err(self.err("labelling an episode"))
+    }
+
+    /// Every episode's label, if it has one (evaluation only).
+    pub fn labels(
+        &self,
+    ) -> Result<std::collections::HashMap<EpisodeId, (String, EnvironmentLabel)>, ArchiveError>
+    {
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT episode, label, damaged_leg, friction, torque_scale FROM episode_labels",
+            )
+            .map_err(self.err("reading labels"))?;
+        let rows = stmt
+            .query_map([], |r| {
+                let key: Vec<u8> = r.get(0)?;
+                Ok((
+                    key,
+                    r.get::<_, String>(1)?,
+                    r.get::<_, Option<u8>>(2)?,
+                    r.get::<_, f64>(3)?,
+                    r.get::<_, f64>(4)?,
+                ))
+            })
+            .map_err(self.err("reading labels"))?;
+        let mut out = std::collections::HashMap::new();
+        for row in rows {
+            let (key, name, damaged_leg, friction, torque_scale) =
+                row.map_err(self.err("reading labels"))?;
+            let bytes: [u8; 16] = key.try_into().map_err(|_| {
+                ArchiveError::bad_row(&self.path, "a label's episode id is not 16 bytes")
+            })?;
+            out.insert(
+                EpisodeId(u128::from_be_bytes(bytes)),
+                (
+                    name,
+                    EnvironmentLabel {
+                        damaged_leg,
+                        friction,
+                        torque_scale,
+                    },
+                ),
+            );
+        }
         Ok(out)
     }
 

@@ -126,6 +126,26 @@ enum Command {
     /// skipped; a stopped run resumes. The last line reads
     /// `offline: s_xy=S s_arc=S kept=K/N priors=L`.
     Offline(offline::cli::ChainArgs),
+    /// The paper's clustering data (Sec. V-D, Table I): 50 episodes from
+    /// four environments, each interaction a random gait of the kept
+    /// repertoire, stored in an archive through the store robots upload to,
+    /// each labelled with its true environment (for evaluation only).
+    Table1 {
+        /// The offline directory (from `colearn offline`): its kept
+        /// repertoire is the one the episodes use.
+        #[arg(long)]
+        offline: PathBuf,
+        /// The archive to create or add to.
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed of the episodes' environments, lengths, gaits and
+        /// perturbations.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Threads (default: all cores). The result does not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -255,6 +275,12 @@ fn main() -> Result<()> {
             timeout,
         } => swap(role, &namespace, timeout)?,
         Command::Offline(args) => offline::cli::run_chain(&args)?,
+        Command::Table1 {
+            offline,
+            out,
+            seed,
+            threads,
+        } => table1(&offline, &out, seed, threads)?,
         Command::Maze {
             episodes: e,
             model,
@@ -369,6 +395,51 @@ fn write_outputs(results: &[report::ModelResults], out: &std::path::Path) -> Res
     for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
         println!("wrote {}", f.display());
     }
+    Ok(())
+}
+
+/// `colearn table1`.
+fn table1(
+    dir: &std::path::Path,
+    db: &std::path::Path,
+    seed: u64,
+    threads: Option<usize>,
+) -> Result<()> {
+    let paths = dynamics::OfflinePaths::in_dir(dir);
+    let kept = Repertoire::load(&paths.kept).with_context(|| {
+        format!(
+            "the kept repertoire of {} (run `colearn offline --out {}` first)",
+            dir.display(),
+            dir.display()
+        )
+    })?;
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
+    let envs = offline::table1::TABLE_I;
+    let total: usize = envs.iter().map(|e| e.episodes).sum();
+    eprintln!(
+        "table1: {total} episodes of 6-20 interactions from {} environments",
+        envs.len()
+    );
+    let bar = offline::chain::bar("table1", (total * 13) as u64);
+    let episodes =
+        offline::table1::generate(&kept, &envs, seed, threads, &|d| bar.set_position(d as u64))?;
+    bar.finish_and_clear();
+    let mut archive = archive_proc::Archive::open(db)?;
+    archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;
+    let mut stored = 0;
+    for e in &episodes {
+        if archive.store(&e.episode)? == archive_proc::StoreOutcome::Stored {
+            stored += 1;
+        }
+        archive.set_label(e.episode.id, e.label, &e.environment)?;
+    }
+    let interactions: usize = episodes.iter().map(|e| e.episode.interactions.len()).sum();
+    println!(
+        "table1: {} episodes ({stored} new), {interactions} interactions -> {}",
+        episodes.len(),
+        db.display()
+    );
     Ok(())
 }
 

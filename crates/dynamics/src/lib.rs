@@ -17,7 +17,8 @@
 //! - [`environment`], [`distortion_data`], [`basis`] and [`priors`]: the
 //!   offline pipeline's artifacts (Sec. IV-A to IV-D, V-C/D): outcomes in the
 //!   basis environments, the distortion basis with each gait's coordinates,
-//!   and the Monte Carlo prior samples of GP parameters.
+//!   and the Monte Carlo prior samples of GP parameters; [`adaptation`]: the
+//!   adaptation system the clustering hands the robots.
 //! - [`stats`]: the descriptive statistics the benches and tests share
 //!   ([`stats::median`]).
 //!
@@ -27,6 +28,7 @@
 //! section numbers refer to the paper, "Collaborative Learning with Dirichlet
 //! Process Clustering for Rapid Online Adaptation in Robotics".
 
+pub mod adaptation;
 pub mod arc;
 pub mod arc_fit;
 pub mod artifact;
@@ -35,6 +37,7 @@ pub mod basis;
 pub mod distortion_data;
 pub mod environment;
 pub mod episode;
+pub mod layout;
 pub mod priors;
 pub mod repertoire;
 pub mod representation;
@@ -42,6 +45,7 @@ pub mod stats;
 pub mod summary;
 pub mod trajectory;
 
+pub use adaptation::{AdaptationSystem, ClusterModel};
 pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
 pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind, content_id};
@@ -50,6 +54,7 @@ pub use basis::{DistortionBasis, OutputCoordinates, RepresentationBasis};
 pub use distortion_data::{DistortionData, Outcome};
 pub use environment::EnvironmentLabel;
 pub use episode::{Episode, EpisodeError, EpisodeId, EpisodeInteraction, RepertoireId};
+pub use layout::OfflinePaths;
 pub use priors::{GpParams, PriorInteraction, PriorSample, PriorSamples};
 pub use repertoire::{GENE_COUNT, Gait, Grid, Offer, Repertoire, RepertoireError, UPGRADE_COMMAND};
 pub use representation::{ArcDistortion, DisplacementDistortion, Representation};

@@ -37,6 +37,9 @@ pub enum OfflineError {
         /// Why.
         source: gp::GpError,
     },
+    /// A mixture computation (data sets, likelihoods, clustering) failed.
+    #[error(transparent)]
+    Dpmm(#[from] dpmm::DpmmError),
     /// An input artifact does not belong with the others, or a setting is
     /// out of range.
     #[error("{0}")]

@@ -15,6 +15,16 @@ pub fn run(
     label: &EnvironmentLabel,
     seed: u64,
 ) -> Result<(Outcome, Vec<TrajectoryPoint>)> {
+    run_with_yaw(gait, index, label, seed).map(|(o, t, _)| (o, t))
+}
+
+/// [`run`], with the change of the robot's yaw over the execution too.
+pub fn run_with_yaw(
+    gait: &Gait,
+    index: usize,
+    label: &EnvironmentLabel,
+    seed: u64,
+) -> Result<(Outcome, Vec<TrajectoryPoint>, f64)> {
     let fail = |source| OfflineError::Execution {
         gait: index,
         environment: label.to_string(),
@@ -34,5 +44,6 @@ pub fn run(
             arc,
         },
         e.trajectory,
+        e.yaw_change,
     ))
 }

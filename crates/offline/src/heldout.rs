@@ -60,8 +60,10 @@ pub fn predict_endpoints(
             what: format!("held-out prediction of output {output}"),
             source,
         };
-        let posterior = priors::model(params)?.condition(&data).map_err(gp_error)?;
-        let points = priors::inputs(basis, output, test)?;
+        let posterior = dpmm::observation::model(params)?
+            .condition(&data)
+            .map_err(gp_error)?;
+        let points = dpmm::observation::inputs(basis, output, test)?;
         means.push(posterior.predict(&points, None).map_err(gp_error)?.mean);
     }
     let xy = test

@@ -12,7 +12,9 @@
 //!    coordinates X_d (Eq. 28-30).
 //! 4. [`priors`]: GP parameters fitted by maximum likelihood in random
 //!    environments (Eq. 41-43); [`heldout`]: how well they predict.
-//! 5. [`chain`]: the stages as one resumable chain with a directory of
+//! 5. [`table1`]: the paper's clustering data set (Table I), labelled
+//!    episodes for the archive.
+//! 6. [`chain`]: the stages as one resumable chain with a directory of
 //!    artifacts, each recording the ids of its inputs; [`figures`]: Fig. 8-11.
 //!
 //! It runs the simulator (through the robot crate) and the GP numerics; it
@@ -26,12 +28,13 @@ pub mod cli;
 pub mod distortions;
 pub mod environments;
 mod error;
-mod execution;
+pub mod execution;
 pub mod figures;
 pub mod heldout;
 pub mod pca;
 pub mod priors;
 mod seeds;
+pub mod table1;
 
 pub use chain::{OfflineSettings, OfflineSummary, Preset, StagePaths};
 pub use error::{OfflineError, Result};

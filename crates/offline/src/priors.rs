@@ -10,11 +10,12 @@
 //! relative noises of Eq. 40 of each observed arc, normalised to median 1 in
 //! each environment so sigma_n^2 keeps its units.
 
+use dpmm::observation::{self, Observed};
 use dynamics::{
-    ArcParams, Baseline, DistortionBasis, EXECUTION_DURATION, EnvironmentLabel, GpParams,
-    NoiseEpsilons, PriorInteraction, PriorSample, Repertoire, Representation, stats, wrap_angle,
+    Baseline, DistortionBasis, EXECUTION_DURATION, EnvironmentLabel, GpParams, NoiseEpsilons,
+    PriorInteraction, PriorSample, Repertoire, stats,
 };
-use gp::{Dataset, GpModel, Kernel, KernelKind, MeanFunction, MleConfig, NoiseModel, Points};
+use gp::{Dataset, MleConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -32,12 +33,9 @@ pub const PRIOR_INTERACTIONS: usize = 64;
 /// gets a finite, large relative noise, small enough not to touch typical
 /// gaits. The paper says only "a positive small constant".
 pub const EPSILON_FRACTION: f64 = 0.01;
-/// The kernel of every prior sample (Sec. V-D).
-pub const PRIOR_KERNEL: KernelKind = KernelKind::Matern32;
-
 /// The outputs of both representations, in the order the samples store
 /// their log likelihoods: dx, dy, v, omega, phi.
-pub const OUTPUTS: usize = 5;
+pub use dpmm::OUTPUTS;
 
 /// Eq. 40's epsilons for `kept` (see [`EPSILON_FRACTION`]).
 pub fn noise_epsilons(kept: &Repertoire) -> Result<NoiseEpsilons> {
@@ -118,47 +116,9 @@ pub fn collect(
     Ok(out)
 }
 
-/// The distortion of output `output` (0 dx, 1 dy, 2 v, 3 omega, 4 phi) of
-/// an interaction against its gait's baseline (angles wrapped).
-pub fn distortion(output: usize, observed: &PriorInteraction, baseline: &Baseline) -> f64 {
-    match output {
-        0 => observed.displacement[0] - baseline.displacement[0],
-        1 => observed.displacement[1] - baseline.displacement[1],
-        2 => observed.arc.v - baseline.arc.v,
-        3 => observed.arc.omega - baseline.arc.omega,
-        _ => wrap_angle(observed.arc.phi - baseline.arc.phi),
-    }
-}
-
-/// The representation and index within it of output `output`.
-pub fn split_output(output: usize) -> (Representation, usize) {
-    if output < 2 {
-        (Representation::Displacement, output)
-    } else {
-        (Representation::Arc, output - 2)
-    }
-}
-
-/// The coordinates of output `output` for `gaits`.
-pub fn inputs(basis: &DistortionBasis, output: usize, gaits: &[usize]) -> Result<Points> {
-    let (repr, k) = split_output(output);
-    let coords = &basis.of(repr).coordinates[k];
-    let rows: Vec<&[f64]> = gaits.iter().map(|&g| coords.row(g)).collect();
-    Points::from_rows(&rows).map_err(|source| OfflineError::Gp {
-        what: format!("inputs of {}", coords.output),
-        source,
-    })
-}
-
-/// Eq. 40's relative noise of parameter `k` (0 v, 1 omega, 2 phi) of `arc`.
-fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
-    let r = arc.relative_noise(EXECUTION_DURATION, eps);
-    [r.v, r.omega, r.phi][k]
-}
-
-/// The data set of output `output` of one environment's interactions: the
-/// distortions at the gaits' coordinates, with Eq. 43's noise scale (median
-/// 1) for the arc outputs.
+/// The data set of output `output` of one environment's interactions
+/// (`dpmm::observation::dataset`: the distortions at the gaits'
+/// coordinates, Eq. 43's noise scale for arc).
 pub fn dataset(
     basis: &DistortionBasis,
     baselines: &[Baseline],
@@ -166,47 +126,10 @@ pub fn dataset(
     output: usize,
     eps: &NoiseEpsilons,
 ) -> Result<Dataset> {
-    let gaits: Vec<usize> = interactions.iter().map(|i| i.gait as usize).collect();
-    let targets = interactions
-        .iter()
-        .map(|i| distortion(output, i, &baselines[i.gait as usize]))
-        .collect();
-    let gp_error = |source| OfflineError::Gp {
-        what: format!("data set of output {output}"),
-        source,
-    };
-    let data = Dataset::new(inputs(basis, output, &gaits)?, targets).map_err(gp_error)?;
-    match split_output(output) {
-        (Representation::Displacement, _) => Ok(data),
-        (Representation::Arc, k) => {
-            let raw: Vec<f64> = interactions
-                .iter()
-                .map(|i| relative_noise(&i.arc, k, eps))
-                .collect();
-            let median = stats::median(&raw).unwrap_or(1.0);
-            let scale = raw.iter().map(|r| r / median).collect();
-            data.with_noise_scale(scale).map_err(gp_error)
-        }
-    }
-}
-
-/// The GP of one output with parameters `params`.
-pub fn model(params: &GpParams) -> Result<GpModel> {
-    let gp_error = |source| OfflineError::Gp {
-        what: "prior sample model".into(),
-        source,
-    };
-    GpModel::new(
-        Kernel::new(
-            PRIOR_KERNEL,
-            params.length_scales.clone(),
-            params.signal_variance,
-        )
-        .map_err(gp_error)?,
-        MeanFunction::linear(params.weights.clone()),
-        NoiseModel::new(params.noise_variance).map_err(gp_error)?,
-    )
-    .map_err(gp_error)
+    let observed: Vec<Observed> = interactions.iter().map(Observed::from).collect();
+    Ok(observation::dataset(
+        basis, baselines, &observed, output, eps,
+    )?)
 }
 
 /// The bounds of the fits: length scales in the unit-variance coordinates
@@ -236,7 +159,7 @@ pub fn fit(data: &Dataset, dims: usize, seed: u64) -> Result<(GpParams, f64)> {
         noise_variance: 0.1 * var,
     };
     let fit = gp::fit_mle(
-        &model(&start)?,
+        &observation::model(&start)?,
         std::slice::from_ref(data),
         &mle_config(seed),
     )
@@ -244,14 +167,8 @@ pub fn fit(data: &Dataset, dims: usize, seed: u64) -> Result<(GpParams, f64)> {
         what: "maximum-likelihood fit".into(),
         source,
     })?;
-    let m = fit.model;
     Ok((
-        GpParams {
-            weights: m.mean.weights.clone().unwrap_or_else(|| vec![0.0; dims]),
-            length_scales: m.kernel.length_scales.clone(),
-            signal_variance: m.kernel.signal_variance,
-            noise_variance: m.noise.variance,
-        },
+        observation::params_of(&fit.model),
         fit.log_marginal_likelihood,
     ))
 }
@@ -269,7 +186,7 @@ pub fn fit_sample(
     let mut log_likelihood = Vec::with_capacity(OUTPUTS);
     for output in 0..OUTPUTS {
         let data = dataset(basis, baselines, &interactions, output, eps)?;
-        let dims = basis.of(split_output(output).0).size;
+        let dims = basis.of(observation::split_output(output).0).size;
         let (p, lml) = fit(&data, dims, derive(seed, Stage::Fits, &[output as u64]))?;
         params.push(p);
         log_likelihood.push(lml);

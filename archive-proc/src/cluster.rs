@@ -1,0 +1,258 @@
+//! `archive-proc cluster`: the archive's episodes clustered by dynamics
+//! (Sec. IV-D) into an adaptation system, with the report that judges it.
+//!
+//! Reads the episodes through [`Archive::episodes`], the offline artifacts
+//! (kept repertoire, basis, prior samples) from their directory, and runs
+//! the `dpmm` sampler. An episode that cannot be used (another repertoire,
+//! an unknown gait, a non-finite value) is skipped with a logged reason.
+//! Labels (the true environments of generated data) are read only for the
+//! report, after the clustering.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use dpmm::gibbs::{Clustering, GibbsConfig, GibbsRun};
+use dpmm::likelihood::{EpisodeData, LikelihoodTable};
+use dpmm::observation::Observed;
+use dynamics::{
+    AdaptationSystem, Baseline, DistortionBasis, Episode, EpisodeId, OfflinePaths, PriorSamples,
+    Repertoire, RepertoireId, Representation, artifact, content_id,
+};
+
+use crate::Archive;
+
+/// The offline artifacts a clustering needs, checked to belong together.
+#[derive(Clone, Debug)]
+pub struct OfflineInputs {
+    /// The kept repertoire (the episodes' gait indices).
+    pub kept: Repertoire,
+    /// Its baselines.
+    pub baselines: Vec<Baseline>,
+    /// The distortion basis.
+    pub basis: DistortionBasis,
+    /// The prior samples.
+    pub priors: PriorSamples,
+}
+
+impl OfflineInputs {
+    /// Loads them from an offline directory.
+    pub fn load(dir: &Path) -> anyhow::Result<Self> {
+        let p = OfflinePaths::in_dir(dir);
+        let kept = Repertoire::load(&p.kept)?;
+        let basis: DistortionBasis = artifact::load(&p.basis)?;
+        let priors: PriorSamples = artifact::load(&p.priors)?;
+        let kept_id = RepertoireId::of(&kept);
+        anyhow::ensure!(
+            basis.kept_repertoire == kept_id,
+            "{}: the basis belongs to kept repertoire {}, not {} ({kept_id}); run `colearn offline` again",
+            dir.display(),
+            basis.kept_repertoire,
+            p.kept.display()
+        );
+        anyhow::ensure!(
+            priors.basis == content_id(&basis),
+            "{}: the prior samples were fitted on another basis; run `colearn offline` again",
+            dir.display()
+        );
+        anyhow::ensure!(
+            !priors.samples.is_empty(),
+            "{}: no prior samples",
+            p.priors.display()
+        );
+        let baselines = kept
+            .gaits()
+            .iter()
+            .enumerate()
+            .map(|(i, g)| g.require_baseline(i).copied())
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            kept,
+            baselines,
+            basis,
+            priors,
+        })
+    }
+
+    /// Each prior sample's parameters per output of `representation`.
+    pub fn sample_params(&self, representation: Representation) -> Vec<Vec<dynamics::GpParams>> {
+        self.priors
+            .samples
+            .iter()
+            .map(|s| match representation {
+                Representation::Displacement => s.displacement.clone(),
+                Representation::Arc => s.arc.clone(),
+            })
+            .collect()
+    }
+}
+
+/// How to cluster.
+#[derive(Clone, Debug)]
+pub struct ClusterOptions {
+    /// The representation of the GPs.
+    pub representation: Representation,
+    /// The sampler.
+    pub gibbs: GibbsConfig,
+    /// Threads for the likelihood table.
+    pub threads: usize,
+    /// Write the likelihood table here as CSV.
+    pub export_likelihoods: Option<PathBuf>,
+    /// Start from this system's configuration (incremental clustering).
+    pub from: Option<AdaptationSystem>,
+}
+
+/// An episode the clustering used, or why it did not.
+#[derive(Clone, Debug)]
+pub struct Skipped {
+    /// The episode.
+    pub id: EpisodeId,
+    /// Why.
+    pub reason: String,
+}
+
+/// What a clustering produced.
+#[derive(Clone, Debug)]
+pub struct ClusterOutcome {
+    /// The adaptation system.
+    pub system: AdaptationSystem,
+    /// The clustered episodes, in archive order.
+    pub episodes: Vec<Episode>,
+    /// The sampler's run (assignment over `episodes`).
+    pub run: GibbsRun,
+    /// Episodes left out.
+    pub skipped: Vec<Skipped>,
+    /// Seconds computing the likelihood table.
+    pub table_seconds: f64,
+    /// Seconds of the sweeps.
+    pub sweep_seconds: f64,
+}
+
+/// The episodes of `all` the clustering can use, and the others with why.
+pub fn usable(all: Vec<Episode>, kept: RepertoireId, gaits: usize) -> (Vec<Episode>, Vec<Skipped>) {
+    let mut ok = Vec::new();
+    let mut skipped = Vec::new();
+    for e in all {
+        let reason = if e.repertoire != kept {
+            Some(format!(
+                "repertoire {} is not the kept repertoire {kept}",
+                e.repertoire
+            ))
+        } else {
+            e.validate(gaits).err().map(|err| err.to_string())
+        };
+        match reason {
+            Some(reason) => {
+                tracing::warn!(id = %e.id, %reason, "episode skipped by the clustering");
+                skipped.push(Skipped { id: e.id, reason });
+            }
+            None => ok.push(e),
+        }
+    }
+    (ok, skipped)
+}
+
+/// Clusters the archive's episodes.
+pub fn cluster(
+    archive: &Archive,
+    inputs: &OfflineInputs,
+    options: &ClusterOptions,
+) -> anyhow::Result<ClusterOutcome> {
+    let kept_id = RepertoireId::of(&inputs.kept);
+    let (episodes, skipped) = usable(archive.episodes()?, kept_id, inputs.kept.len());
+    anyhow::ensure!(
+        !episodes.is_empty(),
+        "no usable episodes in {}",
+        archive.path().display()
+    );
+    let repr = options.representation;
+    let data = episodes
+        .iter()
+        .map(|e| {
+            let observed: Vec<Observed> = e.interactions.iter().map(Observed::from).collect();
+            EpisodeData::new(
+                &inputs.basis,
+                &inputs.baselines,
+                &observed,
+                repr,
+                &inputs.priors.noise_epsilons,
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let samples = inputs.sample_params(repr);
+    let started = Instant::now();
+    let table = LikelihoodTable::compute(&data, &samples, options.threads)?;
+    let table_seconds = started.elapsed().as_secs_f64();
+    if let Some(path) = &options.export_likelihoods {
+        let ids: Vec<EpisodeId> = episodes.iter().map(|e| e.id).collect();
+        let file =
+            std::fs::File::create(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        table.write_csv(&ids, std::io::BufWriter::new(file))?;
+    }
+    let mut sampler = Clustering::new(&table, &data, &samples, options.gibbs)?;
+    let started = Instant::now();
+    let (run, version, past_sweeps) = match &options.from {
+        None => (sampler.run()?, 1, 0),
+        Some(previous) => {
+            anyhow::ensure!(
+                previous.representation == repr
+                    && previous.kept_repertoire == kept_id
+                    && previous.priors == content_id(&inputs.priors),
+                "the starting system belongs to another representation, repertoire or priors"
+            );
+            let start: Vec<Option<usize>> = episodes
+                .iter()
+                .map(|e| {
+                    previous
+                        .assignment
+                        .iter()
+                        .find(|(id, _)| *id == e.id)
+                        .and_then(|&(_, c)| (c != u32::MAX).then_some(c as usize))
+                })
+                .collect();
+            (
+                sampler.run_from(&start, options.gibbs.sweeps)?,
+                previous.version + 1,
+                previous.sweeps,
+            )
+        }
+    };
+    let sweep_seconds = started.elapsed().as_secs_f64();
+    let mle = gp::MleConfig {
+        seed: options.gibbs.seed,
+        ..gp::MleConfig::default()
+    };
+    let clusters = dpmm::system::cluster_models(
+        &run.assignment,
+        &table,
+        &data,
+        &samples,
+        options.gibbs.large_threshold,
+        &mle,
+    )?;
+    let system = AdaptationSystem {
+        version,
+        representation: repr,
+        alpha: options.gibbs.alpha,
+        kept_repertoire: kept_id,
+        basis: content_id(&inputs.basis),
+        priors: content_id(&inputs.priors),
+        large_threshold: options.gibbs.large_threshold as u32,
+        clusters,
+        assignment: episodes
+            .iter()
+            .zip(&run.assignment)
+            .map(|(e, &c)| (e.id, c as u32))
+            .collect(),
+        log_posterior: run.log_posterior,
+        sweeps: past_sweeps + options.gibbs.sweeps as u32,
+        seed: options.gibbs.seed,
+    };
+    Ok(ClusterOutcome {
+        system,
+        episodes,
+        run,
+        skipped,
+        table_seconds,
+        sweep_seconds,
+    })
+}

@@ -1,0 +1,129 @@
+//! `archive-proc bench-cluster`: the sampler's cost against the archive's
+//! size, on synthetic archives shaped like real ones.
+//!
+//! Episodes of 6-20 interactions from 8 environments; each environment
+//! distorts a gait linearly in its 5 coordinates (Eq. 21) plus noise; 128
+//! prior samples, each near one environment's weights. The displacement
+//! representation (2 outputs). Reports the likelihood table's time, sweeps
+//! per second (clusters grow large, so Eq. 46-47 are exercised), clusters
+//! found and peak resident memory.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use dpmm::gibbs::{Clustering, GibbsConfig};
+use dpmm::likelihood::{EpisodeData, LikelihoodTable};
+use dynamics::GpParams;
+use gp::{Dataset, Points};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const DIMS: usize = 5;
+const ENVIRONMENTS: usize = 8;
+const SAMPLES: usize = 128;
+const OUTPUTS: usize = 2;
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    // Box-Muller: enough for synthetic data.
+    let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// A synthetic archive of `episodes` episodes and its prior samples.
+pub fn synthetic(episodes: usize, seed: u64) -> Result<(Vec<EpisodeData>, Vec<Vec<GpParams>>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let weights: Vec<Vec<Vec<f64>>> = (0..ENVIRONMENTS)
+        .map(|_| {
+            (0..OUTPUTS)
+                .map(|_| (0..DIMS).map(|_| 0.3 * normal(&mut rng)).collect())
+                .collect()
+        })
+        .collect();
+    let data = (0..episodes)
+        .map(|i| {
+            let env = i % ENVIRONMENTS;
+            let n = rng.random_range(6..=20);
+            let x: Vec<Vec<f64>> = (0..n)
+                .map(|_| (0..DIMS).map(|_| normal(&mut rng)).collect())
+                .collect();
+            let datasets = (0..OUTPUTS)
+                .map(|d| {
+                    let y = x
+                        .iter()
+                        .map(|row| {
+                            row.iter()
+                                .zip(&weights[env][d])
+                                .map(|(a, b)| a * b)
+                                .sum::<f64>()
+                                + 0.1 * normal(&mut rng)
+                        })
+                        .collect();
+                    Dataset::new(Points::from_rows(&x)?, y)
+                })
+                .collect::<Result<Vec<_>, gp::GpError>>()?;
+            Ok(EpisodeData {
+                interactions: n,
+                datasets,
+            })
+        })
+        .collect::<Result<Vec<_>, gp::GpError>>()?;
+    let samples = (0..SAMPLES)
+        .map(|l| {
+            let env = l % ENVIRONMENTS;
+            (0..OUTPUTS)
+                .map(|d| GpParams {
+                    weights: weights[env][d]
+                        .iter()
+                        .map(|w| w + 0.05 * normal(&mut rng))
+                        .collect(),
+                    length_scales: vec![1.5; DIMS],
+                    signal_variance: 0.02,
+                    noise_variance: 0.01 + 0.005 * rng.random::<f64>(),
+                })
+                .collect()
+        })
+        .collect();
+    Ok((data, samples))
+}
+
+/// Peak resident memory of this process, KiB (Linux `VmHWM`).
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// Runs the benchmark and prints one line per size.
+pub fn run(sizes: &[usize], sweeps: usize, threads: usize) -> Result<()> {
+    println!(
+        "synthetic archives: {ENVIRONMENTS} environments, {SAMPLES} prior samples, {DIMS}-D coordinates, xy (2 outputs), {threads} threads for the table"
+    );
+    println!("episodes | table (s) | sweeps/s | clusters | peak RSS (MiB)");
+    for &n in sizes {
+        let (data, samples) = synthetic(n, 7)?;
+        let started = Instant::now();
+        let table = LikelihoodTable::compute(&data, &samples, threads)?;
+        let table_s = started.elapsed().as_secs_f64();
+        let config = GibbsConfig {
+            sweeps,
+            seed: 1,
+            ..GibbsConfig::default()
+        };
+        let mut sampler = Clustering::new(&table, &data, &samples, config)?;
+        let started = Instant::now();
+        let run = sampler.run()?;
+        let per_sweep = started.elapsed().as_secs_f64() / sweeps.max(1) as f64;
+        println!(
+            "{n} | {table_s:.2} | {:.3} | {} | {:.0}",
+            1.0 / per_sweep,
+            run.clusters(),
+            peak_rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0)
+        );
+    }
+    Ok(())
+}

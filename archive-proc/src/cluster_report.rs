@@ -1,0 +1,268 @@
+//! The report of a clustering: cluster sizes, the cluster x true
+//! environment table, the adjusted Rand index and the misclassified count
+//! against the labels, the log posterior per sweep (CSV and PNG); and Fig.
+//! 13, the episodes drawn by cluster.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use dynamics::{EnvironmentLabel, EpisodeId, Representation};
+use plotters::prelude::*;
+
+use crate::cluster::{ClusterOutcome, OfflineInputs};
+
+/// The short name of a representation in reports (`xy` or `arc`).
+pub fn short_name(representation: Representation) -> &'static str {
+    match representation {
+        Representation::Displacement => "xy",
+        Representation::Arc => "arc",
+    }
+}
+
+/// Agreement with the labels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Agreement {
+    /// Labelled episodes compared.
+    pub labelled: usize,
+    /// Episodes outside the best matching of clusters to environments.
+    pub misclassified: usize,
+    /// Adjusted Rand index.
+    pub ari: f64,
+}
+
+/// Writes the report into `dir` (`report.txt`, `assignment.csv`,
+/// `trace.csv`, `trace.png`) and returns it with the agreement, if any
+/// episode is labelled.
+pub fn write(
+    outcome: &ClusterOutcome,
+    labels: &HashMap<EpisodeId, (String, EnvironmentLabel)>,
+    dir: &Path,
+) -> Result<(String, Option<Agreement>)> {
+    std::fs::create_dir_all(dir)?;
+    let run = &outcome.run;
+    let sys = &outcome.system;
+    let mut text = String::new();
+    writeln!(
+        text,
+        "adaptation system v{} ({}): {} episodes, {} clusters, log posterior {:.3} (best of {} sweeps)",
+        sys.version,
+        short_name(sys.representation),
+        outcome.episodes.len(),
+        sys.clusters.len(),
+        run.log_posterior,
+        run.trace.len()
+    )?;
+    writeln!(
+        text,
+        "likelihood table {:.3} s; sweeps {:.3} s ({:.4} s per sweep)",
+        outcome.table_seconds,
+        outcome.sweep_seconds,
+        outcome.sweep_seconds / run.trace.len().max(1) as f64
+    )?;
+    for (j, c) in sys.clusters.iter().enumerate() {
+        writeln!(
+            text,
+            "cluster {j}: {} episodes, {} interactions, {} (prior sample {})",
+            c.episodes,
+            c.interactions,
+            if c.refitted {
+                "refitted"
+            } else {
+                "prior sample's parameters"
+            },
+            c.prior_sample
+        )?;
+    }
+    for s in &outcome.skipped {
+        writeln!(text, "skipped {}: {}", s.id, s.reason)?;
+    }
+    let mut assignment_csv = String::from("episode,cluster,label\n");
+    let mut truth = Vec::new();
+    let mut found = Vec::new();
+    let mut names: Vec<String> = Vec::new();
+    for (e, &c) in outcome.episodes.iter().zip(&run.assignment) {
+        let label = labels.get(&e.id).map(|(n, _)| n.clone());
+        writeln!(
+            assignment_csv,
+            "{},{c},{}",
+            e.id,
+            label.clone().unwrap_or_default()
+        )?;
+        if let Some(name) = label {
+            let k = names.iter().position(|n| *n == name).unwrap_or_else(|| {
+                names.push(name);
+                names.len() - 1
+            });
+            truth.push(k);
+            found.push(c);
+        }
+    }
+    let agreement = (!truth.is_empty()).then(|| Agreement {
+        labelled: truth.len(),
+        misclassified: dpmm::metrics::misclassified(&truth, &found),
+        ari: dpmm::metrics::adjusted_rand_index(&truth, &found),
+    });
+    if let Some(a) = &agreement {
+        let mut order: Vec<usize> = (0..names.len()).collect();
+        order.sort_by(|&x, &y| names[x].cmp(&names[y]));
+        write!(text, "\ncluster \\ true")?;
+        for &k in &order {
+            write!(text, " | {}", names[k])?;
+        }
+        writeln!(text)?;
+        for j in 0..sys.clusters.len() {
+            write!(text, "cluster {j}")?;
+            for &k in &order {
+                let n = truth
+                    .iter()
+                    .zip(&found)
+                    .filter(|&(&t, &f)| t == k && f == j)
+                    .count();
+                write!(text, " | {n}")?;
+            }
+            writeln!(text)?;
+        }
+        writeln!(
+            text,
+            "\nagainst the labels of {} episodes: misclassified {}, adjusted Rand index {:.4}",
+            a.labelled, a.misclassified, a.ari
+        )?;
+    }
+    std::fs::write(dir.join("report.txt"), &text)?;
+    std::fs::write(dir.join("assignment.csv"), assignment_csv)?;
+    let mut trace = String::from("sweep,log_posterior\n");
+    for (k, v) in run.trace.iter().enumerate() {
+        writeln!(trace, "{},{v}", k + 1)?;
+    }
+    std::fs::write(dir.join("trace.csv"), trace)?;
+    plot_trace(&run.trace, &dir.join("trace.png"))?;
+    Ok((text, agreement))
+}
+
+fn plot_trace(trace: &[f64], out: &Path) -> Result<()> {
+    figure::init();
+    let (lo, hi) = trace
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    let pad = ((hi - lo) * 0.05).max(1.0);
+    let root = BitMapBackend::new(out, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("log posterior (Eq. 16) per Gibbs sweep", (figure::FONT, 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(1.0..trace.len().max(2) as f64, (lo - pad)..(hi + pad))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("sweep")
+        .y_desc("log posterior")
+        .label_style((figure::FONT, 14))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .draw_series(LineSeries::new(
+            trace.iter().enumerate().map(|(k, &v)| ((k + 1) as f64, v)),
+            figure::series_color(0).stroke_width(2),
+        ))
+        .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// One clustering to draw: a title, the episodes and each one's cluster.
+pub type Panel = (String, Vec<dynamics::Episode>, Vec<usize>);
+
+/// Fig. 13: every labelled episode's interactions as their displacement
+/// distortion (observed minus baseline final position), one panel per
+/// clustering, coloured by cluster and shaped by true environment.
+pub fn fig13(
+    inputs: &OfflineInputs,
+    panels: &[Panel],
+    labels: &HashMap<EpisodeId, (String, EnvironmentLabel)>,
+    out: &Path,
+) -> Result<()> {
+    figure::init();
+    let mut names: Vec<&String> = labels.values().map(|(n, _)| n).collect();
+    names.sort();
+    names.dedup();
+    let root = BitMapBackend::new(out, (700 * panels.len().max(1) as u32, 720)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for ((title, episodes, assignment), area) in panels.iter().zip(&areas) {
+        let points: Vec<(f64, f64, usize, usize)> = episodes
+            .iter()
+            .zip(assignment)
+            .filter_map(|(e, &c)| {
+                let (name, _) = labels.get(&e.id)?;
+                let env = names.iter().position(|n| *n == name)?;
+                Some(e.interactions.iter().map(move |i| (i, c, env)))
+            })
+            .flatten()
+            .map(|(i, c, env)| {
+                let b = inputs.baselines[i.gait as usize].displacement;
+                (i.displacement[0] - b[0], i.displacement[1] - b[1], c, env)
+            })
+            .collect();
+        let extent = points
+            .iter()
+            .fold(0.5_f64, |m, p| m.max(p.0.abs()).max(p.1.abs()))
+            * 1.05;
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, (figure::FONT, 18))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-extent..extent, -extent..extent)
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("distortion dx (m)")
+            .y_desc("distortion dy (m)")
+            .label_style((figure::FONT, 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        for (env, name) in names.iter().enumerate() {
+            let style = |c: usize| figure::series_color(c).filled();
+            let mine: Vec<_> = points.iter().filter(|p| p.3 == env).collect();
+            let label = format!(
+                "{name} (marker {})",
+                ["circle", "square", "triangle", "cross"][env % 4]
+            );
+            let drawn = match env % 4 {
+                0 => chart
+                    .draw_series(mine.iter().map(|p| {
+                        EmptyElement::at((p.0, p.1)) + Circle::new((0, 0), 4, style(p.2))
+                    })),
+                1 => chart.draw_series(mine.iter().map(|p| {
+                    EmptyElement::at((p.0, p.1)) + Rectangle::new([(-4, -4), (4, 4)], style(p.2))
+                })),
+                2 => chart.draw_series(mine.iter().map(|p| {
+                    EmptyElement::at((p.0, p.1)) + TriangleMarker::new((0, 0), 5, style(p.2))
+                })),
+                _ => chart.draw_series(
+                    mine.iter()
+                        .map(|p| EmptyElement::at((p.0, p.1)) + Cross::new((0, 0), 5, style(p.2))),
+                ),
+            }
+            .map_err(|e| anyhow!("{e}"))?;
+            drawn
+                .label(label)
+                .legend(|(x, y)| Circle::new((x, y), 4, BLACK.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((figure::FONT, 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}

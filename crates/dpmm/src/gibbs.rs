@@ -1,0 +1,467 @@
+//! The collapsed Gibbs sampler over episodes (Sec. II-C, IV-D; Eq. 9, 13-16,
+//! 44-47).
+//!
+//! Every episode i is resampled in turn given the others: cluster j with
+//! probability proportional to n_{-i,j} p(y_i | j) and a new cluster to
+//! alpha p(y_i | new) (Eq. 9, 13), where, with S_j(l) the summed log
+//! likelihood of j's episodes under prior sample l:
+//! - a small cluster (fewer than the threshold's interactions without i)
+//!   integrates over the samples, each weighted by how well it explains j
+//!   (Eq. 44-45): log sum_l exp(ll_i(l) + S_j(l)) - log sum_l exp(S_j(l));
+//! - a large one uses one parameter set (Eq. 46): the kernel and noise of
+//!   the sample that best explains j (argmax S_j) and mean weights refitted
+//!   over j's episodes by GLS (Eq. 47);
+//! - a new cluster averages over the samples (Eq. 44, second line).
+//!
+//! After every sweep the configuration's log posterior (Eq. 16, each term
+//! with i in its cluster; the constant Gamma(alpha)/Gamma(alpha + n)
+//! dropped) is computed and the best configuration kept. The sampler is
+//! sequential and draws from one seeded ChaCha8 stream, so a seed gives the
+//! same clustering on any thread count.
+
+use std::collections::HashMap;
+
+use dynamics::GpParams;
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::likelihood::{EpisodeData, LikelihoodTable, OutputStats, gls};
+use crate::{DpmmError, Result};
+
+/// Sec. V-D: "the concentration parameter alpha is 1".
+pub const ALPHA: f64 = 1.0;
+/// Sec. V-D: "We then performed 200 Gibbs sweeps".
+pub const SWEEPS: usize = 200;
+/// Sec. V-D: "the threshold of the data size to apply posterior convergence
+/// is set to 30" (interactions).
+pub const LARGE_THRESHOLD: usize = 30;
+
+/// The sampler's settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GibbsConfig {
+    /// CRP concentration.
+    pub alpha: f64,
+    /// Sweeps to run.
+    pub sweeps: usize,
+    /// A cluster of at least this many interactions (without the episode
+    /// being placed) is large.
+    pub large_threshold: usize,
+    /// Seed of the sampler's stream.
+    pub seed: u64,
+}
+
+impl Default for GibbsConfig {
+    fn default() -> Self {
+        Self {
+            alpha: ALPHA,
+            sweeps: SWEEPS,
+            large_threshold: LARGE_THRESHOLD,
+            seed: 0,
+        }
+    }
+}
+
+/// What a run found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GibbsRun {
+    /// The best configuration: each episode's cluster, labels 0, 1, ... in
+    /// order of first appearance.
+    pub assignment: Vec<usize>,
+    /// Its log posterior (Eq. 16).
+    pub log_posterior: f64,
+    /// The log posterior after every sweep (of the configuration then).
+    pub trace: Vec<f64>,
+}
+
+impl GibbsRun {
+    /// Clusters in the best configuration.
+    pub fn clusters(&self) -> usize {
+        self.assignment.iter().copied().max().map_or(0, |m| m + 1)
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Cluster {
+    members: Vec<usize>,
+    interactions: usize,
+    sum: Vec<f64>,
+}
+
+/// A large cluster's parameter set: the sample whose kernel it uses and
+/// the GLS weights per output.
+type LargeFit = (usize, Vec<DVector<f64>>);
+
+/// The sampler over one archive's episodes.
+#[derive(Debug)]
+pub struct Clustering<'a> {
+    table: &'a LikelihoodTable,
+    episodes: &'a [EpisodeData],
+    samples: &'a [Vec<GpParams>],
+    config: GibbsConfig,
+    stats: HashMap<(usize, usize), Vec<OutputStats>>,
+    fits: HashMap<Vec<usize>, Option<LargeFit>>,
+}
+
+fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
+    let max = values.clone().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return max;
+    }
+    max + values.map(|v| (v - max).exp()).sum::<f64>().ln()
+}
+
+/// ln Gamma(n) for a positive integer n: ln (n - 1)!.
+fn ln_gamma_int(n: usize) -> f64 {
+    (2..n).map(|k| (k as f64).ln()).sum()
+}
+
+impl<'a> Clustering<'a> {
+    /// A sampler over `episodes` with their likelihood `table` under
+    /// `samples` (each sample's parameters per output).
+    pub fn new(
+        table: &'a LikelihoodTable,
+        episodes: &'a [EpisodeData],
+        samples: &'a [Vec<GpParams>],
+        config: GibbsConfig,
+    ) -> Result<Self> {
+        if table.episodes() != episodes.len() || table.samples() != samples.len() {
+            return Err(DpmmError::Invalid(format!(
+                "a {}x{} likelihood table for {} episodes and {} samples",
+                table.episodes(),
+                table.samples(),
+                episodes.len(),
+                samples.len()
+            )));
+        }
+        if samples.is_empty() {
+            return Err(DpmmError::Invalid("no prior samples".into()));
+        }
+        if !(config.alpha.is_finite() && config.alpha > 0.0) {
+            return Err(DpmmError::Invalid(format!(
+                "alpha {} is not positive",
+                config.alpha
+            )));
+        }
+        Ok(Self {
+            table,
+            episodes,
+            samples,
+            config,
+            stats: HashMap::new(),
+            fits: HashMap::new(),
+        })
+    }
+
+    fn cluster_of(&self, members: Vec<usize>) -> Cluster {
+        let mut sum = vec![0.0; self.table.samples()];
+        let mut interactions = 0;
+        for &k in &members {
+            for (s, v) in sum.iter_mut().zip(self.table.row(k)) {
+                *s += v;
+            }
+            interactions += self.episodes[k].interactions;
+        }
+        Cluster {
+            members,
+            interactions,
+            sum,
+        }
+    }
+
+    fn stats(&mut self, episode: usize, sample: usize) -> Result<&Vec<OutputStats>> {
+        if !self.stats.contains_key(&(episode, sample)) {
+            let s = self.episodes[episode]
+                .datasets
+                .iter()
+                .zip(&self.samples[sample])
+                .map(|(d, p)| OutputStats::new(d, p))
+                .collect::<Result<Vec<_>>>()?;
+            self.stats.insert((episode, sample), s);
+        }
+        Ok(&self.stats[&(episode, sample)])
+    }
+
+    /// The kernel sample and GLS weights of a large cluster (Eq. 46-47),
+    /// `None` if the GLS system is singular.
+    fn large_fit(&mut self, members: &[usize], sum: &[f64]) -> Result<Option<LargeFit>> {
+        if let Some(fit) = self.fits.get(members) {
+            return Ok(fit.clone());
+        }
+        let best = (0..sum.len())
+            .max_by(|&a, &b| sum[a].total_cmp(&sum[b]))
+            .unwrap_or(0);
+        let outputs = self.samples[best].len();
+        let Some(dims) = self.samples[best].first().map(|p| p.weights.len()) else {
+            return Ok(None);
+        };
+        let mut xx = vec![DMatrix::zeros(dims, dims); outputs];
+        let mut xy = vec![DVector::zeros(dims); outputs];
+        for &k in members {
+            let stats = self.stats(k, best)?;
+            for d in 0..outputs {
+                stats[d].accumulate(&mut xx[d], &mut xy[d]);
+            }
+        }
+        let weights: Option<Vec<DVector<f64>>> =
+            (0..outputs).map(|d| gls(&xx[d], &xy[d])).collect();
+        let fit = weights.map(|w| (best, w));
+        if self.fits.len() > 100_000 {
+            self.fits.clear();
+        }
+        self.fits.insert(members.to_vec(), fit.clone());
+        Ok(fit)
+    }
+
+    /// log p(y_i | cluster of `members`) (Eq. 44-46), the members not
+    /// including i; the empty cluster is the new one.
+    fn log_predictive(
+        &mut self,
+        i: usize,
+        members: &[usize],
+        interactions: usize,
+        sum: &[f64],
+    ) -> Result<f64> {
+        let row = self.table.row(i);
+        if members.is_empty() {
+            let l = row.len() as f64;
+            return Ok(log_sum_exp(row.iter().copied()) - l.ln());
+        }
+        if interactions >= self.config.large_threshold
+            && let Some((sample, weights)) = self.large_fit(members, sum)?
+        {
+            let stats = self.stats(i, sample)?;
+            return Ok(stats
+                .iter()
+                .zip(&weights)
+                .map(|(s, w)| s.log_likelihood(w))
+                .sum());
+        }
+        Ok(log_sum_exp(row.iter().zip(sum).map(|(a, b)| a + b)) - log_sum_exp(sum.iter().copied()))
+    }
+
+    /// Eq. 16's log posterior of `clusters` (each term with i included).
+    fn log_posterior(&mut self, clusters: &[Cluster]) -> Result<f64> {
+        let alpha_ln = self.config.alpha.ln();
+        let mut total = 0.0;
+        for c in clusters {
+            total += alpha_ln + ln_gamma_int(c.members.len());
+            for &i in &c.members {
+                total += self.log_predictive_within(i, c)?;
+            }
+        }
+        Ok(total)
+    }
+
+    /// log p(y_i | its cluster, with i in it).
+    fn log_predictive_within(&mut self, i: usize, c: &Cluster) -> Result<f64> {
+        let row = self.table.row(i);
+        if c.interactions >= self.config.large_threshold
+            && let Some((sample, weights)) = self.large_fit(&c.members, &c.sum)?
+        {
+            let stats = self.stats(i, sample)?;
+            return Ok(stats
+                .iter()
+                .zip(&weights)
+                .map(|(s, w)| s.log_likelihood(w))
+                .sum());
+        }
+        Ok(log_sum_exp(row.iter().zip(&c.sum).map(|(a, b)| a + b))
+            - log_sum_exp(c.sum.iter().copied()))
+    }
+
+    /// Runs the configured sweeps from every episode alone.
+    pub fn run(&mut self) -> Result<GibbsRun> {
+        let start: Vec<Option<usize>> = (0..self.episodes.len()).map(Some).collect();
+        self.run_from(&start, self.config.sweeps)
+    }
+
+    /// Runs `sweeps` sweeps from `start` (each episode's cluster label;
+    /// `None` places it alone): incremental clustering.
+    pub fn run_from(&mut self, start: &[Option<usize>], sweeps: usize) -> Result<GibbsRun> {
+        let n = self.episodes.len();
+        if start.len() != n {
+            return Err(DpmmError::Invalid(format!(
+                "{} starting labels for {n} episodes",
+                start.len()
+            )));
+        }
+        let mut labels: Vec<usize> = Vec::new();
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for (i, s) in start.iter().enumerate() {
+            match s.and_then(|l| labels.iter().position(|&x| x == l)) {
+                Some(g) => groups[g].push(i),
+                None => {
+                    if let Some(l) = s {
+                        labels.push(*l);
+                    } else {
+                        labels.push(usize::MAX - i);
+                    }
+                    groups.push(vec![i]);
+                }
+            }
+        }
+        let mut clusters: Vec<Cluster> = groups.into_iter().map(|g| self.cluster_of(g)).collect();
+        let mut of: Vec<usize> = vec![0; n];
+        for (c, cl) in clusters.iter().enumerate() {
+            for &i in &cl.members {
+                of[i] = c;
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+        let mut best = (self.log_posterior(&clusters)?, compact(&of));
+        let mut trace = Vec::with_capacity(sweeps);
+        let mut logp: Vec<f64> = Vec::new();
+        for _ in 0..sweeps {
+            for i in 0..n {
+                // Take i out of its cluster.
+                let c = of[i];
+                let cl = &mut clusters[c];
+                cl.members.retain(|&k| k != i);
+                cl.interactions -= self.episodes[i].interactions;
+                for (s, v) in cl.sum.iter_mut().zip(self.table.row(i)) {
+                    *s -= v;
+                }
+                if cl.members.is_empty() {
+                    clusters.remove(c);
+                    for o in of.iter_mut() {
+                        if *o > c {
+                            *o -= 1;
+                        }
+                    }
+                }
+                // Score every cluster and a new one.
+                logp.clear();
+                for cl in &clusters {
+                    let lp = self.log_predictive(i, &cl.members, cl.interactions, &cl.sum)?;
+                    logp.push((cl.members.len() as f64).ln() + lp);
+                }
+                let new = self.log_predictive(i, &[], 0, &[])?;
+                logp.push(self.config.alpha.ln() + new);
+                let pick = sample_log(&logp, &mut rng);
+                if pick == clusters.len() {
+                    clusters.push(self.cluster_of(vec![i]));
+                } else {
+                    let cl = &mut clusters[pick];
+                    let at = cl.members.partition_point(|&k| k < i);
+                    cl.members.insert(at, i);
+                    cl.interactions += self.episodes[i].interactions;
+                    for (s, v) in cl.sum.iter_mut().zip(self.table.row(i)) {
+                        *s += v;
+                    }
+                }
+                of[i] = pick;
+            }
+            let lp = self.log_posterior(&clusters)?;
+            trace.push(lp);
+            if lp > best.0 {
+                best = (lp, compact(&of));
+            }
+        }
+        Ok(GibbsRun {
+            assignment: best.1,
+            log_posterior: best.0,
+            trace,
+        })
+    }
+}
+
+/// Labels renumbered 0, 1, ... in order of first appearance.
+fn compact(of: &[usize]) -> Vec<usize> {
+    let mut seen: Vec<usize> = Vec::new();
+    of.iter()
+        .map(|c| {
+            seen.iter().position(|s| s == c).unwrap_or_else(|| {
+                seen.push(*c);
+                seen.len() - 1
+            })
+        })
+        .collect()
+}
+
+/// Draws an index with probability proportional to exp(logp).
+fn sample_log(logp: &[f64], rng: &mut ChaCha8Rng) -> usize {
+    let max = logp.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let weights: Vec<f64> = logp.iter().map(|l| (l - max).exp()).collect();
+    let total: f64 = weights.iter().sum();
+    let mut u = rng.random::<f64>() * total;
+    for (k, w) in weights.iter().enumerate() {
+        if u < *w {
+            return k;
+        }
+        u -= w;
+    }
+    weights.len() - 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Episodes of two environments; samples 0-3 explain the first well,
+    /// 4-7 the second, each episode's likelihood a little noisy.
+    fn two_environments() -> (LikelihoodTable, Vec<EpisodeData>, Vec<Vec<GpParams>>) {
+        let (episodes, samples) = (12, 8);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let values: Vec<f64> = (0..episodes)
+            .flat_map(|i| {
+                let env = i % 2;
+                (0..samples)
+                    .map(|l| {
+                        let good = (l / 4) == env;
+                        (if good { -10.0 } else { -40.0 }) + rng.random::<f64>()
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let table = LikelihoodTable::from_values(episodes, samples, values).unwrap();
+        let data = (0..episodes)
+            .map(|_| EpisodeData {
+                // Small clusters only: this tests Eq. 44-45.
+                interactions: 2,
+                datasets: Vec::new(),
+            })
+            .collect();
+        let params = vec![Vec::new(); samples];
+        (table, data, params)
+    }
+
+    #[test]
+    fn two_clearly_different_environments_do_not_merge() {
+        let (table, data, params) = two_environments();
+        for seed in 0..3 {
+            let config = GibbsConfig {
+                sweeps: 30,
+                seed,
+                ..GibbsConfig::default()
+            };
+            let run = Clustering::new(&table, &data, &params, config)
+                .unwrap()
+                .run()
+                .unwrap();
+            let truth: Vec<usize> = (0..12).map(|i| i % 2).collect();
+            assert_eq!(run.clusters(), 2, "seed {seed}: {:?}", run.assignment);
+            assert_eq!(
+                crate::metrics::adjusted_rand_index(&truth, &run.assignment),
+                1.0
+            );
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_clustering() {
+        let (table, data, params) = two_environments();
+        let run = |seed| {
+            let config = GibbsConfig {
+                sweeps: 10,
+                seed,
+                ..GibbsConfig::default()
+            };
+            Clustering::new(&table, &data, &params, config)
+                .unwrap()
+                .run()
+                .unwrap()
+        };
+        assert_eq!(run(4), run(4));
+    }
+}

@@ -1,0 +1,247 @@
+//! Episode likelihoods: every episode's log likelihood under every prior
+//! sample (Eq. 42, summed over the representation's outputs), precomputed
+//! once because it does not change between sweeps; and an episode's
+//! sufficient statistics under one kernel and noise, from which its log
+//! likelihood under any mean weights and the GLS weights of a cluster
+//! (Eq. 47) follow without another factorisation.
+
+use std::io::Write;
+
+use dynamics::{Baseline, DistortionBasis, EpisodeId, GpParams, NoiseEpsilons, Representation};
+use gp::Dataset;
+use nalgebra::{DMatrix, DVector};
+
+use crate::observation::{self, Observed, outputs_of};
+use crate::{DpmmError, Result, gp_error};
+
+/// ln(2 pi).
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+/// The jitter the gp crate adds to every training covariance, relative to
+/// the signal variance (`gp::JitterPolicy`'s base), so both paths agree.
+const JITTER: f64 = 1e-10;
+
+/// One episode as the clustering sees it: its data set per output of the
+/// representation.
+#[derive(Clone, Debug)]
+pub struct EpisodeData {
+    /// Interactions in the episode.
+    pub interactions: usize,
+    /// One data set per output.
+    pub datasets: Vec<Dataset>,
+}
+
+impl EpisodeData {
+    /// The episode of `observed` interactions in `representation`.
+    pub fn new(
+        basis: &DistortionBasis,
+        baselines: &[Baseline],
+        observed: &[Observed],
+        representation: Representation,
+        eps: &NoiseEpsilons,
+    ) -> Result<Self> {
+        if observed.is_empty() {
+            return Err(DpmmError::Invalid("an episode without interactions".into()));
+        }
+        Ok(Self {
+            interactions: observed.len(),
+            datasets: outputs_of(representation)
+                .map(|o| observation::dataset(basis, baselines, observed, o, eps))
+                .collect::<Result<_>>()?,
+        })
+    }
+}
+
+/// log p(y_i | theta_l) of every episode i under every sample l.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LikelihoodTable {
+    episodes: usize,
+    samples: usize,
+    values: Vec<f64>,
+}
+
+impl LikelihoodTable {
+    /// Computes the table on `threads` threads: `samples[l]` holds sample
+    /// l's parameters per output of the representation.
+    pub fn compute(
+        episodes: &[EpisodeData],
+        samples: &[Vec<GpParams>],
+        threads: usize,
+    ) -> Result<Self> {
+        let models = samples
+            .iter()
+            .map(|s| s.iter().map(observation::model).collect::<Result<Vec<_>>>())
+            .collect::<Result<Vec<_>>>()?;
+        let rows = parallel::map_ordered(
+            episodes,
+            threads,
+            || Ok(gp::Workspace::new()),
+            |ws, i, e| {
+                models
+                    .iter()
+                    .map(|outputs| {
+                        outputs
+                            .iter()
+                            .zip(&e.datasets)
+                            .map(|(m, d)| {
+                                m.log_marginal_likelihood_with(d, ws)
+                                    .map_err(gp_error(format!("likelihood of episode {i}")))
+                            })
+                            .sum::<Result<f64>>()
+                    })
+                    .collect::<Result<Vec<f64>>>()
+            },
+        )?;
+        Ok(Self {
+            episodes: episodes.len(),
+            samples: samples.len(),
+            values: rows.into_iter().flatten().collect(),
+        })
+    }
+
+    /// A table of given values (row-major, episodes x samples): synthetic
+    /// archives for tests and benchmarks.
+    pub fn from_values(episodes: usize, samples: usize, values: Vec<f64>) -> Result<Self> {
+        if values.len() != episodes * samples || values.iter().any(|v| !v.is_finite()) {
+            return Err(DpmmError::Invalid(format!(
+                "{} values for {episodes} x {samples}, or a non-finite one",
+                values.len()
+            )));
+        }
+        Ok(Self {
+            episodes,
+            samples,
+            values,
+        })
+    }
+
+    /// Episodes (rows).
+    pub fn episodes(&self) -> usize {
+        self.episodes
+    }
+
+    /// Samples (columns).
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Episode i's log likelihoods under every sample.
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.values[i * self.samples..(i + 1) * self.samples]
+    }
+
+    /// Writes the table as CSV: one row per episode, its id first, then one
+    /// column per sample.
+    pub fn write_csv<W: Write>(&self, ids: &[EpisodeId], mut out: W) -> std::io::Result<()> {
+        write!(out, "episode")?;
+        for l in 0..self.samples {
+            write!(out, ",sample_{l}")?;
+        }
+        writeln!(out)?;
+        for (i, id) in ids.iter().enumerate().take(self.episodes) {
+            write!(out, "{id}")?;
+            for v in self.row(i) {
+                write!(out, ",{v}")?;
+            }
+            writeln!(out)?;
+        }
+        out.flush()
+    }
+}
+
+/// An episode's output under one kernel and noise: with Sigma its
+/// covariance, y its distortions and X its coordinates, y' Sigma^-1 y,
+/// X' Sigma^-1 y, X' Sigma^-1 X and log det Sigma.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputStats {
+    n: usize,
+    yy: f64,
+    xy: DVector<f64>,
+    xx: DMatrix<f64>,
+    log_det: f64,
+}
+
+impl OutputStats {
+    /// The statistics of `data` under `params`' kernel and noise (its
+    /// weights are not used).
+    pub fn new(data: &Dataset, params: &GpParams) -> Result<Self> {
+        let model = observation::model(params)?;
+        let (n, d) = (data.len(), data.inputs().dim());
+        let scale = data.noise_scale();
+        let k = DMatrix::from_fn(n, n, |a, b| {
+            let mut v = model
+                .kernel
+                .eval(data.inputs().row(a), data.inputs().row(b));
+            if a == b {
+                v += model.noise.variance_at(scale.map_or(1.0, |s| s[a]))
+                    + JITTER * params.signal_variance;
+            }
+            v
+        });
+        let chol = k.cholesky().ok_or_else(|| {
+            DpmmError::Invalid("an episode covariance is not positive definite".into())
+        })?;
+        let log_det = 2.0
+            * chol
+                .l_dirty()
+                .diagonal()
+                .iter()
+                .map(|v| v.ln())
+                .sum::<f64>();
+        let y = DVector::from_column_slice(data.targets());
+        let x = DMatrix::from_fn(n, d, |a, c| data.inputs().row(a)[c]);
+        let (sy, sx) = (chol.solve(&y), chol.solve(&x));
+        Ok(Self {
+            n,
+            yy: y.dot(&sy),
+            xy: x.transpose() * &sy,
+            xx: x.transpose() * sx,
+            log_det,
+        })
+    }
+
+    /// log p(y | weights w, this kernel and noise) (Eq. 42 for one output).
+    pub fn log_likelihood(&self, w: &DVector<f64>) -> f64 {
+        let quad = self.yy - 2.0 * w.dot(&self.xy) + w.dot(&(&self.xx * w));
+        -0.5 * quad - 0.5 * self.log_det - 0.5 * self.n as f64 * LN_2PI
+    }
+
+    /// Adds this episode's terms to the GLS sums of Eq. 47.
+    pub fn accumulate(&self, xx: &mut DMatrix<f64>, xy: &mut DVector<f64>) {
+        *xx += &self.xx;
+        *xy += &self.xy;
+    }
+}
+
+/// The GLS weights (Eq. 47) from summed statistics; `None` if singular.
+pub fn gls(xx: &DMatrix<f64>, xy: &DVector<f64>) -> Option<DVector<f64>> {
+    xx.clone().cholesky().map(|c| c.solve(xy))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gp::Points;
+
+    #[test]
+    fn the_statistics_give_the_gp_crates_likelihood() {
+        let inputs =
+            Points::from_rows(&[[0.0, 1.0], [0.5, -0.2], [1.5, 0.3], [-1.0, 0.8]]).unwrap();
+        let data = Dataset::new(inputs, vec![0.3, -0.1, 0.4, 0.05])
+            .unwrap()
+            .with_noise_scale(vec![1.0, 2.0, 0.5, 1.0])
+            .unwrap();
+        let params = GpParams {
+            weights: vec![0.2, -0.3],
+            length_scales: vec![0.7, 1.3],
+            signal_variance: 0.5,
+            noise_variance: 0.02,
+        };
+        let want = observation::model(&params)
+            .unwrap()
+            .log_marginal_likelihood(&data)
+            .unwrap();
+        let stats = OutputStats::new(&data, &params).unwrap();
+        let got = stats.log_likelihood(&DVector::from_vec(params.weights.clone()));
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+    }
+}

@@ -1,0 +1,106 @@
+//! Agreement between a clustering and the true environments: the adjusted
+//! Rand index (Hubert and Arabie) and the misclassified count (episodes
+//! outside the best one-to-one matching of clusters to environments).
+
+/// The contingency table of two labelings.
+fn contingency(a: &[usize], b: &[usize]) -> Vec<Vec<u64>> {
+    let (ra, rb) = (
+        a.iter().max().map_or(0, |m| m + 1),
+        b.iter().max().map_or(0, |m| m + 1),
+    );
+    let mut t = vec![vec![0u64; rb]; ra];
+    for (&x, &y) in a.iter().zip(b) {
+        t[x][y] += 1;
+    }
+    t
+}
+
+fn pairs(n: u64) -> f64 {
+    (n * n.saturating_sub(1)) as f64 / 2.0
+}
+
+/// The adjusted Rand index of `truth` and `found` (1 for identical
+/// partitions, about 0 for independent ones).
+pub fn adjusted_rand_index(truth: &[usize], found: &[usize]) -> f64 {
+    let t = contingency(truth, found);
+    let n = truth.len() as u64;
+    let index: f64 = t.iter().flatten().map(|&c| pairs(c)).sum();
+    let rows: f64 = t.iter().map(|r| pairs(r.iter().sum())).sum();
+    let cols: f64 = (0..t.first().map_or(0, Vec::len))
+        .map(|j| pairs(t.iter().map(|r| r[j]).sum()))
+        .sum();
+    let expected = rows * cols / pairs(n).max(1.0);
+    let max = 0.5 * (rows + cols);
+    if (max - expected).abs() < f64::EPSILON {
+        return 1.0;
+    }
+    (index - expected) / (max - expected)
+}
+
+/// Episodes not in the best one-to-one matching of found clusters to true
+/// environments (exact search; the tables here are small).
+pub fn misclassified(truth: &[usize], found: &[usize]) -> usize {
+    let t = contingency(found, truth);
+    let envs = t.first().map_or(0, Vec::len);
+    fn best(t: &[Vec<u64>], row: usize, used: &mut Vec<bool>) -> u64 {
+        if row == t.len() {
+            return 0;
+        }
+        // This cluster matched to no environment.
+        let mut top = best(t, row + 1, used);
+        for j in 0..used.len() {
+            if !used[j] {
+                used[j] = true;
+                top = top.max(t[row][j] + best(t, row + 1, used));
+                used[j] = false;
+            }
+        }
+        top
+    }
+    let matched = if t.len() <= 10 && envs <= 10 {
+        best(&t, 0, &mut vec![false; envs])
+    } else {
+        // Greedy for large tables: the largest cells first.
+        let mut cells: Vec<(u64, usize, usize)> = t
+            .iter()
+            .enumerate()
+            .flat_map(|(i, r)| r.iter().enumerate().map(move |(j, &c)| (c, i, j)))
+            .collect();
+        cells.sort_unstable_by(|a, b| b.cmp(a));
+        let (mut ri, mut cj) = (vec![false; t.len()], vec![false; envs]);
+        let mut m = 0;
+        for (c, i, j) in cells {
+            if !ri[i] && !cj[j] {
+                ri[i] = true;
+                cj[j] = true;
+                m += c;
+            }
+        }
+        m
+    };
+    truth.len() - matched as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identical_partitions_score_one_whatever_the_labels() {
+        let a = [0, 0, 1, 1, 2, 2];
+        let b = [2, 2, 0, 0, 1, 1];
+        assert!((adjusted_rand_index(&a, &b) - 1.0).abs() < 1e-12);
+        assert_eq!(misclassified(&a, &b), 0);
+    }
+
+    #[test]
+    fn one_misplaced_episode_counts_once() {
+        let truth = [0, 0, 0, 1, 1, 1];
+        let found = [0, 0, 1, 1, 1, 1];
+        assert_eq!(misclassified(&truth, &found), 1);
+        let ari = adjusted_rand_index(&truth, &found);
+        assert!(ari > 0.0 && ari < 1.0, "{ari}");
+        // A split environment: the smaller part is misclassified.
+        assert_eq!(misclassified(&[0, 0, 0, 0], &[0, 0, 0, 1]), 1);
+    }
+}

@@ -1,0 +1,168 @@
+//! What the models see of an interaction: the distortion of each output
+//! (outcome minus the gait's baseline, angles wrapped) at the gait's
+//! coordinates X_d, with Eq. 43's noise scale for the arc outputs.
+//!
+//! Outputs are numbered across both representations: 0 dx, 1 dy (the
+//! displacement representation), 2 v, 3 omega, 4 phi (arc).
+
+use std::ops::Range;
+
+use dynamics::{
+    ArcParams, Baseline, DistortionBasis, EXECUTION_DURATION, EpisodeInteraction, GpParams,
+    NoiseEpsilons, PriorInteraction, Representation, stats, wrap_angle,
+};
+use gp::{Dataset, GpModel, Kernel, KernelKind, MeanFunction, NoiseModel, Points};
+
+use crate::{Result, gp_error};
+
+/// Outputs of both representations.
+pub const OUTPUTS: usize = 5;
+
+/// The kernel of every prior sample and cluster (Sec. V-D: "Matern 3/2
+/// fits better to our data").
+pub const KERNEL: KernelKind = KernelKind::Matern32;
+
+/// The outputs of `representation`.
+pub fn outputs_of(representation: Representation) -> Range<usize> {
+    match representation {
+        Representation::Displacement => 0..2,
+        Representation::Arc => 2..5,
+    }
+}
+
+/// The representation of output `output` and its index within it.
+pub fn split_output(output: usize) -> (Representation, usize) {
+    if output < 2 {
+        (Representation::Displacement, output)
+    } else {
+        (Representation::Arc, output - 2)
+    }
+}
+
+/// One interaction as the models see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observed {
+    /// Index into the kept repertoire.
+    pub gait: usize,
+    /// Observed final displacement.
+    pub displacement: [f64; 2],
+    /// The arc fitted to the observed trajectory.
+    pub arc: ArcParams,
+}
+
+impl From<&PriorInteraction> for Observed {
+    fn from(i: &PriorInteraction) -> Self {
+        Self {
+            gait: i.gait as usize,
+            displacement: i.displacement,
+            arc: i.arc,
+        }
+    }
+}
+
+impl From<&EpisodeInteraction> for Observed {
+    fn from(i: &EpisodeInteraction) -> Self {
+        Self {
+            gait: i.gait as usize,
+            displacement: i.displacement,
+            arc: i.arc,
+        }
+    }
+}
+
+/// The distortion of output `output` of `observed` against `baseline`.
+pub fn distortion(output: usize, observed: &Observed, baseline: &Baseline) -> f64 {
+    match output {
+        0 => observed.displacement[0] - baseline.displacement[0],
+        1 => observed.displacement[1] - baseline.displacement[1],
+        2 => observed.arc.v - baseline.arc.v,
+        3 => observed.arc.omega - baseline.arc.omega,
+        _ => wrap_angle(observed.arc.phi - baseline.arc.phi),
+    }
+}
+
+/// The coordinates of output `output` for `gaits`.
+pub fn inputs(basis: &DistortionBasis, output: usize, gaits: &[usize]) -> Result<Points> {
+    let (repr, k) = split_output(output);
+    let coords = &basis.of(repr).coordinates[k];
+    if let Some(&g) = gaits.iter().find(|&&g| g >= coords.len()) {
+        return Err(crate::DpmmError::Invalid(format!(
+            "gait {g} is outside the basis's {} gaits",
+            coords.len()
+        )));
+    }
+    let rows: Vec<&[f64]> = gaits.iter().map(|&g| coords.row(g)).collect();
+    Points::from_rows(&rows).map_err(gp_error(format!("inputs of {}", coords.output)))
+}
+
+/// Eq. 40's relative noise of arc parameter `k` (0 v, 1 omega, 2 phi).
+fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
+    let r = arc.relative_noise(EXECUTION_DURATION, eps);
+    [r.v, r.omega, r.phi][k]
+}
+
+/// The data set of output `output` of a group of interactions (one
+/// environment's, one episode's): the distortions at the gaits'
+/// coordinates, with Eq. 43's noise scale for the arc outputs, normalised to
+/// median 1 within the group so that sigma_n^2 keeps its units.
+pub fn dataset(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    observed: &[Observed],
+    output: usize,
+    eps: &NoiseEpsilons,
+) -> Result<Dataset> {
+    if let Some(o) = observed.iter().find(|o| o.gait >= baselines.len()) {
+        return Err(crate::DpmmError::Invalid(format!(
+            "gait {} is outside the repertoire's {} gaits",
+            o.gait,
+            baselines.len()
+        )));
+    }
+    let gaits: Vec<usize> = observed.iter().map(|o| o.gait).collect();
+    let targets = observed
+        .iter()
+        .map(|o| distortion(output, o, &baselines[o.gait]))
+        .collect();
+    let what = format!("data set of output {output}");
+    let data = Dataset::new(inputs(basis, output, &gaits)?, targets).map_err(gp_error(&what))?;
+    match split_output(output) {
+        (Representation::Displacement, _) => Ok(data),
+        (Representation::Arc, k) => {
+            let raw: Vec<f64> = observed
+                .iter()
+                .map(|o| relative_noise(&o.arc, k, eps))
+                .collect();
+            let median = stats::median(&raw).unwrap_or(1.0);
+            let scale = raw.iter().map(|r| r / median).collect();
+            data.with_noise_scale(scale).map_err(gp_error(what))
+        }
+    }
+}
+
+/// The GP of one output with parameters `params`: mean X_d w (Eq. 31),
+/// [`KERNEL`] with one length scale per dimension, noise sigma_n^2.
+pub fn model(params: &GpParams) -> Result<GpModel> {
+    let what = "GP of a parameter set";
+    GpModel::new(
+        Kernel::new(KERNEL, params.length_scales.clone(), params.signal_variance)
+            .map_err(gp_error(what))?,
+        MeanFunction::linear(params.weights.clone()),
+        NoiseModel::new(params.noise_variance).map_err(gp_error(what))?,
+    )
+    .map_err(gp_error(what))
+}
+
+/// The parameters of a fitted or refitted model.
+pub fn params_of(model: &GpModel) -> GpParams {
+    GpParams {
+        weights: model
+            .mean
+            .weights
+            .clone()
+            .unwrap_or_else(|| vec![0.0; model.dim()]),
+        length_scales: model.kernel.length_scales.clone(),
+        signal_variance: model.kernel.signal_variance,
+        noise_variance: model.noise.variance,
+    }
+}

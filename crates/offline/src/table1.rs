@@ -1,0 +1,171 @@
+//! The paper's clustering data set (Sec. V-D, Table I): episodes from four
+//! environments, each interaction a random gait of the kept repertoire,
+//! labelled with the environment that produced them (for evaluation only).
+
+use dynamics::{
+    EnvironmentLabel, Episode, EpisodeId, EpisodeInteraction, Repertoire, RepertoireId,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{OfflineError, Result};
+use crate::execution;
+use crate::seeds::{Stage, derive};
+
+/// One environment of Table I.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TableIEnvironment {
+    /// Its label (`env 1` ...).
+    pub name: &'static str,
+    /// Nominal damage, friction and torque.
+    pub nominal: EnvironmentLabel,
+    /// Episodes drawn from it.
+    pub episodes: usize,
+}
+
+/// Table I: env 1 intact, friction 0.95, torque 0.95, 20 episodes; env 2
+/// leg 1, 0.85, 0.92, 10; env 3 leg 2, 0.73, 0.90, 5; env 4 leg 3, 0.88,
+/// 0.76, 15.
+pub const TABLE_I: [TableIEnvironment; 4] = [
+    env("env 1", None, 0.95, 0.95, 20),
+    env("env 2", Some(1), 0.85, 0.92, 10),
+    env("env 3", Some(2), 0.73, 0.90, 5),
+    env("env 4", Some(3), 0.88, 0.76, 15),
+];
+
+const fn env(
+    name: &'static str,
+    damaged_leg: Option<u8>,
+    friction: f64,
+    torque_scale: f64,
+    episodes: usize,
+) -> TableIEnvironment {
+    TableIEnvironment {
+        name,
+        nominal: EnvironmentLabel {
+            damaged_leg,
+            friction,
+            torque_scale,
+        },
+        episodes,
+    }
+}
+
+/// Table I's "+-0.01": each episode's friction and torque are drawn
+/// uniformly within this of the nominal values.
+pub const PARAMETER_SPREAD: f64 = 0.01;
+/// Sec. V-D: "the length of each episode randomly fluctuates from 6 to 20"
+/// (uniform, both ends included).
+pub const EPISODE_LENGTHS: std::ops::RangeInclusive<usize> = 6..=20;
+/// Robot id of env k's episodes: 100 + k (they are no live robot's).
+pub const FIRST_ROBOT: u32 = 101;
+
+/// A generated episode and the environment that produced it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabelledEpisode {
+    /// The episode, as a robot would upload it.
+    pub episode: Episode,
+    /// Its environment's name in Table I.
+    pub label: &'static str,
+    /// Its exact environment.
+    pub environment: EnvironmentLabel,
+}
+
+/// Table I's episodes over `kept` (with baselines), seeded, executed on
+/// `threads` threads; `progress(interactions done)`.
+pub fn generate(
+    kept: &Repertoire,
+    environments: &[TableIEnvironment],
+    seed: u64,
+    threads: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<LabelledEpisode>> {
+    if kept.len() < *EPISODE_LENGTHS.end() {
+        return Err(OfflineError::Invalid(format!(
+            "the repertoire has {} gaits; an episode draws up to {} distinct ones",
+            kept.len(),
+            EPISODE_LENGTHS.end()
+        )));
+    }
+    // Plan every episode: its environment, length and gaits.
+    struct Plan {
+        env: usize,
+        sequence: u64,
+        label: EnvironmentLabel,
+        gaits: Vec<usize>,
+    }
+    let mut plans = Vec::new();
+    for (k, e) in environments.iter().enumerate() {
+        for n in 0..e.episodes {
+            let mut rng = ChaCha8Rng::seed_from_u64(derive(
+                seed,
+                Stage::PriorEnvironments,
+                &[u64::MAX - k as u64, n as u64],
+            ));
+            let jitter =
+                |rng: &mut ChaCha8Rng| rng.random_range(-PARAMETER_SPREAD..=PARAMETER_SPREAD);
+            let label = EnvironmentLabel {
+                damaged_leg: e.nominal.damaged_leg,
+                friction: e.nominal.friction + jitter(&mut rng),
+                torque_scale: e.nominal.torque_scale + jitter(&mut rng),
+            };
+            let length = rng.random_range(EPISODE_LENGTHS);
+            let gaits = rand::seq::index::sample(&mut rng, kept.len(), length).into_vec();
+            plans.push(Plan {
+                env: k,
+                sequence: n as u64,
+                label,
+                gaits,
+            });
+        }
+    }
+    let jobs: Vec<(usize, usize)> = plans
+        .iter()
+        .enumerate()
+        .flat_map(|(p, plan)| (0..plan.gaits.len()).map(move |k| (p, k)))
+        .collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let runs = parallel::map_ordered(
+        &jobs,
+        threads,
+        || Ok(()),
+        |(), _, &(p, k)| {
+            let plan = &plans[p];
+            let g = plan.gaits[k];
+            let s = derive(
+                seed,
+                Stage::PriorExecutions,
+                &[u64::MAX - plan.env as u64, plan.sequence, k as u64],
+            );
+            let (o, _, yaw) = execution::run_with_yaw(&kept.gaits()[g], g, &plan.label, s)?;
+            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            Ok::<_, OfflineError>(EpisodeInteraction {
+                gait: g as u32,
+                displacement: o.displacement,
+                yaw_change: yaw,
+                arc: o.arc,
+                collided: false,
+            })
+        },
+    )?;
+    let repertoire = RepertoireId::of(kept);
+    let mut runs = runs.into_iter();
+    Ok(plans
+        .iter()
+        .map(|plan| {
+            let robot = FIRST_ROBOT + plan.env as u32;
+            LabelledEpisode {
+                episode: Episode {
+                    id: EpisodeId::new(robot, seed as u32, plan.sequence),
+                    robot,
+                    repertoire,
+                    // Fixed times, so the same seed gives the same bytes.
+                    recorded_at_ms: 1_000 * (plan.env as u64 * 1_000 + plan.sequence + 1),
+                    interactions: runs.by_ref().take(plan.gaits.len()).collect(),
+                },
+                label: environments[plan.env].name,
+                environment: plan.label,
+            }
+        })
+        .collect())
+}
