@@ -256,3 +256,46 @@ pub fn cluster(
         sweep_seconds,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dynamics::{ArcParams, EpisodeInteraction};
+
+    fn episode(id: u64, repertoire: u64, gait: u32, dx: f64) -> Episode {
+        Episode {
+            id: EpisodeId::new(1, 0, id),
+            robot: 1,
+            repertoire: RepertoireId(repertoire),
+            recorded_at_ms: 1,
+            interactions: vec![EpisodeInteraction {
+                gait,
+                displacement: [dx, 0.0],
+                yaw_change: 0.0,
+                arc: ArcParams::new(0.1, 0.01, 0.0),
+                collided: false,
+            }],
+        }
+    }
+
+    #[test]
+    fn foreign_unknown_and_non_finite_episodes_are_skipped_with_a_reason() {
+        let all = vec![
+            episode(1, 7, 3, 0.5),
+            episode(2, 8, 3, 0.5),
+            episode(3, 7, 99, 0.5),
+            episode(4, 7, 3, f64::NAN),
+        ];
+        let (ok, skipped) = usable(all, RepertoireId(7), 10);
+        assert_eq!(ok.len(), 1);
+        assert_eq!(ok[0].id, EpisodeId::new(1, 0, 1));
+        let reasons: Vec<&str> = skipped.iter().map(|s| s.reason.as_str()).collect();
+        assert_eq!(skipped.len(), 3, "{reasons:?}");
+        assert!(reasons[0].contains("repertoire"), "{reasons:?}");
+        assert!(reasons[1].contains("99"), "{reasons:?}");
+        assert!(
+            reasons[2].contains("NaN") || reasons[2].contains("dx"),
+            "{reasons:?}"
+        );
+    }
+}

@@ -30,6 +30,8 @@ pub struct Agreement {
     pub misclassified: usize,
     /// Adjusted Rand index.
     pub ari: f64,
+    /// Episodes in a cluster whose majority environment is another.
+    pub impure: usize,
 }
 
 /// Writes the report into `dir` (`report.txt`, `assignment.csv`,
@@ -103,6 +105,7 @@ pub fn write(
         labelled: truth.len(),
         misclassified: dpmm::metrics::misclassified(&truth, &found),
         ari: dpmm::metrics::adjusted_rand_index(&truth, &found),
+        impure: dpmm::metrics::impure(&truth, &found),
     });
     if let Some(a) = &agreement {
         let mut order: Vec<usize> = (0..names.len()).collect();
@@ -126,8 +129,8 @@ pub fn write(
         }
         writeln!(
             text,
-            "\nagainst the labels of {} episodes: misclassified {}, adjusted Rand index {:.4}",
-            a.labelled, a.misclassified, a.ari
+            "\nagainst the labels of {} episodes: misclassified {} (outside the best one-to-one matching of clusters to environments), adjusted Rand index {:.4}, in a cluster of another environment's majority {}",
+            a.labelled, a.misclassified, a.ari, a.impure
         )?;
     }
     std::fs::write(dir.join("report.txt"), &text)?;

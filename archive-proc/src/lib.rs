@@ -58,6 +58,7 @@ pub mod cluster_report;
 pub mod error;
 pub mod export;
 pub mod inspect;
+pub mod recluster;
 mod rows;
 pub mod schema;
 pub mod serve;

@@ -88,6 +88,30 @@ enum Command {
         /// Service namespace (the pipeline's).
         #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
         namespace: String,
+        /// Re-cluster while serving, with this offline directory's kept
+        /// repertoire, basis and priors, and publish every new adaptation
+        /// system on the adaptation-system service (off the upload path).
+        #[arg(long, value_name = "DIR")]
+        offline: Option<PathBuf>,
+        /// Where the systems are saved (default: DB with `.systems`
+        /// appended); the latest is republished at start.
+        #[arg(long, value_name = "DIR", requires = "offline")]
+        systems: Option<PathBuf>,
+        /// Representation of the systems: xy or arc.
+        #[arg(long, value_enum, default_value_t = Repr::Xy)]
+        representation: Repr,
+        /// New interactions that make a new clustering due.
+        #[arg(long, default_value_t = dpmm::gibbs::LARGE_THRESHOLD as u64)]
+        recluster_every: u64,
+        /// Sweeps of the first clustering.
+        #[arg(long, default_value_t = dpmm::gibbs::SWEEPS)]
+        sweeps: usize,
+        /// Incremental sweeps of each later clustering (Fig. 17: 20).
+        #[arg(long, default_value_t = 20)]
+        sweeps_more: usize,
+        /// Seed of the clusterings.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
 }
 
@@ -144,6 +168,15 @@ enum Repr {
     Arc,
 }
 
+impl From<Repr> for dynamics::Representation {
+    fn from(r: Repr) -> Self {
+        match r {
+            Repr::Xy => Self::Displacement,
+            Repr::Arc => Self::Arc,
+        }
+    }
+}
+
 fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
 }
@@ -157,10 +190,7 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         None => None,
     };
     let options = cluster::ClusterOptions {
-        representation: match args.representation {
-            Repr::Xy => dynamics::Representation::Displacement,
-            Repr::Arc => dynamics::Representation::Arc,
-        },
+        representation: args.representation.into(),
         gibbs: dpmm::GibbsConfig {
             alpha: args.alpha,
             sweeps: args.sweeps,
@@ -251,7 +281,32 @@ fn main() -> ExitCode {
             db,
             repertoire,
             namespace,
-        } => serve(db, repertoire, &namespace),
+            offline,
+            systems,
+            representation,
+            recluster_every,
+            sweeps,
+            sweeps_more,
+            seed,
+        } => {
+            let recluster = offline.map(|offline| archive_proc::recluster::ReclusterConfig {
+                offline,
+                systems_dir: systems.unwrap_or_else(|| {
+                    let mut name = db.as_os_str().to_os_string();
+                    name.push(".systems");
+                    PathBuf::from(name)
+                }),
+                representation: representation.into(),
+                every_interactions: recluster_every,
+                sweeps_first: sweeps,
+                sweeps_more,
+                seed,
+                // One core for the clustering: the robots' control loops
+                // need the others.
+                threads: 1,
+            });
+            serve(db, repertoire, &namespace, recluster)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -262,7 +317,12 @@ fn main() -> ExitCode {
     }
 }
 
-fn serve(db: PathBuf, repertoire: Option<PathBuf>, namespace: &str) -> Result<()> {
+fn serve(
+    db: PathBuf,
+    repertoire: Option<PathBuf>,
+    namespace: &str,
+    recluster: Option<archive_proc::recluster::ReclusterConfig>,
+) -> Result<()> {
     let repertoire = match repertoire {
         Some(path) => {
             let rep = dynamics::Repertoire::load(&path)?;
@@ -275,6 +335,7 @@ fn serve(db: PathBuf, repertoire: Option<PathBuf>, namespace: &str) -> Result<()
         db,
         repertoire,
         names: ipc_types::ServiceNames::new(namespace, 0),
+        recluster,
     })?;
     Ok(())
 }

@@ -107,6 +107,9 @@ pub struct ServeConfig {
     /// The namespace to serve (its robot id is unused: the service is the
     /// fleet's).
     pub names: ServiceNames,
+    /// Re-cluster while serving and publish each new adaptation system
+    /// ([`crate::recluster`]); `None` serves uploads only.
+    pub recluster: Option<crate::recluster::ReclusterConfig>,
 }
 
 /// Counts of a serve run.
@@ -122,6 +125,29 @@ pub struct ServeSummary {
     pub deferred: u64,
 }
 
+/// Publishes one adaptation system (its artifact bytes).
+fn publish_system(
+    publisher: &ipc_ports::SystemPublisher,
+    system: &dynamics::AdaptationSystem,
+    bytes: &[u8],
+    sequence: u64,
+) -> Result<()> {
+    let sample = publisher
+        .loan_slice_uninit(bytes.len())
+        .context("loaning an adaptation-system sample")?;
+    let mut sample = sample.write_from_slice(bytes);
+    let header = sample.user_header_mut();
+    *header = ipc_types::AdaptationSystemHeader {
+        header: ipc_types::MessageHeader::new(0, 0, 0, sequence),
+        version: system.version,
+        byte_len: u32::try_from(bytes.len()).context("adaptation system too large")?,
+        clusters: u32::try_from(system.clusters.len()).unwrap_or(u32::MAX),
+    };
+    header.header.stamp_now();
+    sample.send().context("publishing an adaptation system")?;
+    Ok(())
+}
+
 /// Serves uploads until SIGTERM or SIGINT.
 pub fn serve(config: &ServeConfig) -> Result<ServeSummary> {
     let mut archive = Archive::open(&config.db)?;
@@ -130,6 +156,16 @@ pub fn serve(config: &ServeConfig) -> Result<ServeSummary> {
     }
     let ports = Ports::new(config.names.clone())?;
     let mut server = UploadServer::new(&ports)?;
+    // The worker opens its own connection, after this one has created and
+    // migrated the file.
+    let worker = match &config.recluster {
+        Some(r) => Some((
+            crate::recluster::spawn(config.db.clone(), r.clone())?,
+            ports.system_publisher()?,
+        )),
+        None => None,
+    };
+    let mut system_sequence = 0u64;
     tracing::info!(
         db = %config.db.display(),
         namespace = config.names.namespace(),
@@ -165,6 +201,17 @@ pub fn serve(config: &ServeConfig) -> Result<ServeSummary> {
                 handled.outcome
             })
             .context("serving uploads")?;
+        if let Some((worker, publisher)) = &worker {
+            for (system, bytes) in worker.new_systems() {
+                publish_system(publisher, &system, &bytes, system_sequence)?;
+                system_sequence += 1;
+                tracing::info!(
+                    version = system.version,
+                    clusters = system.clusters.len(),
+                    "adaptation system published"
+                );
+            }
+        }
     }
     tracing::info!(?summary, "stopping");
     Ok(summary)

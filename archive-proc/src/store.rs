@@ -338,6 +338,15 @@ impl Archive {
             .map_err(self.err("counting episodes"))
     }
 
+    /// Interactions stored.
+    pub fn interaction_count(&self) -> Result<u64, ArchiveError> {
+        self.conn
+            .query_row("SELECT count(*) FROM interactions", [], |r| {
+                nonnegative(r, 0)
+            })
+            .map_err(self.err("counting interactions"))
+    }
+
     /// Every episode, in upload order (all in memory: the clustering needs
     /// them all anyway).
     pub fn episodes(&self) -> Result<Vec<Episode>, ArchiveError> {

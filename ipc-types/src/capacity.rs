@@ -34,3 +34,10 @@ pub const PREDICTION_TABLE_DEFAULT_GAITS: usize = 1024;
 
 /// Event ids a wake-up service distinguishes (one per topic is enough).
 pub const WAKE_EVENT_ID_MAX: usize = 16;
+
+/// Subscribers the adaptation-system service admits: every learner of a
+/// fleet (and a supervisor or two), unlike a robot's own services.
+pub const ADAPTATION_SYSTEM_MAX_SUBSCRIBERS: usize = 64;
+/// Bytes an adaptation-system sample starts with; larger systems grow the
+/// publisher's memory (power-of-two reallocation).
+pub const ADAPTATION_SYSTEM_INITIAL_BYTES: usize = 64 * 1024;

@@ -38,8 +38,8 @@ pub mod validate;
 
 pub use header::{MessageHeader, monotonic_now_ns};
 pub use messages::{
-    Command, GaitPrediction, Health, Interaction, PredictionTableHeader, ProcessRole, ProcessState,
-    RobotState,
+    AdaptationSystemHeader, Command, GaitPrediction, Health, Interaction, PredictionTableHeader,
+    ProcessRole, ProcessState, RobotState,
 };
 pub use names::{DEFAULT_NAMESPACE, ServiceNames, Topic};
 pub use requests::{

@@ -130,6 +130,28 @@ pub struct PredictionTableHeader {
 const _: () = assert!(size_of::<PredictionTableHeader>() == 40);
 const _: () = assert!(align_of::<PredictionTableHeader>() == 8);
 
+/// The user header of an adaptation-system sample; the payload is a `[u8]`
+/// slice holding the system's artifact bytes (`dynamics::artifact`: its own
+/// header and checksum, so a receiver checks what it decodes). Published by
+/// the archive after each clustering, kept for late joiners.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.AdaptationSystemHeader.v1")]
+pub struct AdaptationSystemHeader {
+    /// Time and sequence (robot 0: the fleet's; episode and step 0).
+    pub header: MessageHeader,
+    /// The system's version.
+    pub version: u64,
+    /// Bytes in the slice.
+    pub byte_len: u32,
+    /// Clusters in the system.
+    pub clusters: u32,
+}
+
+const _: () = assert!(size_of::<AdaptationSystemHeader>() == 48);
+const _: () = assert!(align_of::<AdaptationSystemHeader>() == 8);
+
 /// The role of a pipeline process.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u32)]

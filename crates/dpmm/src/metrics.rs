@@ -81,6 +81,17 @@ pub fn misclassified(truth: &[usize], found: &[usize]) -> usize {
     truth.len() - matched as usize
 }
 
+/// Episodes whose cluster's majority environment is not their own: how
+/// many a clustering mixes across environments, however finely it splits
+/// them (a split environment in pure clusters counts 0 here, not in
+/// [`misclassified`]).
+pub fn impure(truth: &[usize], found: &[usize]) -> usize {
+    contingency(found, truth)
+        .iter()
+        .map(|row| row.iter().sum::<u64>() - row.iter().copied().max().unwrap_or(0))
+        .sum::<u64>() as usize
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,7 +111,10 @@ mod tests {
         assert_eq!(misclassified(&truth, &found), 1);
         let ari = adjusted_rand_index(&truth, &found);
         assert!(ari > 0.0 && ari < 1.0, "{ari}");
-        // A split environment: the smaller part is misclassified.
+        // A split environment: the smaller part is misclassified, but no
+        // cluster mixes environments.
         assert_eq!(misclassified(&[0, 0, 0, 0], &[0, 0, 0, 1]), 1);
+        assert_eq!(impure(&[0, 0, 0, 0], &[0, 0, 0, 1]), 0);
+        assert_eq!(impure(&truth, &found), 1);
     }
 }

@@ -63,6 +63,10 @@ pub type FixedSubscriber<T> = Subscriber<Service, T, ()>;
 pub type TablePublisher = Publisher<Service, [GaitPrediction], PredictionTableHeader>;
 /// A subscriber of prediction tables.
 pub type TableSubscriber = Subscriber<Service, [GaitPrediction], PredictionTableHeader>;
+/// The archive's adaptation-system publisher (artifact bytes).
+pub type SystemPublisher = Publisher<Service, [u8], ipc_types::AdaptationSystemHeader>;
+/// A learner's adaptation-system subscriber.
+pub type SystemSubscriber = Subscriber<Service, [u8], ipc_types::AdaptationSystemHeader>;
 
 /// Interactions the interaction service keeps for late joiners: a restarted
 /// or newly started learner or planner replays the current episode from them
@@ -247,6 +251,49 @@ impl Ports {
             .subscriber_builder()
             .create()
             .map_err(Error::port("prediction table subscriber"))
+    }
+
+    fn system_service(
+        &self,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+            Service,
+            [u8],
+            ipc_types::AdaptationSystemHeader,
+        >,
+    > {
+        let name = service_name(&self.names.adaptation_system())?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<[u8]>()
+            .user_header::<ipc_types::AdaptationSystemHeader>()
+            .max_publishers(capacity::MAX_PUBLISHERS)
+            .max_subscribers(capacity::ADAPTATION_SYSTEM_MAX_SUBSCRIBERS)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(1)
+            // The latest system, for a learner that joins later.
+            .history_size(1)
+            .open_or_create()
+            .map_err(|e| Error::service("adaptation-system", e))
+    }
+
+    /// The archive's publisher of adaptation systems.
+    pub fn system_publisher(&self) -> Result<SystemPublisher> {
+        self.system_service()?
+            .publisher_builder()
+            .initial_max_slice_len(capacity::ADAPTATION_SYSTEM_INITIAL_BYTES)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .max_loaned_samples(1)
+            .create()
+            .map_err(Error::port("adaptation-system publisher"))
+    }
+
+    /// A subscriber of adaptation systems.
+    pub fn system_subscriber(&self) -> Result<SystemSubscriber> {
+        self.system_service()?
+            .subscriber_builder()
+            .create()
+            .map_err(Error::port("adaptation-system subscriber"))
     }
 
     /// Waits until `topic` (a fixed-size message service) has at least

@@ -1,0 +1,236 @@
+//! Re-clustering while the archive serves (issue 13, item 5): a worker
+//! thread, off the upload path, clusters the stored episodes when enough
+//! new interactions have arrived and hands each new adaptation system to
+//! the serving loop, which publishes it. Uploads are answered by the serving
+//! loop alone, so a clustering never delays one.
+//!
+//! The rule: the first system once any episode is stored, a new one
+//! whenever at least `every_interactions` interactions (default 30, the
+//! large-cluster threshold: about what it takes to change a cluster's
+//! parameters) arrived since the last; the first clustering runs
+//! `sweeps_first` sweeps from scratch, later ones `sweeps_more` incremental
+//! sweeps from the last system (Fig. 17 uses 20). Each system is saved as
+//! `system-vN.sys` in its directory before it is published, so a restarted
+//! archive republishes its latest and continues from it.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crossbeam::channel::{Receiver, Sender};
+use dynamics::{AdaptationSystem, Representation, artifact};
+
+use crate::Archive;
+use crate::cluster::{ClusterOptions, OfflineInputs, cluster};
+
+/// How often the worker looks at the archive's interaction count.
+pub const POLL: Duration = Duration::from_millis(500);
+
+/// What the worker does.
+#[derive(Clone, Debug)]
+pub struct ReclusterConfig {
+    /// The offline directory (kept repertoire, basis, priors).
+    pub offline: PathBuf,
+    /// Where the systems are saved.
+    pub systems_dir: PathBuf,
+    /// The representation.
+    pub representation: Representation,
+    /// New interactions that make a new clustering due.
+    pub every_interactions: u64,
+    /// Sweeps of the first clustering.
+    pub sweeps_first: usize,
+    /// Incremental sweeps of the later ones.
+    pub sweeps_more: usize,
+    /// Seed of every clustering.
+    pub seed: u64,
+    /// Threads for the likelihood tables.
+    pub threads: usize,
+}
+
+/// When a clustering is due.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Trigger {
+    /// Interactions clustered last time (`None`: never).
+    pub clustered: Option<u64>,
+    /// The rule's threshold.
+    pub every: u64,
+}
+
+impl Trigger {
+    /// Whether a clustering is due with `stored` interactions in the archive.
+    pub fn due(&self, stored: u64) -> bool {
+        match self.clustered {
+            None => stored > 0,
+            Some(done) => stored >= done.saturating_add(self.every.max(1)),
+        }
+    }
+}
+
+/// A running worker.
+#[derive(Debug)]
+pub struct Worker {
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+    systems: Receiver<(AdaptationSystem, Vec<u8>)>,
+}
+
+impl Worker {
+    /// The systems made since the last call (the latest last).
+    pub fn new_systems(&self) -> Vec<(AdaptationSystem, Vec<u8>)> {
+        self.systems.try_iter().collect()
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// The latest saved system in `dir` (highest version), if any.
+pub fn latest_system(dir: &Path) -> Option<(AdaptationSystem, Vec<u8>)> {
+    let mut best: Option<(AdaptationSystem, Vec<u8>)> = None;
+    for entry in std::fs::read_dir(dir).ok()?.flatten() {
+        let path = entry.path();
+        if path.extension().is_none_or(|e| e != "sys") {
+            continue;
+        }
+        match std::fs::read(&path)
+            .map_err(|e| e.to_string())
+            .and_then(|b| {
+                artifact::decode::<AdaptationSystem>(&b, &path)
+                    .map(|s| (s, b))
+                    .map_err(|e| e.to_string())
+            }) {
+            Ok((s, b)) if best.as_ref().is_none_or(|(x, _)| s.version > x.version) => {
+                best = Some((s, b));
+            }
+            Ok(_) => {}
+            Err(reason) => {
+                tracing::warn!(file = %path.display(), %reason, "ignoring a saved system")
+            }
+        }
+    }
+    best
+}
+
+/// Starts the worker on the archive at `db`.
+pub fn spawn(db: PathBuf, config: ReclusterConfig) -> anyhow::Result<Worker> {
+    let inputs = OfflineInputs::load(&config.offline)?;
+    std::fs::create_dir_all(&config.systems_dir)?;
+    let (tx, rx): (Sender<_>, Receiver<_>) = crossbeam::channel::unbounded();
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let handle = std::thread::Builder::new()
+        .name("recluster".into())
+        .spawn(move || {
+            if let Err(e) = work(&db, &config, &inputs, &tx, &flag) {
+                tracing::error!(error = %format!("{e:#}"), "the clustering worker stopped");
+            }
+        })?;
+    Ok(Worker {
+        stop,
+        handle: Some(handle),
+        systems: rx,
+    })
+}
+
+fn work(
+    db: &Path,
+    config: &ReclusterConfig,
+    inputs: &OfflineInputs,
+    tx: &Sender<(AdaptationSystem, Vec<u8>)>,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    let archive = Archive::open_existing(db)?;
+    let mut last = latest_system(&config.systems_dir);
+    if let Some(s) = &last {
+        tracing::info!(
+            version = s.0.version,
+            "republishing the latest adaptation system"
+        );
+        let _ = tx.send(s.clone());
+    }
+    let mut trigger = Trigger {
+        clustered: last
+            .as_ref()
+            .map(|(s, _)| s.clusters.iter().map(|c| u64::from(c.interactions)).sum()),
+        every: config.every_interactions,
+    };
+    while !stop.load(Ordering::Relaxed) {
+        let stored = archive.interaction_count()?;
+        if !trigger.due(stored) {
+            std::thread::sleep(POLL);
+            continue;
+        }
+        let from = last.as_ref().map(|(s, _)| s.clone());
+        let sweeps = if from.is_some() {
+            config.sweeps_more
+        } else {
+            config.sweeps_first
+        };
+        let options = ClusterOptions {
+            representation: config.representation,
+            gibbs: dpmm::GibbsConfig {
+                sweeps,
+                seed: config.seed,
+                ..dpmm::GibbsConfig::default()
+            },
+            threads: config.threads,
+            export_likelihoods: None,
+            from,
+        };
+        let started = std::time::Instant::now();
+        match cluster(&archive, inputs, &options) {
+            Ok(outcome) => {
+                let path = config
+                    .systems_dir
+                    .join(format!("system-v{}.sys", outcome.system.version));
+                artifact::save(&outcome.system, &path)?;
+                let bytes = std::fs::read(&path)?;
+                tracing::info!(
+                    version = outcome.system.version,
+                    episodes = outcome.episodes.len(),
+                    clusters = outcome.system.clusters.len(),
+                    seconds = started.elapsed().as_secs_f64(),
+                    "adaptation system made"
+                );
+                trigger.clustered = Some(stored);
+                last = Some((outcome.system.clone(), bytes.clone()));
+                if tx.send((outcome.system, bytes)).is_err() {
+                    return Ok(());
+                }
+            }
+            Err(e) => {
+                // Logged and retried after more data: a clustering that
+                // fails (no usable episode yet, say) must not stop serving.
+                tracing::warn!(error = %format!("{e:#}"), "clustering failed");
+                trigger.clustered = Some(stored);
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_system_comes_with_the_first_episode_then_every_n_interactions() {
+        let mut t = Trigger {
+            clustered: None,
+            every: 30,
+        };
+        assert!(!t.due(0));
+        assert!(t.due(7));
+        t.clustered = Some(7);
+        assert!(!t.due(36));
+        assert!(t.due(37));
+    }
+}
