@@ -309,7 +309,12 @@ impl<'a> Clustering<'a> {
             }
         }
         let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
-        let mut best = (self.log_posterior(&clusters)?, compact(&of));
+        // Algorithm 2: the best of the configurations the sweeps reach (the
+        // start is no sample: with zero sweeps it is all there is).
+        let mut best = (f64::NEG_INFINITY, compact(&of));
+        if sweeps == 0 {
+            best.0 = self.log_posterior(&clusters)?;
+        }
         let mut trace = Vec::with_capacity(sweeps);
         let mut logp: Vec<f64> = Vec::new();
         for _ in 0..sweeps {
@@ -399,8 +404,10 @@ mod tests {
     use super::*;
 
     /// Episodes of two environments; samples 0-3 explain the first well,
-    /// 4-7 the second, each episode's likelihood a little noisy.
-    fn two_environments() -> (LikelihoodTable, Vec<EpisodeData>, Vec<Vec<GpParams>>) {
+    /// 4-7 the second, each episode's likelihood noisy by up to `noise` nats.
+    fn two_environments_with(
+        noise: f64,
+    ) -> (LikelihoodTable, Vec<EpisodeData>, Vec<Vec<GpParams>>) {
         let (episodes, samples) = (12, 8);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let values: Vec<f64> = (0..episodes)
@@ -409,7 +416,7 @@ mod tests {
                 (0..samples)
                     .map(|l| {
                         let good = (l / 4) == env;
-                        (if good { -10.0 } else { -40.0 }) + rng.random::<f64>()
+                        (if good { -10.0 } else { -40.0 }) + noise * rng.random::<f64>()
                     })
                     .collect::<Vec<_>>()
             })
@@ -424,6 +431,10 @@ mod tests {
             .collect();
         let params = vec![Vec::new(); samples];
         (table, data, params)
+    }
+
+    fn two_environments() -> (LikelihoodTable, Vec<EpisodeData>, Vec<Vec<GpParams>>) {
+        two_environments_with(1.0)
     }
 
     #[test]
@@ -446,6 +457,32 @@ mod tests {
                 1.0
             );
         }
+    }
+
+    #[test]
+    fn incremental_sweeps_place_new_episodes_into_the_existing_clusters() {
+        // Samples that explain an environment do so equally well: no
+        // episode prefers one of them.
+        let (table, data, params) = two_environments_with(0.01);
+        // The first ten episodes clustered already; the last two are new.
+        let start: Vec<Option<usize>> = (0..12).map(|i| (i < 10).then_some(i % 2 + 7)).collect();
+        let config = GibbsConfig {
+            seed: 2,
+            ..GibbsConfig::default()
+        };
+        let run = Clustering::new(&table, &data, &params, config)
+            .unwrap()
+            .run_from(&start, 50)
+            .unwrap();
+        let truth: Vec<usize> = (0..12).map(|i| i % 2).collect();
+        assert_eq!(run.trace.len(), 50);
+        assert_eq!(
+            crate::metrics::adjusted_rand_index(&truth, &run.assignment),
+            1.0,
+            "{:?} {:?}",
+            run.assignment,
+            run.trace
+        );
     }
 
     #[test]
