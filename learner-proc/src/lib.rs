@@ -2,26 +2,29 @@
 //!
 //! After every interaction (a gait executed and its displacement observed) a
 //! learner updates its model and publishes a [`PredictionTable`]: the mean and
-//! variance of (dx, dy) for every gait. Two learners exist so far:
+//! variance of (dx, dy) for every gait. The learners:
 //!
 //! - [`RteLearner`], the RTE baseline (Sec. III-A, V-E): one GP per output,
 //!   prior mean the gait's simulated displacement, input its simulated (x, y),
 //!   Matern 1/2 with signal variance 4;
 //! - [`NoLearning`], which always predicts the simulated outcomes.
 //!
-//! The infinite mixture of GPs (Sec. IV-E) is still to come.
+//! - [`MixtureLearner`] (`dpmm-xy`), the infinite mixture of GPs of Sec.
+//!   IV-E over an adaptation system's clusters and RTE.
 //!
 //! This crate knows the repertoire and the GP library; it must not know the
 //! simulator, the maze or the planner. The process is [`LearnerNode`],
 //! plain state fed the messages' plain values; only [`serve`], the thin pump
 //! between it and iceoryx2, knows IPC (through `ipc-ports`).
 
+mod mixture;
 pub mod node;
 mod rte;
 pub mod serve;
 
 pub use node::LearnerNode;
 
+pub use mixture::{MixtureInputs, MixtureLearner};
 pub use rte::{RteConfig, RteLearner};
 
 /// The online models a robot can use.
@@ -31,6 +34,10 @@ pub enum Model {
     Rte,
     /// No learning: always the simulated outcomes.
     None,
+    /// The infinite mixture of GPs (Sec. IV-E) in the displacement
+    /// representation: needs an adaptation system.
+    #[value(name = "dpmm-xy")]
+    DpmmXy,
 }
 
 impl Model {
@@ -39,6 +46,7 @@ impl Model {
         match self {
             Model::Rte => "rte",
             Model::None => "none",
+            Model::DpmmXy => "dpmm-xy",
         }
     }
 
@@ -49,7 +57,25 @@ impl Model {
         repertoire: &Repertoire,
         max_steps: usize,
     ) -> Result<Box<dyn Learner + Send>, LearnError> {
+        self.learner_with(repertoire, max_steps, None)
+    }
+
+    /// [`Self::learner`], with the adaptation system a mixture needs.
+    pub fn learner_with(
+        self,
+        repertoire: &Repertoire,
+        max_steps: usize,
+        mixture: Option<&MixtureInputs>,
+    ) -> Result<Box<dyn Learner + Send>, LearnError> {
         Ok(match self {
+            Model::DpmmXy => {
+                let inputs = mixture.ok_or_else(|| {
+                    LearnError::Repertoire(
+                        "dpmm-xy needs an adaptation system and its offline directory".into(),
+                    )
+                })?;
+                Box::new(MixtureLearner::new(repertoire, inputs, max_steps)?)
+            }
             Model::Rte => Box::new(RteLearner::new(
                 repertoire,
                 RteConfig {

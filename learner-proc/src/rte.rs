@@ -93,6 +93,13 @@ impl RteLearner {
         Ok(learner)
     }
 
+    /// The running log marginal likelihood of the observed (dx, dy), summed
+    /// over both outputs (0 before any interaction): the new-situation term
+    /// of the mixture (Eq. 53).
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        self.gp.total_log_marginal_likelihood()
+    }
+
     fn refresh(&mut self) -> Result<(), LearnError> {
         let (mx, my, var) = (self.gp.mean(0)?, self.gp.mean(1)?, self.gp.variance());
         for (i, entry) in self.table.mean.iter_mut().enumerate() {

@@ -25,6 +25,8 @@ pub struct MazeExperiment {
     pub seed: u64,
     /// Threads running episodes side by side (the results do not depend on it).
     pub threads: usize,
+    /// The adaptation system for the mixture models, frozen for the run.
+    pub mixture: Option<learner_proc::MixtureInputs>,
 }
 
 /// Runs the experiment; `progress` is called after every finished episode.
@@ -44,7 +46,11 @@ pub fn run(
                 &plan,
                 experiment.threads,
                 || -> Result<_, EpisodeError> {
-                    Ok(model.learner(repertoire, experiment.max_steps)?)
+                    Ok(model.learner_with(
+                        repertoire,
+                        experiment.max_steps,
+                        experiment.mixture.as_ref(),
+                    )?)
                 },
                 |learner, _, &(start, seed)| {
                     let episode = run_episode(

@@ -118,6 +118,14 @@ enum Command {
         /// Threads running episodes (default: all cores); results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// The adaptation system the mixture models use (from
+        /// `archive-proc cluster`); with it, --offline.
+        #[arg(long, value_name = "SYSTEM", requires = "offline")]
+        system: Option<PathBuf>,
+        /// The offline directory the system belongs to (its basis); the
+        /// repertoire must be its kept repertoire (DIR/kept.rep).
+        #[arg(long, value_name = "DIR", requires = "system")]
+        offline: Option<PathBuf>,
     },
     /// The whole offline chain (Sec. IV-A to IV-D): deployment baselines,
     /// distortions in the basis environments, the basis and its error
@@ -286,8 +294,17 @@ fn main() -> Result<()> {
             model,
             out,
             threads,
+            system,
+            offline,
         } => {
             let (rep, environment) = e.load()?;
+            let mixture = match (system, offline) {
+                (Some(system), Some(dir)) => Some(learner_proc::MixtureInputs {
+                    system: dynamics::artifact::load(&system)?,
+                    basis: dynamics::artifact::load(&dynamics::OfflinePaths::in_dir(&dir).basis)?,
+                }),
+                _ => None,
+            };
             let (starts, seed) = (e.starts, e.env.seed);
             let experiment = MazeExperiment {
                 environment,
@@ -297,6 +314,7 @@ fn main() -> Result<()> {
                 seed,
                 threads: threads
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                mixture,
             };
             eprintln!(
                 "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",
