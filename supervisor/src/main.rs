@@ -513,6 +513,30 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
     let settings = offline::OfflineSettings::preset(offline::Preset::Paper, seed, threads);
     offline::chain::baseline_stage(&repertoire, &repertoire, &settings)?;
     let rep = Repertoire::load(&repertoire)?;
+    // An archive holds one repertoire's episodes. One an earlier demo filled
+    // with another repertoire (before its baselines were measured, say) is
+    // set aside, not mixed in: the demo's archive is the demo's own.
+    let archive_db = out.join("archive.db");
+    if archive_db.exists() {
+        let held = archive_proc::Archive::open_existing(&archive_db)?.repertoire()?;
+        let id = dynamics::RepertoireId::of(&rep);
+        if let Some(b) = held.filter(|b| b.id != id) {
+            let aside = out.join(format!("archive-{}.db", b.id));
+            for suffix in ["", "-wal", "-shm"] {
+                let from = std::path::PathBuf::from(format!("{}{suffix}", archive_db.display()));
+                if from.exists() {
+                    std::fs::rename(&from, format!("{}{suffix}", aside.display()))
+                        .with_context(|| format!("moving {} aside", from.display()))?;
+                }
+            }
+            eprintln!(
+                "demo: {} held repertoire {}'s episodes; moved to {}",
+                archive_db.display(),
+                b.id,
+                aside.display()
+            );
+        }
+    }
     let run_dir = out.join("run");
     eprintln!(
         "demo: the live pipeline (simulator, learner, planner and archive processes over iceoryx2), {starts} episodes, leg 1 damaged; the learner is swapped after 10 steps"
