@@ -140,7 +140,9 @@ pub fn write(
         writeln!(trace, "{},{v}", k + 1)?;
     }
     std::fs::write(dir.join("trace.csv"), trace)?;
-    plot_trace(&run.trace, &dir.join("trace.png"))?;
+    if !run.trace.is_empty() {
+        plot_trace(&run.trace, &dir.join("trace.png"))?;
+    }
     Ok((text, agreement))
 }
 

@@ -148,7 +148,21 @@ fn work(
     stop: &AtomicBool,
 ) -> anyhow::Result<()> {
     let archive = Archive::open_existing(db)?;
-    let mut last = latest_system(&config.systems_dir);
+    // A saved system of other inputs (offline artifacts rebuilt, another
+    // representation) is neither republished nor continued from.
+    let mut last = latest_system(&config.systems_dir).filter(|(s, _)| {
+        let fits = s.representation == config.representation
+            && s.kept_repertoire == dynamics::RepertoireId::of(&inputs.kept)
+            && s.basis == dynamics::content_id(&inputs.basis)
+            && s.priors == dynamics::content_id(&inputs.priors);
+        if !fits {
+            tracing::warn!(
+                version = s.version,
+                "the latest saved system belongs to other offline inputs; clustering afresh"
+            );
+        }
+        fits
+    });
     if let Some(s) = &last {
         tracing::info!(
             version = s.0.version,
@@ -163,7 +177,15 @@ fn work(
         every: config.every_interactions,
     };
     while !stop.load(Ordering::Relaxed) {
-        let stored = archive.interaction_count()?;
+        // A store fault is logged and retried: serving goes on regardless.
+        let stored = match archive.interaction_count() {
+            Ok(n) => n,
+            Err(e) => {
+                tracing::warn!(error = %e, "counting the archive's interactions failed");
+                std::thread::sleep(POLL);
+                continue;
+            }
+        };
         if !trigger.due(stored) {
             std::thread::sleep(POLL);
             continue;
@@ -191,8 +213,19 @@ fn work(
                 let path = config
                     .systems_dir
                     .join(format!("system-v{}.sys", outcome.system.version));
-                artifact::save(&outcome.system, &path)?;
-                let bytes = std::fs::read(&path)?;
+                let saved = artifact::save(&outcome.system, &path)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|()| Ok(std::fs::read(&path)?));
+                let bytes = match saved {
+                    Ok(b) => b,
+                    Err(e) => {
+                        // Not published unsaved: a restart must find what
+                        // the robots were given. Retried after more data.
+                        tracing::warn!(error = %format!("{e:#}"), file = %path.display(), "saving a system failed");
+                        trigger.clustered = Some(stored);
+                        continue;
+                    }
+                };
                 tracing::info!(
                     version = outcome.system.version,
                     episodes = outcome.episodes.len(),

@@ -83,6 +83,9 @@ impl GibbsRun {
 
 #[derive(Clone, Debug)]
 struct Cluster {
+    /// Changes whenever the membership does: the key of the large-cluster
+    /// fit cache (hashing member lists would cost O(members) per lookup).
+    version: u64,
     members: Vec<usize>,
     interactions: usize,
     sum: Vec<f64>,
@@ -100,7 +103,8 @@ pub struct Clustering<'a> {
     samples: &'a [Vec<GpParams>],
     config: GibbsConfig,
     stats: HashMap<(usize, usize), Vec<OutputStats>>,
-    fits: HashMap<Vec<usize>, Option<LargeFit>>,
+    fits: HashMap<u64, Option<LargeFit>>,
+    next_version: u64,
 }
 
 fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
@@ -150,10 +154,16 @@ impl<'a> Clustering<'a> {
             config,
             stats: HashMap::new(),
             fits: HashMap::new(),
+            next_version: 0,
         })
     }
 
-    fn cluster_of(&self, members: Vec<usize>) -> Cluster {
+    fn bump(&mut self) -> u64 {
+        self.next_version += 1;
+        self.next_version
+    }
+
+    fn cluster_of(&mut self, members: Vec<usize>) -> Cluster {
         let mut sum = vec![0.0; self.table.samples()];
         let mut interactions = 0;
         for &k in &members {
@@ -163,6 +173,7 @@ impl<'a> Clustering<'a> {
             interactions += self.episodes[k].interactions;
         }
         Cluster {
+            version: self.bump(),
             members,
             interactions,
             sum,
@@ -184,8 +195,13 @@ impl<'a> Clustering<'a> {
 
     /// The kernel sample and GLS weights of a large cluster (Eq. 46-47),
     /// `None` if the GLS system is singular.
-    fn large_fit(&mut self, members: &[usize], sum: &[f64]) -> Result<Option<LargeFit>> {
-        if let Some(fit) = self.fits.get(members) {
+    fn large_fit(
+        &mut self,
+        version: u64,
+        members: &[usize],
+        sum: &[f64],
+    ) -> Result<Option<LargeFit>> {
+        if let Some(fit) = self.fits.get(&version) {
             return Ok(fit.clone());
         }
         let best = (0..sum.len())
@@ -209,26 +225,24 @@ impl<'a> Clustering<'a> {
         if self.fits.len() > 100_000 {
             self.fits.clear();
         }
-        self.fits.insert(members.to_vec(), fit.clone());
+        self.fits.insert(version, fit.clone());
         Ok(fit)
     }
 
     /// log p(y_i | cluster of `members`) (Eq. 44-46), the members not
     /// including i; the empty cluster is the new one.
-    fn log_predictive(
-        &mut self,
-        i: usize,
-        members: &[usize],
-        interactions: usize,
-        sum: &[f64],
-    ) -> Result<f64> {
+    fn log_predictive(&mut self, i: usize, cluster: Option<&Cluster>) -> Result<f64> {
+        let (members, interactions, sum, version) = match cluster {
+            Some(c) => (&c.members[..], c.interactions, &c.sum[..], c.version),
+            None => (&[][..], 0, &[][..], 0),
+        };
         let row = self.table.row(i);
         if members.is_empty() {
             let l = row.len() as f64;
             return Ok(log_sum_exp(row.iter().copied()) - l.ln());
         }
         if interactions >= self.config.large_threshold
-            && let Some((sample, weights)) = self.large_fit(members, sum)?
+            && let Some((sample, weights)) = self.large_fit(version, members, sum)?
         {
             let stats = self.stats(i, sample)?;
             return Ok(stats
@@ -257,7 +271,7 @@ impl<'a> Clustering<'a> {
     fn log_predictive_within(&mut self, i: usize, c: &Cluster) -> Result<f64> {
         let row = self.table.row(i);
         if c.interactions >= self.config.large_threshold
-            && let Some((sample, weights)) = self.large_fit(&c.members, &c.sum)?
+            && let Some((sample, weights)) = self.large_fit(c.version, &c.members, &c.sum)?
         {
             let stats = self.stats(i, sample)?;
             return Ok(stats
@@ -323,6 +337,8 @@ impl<'a> Clustering<'a> {
                 let c = of[i];
                 let cl = &mut clusters[c];
                 cl.members.retain(|&k| k != i);
+                cl.version = self.next_version + 1;
+                self.next_version += 1;
                 cl.interactions -= self.episodes[i].interactions;
                 for (s, v) in cl.sum.iter_mut().zip(self.table.row(i)) {
                     *s -= v;
@@ -338,16 +354,18 @@ impl<'a> Clustering<'a> {
                 // Score every cluster and a new one.
                 logp.clear();
                 for cl in &clusters {
-                    let lp = self.log_predictive(i, &cl.members, cl.interactions, &cl.sum)?;
+                    let lp = self.log_predictive(i, Some(cl))?;
                     logp.push((cl.members.len() as f64).ln() + lp);
                 }
-                let new = self.log_predictive(i, &[], 0, &[])?;
+                let new = self.log_predictive(i, None)?;
                 logp.push(self.config.alpha.ln() + new);
                 let pick = sample_log(&logp, &mut rng);
                 if pick == clusters.len() {
                     clusters.push(self.cluster_of(vec![i]));
                 } else {
+                    let version = self.bump();
                     let cl = &mut clusters[pick];
+                    cl.version = version;
                     let at = cl.members.partition_point(|&k| k < i);
                     cl.members.insert(at, i);
                     cl.interactions += self.episodes[i].interactions;

@@ -17,8 +17,12 @@ use crate::{DpmmError, Result, gp_error};
 /// ln(2 pi).
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 /// The jitter the gp crate adds to every training covariance, relative to
-/// the signal variance (`gp::JitterPolicy`'s base), so both paths agree.
+/// the signal variance (`gp::JitterPolicy`'s base), so both paths agree
+/// when no escalation is needed.
 const JITTER: f64 = 1e-10;
+/// Like the gp crate's batch factorisations, a covariance that does not
+/// factorise gets ten times the jitter, up to this (relative).
+const MAX_JITTER: f64 = 1e-6;
 
 /// One episode as the clustering sees it: its data set per output of the
 /// representation.
@@ -167,19 +171,30 @@ impl OutputStats {
         let model = observation::model(params)?;
         let (n, d) = (data.len(), data.inputs().dim());
         let scale = data.noise_scale();
-        let k = DMatrix::from_fn(n, n, |a, b| {
-            let mut v = model
-                .kernel
-                .eval(data.inputs().row(a), data.inputs().row(b));
-            if a == b {
-                v += model.noise.variance_at(scale.map_or(1.0, |s| s[a]))
-                    + JITTER * params.signal_variance;
+        let covariance = |jitter: f64| {
+            DMatrix::from_fn(n, n, |a, b| {
+                let mut v = model
+                    .kernel
+                    .eval(data.inputs().row(a), data.inputs().row(b));
+                if a == b {
+                    v += model.noise.variance_at(scale.map_or(1.0, |s| s[a]))
+                        + jitter * params.signal_variance;
+                }
+                v
+            })
+        };
+        let mut jitter = JITTER;
+        let chol = loop {
+            if let Some(c) = covariance(jitter).cholesky() {
+                break c;
             }
-            v
-        });
-        let chol = k.cholesky().ok_or_else(|| {
-            DpmmError::Invalid("an episode covariance is not positive definite".into())
-        })?;
+            jitter *= 10.0;
+            if jitter > MAX_JITTER {
+                return Err(DpmmError::Invalid(
+                    "an episode covariance is not positive definite".into(),
+                ));
+            }
+        };
         let log_det = 2.0
             * chol
                 .l_dirty()

@@ -38,29 +38,29 @@ pub fn adjusted_rand_index(truth: &[usize], found: &[usize]) -> f64 {
 }
 
 /// Episodes not in the best one-to-one matching of found clusters to true
-/// environments (exact search; the tables here are small).
+/// environments: exact, by dynamic programming over the subsets of
+/// environments (any number of clusters; up to 20 environments, beyond
+/// which the largest cells are matched greedily).
 pub fn misclassified(truth: &[usize], found: &[usize]) -> usize {
     let t = contingency(found, truth);
     let envs = t.first().map_or(0, Vec::len);
-    fn best(t: &[Vec<u64>], row: usize, used: &mut Vec<bool>) -> u64 {
-        if row == t.len() {
-            return 0;
-        }
-        // This cluster matched to no environment.
-        let mut top = best(t, row + 1, used);
-        for j in 0..used.len() {
-            if !used[j] {
-                used[j] = true;
-                top = top.max(t[row][j] + best(t, row + 1, used));
-                used[j] = false;
+    let matched = if envs <= 20 {
+        let size = 1usize << envs;
+        let mut best = vec![0u64; size];
+        for row in &t {
+            let mut next = best.clone();
+            for (mask, &b) in best.iter().enumerate() {
+                for (j, &c) in row.iter().enumerate() {
+                    if mask & (1 << j) == 0 {
+                        let m = mask | (1 << j);
+                        next[m] = next[m].max(b + c);
+                    }
+                }
             }
+            best = next;
         }
-        top
-    }
-    let matched = if t.len() <= 10 && envs <= 10 {
-        best(&t, 0, &mut vec![false; envs])
+        best.into_iter().max().unwrap_or(0)
     } else {
-        // Greedy for large tables: the largest cells first.
         let mut cells: Vec<(u64, usize, usize)> = t
             .iter()
             .enumerate()
@@ -116,5 +116,13 @@ mod tests {
         assert_eq!(misclassified(&[0, 0, 0, 0], &[0, 0, 0, 1]), 1);
         assert_eq!(impure(&[0, 0, 0, 0], &[0, 0, 0, 1]), 0);
         assert_eq!(impure(&truth, &found), 1);
+        // Greedy matching would take the 5 and lose the 4s: exact takes 8.
+        let truth = [0, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0];
+        let found = [0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1];
+        assert_eq!(misclassified(&truth, &found), 13 - 8);
+        // Many clusters.
+        let truth: Vec<usize> = (0..40).map(|i| i % 2).collect();
+        let found: Vec<usize> = (0..40).collect();
+        assert_eq!(misclassified(&truth, &found), 38);
     }
 }

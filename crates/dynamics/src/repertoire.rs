@@ -472,7 +472,13 @@ impl Repertoire {
         match artifact::load::<Self>(path) {
             Err(ArtifactError::UnsupportedVersion { found: 1, .. }) => {
                 let legacy: RepertoireV1 = artifact::load(path)?;
-                Ok(legacy.into())
+                let repertoire = Self::from(legacy);
+                repertoire.validate().map_err(|e| ArtifactError::Invalid {
+                    file: path.to_path_buf(),
+                    kind: ArtifactKind::Repertoire,
+                    reason: e.to_string(),
+                })?;
+                Ok(repertoire)
             }
             other => other,
         }
