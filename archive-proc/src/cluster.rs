@@ -99,6 +99,8 @@ pub struct ClusterOptions {
     pub export_likelihoods: Option<PathBuf>,
     /// Start from this system's configuration (incremental clustering).
     pub from: Option<AdaptationSystem>,
+    /// Set to stop the sweeps early (the best of those done is kept).
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// An episode the clustering used, or why it did not.
@@ -189,6 +191,9 @@ pub fn cluster(
         table.write_csv(&ids, std::io::BufWriter::new(file))?;
     }
     let mut sampler = Clustering::new(&table, &data, &samples, options.gibbs)?;
+    if let Some(flag) = &options.cancel {
+        sampler = sampler.with_cancel(flag);
+    }
     let started = Instant::now();
     let (run, version, past_sweeps) = match &options.from {
         None => (sampler.run()?, 1, 0),

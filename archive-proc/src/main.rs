@@ -200,6 +200,7 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         threads: args.threads.unwrap_or_else(cores),
         export_likelihoods: args.export_likelihoods.clone(),
         from,
+        cancel: None,
     };
     let outcome = cluster::cluster(&archive, &inputs, &options)?;
     dynamics::artifact::save(&outcome.system, &args.out)?;

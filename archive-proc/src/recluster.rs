@@ -145,7 +145,7 @@ fn work(
     config: &ReclusterConfig,
     inputs: &OfflineInputs,
     tx: &Sender<(AdaptationSystem, Vec<u8>)>,
-    stop: &AtomicBool,
+    stop: &Arc<AtomicBool>,
 ) -> anyhow::Result<()> {
     let archive = Archive::open_existing(db)?;
     // A saved system of other inputs (offline artifacts rebuilt, another
@@ -206,9 +206,13 @@ fn work(
             threads: config.threads,
             export_likelihoods: None,
             from,
+            // Shutting down stops the sweeps, not waits for them.
+            cancel: Some(stop.clone()),
         };
         let started = std::time::Instant::now();
         match cluster(&archive, inputs, &options) {
+            // Cut short by shutdown: not a system to hand out.
+            _ if stop.load(Ordering::Relaxed) => return Ok(()),
             Ok(outcome) => {
                 let path = config
                     .systems_dir

@@ -105,6 +105,7 @@ pub struct Clustering<'a> {
     stats: HashMap<(usize, usize), Vec<OutputStats>>,
     fits: HashMap<u64, Option<LargeFit>>,
     next_version: u64,
+    cancel: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
 fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
@@ -155,7 +156,16 @@ impl<'a> Clustering<'a> {
             stats: HashMap::new(),
             fits: HashMap::new(),
             next_version: 0,
+            cancel: None,
         })
+    }
+
+    /// Stops the sweeps early once `flag` is set (a serving archive shutting
+    /// down): the run returns the best configuration of the sweeps done, or
+    /// [`DpmmError::Cancelled`] if none was.
+    pub fn with_cancel(mut self, flag: &'a std::sync::atomic::AtomicBool) -> Self {
+        self.cancel = Some(flag);
+        self
     }
 
     fn bump(&mut self) -> u64 {
@@ -332,6 +342,15 @@ impl<'a> Clustering<'a> {
         let mut trace = Vec::with_capacity(sweeps);
         let mut logp: Vec<f64> = Vec::new();
         for _ in 0..sweeps {
+            if self
+                .cancel
+                .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+            {
+                if trace.is_empty() {
+                    return Err(DpmmError::Cancelled);
+                }
+                break;
+            }
             for i in 0..n {
                 // Take i out of its cluster.
                 let c = of[i];
@@ -501,6 +520,17 @@ mod tests {
             run.assignment,
             run.trace
         );
+    }
+
+    #[test]
+    fn a_cancelled_run_stops_before_its_sweeps() {
+        let (table, data, params) = two_environments();
+        let flag = std::sync::atomic::AtomicBool::new(true);
+        let result = Clustering::new(&table, &data, &params, GibbsConfig::default())
+            .unwrap()
+            .with_cancel(&flag)
+            .run();
+        assert!(matches!(result, Err(DpmmError::Cancelled)), "{result:?}");
     }
 
     #[test]

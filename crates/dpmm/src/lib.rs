@@ -40,6 +40,9 @@ pub enum DpmmError {
     /// Inputs that do not belong together.
     #[error("{0}")]
     Invalid(String),
+    /// The run was cancelled before its first sweep ended.
+    #[error("cancelled")]
+    Cancelled,
 }
 
 /// Shorthand.
