@@ -22,6 +22,19 @@ use std::time::{Duration, Instant};
 
 /// The receiver gives up a case after this long without a message.
 pub const IDLE_TIMEOUT: Duration = Duration::from_secs(2);
+/// ... and after this long before the first: a sender starved by a loaded
+/// machine must not make a case look lost (a flake seen with another job
+/// sharing the 2 cores: 0 of 15 tables received).
+pub const FIRST_MESSAGE_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// How long the receiver waits without a message, having received `n`.
+fn idle_limit(n: usize) -> Duration {
+    if n == 0 {
+        FIRST_MESSAGE_TIMEOUT
+    } else {
+        IDLE_TIMEOUT
+    }
+}
 /// Longest single sleep of an event-woken receiver (it re-checks its idle
 /// timeout after each).
 const WAKE_TIMEOUT: Duration = Duration::from_millis(100);
@@ -307,7 +320,9 @@ fn receive_fixed<T: FixedMessage>(
                 }
                 last_arrival = Instant::now();
             }
-            None if last_arrival.elapsed() > IDLE_TIMEOUT => break,
+            None if last_arrival.elapsed() > idle_limit(outcome.latencies.len()) => {
+                break;
+            }
             None => waiter.wait()?,
         }
     }
@@ -364,7 +379,9 @@ fn receive_table(
                 }
                 last_arrival = Instant::now();
             }
-            None if last_arrival.elapsed() > IDLE_TIMEOUT => break,
+            None if last_arrival.elapsed() > idle_limit(outcome.latencies.len()) => {
+                break;
+            }
             None => waiter.wait()?,
         }
     }

@@ -8,7 +8,7 @@ use crate::cases::{
 use crate::control::{
     CaseOutcome, ControlChannel, Frame, FrameReader, ToReceiver, ToSender, encode_frame,
 };
-use crate::iox::IDLE_TIMEOUT;
+use crate::iox::{FIRST_MESSAGE_TIMEOUT, IDLE_TIMEOUT};
 use crate::pacing::Pacer;
 use anyhow::{Context, Result, bail};
 use ipc_types::{
@@ -128,7 +128,8 @@ fn accept_within(listener: &UnixListener, timeout: Duration) -> Result<UnixStrea
 }
 
 /// Connects to the case's socket, says ready, receives until every message
-/// arrived, the sender closed, or none came for [`IDLE_TIMEOUT`].
+/// arrived, the sender closed, or none came for [`IDLE_TIMEOUT`] (polling)
+/// or a blocking read waited [`FIRST_MESSAGE_TIMEOUT`].
 pub fn receive_case(spec: &CaseSpec, control: &mut ControlChannel) -> Result<CaseOutcome> {
     let mut stream = UnixStream::connect(&spec.socket_path)
         .with_context(|| format!("cannot connect to {}", spec.socket_path))?;
@@ -136,7 +137,8 @@ pub fn receive_case(spec: &CaseSpec, control: &mut ControlChannel) -> Result<Cas
     if spin {
         stream.set_nonblocking(true)?;
     } else {
-        stream.set_read_timeout(Some(IDLE_TIMEOUT))?;
+        // The first read may wait for a sender starved by a loaded machine.
+        stream.set_read_timeout(Some(FIRST_MESSAGE_TIMEOUT))?;
     }
     control.send(&ToSender::Ready)?;
 
