@@ -239,8 +239,8 @@ impl<'a> Clustering<'a> {
         Ok(fit)
     }
 
-    /// log p(y_i | cluster of `members`) (Eq. 44-46), the members not
-    /// including i; the empty cluster is the new one.
+    /// log p(y_i | `cluster`) (Eq. 44-46); `None` is the new cluster. The
+    /// sweeps call it with i out of the cluster; Eq. 16 with i in it.
     fn log_predictive(&mut self, i: usize, cluster: Option<&Cluster>) -> Result<f64> {
         let (members, interactions, sum, version) = match cluster {
             Some(c) => (&c.members[..], c.interactions, &c.sum[..], c.version),
@@ -277,21 +277,10 @@ impl<'a> Clustering<'a> {
         Ok(total)
     }
 
-    /// log p(y_i | its cluster, with i in it).
+    /// log p(y_i | its cluster, with i in it): the same terms as
+    /// [`Self::log_predictive`], over members that include i.
     fn log_predictive_within(&mut self, i: usize, c: &Cluster) -> Result<f64> {
-        let row = self.table.row(i);
-        if c.interactions >= self.config.large_threshold
-            && let Some((sample, weights)) = self.large_fit(c.version, &c.members, &c.sum)?
-        {
-            let stats = self.stats(i, sample)?;
-            return Ok(stats
-                .iter()
-                .zip(&weights)
-                .map(|(s, w)| s.log_likelihood(w))
-                .sum());
-        }
-        Ok(log_sum_exp(row.iter().zip(&c.sum).map(|(a, b)| a + b))
-            - log_sum_exp(c.sum.iter().copied()))
+        self.log_predictive(i, Some(c))
     }
 
     /// Runs the configured sweeps from every episode alone.
