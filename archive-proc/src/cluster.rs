@@ -59,12 +59,7 @@ impl OfflineInputs {
             "{}: no prior samples",
             p.priors.display()
         );
-        let baselines = kept
-            .gaits()
-            .iter()
-            .enumerate()
-            .map(|(i, g)| g.require_baseline(i).copied())
-            .collect::<Result<Vec<_>, _>>()?;
+        let baselines = kept.baselines()?;
         Ok(Self {
             kept,
             baselines,

@@ -110,11 +110,7 @@ impl PredictionTable {
     /// gait has none.
     pub fn from_repertoire(repertoire: &Repertoire) -> Result<Self, LearnError> {
         let baselines = repertoire
-            .gaits()
-            .iter()
-            .enumerate()
-            .map(|(i, g)| g.require_baseline(i))
-            .collect::<Result<Vec<_>, _>>()
+            .baselines()
             .map_err(|e| LearnError::Repertoire(e.to_string()))?;
         Ok(Self {
             mean: baselines.iter().map(|b| b.displacement).collect(),

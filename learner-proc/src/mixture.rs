@@ -14,9 +14,7 @@
 //! The prediction is the weighted mean of the components (Eq. 58), its
 //! variance the mixture's; the path turn follows RTE's rule.
 
-use dynamics::{
-    AdaptationSystem, Baseline, DistortionBasis, RepertoireId, Representation, content_id,
-};
+use dynamics::{AdaptationSystem, DistortionBasis, RepertoireId, Representation, content_id};
 use gp::{
     Kernel, KernelKind, MeanFunction, NoiseModel, OnlineConfig, OnlineGp, Points,
     normalize_log_weights,
@@ -77,12 +75,8 @@ impl MixtureLearner {
         if system.basis != content_id(&inputs.basis) {
             return refuse("the adaptation system was made with another basis".into());
         }
-        let baselines: Vec<Baseline> = repertoire
-            .gaits()
-            .iter()
-            .enumerate()
-            .map(|(i, g)| g.require_baseline(i).copied())
-            .collect::<Result<_, _>>()
+        let baselines = repertoire
+            .baselines()
             .map_err(|e| LearnError::Repertoire(e.to_string()))?;
         let coords = &inputs.basis.displacement.coordinates;
         let candidates = |d: usize| -> Result<Points, LearnError> {
@@ -242,7 +236,7 @@ impl Learner for MixtureLearner {
 mod tests {
     use super::*;
     use dynamics::{
-        ArcParams, ClusterModel, Gait, GpParams, Grid, OutputCoordinates, Repertoire,
+        ArcParams, Baseline, ClusterModel, Gait, GpParams, Grid, OutputCoordinates, Repertoire,
         RepresentationBasis,
     };
 

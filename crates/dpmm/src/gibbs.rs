@@ -108,6 +108,8 @@ pub struct Clustering<'a> {
     cancel: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
+/// `gp::log_sum_exp` over an iterator: the sweep's hot loop sums
+/// `ll_i(l) + S_j(l)` for every cluster without collecting it into a slice.
 fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
     let max = values.clone().fold(f64::NEG_INFINITY, f64::max);
     if !max.is_finite() {

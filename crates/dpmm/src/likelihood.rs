@@ -9,13 +9,12 @@ use std::io::Write;
 
 use dynamics::{Baseline, DistortionBasis, EpisodeId, GpParams, NoiseEpsilons, Representation};
 use gp::Dataset;
+use gp::numerics::LN_2PI;
 use nalgebra::{DMatrix, DVector};
 
 use crate::observation::{self, Observed, outputs_of};
 use crate::{DpmmError, Result, gp_error};
 
-/// ln(2 pi).
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
 /// The jitter the gp crate adds to every training covariance, relative to
 /// the signal variance (`gp::JitterPolicy`'s base), so both paths agree
 /// when no escalation is needed.

@@ -42,11 +42,13 @@ pub struct AdaptationSystem {
     pub priors: u64,
     /// Episodes of this many interactions or more make a cluster large.
     pub large_threshold: u32,
-    /// The clusters (the discarded ones excluded).
+    /// The clusters (every cluster of the configuration: none is discarded
+    /// today, though Sec. IV-E allows dropping very small ones).
     pub clusters: Vec<ClusterModel>,
-    /// Every clustered episode and its cluster (an index into `clusters`,
-    /// or `u32::MAX` for one in a discarded cluster): where incremental
-    /// clustering starts from.
+    /// Every clustered episode and its cluster (an index into `clusters`;
+    /// `u32::MAX` is reserved for an episode of a dropped cluster, which
+    /// incremental clustering places afresh): where incremental clustering
+    /// starts from.
     pub assignment: Vec<(EpisodeId, u32)>,
     /// Log posterior (Eq. 16) of the configuration.
     pub log_posterior: f64,

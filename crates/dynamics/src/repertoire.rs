@@ -484,6 +484,16 @@ impl Repertoire {
         }
     }
 
+    /// Every gait's deployment baseline, in gait order, or the error naming
+    /// the first gait without one (and the command that measures it).
+    pub fn baselines(&self) -> Result<Vec<Baseline>, RepertoireError> {
+        self.gaits
+            .iter()
+            .enumerate()
+            .map(|(i, g)| g.require_baseline(i).copied())
+            .collect()
+    }
+
     /// Whether every gait has its deployment baseline.
     pub fn is_measured(&self) -> bool {
         self.gaits.iter().all(|g| g.baseline.is_some())

@@ -319,12 +319,7 @@ pub fn compute(
             RepertoireId::of(repertoire)
         )));
     }
-    let baselines: Vec<Baseline> = repertoire
-        .gaits()
-        .iter()
-        .enumerate()
-        .map(|(i, g)| g.require_baseline(i).copied())
-        .collect::<std::result::Result<_, _>>()?;
+    let baselines = repertoire.baselines()?;
     let all_rows: Vec<usize> = (0..repertoire.len()).collect();
     let all = Matrices::new(&baselines, data, &all_rows);
     let c_all = curves(&all, settings)?;

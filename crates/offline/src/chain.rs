@@ -1,8 +1,9 @@
 //! The offline stages as one chain over a directory of artifacts. Each
 //! stage is skipped when its output is current: it exists, loads, and
 //! records the ids of the inputs it would be made from now (and the same
-//! settings). A stopped chain resumes where it stopped: the distortion data
-//! is saved after every environment.
+//! settings). A stopped chain redoes only the stage it stopped in, and the
+//! distortion stage, the longest, resumes at the environment it stopped in
+//! (its data is saved after every one).
 
 use std::path::Path;
 use std::time::Instant;

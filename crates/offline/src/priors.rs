@@ -56,12 +56,7 @@ pub fn noise_epsilons(kept: &Repertoire) -> Result<NoiseEpsilons> {
 
 /// Every gait's baseline, or the error naming the command that measures it.
 pub fn baselines(repertoire: &Repertoire) -> Result<Vec<Baseline>> {
-    repertoire
-        .gaits()
-        .iter()
-        .enumerate()
-        .map(|(i, g)| g.require_baseline(i).copied().map_err(Into::into))
-        .collect()
+    Ok(repertoire.baselines()?)
 }
 
 /// `per_env` distinct gaits of `gaits` for each of `envs` environments
