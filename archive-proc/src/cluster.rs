@@ -228,6 +228,10 @@ pub fn cluster(
         &samples,
         options.gibbs.large_threshold,
         &mle,
+        match repr {
+            Representation::Displacement => inputs.priors.noise_calibration[0],
+            Representation::Arc => inputs.priors.noise_calibration[1],
+        },
     )?;
     let system = AdaptationSystem {
         version,

@@ -102,6 +102,10 @@ pub struct PredictionTable {
     /// Displacement learners keep the simulated one (omega of the arc fit x
     /// the execution's duration).
     pub turn: Vec<f64>,
+    /// The mixture weights behind the table (Eq. 53): one per cluster of
+    /// the adaptation system, then the new situation's; empty for a learner
+    /// that is no mixture.
+    pub weights: Vec<f64>,
 }
 
 impl PredictionTable {
@@ -119,6 +123,7 @@ impl PredictionTable {
                 .iter()
                 .map(|b| b.arc.omega * dynamics::EXECUTION_DURATION)
                 .collect(),
+            weights: Vec::new(),
         })
     }
 

@@ -84,6 +84,12 @@ impl MixtureLearner {
             Points::from_rows(&rows).map_err(gp_error)
         };
         let points = [candidates(0)?, candidates(1)?];
+        // The clustering's noise model: sigma_n^2 times each gait's relative
+        // execution variance (`dynamics::displacement_noise_scales`).
+        let scales = [
+            dynamics::displacement_noise_scales(&baselines, 0),
+            dynamics::displacement_noise_scales(&baselines, 1),
+        ];
         let mut clusters = Vec::with_capacity(system.clusters.len());
         for c in &system.clusters {
             let gps: Vec<OnlineGp> = (0..2)
@@ -99,7 +105,7 @@ impl MixtureLearner {
                         jitter: gp::JitterPolicy::default(),
                         means: vec![MeanFunction::linear(p.weights.clone())],
                         capacity,
-                        candidate_noise_scale: None,
+                        candidate_noise_scale: Some(scales[d].clone()),
                     };
                     OnlineGp::new(config, points[d].clone())
                 })
@@ -183,6 +189,7 @@ impl MixtureLearner {
             }
         }
         self.table.turn.clone_from(&rte.turn);
+        self.table.weights.clone_from(&self.weights);
         Ok(())
     }
 }

@@ -266,6 +266,20 @@ impl<'a> Clustering<'a> {
         Ok(log_sum_exp(row.iter().zip(sum).map(|(a, b)| a + b)) - log_sum_exp(sum.iter().copied()))
     }
 
+    /// log p(y_i | the cluster of `members`) as a sweep scores it (i should
+    /// not be among them): Eq. 44-46 for a given cluster, for diagnostics
+    /// and for checking the sampler against an independent one.
+    pub fn log_predictive_given(&mut self, i: usize, members: &[usize]) -> Result<f64> {
+        if i >= self.episodes.len() || members.iter().any(|&k| k >= self.episodes.len()) {
+            return Err(DpmmError::Invalid(format!(
+                "episode {i} or a member of {members:?} is not among {} episodes",
+                self.episodes.len()
+            )));
+        }
+        let cluster = (!members.is_empty()).then(|| self.cluster_of(members.to_vec()));
+        self.log_predictive(i, cluster.as_ref())
+    }
+
     /// Eq. 16's log posterior of `clusters` (each term with i included).
     fn log_posterior(&mut self, clusters: &[Cluster]) -> Result<f64> {
         let alpha_ln = self.config.alpha.ln();

@@ -95,6 +95,19 @@ pub fn inputs(basis: &DistortionBasis, output: usize, gaits: &[usize]) -> Result
     Points::from_rows(&rows).map_err(gp_error(format!("inputs of {}", coords.output)))
 }
 
+/// The median of Eq. 40's relative noise of arc parameter `k` over the
+/// repertoire's baselines: the fixed unit of D, so that sigma_n^2 means the
+/// same in every environment and episode (1 if there is none).
+pub fn arc_noise_median(baselines: &[Baseline], k: usize, eps: &NoiseEpsilons) -> f64 {
+    let raw: Vec<f64> = baselines
+        .iter()
+        .map(|b| relative_noise(&b.arc, k, eps))
+        .collect();
+    stats::median(&raw)
+        .filter(|m| m.is_finite() && *m > 0.0)
+        .unwrap_or(1.0)
+}
+
 /// Eq. 40's relative noise of arc parameter `k` (0 v, 1 omega, 2 phi).
 fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
     let r = arc.relative_noise(EXECUTION_DURATION, eps);
@@ -103,8 +116,10 @@ fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
 
 /// The data set of output `output` of a group of interactions (one
 /// environment's, one episode's): the distortions at the gaits'
-/// coordinates, with Eq. 43's noise scale for the arc outputs, normalised to
-/// median 1 within the group so that sigma_n^2 keeps its units.
+/// coordinates, with a relative noise scale per interaction: Eq. 43's for
+/// the arc outputs (over its median on the repertoire's baselines, a fixed
+/// unit, so sigma_n^2 keeps its units), and the gait's measured execution
+/// variance for displacement ([`dynamics::displacement_noise_scales`]).
 pub fn dataset(
     basis: &DistortionBasis,
     baselines: &[Baseline],
@@ -127,14 +142,17 @@ pub fn dataset(
     let what = format!("data set of output {output}");
     let data = Dataset::new(inputs(basis, output, &gaits)?, targets).map_err(gp_error(&what))?;
     match split_output(output) {
-        (Representation::Displacement, _) => Ok(data),
+        (Representation::Displacement, k) => {
+            let all = dynamics::displacement_noise_scales(baselines, k);
+            let scale = gaits.iter().map(|&g| all[g]).collect();
+            data.with_noise_scale(scale).map_err(gp_error(what))
+        }
         (Representation::Arc, k) => {
-            let raw: Vec<f64> = observed
+            let median = arc_noise_median(baselines, k, eps);
+            let scale = observed
                 .iter()
-                .map(|o| relative_noise(&o.arc, k, eps))
+                .map(|o| relative_noise(&o.arc, k, eps) / median)
                 .collect();
-            let median = stats::median(&raw).unwrap_or(1.0);
-            let scale = raw.iter().map(|r| r / median).collect();
             data.with_noise_scale(scale).map_err(gp_error(what))
         }
     }

@@ -12,7 +12,11 @@ use crate::observation::{self, params_of};
 use crate::{Result, gp_error};
 
 /// The clusters of `assignment` (labels 0..C): sizes and parameters.
-/// `large_threshold` interactions make a cluster large.
+/// `large_threshold` interactions make a cluster large. The samples' noise
+/// variances were calibrated by `noise_factor` (`offline::calibration`): a
+/// refit's noise is fitted with the uncalibrated sample's as its lower
+/// bound and then calibrated the same way, so that a large cluster is no
+/// more confident than its sample.
 pub fn cluster_models(
     assignment: &[usize],
     table: &LikelihoodTable,
@@ -20,6 +24,7 @@ pub fn cluster_models(
     samples: &[Vec<GpParams>],
     large_threshold: usize,
     mle: &MleConfig,
+    noise_factor: f64,
 ) -> Result<Vec<ClusterModel>> {
     let clusters = assignment.iter().copied().max().map_or(0, |m| m + 1);
     (0..clusters)
@@ -50,9 +55,17 @@ pub fn cluster_models(
                             .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
                         let mut start = start;
                         start.mean.weights = Some(weights);
-                        let fit = gp::fit_mle(&start, &data, mle)
+                        let floor = samples[best][d].noise_variance / noise_factor;
+                        start.noise = gp::NoiseModel::new(floor)
+                            .map_err(gp_error(format!("the noise of cluster {j}")))?;
+                        let mut config = mle.clone();
+                        config.noise_variance_bounds.0 = floor;
+                        config.noise_variance_bounds.1 = config.noise_variance_bounds.1.max(floor);
+                        let fit = gp::fit_mle(&start, &data, &config)
                             .map_err(gp_error(format!("refitting cluster {j}")))?;
-                        Ok(params_of(&fit.model))
+                        let mut params = params_of(&fit.model);
+                        params.noise_variance *= noise_factor;
+                        Ok(params)
                     })
                     .collect::<Result<Vec<_>>>()?
             } else {

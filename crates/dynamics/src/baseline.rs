@@ -68,3 +68,60 @@ impl Baseline {
         Ok(())
     }
 }
+
+/// An execution variance below this fraction of the repertoire's median is
+/// taken as this fraction: a spread measured from a few executions can be
+/// near zero by chance.
+pub const SPREAD_FLOOR: f64 = 0.25;
+
+/// The relative noise of displacement output `k` (0 dx, 1 dy) of every gait
+/// (a project choice; the paper has one noise for all gaits): its measured
+/// execution variance (the baseline's spread squared, floored at
+/// [`SPREAD_FLOOR`] of the median) over the repertoire's median, so that
+/// sigma_n^2 D keeps the units of sigma_n^2. All 1 when no spread was
+/// measured.
+pub fn displacement_noise_scales(baselines: &[Baseline], k: usize) -> Vec<f64> {
+    let var: Vec<f64> = baselines.iter().map(|b| b.spread[k].powi(2)).collect();
+    let m = crate::stats::median(&var).unwrap_or(0.0);
+    if !(m > 0.0 && m.is_finite()) {
+        return vec![1.0; var.len()];
+    }
+    var.iter().map(|v| v.max(SPREAD_FLOOR * m) / m).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ArcParams;
+
+    fn with_spread(dx: f64) -> Baseline {
+        Baseline {
+            spread: [dx, 0.1],
+            evaluations: 8,
+            ..Baseline::single([1.0, 0.0], ArcParams::new(0.25, 0.0, 0.0), 0.0)
+        }
+    }
+
+    #[test]
+    fn noise_scales_are_variances_over_their_median_floored() {
+        let b: Vec<Baseline> = [0.1, 0.2, 0.4, 0.0].map(with_spread).to_vec();
+        let s = displacement_noise_scales(&b, 0);
+        // Variances 0.01, 0.04, 0.16, 0: median 0.025.
+        let m = 0.025;
+        assert!((s[0] - 0.01 / m).abs() < 1e-12, "{s:?}");
+        assert!((s[2] - 0.16 / m).abs() < 1e-12, "{s:?}");
+        assert!((s[3] - SPREAD_FLOOR).abs() < 1e-12, "{s:?}");
+        // dy: every spread equal.
+        assert!(
+            displacement_noise_scales(&b, 1)
+                .iter()
+                .all(|v| (v - 1.0).abs() < 1e-12)
+        );
+    }
+
+    #[test]
+    fn without_measured_spreads_every_scale_is_one() {
+        let b = vec![Baseline::single([1.0, 0.0], ArcParams::new(0.25, 0.0, 0.0), 0.0); 3];
+        assert_eq!(displacement_noise_scales(&b, 0), vec![1.0; 3]);
+    }
+}

@@ -89,14 +89,28 @@ pub struct PriorSamples {
     pub dims: [usize; 2],
     /// The samples.
     pub samples: Vec<PriorSample>,
+    /// The factor each representation's fitted noise variances were
+    /// multiplied by (displacement, arc): `offline::calibration`.
+    pub noise_calibration: [f64; 2],
 }
 
 impl Artifact for PriorSamples {
     const KIND: ArtifactKind = ArtifactKind::PriorSamples;
-    /// Version 1: the fields of [`PriorSamples`] in order.
-    const FORMAT_VERSION: u32 = 1;
+    /// Version 2: the fields of [`PriorSamples`] in order (version 1 had
+    /// no noise calibration).
+    const FORMAT_VERSION: u32 = 2;
 
     fn validate(&self) -> Result<(), String> {
+        if !self
+            .noise_calibration
+            .iter()
+            .all(|f| f.is_finite() && *f > 0.0)
+        {
+            return Err(format!(
+                "noise calibration {:?} is not positive",
+                self.noise_calibration
+            ));
+        }
         for (l, sample) in self.samples.iter().enumerate() {
             if sample.displacement.len() != 2 || sample.arc.len() != 3 {
                 return Err(format!("sample {l}: wrong number of outputs"));

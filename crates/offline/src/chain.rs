@@ -291,6 +291,30 @@ pub fn priors_stage(
             },
         )?;
         bar.finish_and_clear();
+        let mut samples = samples;
+        let mut noise_calibration = [1.0; 2];
+        for (k, repr) in [
+            dynamics::Representation::Displacement,
+            dynamics::Representation::Arc,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let c = crate::calibration::calibrate(
+                basis, &baselines, &samples, repr, &eps, s.seed, s.threads,
+            )?;
+            eprintln!(
+                "priors: {repr:?} noise calibration: ARI {:?} at x{:?}",
+                c.scores,
+                crate::calibration::FACTORS
+            );
+            crate::calibration::apply(&mut samples, repr, c.factor);
+            noise_calibration[k] = c.factor;
+        }
+        eprintln!(
+            "priors: noise variances calibrated x{} (displacement), x{} (arc)",
+            noise_calibration[0], noise_calibration[1]
+        );
         let priors = PriorSamples {
             basis: basis_id,
             kept_repertoire: basis.kept_repertoire,
@@ -298,6 +322,7 @@ pub fn priors_stage(
             noise_epsilons: eps,
             dims: [basis.displacement.size, basis.arc.size],
             samples,
+            noise_calibration,
         };
         artifact::save(&priors, out)?;
         Ok(priors)

@@ -23,6 +23,7 @@
 
 pub mod baseline;
 pub mod basis;
+pub mod calibration;
 pub mod chain;
 pub mod cli;
 pub mod distortions;
@@ -33,7 +34,7 @@ pub mod figures;
 pub mod heldout;
 pub mod pca;
 pub mod priors;
-mod seeds;
+pub mod seeds;
 pub mod table1;
 
 pub use chain::{OfflineSettings, OfflineSummary, Preset, StagePaths};

@@ -6,9 +6,14 @@
 //! Each output's GP: input the gait's coordinates X_d, mean X_d w_d
 //! (Eq. 31), Matern 3/2 with one length scale per basis dimension (Sec. V-D:
 //! "Matern 3/2 fits better to our data"), signal variance, and noise
-//! sigma_n^2 I for displacement or sigma_n^2 D for arc (Eq. 43), D the
-//! relative noises of Eq. 40 of each observed arc, normalised to median 1 in
-//! each environment so sigma_n^2 keeps its units.
+//! sigma_n^2 D: for arc (Eq. 43) D holds the relative noises of Eq. 40 of
+//! each observed arc over their median on the repertoire's baselines; for
+//! displacement (where the paper has sigma_n^2 I) each gait's measured
+//! execution variance over the repertoire's median
+//! (`dpmm::observation::displacement_noise_scale`), since this robot's gaits
+//! differ tenfold in how repeatable they are. The displacement noise is
+//! bounded below ([`NOISE_FLOOR_FACTOR`]), and after the fits every noise
+//! variance is calibrated (`crate::calibration`).
 
 use dpmm::observation::{self, Observed};
 use dynamics::{
@@ -33,6 +38,13 @@ pub const PRIOR_INTERACTIONS: usize = 64;
 /// gets a finite, large relative noise, small enough not to touch typical
 /// gaits. The paper says only "a positive small constant".
 pub const EPSILON_FRACTION: f64 = 0.01;
+/// The displacement fits' noise variance is at least this many times the
+/// repertoire's median execution variance (a baseline's spread squared):
+/// the executions the fits see are that noisy, and an unbounded fit on
+/// 32-64 points sets the noise near zero and explains everything with the
+/// kernel. Chosen by the held-out test (quick preset, factors 0, 0.5, 1,
+/// 2, 4, 8: median RMSE ratio 0.258, 0.249, 0.243, 0.236, 0.238, 0.243).
+pub const NOISE_FLOOR_FACTOR: f64 = 2.0;
 /// The outputs of both representations, in the order the samples store
 /// their log likelihoods: dx, dy, v, omega, phi.
 pub use dpmm::OUTPUTS;
@@ -143,7 +155,7 @@ pub fn mle_config(seed: u64) -> MleConfig {
 }
 
 /// Fits one output's GP to `data` (Eq. 41-43).
-pub fn fit(data: &Dataset, dims: usize, seed: u64) -> Result<(GpParams, f64)> {
+pub fn fit(data: &Dataset, dims: usize, seed: u64, noise_floor: f64) -> Result<(GpParams, f64)> {
     let y = data.targets();
     let mean = y.iter().sum::<f64>() / y.len().max(1) as f64;
     let var = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / y.len().max(1) as f64).max(1e-4);
@@ -151,12 +163,14 @@ pub fn fit(data: &Dataset, dims: usize, seed: u64) -> Result<(GpParams, f64)> {
         weights: vec![0.0; dims],
         length_scales: vec![1.0; dims],
         signal_variance: var,
-        noise_variance: 0.1 * var,
+        noise_variance: (0.1 * var).max(noise_floor * 1.5),
     };
+    let mut config = mle_config(seed);
+    config.noise_variance_bounds.0 = config.noise_variance_bounds.0.max(noise_floor);
     let fit = gp::fit_mle(
         &observation::model(&start)?,
         std::slice::from_ref(data),
-        &mle_config(seed),
+        &config,
     )
     .map_err(|source| OfflineError::Gp {
         what: "maximum-likelihood fit".into(),
@@ -182,7 +196,18 @@ pub fn fit_sample(
     for output in 0..OUTPUTS {
         let data = dataset(basis, baselines, &interactions, output, eps)?;
         let dims = basis.of(observation::split_output(output).0).size;
-        let (p, lml) = fit(&data, dims, derive(seed, Stage::Fits, &[output as u64]))?;
+        let floor = if output < 2 {
+            let var: Vec<f64> = baselines.iter().map(|b| b.spread[output].powi(2)).collect();
+            stats::median(&var).unwrap_or(0.0) * NOISE_FLOOR_FACTOR
+        } else {
+            0.0
+        };
+        let (p, lml) = fit(
+            &data,
+            dims,
+            derive(seed, Stage::Fits, &[output as u64]),
+            floor,
+        )?;
         params.push(p);
         log_likelihood.push(lml);
     }

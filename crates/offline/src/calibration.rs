@@ -1,0 +1,147 @@
+//! The prior samples' noise, calibrated on the prior's own data (a project
+//! choice; the paper is silent).
+//!
+//! Each sample's noise is fitted by maximum likelihood to 32-64 executions
+//! in one environment. The clustering then uses a sample to explain
+//! episodes of *other* environments, and compares joining a cluster with
+//! starting a new one, whose term (Eq. 44) is dominated by the one nearest
+//! sample: with the fitted noise, an episode is explained by its own
+//! nearest sample so much better than by its environment's cluster that
+//! every environment splits. Measured on Table I's data (paper preset,
+//! displacement): 11-13 clusters at the fitted noise, 5 at 4 times it, 4
+//! (no episode misclassified) at 8 times it. Scoring how well a sample set
+//! *predicts* an environment's episodes picks the fitted noise (it is the
+//! most likely), so the factor is chosen by the clustering itself:
+//!
+//! the samples are split in two halves; the even ones are the prior, and
+//! the odd ones' interactions, cut into episodes of [`CHUNK`] interactions,
+//! are clustered by the sampler ([`VALIDATION_SWEEPS`] sweeps) over that
+//! prior, once for every factor of [`FACTORS`]. The factor whose clusters
+//! best match the damage states of those environments (adjusted Rand index;
+//! ties to the smaller factor) is applied to every sample's noise variance,
+//! per representation. None of the clustering's own data is used, and no
+//! validation environment has its own sample in the prior, as an
+//! environment in the field never has.
+
+use dpmm::gibbs::{Clustering, GibbsConfig};
+use dpmm::likelihood::{EpisodeData, LikelihoodTable};
+use dpmm::metrics::adjusted_rand_index;
+use dpmm::observation::Observed;
+use dynamics::{Baseline, DistortionBasis, GpParams, NoiseEpsilons, PriorSample, Representation};
+
+use crate::error::Result;
+
+/// The factors tried.
+pub const FACTORS: [f64; 9] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0];
+/// Interactions per validation episode: Table I's mean length (6-20).
+pub const CHUNK: usize = 13;
+/// A last, shorter piece of an environment's interactions is an episode
+/// when it has at least this many (Table I's shortest).
+pub const SHORTEST: usize = 6;
+/// Sweeps of each validation clustering.
+pub const VALIDATION_SWEEPS: usize = 50;
+
+/// What the calibration found for one representation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// The factor chosen.
+    pub factor: f64,
+    /// The adjusted Rand index of the validation clustering at every
+    /// factor of [`FACTORS`].
+    pub scores: Vec<f64>,
+}
+
+/// Chooses the noise factor of `representation` for `samples`, seeded.
+pub fn calibrate(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    samples: &[PriorSample],
+    representation: Representation,
+    eps: &NoiseEpsilons,
+    seed: u64,
+    threads: usize,
+) -> Result<Calibration> {
+    let params = |s: &PriorSample| match representation {
+        Representation::Displacement => s.displacement.clone(),
+        Representation::Arc => s.arc.clone(),
+    };
+    let prior: Vec<&PriorSample> = samples.iter().step_by(2).collect();
+    let validation: Vec<&PriorSample> = samples.iter().skip(1).step_by(2).collect();
+    let damage = |s: &PriorSample| s.environment.damaged_leg.map_or(0, usize::from);
+    let distinct = |v: &[&PriorSample]| {
+        let mut d: Vec<usize> = v.iter().map(|s| damage(s)).collect();
+        d.sort_unstable();
+        d.dedup();
+        d.len()
+    };
+    if prior.is_empty() || validation.is_empty() || distinct(&validation) < 2 {
+        return Ok(Calibration {
+            factor: 1.0,
+            scores: Vec::new(),
+        });
+    }
+    let mut episodes = Vec::new();
+    let mut truth = Vec::new();
+    for s in &validation {
+        for c in s.interactions.chunks(CHUNK).filter(|c| c.len() >= SHORTEST) {
+            let observed: Vec<Observed> = c.iter().map(Observed::from).collect();
+            episodes.push(EpisodeData::new(
+                basis,
+                baselines,
+                &observed,
+                representation,
+                eps,
+            )?);
+            truth.push(damage(s));
+        }
+    }
+    let scores = FACTORS
+        .iter()
+        .map(|&f| {
+            let scaled: Vec<Vec<GpParams>> = prior
+                .iter()
+                .map(|s| {
+                    params(s)
+                        .into_iter()
+                        .map(|mut p| {
+                            p.noise_variance *= f;
+                            p
+                        })
+                        .collect()
+                })
+                .collect();
+            let table = LikelihoodTable::compute(&episodes, &scaled, threads)?;
+            let config = GibbsConfig {
+                sweeps: VALIDATION_SWEEPS,
+                seed,
+                ..GibbsConfig::default()
+            };
+            let run = Clustering::new(&table, &episodes, &scaled, config)?.run()?;
+            Ok(adjusted_rand_index(&truth, &run.assignment))
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    // The first (smallest) factor of the best score.
+    let mut best = 0;
+    for (k, s) in scores.iter().enumerate() {
+        if *s > scores[best] {
+            best = k;
+        }
+    }
+    Ok(Calibration {
+        factor: FACTORS[best],
+        scores,
+    })
+}
+
+/// Multiplies every sample's noise variance of `representation` by `factor`.
+pub fn apply(samples: &mut [PriorSample], representation: Representation, factor: f64) {
+    for s in samples {
+        let params = match representation {
+            Representation::Displacement => &mut s.displacement,
+            Representation::Arc => &mut s.arc,
+        };
+        for p in params {
+            p.noise_variance *= factor;
+        }
+    }
+}
