@@ -8,6 +8,9 @@
 //! any of that logic: planning is `planner-proc`'s, learning `learner-proc`'s,
 //! physics `sim-proc`'s.
 
+pub mod adaptation;
+pub mod adaptation_cli;
+pub mod adaptation_figures;
 pub mod episode;
 pub mod experiment;
 pub mod figures;

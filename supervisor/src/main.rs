@@ -46,6 +46,9 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The paper's experiments.
+    #[command(subcommand)]
+    Experiment(ExperimentCommand),
     /// The maze experiment as the live multi-process pipeline over iceoryx2
     /// (simulator, learner and planner processes); same options and table as `maze`.
     Run {
@@ -157,6 +160,16 @@ enum Command {
 }
 
 #[derive(Subcommand, Debug)]
+enum ExperimentCommand {
+    /// How fast each learner's predictions of the whole repertoire approach
+    /// what the gaits do (Sec. VI-B): one random interaction per step in
+    /// each of Table I's environments and the unseen one, repeated; the
+    /// error after each step, the mixture's weights; Fig. 14-16, and Fig. 17
+    /// with --archive.
+    Dynamics(supervisor::adaptation_cli::DynamicsArgs),
+}
+
+#[derive(Subcommand, Debug)]
 enum BenchCommand {
     /// One hop of every message type, and prediction tables of 753 and 10,000
     /// gaits, over iceoryx2 and over a Unix-socket + postcard baseline in the
@@ -192,6 +205,9 @@ fn main() -> Result<()> {
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     match cli.command {
         Command::Demo { out, starts, seed } => demo(&out, starts, seed)?,
+        Command::Experiment(ExperimentCommand::Dynamics(args)) => {
+            supervisor::adaptation_cli::run(&args)?;
+        }
         Command::Bench(BenchCommand::Ipc {
             quick,
             thread,

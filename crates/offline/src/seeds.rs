@@ -11,7 +11,7 @@ fn mix(mut z: u64) -> u64 {
 }
 
 /// The seed of draw `parts` of `stage` in a run seeded by `seed`.
-pub(crate) fn derive(seed: u64, stage: Stage, parts: &[u64]) -> u64 {
+pub fn derive(seed: u64, stage: Stage, parts: &[u64]) -> u64 {
     parts
         .iter()
         .fold(mix(seed ^ mix(stage as u64)), |h, &p| mix(h ^ p))
@@ -19,7 +19,7 @@ pub(crate) fn derive(seed: u64, stage: Stage, parts: &[u64]) -> u64 {
 
 /// The stages that draw random numbers, each its own stream.
 #[derive(Clone, Copy, Debug)]
-pub(crate) enum Stage {
+pub enum Stage {
     /// The baseline's perturbed executions.
     Baseline = 1,
     /// The basis environments' friction and torque.
@@ -34,4 +34,8 @@ pub(crate) enum Stage {
     HeldOut = 6,
     /// The restarts of the maximum-likelihood fits.
     Fits = 7,
+    /// The adaptation experiment's "actual" execution of every gait.
+    AdaptationActual = 8,
+    /// The adaptation experiment's interactions: their gaits and executions.
+    AdaptationInteractions = 9,
 }

@@ -21,17 +21,29 @@ pub struct TableIEnvironment {
     pub nominal: EnvironmentLabel,
     /// Episodes drawn from it.
     pub episodes: usize,
+    /// The robot id of its episodes (and of their seeds).
+    pub robot: u32,
+    /// Every episode's length, or `None` for Table I's uniform 6..20.
+    pub length: Option<usize>,
 }
 
 /// Table I: env 1 intact, friction 0.95, torque 0.95, 20 episodes; env 2
 /// leg 1, 0.85, 0.92, 10; env 3 leg 2, 0.73, 0.90, 5; env 4 leg 3, 0.88,
 /// 0.76, 15.
 pub const TABLE_I: [TableIEnvironment; 4] = [
-    env("env 1", None, 0.95, 0.95, 20),
-    env("env 2", Some(1), 0.85, 0.92, 10),
-    env("env 3", Some(2), 0.73, 0.90, 5),
-    env("env 4", Some(3), 0.88, 0.76, 15),
+    env("env 1", None, 0.95, 0.95, 20, 0),
+    env("env 2", Some(1), 0.85, 0.92, 10, 1),
+    env("env 3", Some(2), 0.73, 0.90, 5, 2),
+    env("env 4", Some(3), 0.88, 0.76, 15, 3),
 ];
+
+/// Sec. VI-B's unseen environment (leg 4 damaged, friction 0.77, torque
+/// 0.82) as Fig. 17 adds it to the archive: one episode of 35
+/// interactions.
+pub const UNSEEN: TableIEnvironment = TableIEnvironment {
+    length: Some(35),
+    ..env("unseen", Some(4), 0.77, 0.82, 1, 4)
+};
 
 const fn env(
     name: &'static str,
@@ -39,6 +51,7 @@ const fn env(
     friction: f64,
     torque_scale: f64,
     episodes: usize,
+    index: u32,
 ) -> TableIEnvironment {
     TableIEnvironment {
         name,
@@ -48,6 +61,8 @@ const fn env(
             torque_scale,
         },
         episodes,
+        robot: FIRST_ROBOT + index,
+        length: None,
     }
 }
 
@@ -80,27 +95,35 @@ pub fn generate(
     threads: usize,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<LabelledEpisode>> {
-    if kept.len() < *EPISODE_LENGTHS.end() {
+    let longest = environments
+        .iter()
+        .map(|e| e.length.unwrap_or(*EPISODE_LENGTHS.end()))
+        .max()
+        .unwrap_or(0);
+    if kept.len() < longest {
         return Err(OfflineError::Invalid(format!(
-            "the repertoire has {} gaits; an episode draws up to {} distinct ones",
+            "the repertoire has {} gaits; an episode draws up to {longest} distinct ones",
             kept.len(),
-            EPISODE_LENGTHS.end()
         )));
     }
     // Plan every episode: its environment, length and gaits.
     struct Plan {
         env: usize,
+        stream: u64,
         sequence: u64,
         label: EnvironmentLabel,
         gaits: Vec<usize>,
     }
     let mut plans = Vec::new();
     for (k, e) in environments.iter().enumerate() {
+        // Each environment's stream follows from its robot id, so an
+        // environment drawn alone (Fig. 17's) gives what it gives in a list.
+        let stream = u64::MAX - u64::from(e.robot.saturating_sub(FIRST_ROBOT));
         for n in 0..e.episodes {
             let mut rng = ChaCha8Rng::seed_from_u64(derive(
                 seed,
                 Stage::PriorEnvironments,
-                &[u64::MAX - k as u64, n as u64],
+                &[stream, n as u64],
             ));
             let jitter =
                 |rng: &mut ChaCha8Rng| rng.random_range(-PARAMETER_SPREAD..=PARAMETER_SPREAD);
@@ -109,10 +132,13 @@ pub fn generate(
                 friction: e.nominal.friction + jitter(&mut rng),
                 torque_scale: e.nominal.torque_scale + jitter(&mut rng),
             };
-            let length = rng.random_range(EPISODE_LENGTHS);
+            let length = e
+                .length
+                .unwrap_or_else(|| rng.random_range(EPISODE_LENGTHS));
             let gaits = rand::seq::index::sample(&mut rng, kept.len(), length).into_vec();
             plans.push(Plan {
                 env: k,
+                stream,
                 sequence: n as u64,
                 label,
                 gaits,
@@ -135,7 +161,7 @@ pub fn generate(
             let s = derive(
                 seed,
                 Stage::PriorExecutions,
-                &[u64::MAX - plan.env as u64, plan.sequence, k as u64],
+                &[plan.stream, plan.sequence, k as u64],
             );
             let (o, _, yaw) = execution::run_with_yaw(&kept.gaits()[g], g, &plan.label, s)?;
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
@@ -153,14 +179,17 @@ pub fn generate(
     Ok(plans
         .iter()
         .map(|plan| {
-            let robot = FIRST_ROBOT + plan.env as u32;
+            let robot = environments[plan.env].robot;
             LabelledEpisode {
                 episode: Episode {
                     id: EpisodeId::new(robot, seed as u32, plan.sequence),
                     robot,
                     repertoire,
                     // Fixed times, so the same seed gives the same bytes.
-                    recorded_at_ms: 1_000 * (plan.env as u64 * 1_000 + plan.sequence + 1),
+                    recorded_at_ms: 1_000
+                        * (u64::from(robot.saturating_sub(FIRST_ROBOT)) * 1_000
+                            + plan.sequence
+                            + 1),
                     interactions: runs.by_ref().take(plan.gaits.len()).collect(),
                 },
                 label: environments[plan.env].name,

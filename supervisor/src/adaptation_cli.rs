@@ -1,0 +1,286 @@
+//! `colearn experiment dynamics`: the adaptation experiment (Fig. 14-16)
+//! and, given the archive the system was clustered from, Fig. 17's
+//! incremental update.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use archive_proc::Archive;
+use archive_proc::cluster::{ClusterOptions, OfflineInputs};
+use dpmm::gibbs::GibbsConfig;
+use dynamics::{AdaptationSystem, Representation};
+use learner_proc::{MixtureInputs, Model};
+use offline::table1::{TABLE_I, TableIEnvironment, UNSEEN};
+
+use crate::adaptation::{self, AdaptationExperiment, AdaptationResults, NamedEnvironment};
+use crate::adaptation_figures::{plot_errors, plot_weights, write_csv};
+
+/// Sec. VI-B: Fig. 17 runs "20 more sweeps" after adding the episode.
+pub const UPDATE_SWEEPS: usize = 20;
+/// The clusters drawn by name in Fig. 15 (the rest are summed).
+const SHOWN_CLUSTERS: usize = 4;
+
+/// The options of `colearn experiment dynamics`.
+#[derive(clap::Args, Debug)]
+pub struct DynamicsArgs {
+    /// The offline directory (kept repertoire, basis).
+    #[arg(long, value_name = "DIR")]
+    pub offline: PathBuf,
+    /// The adaptation system (from `archive-proc cluster`, representation xy).
+    #[arg(long, value_name = "SYSTEM")]
+    pub system: PathBuf,
+    /// The archive the system was clustered from (`colearn table1`): with
+    /// it, Fig. 17 (one 35-interaction episode of the unseen environment
+    /// added to a copy, 20 more sweeps, Fig. 16 again) and the weight of
+    /// each environment's own cluster.
+    #[arg(long, value_name = "DB")]
+    pub archive: Option<PathBuf>,
+    /// Models compared, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "dpmm-xy,rte,none"
+    )]
+    pub models: Vec<Model>,
+    /// Repetitions per environment (Sec. VI-B: 100).
+    #[arg(long, default_value_t = adaptation::REPETITIONS)]
+    pub repetitions: usize,
+    /// Interactions per repetition (Sec. VI-B: 20).
+    #[arg(long, default_value_t = adaptation::STEPS)]
+    pub steps: usize,
+    /// Seed of the actual outcomes, the gaits drawn and their executions.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Threads (default: all cores); the results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Directory of the CSV files and fig14.png ... fig17.png.
+    #[arg(long, default_value = "out/dynamics")]
+    pub out: PathBuf,
+}
+
+fn named(e: &TableIEnvironment) -> NamedEnvironment {
+    NamedEnvironment {
+        name: e.name.to_string(),
+        label: e.nominal,
+    }
+}
+
+/// Runs `colearn experiment dynamics`.
+pub fn run(args: &DynamicsArgs) -> Result<()> {
+    let inputs = OfflineInputs::load(&args.offline)?;
+    let system: AdaptationSystem = dynamics::artifact::load(&args.system)
+        .with_context(|| format!("reading the adaptation system {}", args.system.display()))?;
+    anyhow::ensure!(
+        system.representation == Representation::Displacement
+            || !args.models.contains(&Model::DpmmXy),
+        "{}: dpmm-xy needs a displacement (xy) adaptation system",
+        args.system.display()
+    );
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let mut environments: Vec<NamedEnvironment> = TABLE_I.iter().map(named).collect();
+    environments.push(named(&UNSEEN));
+    let experiment = AdaptationExperiment {
+        environments,
+        models: args.models.clone(),
+        repetitions: args.repetitions,
+        steps: args.steps,
+        seed: args.seed,
+        threads,
+    };
+    std::fs::create_dir_all(&args.out)?;
+    let results = measure(&experiment, &inputs, &system, "adaptation")?;
+    write_csv(&results, &args.out)?;
+    let fig = |n: u32| args.out.join(format!("fig{n}.png"));
+    let table_i: Vec<&str> = TABLE_I.iter().map(|e| e.name).collect();
+    plot_errors(
+        &results,
+        &table_i,
+        "Prediction error against steps in Table I's environments (Fig. 14)",
+        &fig(14),
+    )?;
+    plot_weights(&results, &["env 3", UNSEEN.name], SHOWN_CLUSTERS, &fig(15))?;
+    plot_errors(
+        &results,
+        &[UNSEEN.name],
+        "Prediction error in the unseen environment (Fig. 16)",
+        &fig(16),
+    )?;
+    print_errors(&results);
+    if let Some(db) = &args.archive {
+        print_own_cluster_weights(&results, &system, db)?;
+        let update_dir = args.out.join("fig17");
+        let updated = update(db, &inputs, &system, args.seed, threads, &update_dir)?;
+        let after = AdaptationExperiment {
+            environments: vec![named(&UNSEEN)],
+            ..experiment
+        };
+        let results = measure(&after, &inputs, &updated, "after the update")?;
+        write_csv(&results, &update_dir)?;
+        plot_errors(
+            &results,
+            &[UNSEEN.name],
+            "Prediction error in the unseen environment after its episode is clustered (Fig. 17)",
+            &fig(17),
+        )?;
+        println!("after the update (system v{}):", updated.version);
+        print_errors(&results);
+        if let Some(w) = results.weights.first() {
+            let mean = w.mean();
+            if let (Some(step), Some(c)) = (mean.get(5), cluster_of_robot(&updated, UNSEEN.robot)) {
+                println!(
+                    "  weight of the cluster holding the unseen episode at step 5: {:.3}",
+                    step[c]
+                );
+            }
+        }
+    }
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The experiment over `system`, with a progress bar.
+fn measure(
+    experiment: &AdaptationExperiment,
+    inputs: &OfflineInputs,
+    system: &AdaptationSystem,
+    what: &str,
+) -> Result<AdaptationResults> {
+    let mixture = MixtureInputs {
+        system: system.clone(),
+        basis: inputs.basis.clone(),
+    };
+    let total = experiment.environments.len() * experiment.repetitions;
+    let bar = offline::chain::bar(what, total as u64);
+    let results = adaptation::run(experiment, &inputs.kept, Some(&mixture), &|done, _| {
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    Ok(results)
+}
+
+/// One line per environment and model: the mean error at a few steps.
+fn print_errors(results: &AdaptationResults) {
+    for c in &results.curves {
+        let s = c.summary();
+        let at = |t: usize| s.get(t).map_or(f64::NAN, |v| v.0);
+        println!(
+            "  {:8} {:8} error (m^2) at step 0 {:.3}, 1 {:.3}, 5 {:.3}, 10 {:.3}, {} {:.3}",
+            c.environment,
+            c.model,
+            at(0),
+            at(1),
+            at(5),
+            at(10),
+            s.len().saturating_sub(1),
+            at(s.len().saturating_sub(1))
+        );
+    }
+}
+
+/// The cluster holding most of robot `robot`'s episodes (Table I's robot
+/// ids name the environments).
+fn cluster_of_robot(system: &AdaptationSystem, robot: u32) -> Option<usize> {
+    let mut count: HashMap<u32, usize> = HashMap::new();
+    for (id, c) in &system.assignment {
+        if id.robot() == robot && *c != u32::MAX {
+            *count.entry(*c).or_default() += 1;
+        }
+    }
+    count
+        .into_iter()
+        .max_by_key(|&(c, n)| (n, std::cmp::Reverse(c)))
+        .map(|(c, _)| c as usize)
+}
+
+/// The mean weight, at step 5, of each Table I environment's own cluster
+/// (the one holding most of its episodes in `system`).
+fn print_own_cluster_weights(
+    results: &AdaptationResults,
+    system: &AdaptationSystem,
+    db: &Path,
+) -> Result<()> {
+    let _ = Archive::open_existing(db)?;
+    for e in &TABLE_I {
+        let Some(c) = cluster_of_robot(system, e.robot) else {
+            continue;
+        };
+        if let Some(step) = results
+            .weights
+            .iter()
+            .find(|w| w.environment == e.name)
+            .and_then(|w| w.mean().get(5).cloned())
+        {
+            println!(
+                "  {:8} weight of its cluster ({c}) at step 5: {:.3}",
+                e.name, step[c]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Fig. 17's update: a copy of the archive in `dir` with one episode of the
+/// unseen environment added, clustered by [`UPDATE_SWEEPS`] sweeps from
+/// `system`; the new system is saved as `dir/system.sys`.
+fn update(
+    db: &Path,
+    inputs: &OfflineInputs,
+    system: &AdaptationSystem,
+    seed: u64,
+    threads: usize,
+    dir: &Path,
+) -> Result<AdaptationSystem> {
+    std::fs::create_dir_all(dir)?;
+    let copy = dir.join("archive.db");
+    for suffix in ["", "-wal", "-shm"] {
+        let _ = std::fs::remove_file(format!("{}{suffix}", copy.display()));
+    }
+    let source = Archive::open_existing(db)?;
+    let mut archive = Archive::open(&copy)?;
+    let kept_id = dynamics::RepertoireId::of(&inputs.kept);
+    archive.bind_repertoire(kept_id, inputs.kept.len() as u32)?;
+    let labels = source.labels()?;
+    for e in source.episodes()? {
+        archive.store(&e)?;
+        if let Some((name, label)) = labels.get(&e.id) {
+            archive.set_label(e.id, name, label)?;
+        }
+    }
+    let added = offline::table1::generate(&inputs.kept, &[UNSEEN], seed, threads, &|_| {})?;
+    for e in &added {
+        archive.store(&e.episode)?;
+        archive.set_label(e.episode.id, e.label, &e.environment)?;
+    }
+    let options = ClusterOptions {
+        representation: system.representation,
+        gibbs: GibbsConfig {
+            sweeps: UPDATE_SWEEPS,
+            seed,
+            alpha: system.alpha,
+            large_threshold: system.large_threshold as usize,
+        },
+        threads,
+        export_likelihoods: None,
+        from: Some(system.clone()),
+        cancel: None,
+    };
+    let outcome = archive_proc::cluster::cluster(&archive, inputs, &options)?;
+    let path = dir.join("system.sys");
+    dynamics::artifact::save(&outcome.system, &path)?;
+    println!(
+        "fig17: added {} unseen episode(s) of {} interactions, {} sweeps from v{}: v{} with {} clusters -> {}",
+        added.len(),
+        UNSEEN.length.unwrap_or(0),
+        UPDATE_SWEEPS,
+        system.version,
+        outcome.system.version,
+        outcome.system.clusters.len(),
+        path.display()
+    );
+    Ok(outcome.system)
+}

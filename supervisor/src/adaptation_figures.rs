@@ -1,0 +1,228 @@
+//! The adaptation experiment's CSV files and figures: the prediction error
+//! against steps (Fig. 14, 16, 17) and the mixture weights (Fig. 15).
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+
+use crate::adaptation::{AdaptationResults, ErrorCurves, WeightTraces};
+
+/// Writes `errors.csv` (every repetition), `summary.csv` (mean and std per
+/// environment, model and step) and `weights.csv` (the mixture's mean
+/// weight per environment, step and component) into `dir`.
+pub fn write_csv(results: &AdaptationResults, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let mut errors = std::io::BufWriter::new(std::fs::File::create(dir.join("errors.csv"))?);
+    writeln!(errors, "environment,model,repetition,step,error")?;
+    let mut summary = std::io::BufWriter::new(std::fs::File::create(dir.join("summary.csv"))?);
+    writeln!(summary, "environment,model,step,mean,std")?;
+    for c in &results.curves {
+        for (r, curve) in c.errors.iter().enumerate() {
+            for (t, e) in curve.iter().enumerate() {
+                writeln!(errors, "{},{},{r},{t},{e}", c.environment, c.model)?;
+            }
+        }
+        for (t, (m, s)) in c.summary().iter().enumerate() {
+            writeln!(summary, "{},{},{t},{m},{s}", c.environment, c.model)?;
+        }
+    }
+    errors.flush()?;
+    summary.flush()?;
+    let mut weights = std::io::BufWriter::new(std::fs::File::create(dir.join("weights.csv"))?);
+    writeln!(weights, "environment,step,component,mean_weight")?;
+    for w in &results.weights {
+        let mean = w.mean();
+        let last = mean.first().map_or(0, |m| m.len().saturating_sub(1));
+        for (t, row) in mean.iter().enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                let name = if c == last {
+                    "new".to_string()
+                } else {
+                    format!("cluster {c}")
+                };
+                writeln!(weights, "{},{t},{name},{v}", w.environment)?;
+            }
+        }
+    }
+    weights.flush()?;
+    Ok(())
+}
+
+/// One panel per environment of `environments`: each model's mean error
+/// against steps with a band of one standard deviation.
+pub fn plot_errors(
+    results: &AdaptationResults,
+    environments: &[&str],
+    title: &str,
+    out: &Path,
+) -> Result<()> {
+    figure::init();
+    let panels = environments.len().max(1);
+    let cols = panels.min(2);
+    let rows = panels.div_ceil(cols);
+    let root =
+        BitMapBackend::new(out, (560 * cols as u32, 400 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let root = root
+        .titled(title, (figure::FONT, 22))
+        .map_err(|e| anyhow!("{e}"))?;
+    let areas = root.split_evenly((rows, cols));
+    for (env, area) in environments.iter().zip(areas) {
+        let curves: Vec<&ErrorCurves> = results
+            .curves
+            .iter()
+            .filter(|c| c.environment == *env)
+            .collect();
+        let steps = curves.first().map_or(1, |c| c.summary().len());
+        let top = curves
+            .iter()
+            .flat_map(|c| c.summary())
+            .map(|(m, s)| m + s)
+            .fold(0.1_f64, f64::max);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(*env, (figure::FONT, 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..(steps.max(2) - 1) as f64, 0.0..top * 1.05)
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("steps")
+            .y_desc("mean squared error (m^2)")
+            .label_style((figure::FONT, 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        for (m, c) in curves.iter().enumerate() {
+            let colour = figure::series_color(m);
+            let s = c.summary();
+            let band: Vec<(f64, f64)> = s
+                .iter()
+                .enumerate()
+                .map(|(t, (mean, sd))| (t as f64, mean + sd))
+                .chain(
+                    s.iter()
+                        .enumerate()
+                        .rev()
+                        .map(|(t, (mean, sd))| (t as f64, (mean - sd).max(0.0))),
+                )
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
+                .map_err(|e| anyhow!("{e}"))?;
+            chart
+                .draw_series(LineSeries::new(
+                    s.iter().enumerate().map(|(t, (mean, _))| (t as f64, *mean)),
+                    colour.stroke_width(2),
+                ))
+                .map_err(|e| anyhow!("{e}"))?
+                .label(c.model.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font((figure::FONT, 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// The mixture's mean weights against steps, one panel per environment of
+/// `environments`: the `shown` heaviest clusters (by their largest mean
+/// weight) and the new situation; the rest summed as "other clusters".
+pub fn plot_weights(
+    results: &AdaptationResults,
+    environments: &[&str],
+    shown: usize,
+    out: &Path,
+) -> Result<()> {
+    figure::init();
+    let panels = environments.len().max(1);
+    let root = BitMapBackend::new(out, (560 * panels as u32, 420)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let root = root
+        .titled("Mixture weights against steps", (figure::FONT, 22))
+        .map_err(|e| anyhow!("{e}"))?;
+    let areas = root.split_evenly((1, panels));
+    for (env, area) in environments.iter().zip(areas) {
+        let Some(trace) = results.weights.iter().find(|w| w.environment == *env) else {
+            continue;
+        };
+        let series = weight_series(trace, shown);
+        let steps = series.first().map_or(1, |(_, v)| v.len());
+        let mut chart = ChartBuilder::on(&area)
+            .caption(*env, (figure::FONT, 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(0.0..(steps.max(2) - 1) as f64, 0.0..1.0)
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("steps")
+            .y_desc("mean weight")
+            .label_style((figure::FONT, 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        for (k, (name, values)) in series.into_iter().enumerate() {
+            let colour = figure::series_color(k);
+            chart
+                .draw_series(LineSeries::new(
+                    values.iter().enumerate().map(|(t, v)| (t as f64, *v)),
+                    colour.stroke_width(2),
+                ))
+                .map_err(|e| anyhow!("{e}"))?
+                .label(name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font((figure::FONT, 13))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// The named series of [`plot_weights`].
+fn weight_series(trace: &WeightTraces, shown: usize) -> Vec<(String, Vec<f64>)> {
+    let mean = trace.mean();
+    let Some(components) = mean.first().map(Vec::len) else {
+        return Vec::new();
+    };
+    let clusters = components.saturating_sub(1);
+    let peak = |c: usize| mean.iter().map(|row| row[c]).fold(0.0, f64::max);
+    let mut order: Vec<usize> = (0..clusters).collect();
+    order.sort_by(|&a, &b| peak(b).total_cmp(&peak(a)));
+    let (top, rest) = order.split_at(shown.min(clusters));
+    let mut series: Vec<(String, Vec<f64>)> = top
+        .iter()
+        .map(|&c| (format!("cluster {c}"), mean.iter().map(|r| r[c]).collect()))
+        .collect();
+    if !rest.is_empty() {
+        series.push((
+            "other clusters".into(),
+            mean.iter()
+                .map(|r| rest.iter().map(|&c| r[c]).sum())
+                .collect(),
+        ));
+    }
+    series.push((
+        "new situation".into(),
+        mean.iter().map(|r| r[clusters]).collect(),
+    ));
+    series
+}
