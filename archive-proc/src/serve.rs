@@ -126,7 +126,7 @@ pub struct ServeSummary {
 }
 
 /// Publishes one adaptation system (its artifact bytes).
-fn publish_system(
+pub fn publish_system(
     publisher: &ipc_ports::SystemPublisher,
     system: &dynamics::AdaptationSystem,
     bytes: &[u8],

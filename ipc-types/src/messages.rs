@@ -115,7 +115,7 @@ const _: () = assert!(align_of::<GaitPrediction>() == 8);
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 #[repr(C)]
-#[type_name("colearn.PredictionTableHeader.v1")]
+#[type_name("colearn.PredictionTableHeader.v2")]
 pub struct PredictionTableHeader {
     /// Robot, episode, step (the step the predictions are for: they include
     /// every interaction before it), time, sequence.
@@ -125,9 +125,12 @@ pub struct PredictionTableHeader {
     /// Components of the mixture of GPs that weighed in (1 for RTE, 0 for no
     /// learning).
     pub mixture_weight_count: u32,
+    /// The version of the adaptation system behind the predictions (0: none;
+    /// a mixture learner takes a newer one at an episode boundary).
+    pub system_version: u64,
 }
 
-const _: () = assert!(size_of::<PredictionTableHeader>() == 40);
+const _: () = assert!(size_of::<PredictionTableHeader>() == 48);
 const _: () = assert!(align_of::<PredictionTableHeader>() == 8);
 
 /// The user header of an adaptation-system sample; the payload is a `[u8]`

@@ -31,6 +31,7 @@ fn table(n: usize) -> (PredictionTableHeader, Vec<GaitPrediction>) {
         header: header(6),
         gait_count: n as u32,
         mixture_weight_count: 2,
+        system_version: 0,
     };
     let entries = (0..n)
         .map(|i| GaitPrediction {

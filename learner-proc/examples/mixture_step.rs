@@ -127,7 +127,11 @@ fn batch_refit(
     inputs: &MixtureInputs,
     seen: &[Interaction],
 ) -> Result<f64, gp::GpError> {
-    let baselines: Vec<Baseline> = repertoire.gaits().iter().filter_map(|g| g.baseline).collect();
+    let baselines: Vec<Baseline> = repertoire
+        .gaits()
+        .iter()
+        .filter_map(|g| g.baseline)
+        .collect();
     let mut checksum = 0.0;
     for d in 0..2 {
         let coords = &inputs.basis.displacement.coordinates[d];

@@ -21,6 +21,7 @@ mod mixture;
 pub mod node;
 mod rte;
 pub mod serve;
+pub mod switch;
 
 pub use node::LearnerNode;
 

@@ -38,6 +38,16 @@ struct Cli {
     /// share with the simulator (`colearn run --cpus poll` decides).
     #[arg(long)]
     poll: bool,
+    /// For dpmm-xy: the offline directory whose basis the adaptation
+    /// systems use (the repertoire must be its kept repertoire).
+    #[arg(long, value_name = "DIR")]
+    offline: Option<PathBuf>,
+    /// For dpmm-xy: the adaptation system to start with. Without it the
+    /// mixture is its new-situation term (RTE) until the archive publishes
+    /// one; a newer one on the adaptation-system service is taken at the
+    /// next episode either way.
+    #[arg(long, value_name = "SYSTEM", requires = "offline")]
+    system: Option<PathBuf>,
 }
 
 fn main() -> Result<()> {
@@ -45,12 +55,52 @@ fn main() -> Result<()> {
     ipc_ports::log::init("info");
     let _span = ipc_ports::log::process_span("learner", cli.robot).entered();
     let repertoire = Repertoire::load(&cli.repertoire)?;
-    let mut learner = cli.model.learner(&repertoire, cli.capacity)?;
+    let (mut learner, source) = match cli.model {
+        Model::DpmmXy => {
+            let dir = cli.offline.as_ref().ok_or_else(|| {
+                anyhow::anyhow!("dpmm-xy needs --offline DIR (the basis its systems use)")
+            })?;
+            let basis: dynamics::DistortionBasis =
+                dynamics::artifact::load(&dynamics::OfflinePaths::in_dir(dir).basis)?;
+            let system: Option<dynamics::AdaptationSystem> = cli
+                .system
+                .as_ref()
+                .map(dynamics::artifact::load)
+                .transpose()?;
+            let initial_version = system.as_ref().map_or(0, |s| s.version);
+            let learner: Box<dyn learner_proc::Learner + Send> = match system {
+                Some(system) => Box::new(learner_proc::MixtureLearner::new(
+                    &repertoire,
+                    &learner_proc::MixtureInputs {
+                        system,
+                        basis: basis.clone(),
+                    },
+                    cli.capacity,
+                )?),
+                None => {
+                    tracing::info!(
+                        "no adaptation system yet: the mixture is its new-situation term (RTE) until the archive publishes one"
+                    );
+                    Model::Rte.learner(&repertoire, cli.capacity)?
+                }
+            };
+            tracing::info!("starting with adaptation system v{initial_version}");
+            let source = learner_proc::serve::SystemSource {
+                repertoire: repertoire.clone(),
+                basis,
+                capacity: cli.capacity,
+                initial_version,
+            };
+            (learner, Some(source))
+        }
+        model => (model.learner(&repertoire, cli.capacity)?, None),
+    };
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
     let timings = learner_proc::serve::serve(
         &ports,
-        learner.as_mut(),
+        &mut learner,
+        source.as_ref(),
         cli.poll.then(ipc_ports::spin::PollPolicy::default),
         || !ports.stop_requested(),
     )?;

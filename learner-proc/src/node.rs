@@ -77,11 +77,13 @@ impl LearnerNode {
     /// learner forgets the last one. Joining mid-episode (a restart or a
     /// swap) starts it the same way; the interactions of its earlier steps
     /// then come from the service's history.
+    /// Returns whether the state started an episode (where a mixture
+    /// learner may take a newer adaptation system).
     pub fn on_state(
         &mut self,
         state: &RobotState,
         learner: &mut dyn Learner,
-    ) -> Result<(), ValidationError> {
+    ) -> Result<bool, ValidationError> {
         state.validate(&Expected {
             robot_id: self.robot,
             episode: self.current.map_or(0, |c| c.0),
@@ -102,8 +104,16 @@ impl LearnerNode {
                     state.header.step
                 );
             }
+            return Ok(true);
         }
-        Ok(())
+        Ok(false)
+    }
+
+    /// Says the learner changed under the node (a newer adaptation system
+    /// taken at an episode's start): a table is due even if nothing was
+    /// learned.
+    pub fn learner_replaced(&mut self) {
+        self.dirty = true;
     }
 
     /// Queues an interaction received at `received_ns`; [`LearnerNode::step`]

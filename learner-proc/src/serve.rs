@@ -15,12 +15,87 @@ use ipc_types::{
     ProcessRole, RobotState, Topic, ValidationError, monotonic_now_ns,
 };
 
-use crate::Learner;
 use crate::node::{Learned, LearnerNode};
+use crate::switch::SystemSwitch;
+use crate::{Learner, MixtureInputs, MixtureLearner};
+
+/// What a mixture learner is rebuilt from when a newer adaptation system
+/// arrives on the adaptation-system service.
+#[derive(Clone, Debug)]
+pub struct SystemSource {
+    /// The (kept) repertoire the systems belong to.
+    pub repertoire: dynamics::Repertoire,
+    /// The distortion basis of the offline directory.
+    pub basis: dynamics::DistortionBasis,
+    /// Most interactions of an episode.
+    pub capacity: usize,
+    /// The version the learner starts with (0: none, the mixture is RTE).
+    pub initial_version: u64,
+}
+
+/// Takes every adaptation system the service holds into `switch` (decoded
+/// and checked; a bad one is logged and dropped).
+fn receive_systems(
+    subscriber: &ipc_ports::SystemSubscriber,
+    switch: &mut SystemSwitch<dynamics::AdaptationSystem>,
+) -> Result<()> {
+    let from = std::path::Path::new("the adaptation-system service");
+    while let Some(sample) = subscriber.receive()? {
+        match dynamics::artifact::decode::<dynamics::AdaptationSystem>(sample.payload(), from) {
+            Ok(system) => {
+                let version = system.version;
+                if switch.offer(version, system) {
+                    tracing::info!(
+                        "adaptation system v{version} received: taken at the next episode"
+                    );
+                }
+            }
+            Err(e) => tracing::warn!("ignoring an adaptation system: {e}"),
+        }
+    }
+    Ok(())
+}
+
+/// At an episode's start: the mixture rebuilt over the waiting system, if
+/// there is one and it fits the repertoire and basis.
+fn take_system(
+    switch: &mut SystemSwitch<dynamics::AdaptationSystem>,
+    source: &SystemSource,
+    learner: &mut Box<dyn Learner + Send>,
+) -> bool {
+    let previous = switch.current();
+    let Some((version, system)) = switch.take() else {
+        return false;
+    };
+    let clusters = system.clusters.len();
+    let inputs = MixtureInputs {
+        system,
+        basis: source.basis.clone(),
+    };
+    match MixtureLearner::new(&source.repertoire, &inputs, source.capacity) {
+        Ok(m) => {
+            *learner = Box::new(m);
+            tracing::info!(
+                "using adaptation system v{version} ({clusters} clusters) from this episode"
+            );
+            true
+        }
+        Err(e) => {
+            tracing::warn!("adaptation system v{version} refused, keeping v{previous}: {e}");
+            switch.rejected(previous);
+            false
+        }
+    }
+}
 
 /// Serves `learner` on `ports` until `keep_going` says stop (checked after
 /// every wake-up or timeout). Returns the per-step timestamps (interaction
 /// received, table sent) of the steps learned one at a time.
+///
+/// With `systems` (a mixture learner), it also follows the
+/// adaptation-system service: a newer system is taken where the next
+/// episode starts ([`SystemSwitch`]), and every table says which version
+/// produced it.
 ///
 /// With `poll`, the learner polls for the next interaction from shortly
 /// before it is predicted to arrive (one gait execution after its table,
@@ -28,7 +103,8 @@ use crate::node::{Learned, LearnerNode};
 /// its own, where a wake-up costs more than the whole hop.
 pub fn serve(
     ports: &Ports,
-    learner: &mut dyn Learner,
+    learner: &mut Box<dyn Learner + Send>,
+    systems: Option<&SystemSource>,
     poll: Option<PollPolicy>,
     mut keep_going: impl FnMut() -> bool,
 ) -> Result<TimingLog> {
@@ -46,29 +122,33 @@ pub fn serve(
     // (a supervisor swapping learners waits for it).
     let mut health = Heartbeat::new(ports, ProcessRole::Learner)?;
     let mut sequence = 0u64;
+    let mut switch = SystemSwitch::new(systems.map_or(0, |s| s.initial_version));
+    let system_subscriber = systems.map(|_| ports.system_subscriber()).transpose()?;
 
-    let mut publish = |learner: &dyn Learner, episode: u64, step: u32| -> Result<u64> {
-        let table = learner.predictions();
-        let sample = tables.loan_slice_uninit(gaits)?;
-        let mut sample = sample.write_from_fn(|i| GaitPrediction {
-            mean_dx: table.mean[i][0],
-            mean_dy: table.mean[i][1],
-            var_dx: table.variance[i][0],
-            var_dy: table.variance[i][1],
-            turn: table.turn[i],
-        });
-        let header = sample.user_header_mut();
-        *header = PredictionTableHeader {
-            header: MessageHeader::new(robot, episode, step, sequence),
-            gait_count,
-            mixture_weight_count: 0,
+    let mut publish =
+        |learner: &dyn Learner, version: u64, episode: u64, step: u32| -> Result<u64> {
+            let table = learner.predictions();
+            let sample = tables.loan_slice_uninit(gaits)?;
+            let mut sample = sample.write_from_fn(|i| GaitPrediction {
+                mean_dx: table.mean[i][0],
+                mean_dy: table.mean[i][1],
+                var_dx: table.variance[i][0],
+                var_dy: table.variance[i][1],
+                turn: table.turn[i],
+            });
+            let header = sample.user_header_mut();
+            *header = PredictionTableHeader {
+                header: MessageHeader::new(robot, episode, step, sequence),
+                gait_count,
+                mixture_weight_count: u32::try_from(table.weights.len()).unwrap_or(u32::MAX),
+                system_version: version,
+            };
+            sequence += 1;
+            header.header.stamp_now();
+            let sent = header.header.timestamp_ns;
+            sample.send()?;
+            Ok(sent)
         };
-        sequence += 1;
-        header.header.stamp_now();
-        let sent = header.header.timestamp_ns;
-        sample.send()?;
-        Ok(sent)
-    };
 
     // The next interaction, due one gait execution after each table.
     let mut next_interaction = DueMessage::new(poll);
@@ -78,9 +158,19 @@ pub fn serve(
         if !woken && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
             connect_late_joiners(&[&tables, health.publisher()])?;
         }
+        if let Some(subscriber) = &system_subscriber {
+            receive_systems(subscriber, &mut switch)?;
+        }
         while let Some(sample) = states.receive()? {
-            match node.on_state(sample.payload(), learner) {
-                Ok(()) | Err(ValidationError::Stale { .. }) => {}
+            match node.on_state(sample.payload(), learner.as_mut()) {
+                Ok(true) => {
+                    if let Some(source) = systems
+                        && take_system(&mut switch, source, learner)
+                    {
+                        node.learner_replaced();
+                    }
+                }
+                Ok(false) | Err(ValidationError::Stale { .. }) => {}
                 Err(e) => tracing::warn!("ignoring a state: {e}"),
             }
         }
@@ -90,10 +180,10 @@ pub fn serve(
         // The table is published once per wake-up, for the latest step: a
         // (re)started learner replays the episode from the interaction
         // service's history and publishes only where it caught up to.
-        let Some(due) = node.step(learner) else {
+        let Some(due) = node.step(learner.as_mut()) else {
             continue;
         };
-        let sent = publish(learner, due.episode, due.step)?;
+        let sent = publish(learner.as_ref(), switch.current(), due.episode, due.step)?;
         // The planner first; the simulator is not woken: it takes the
         // table (for its prediction error) when the command wakes it.
         hand_over(&wake_planner)?;

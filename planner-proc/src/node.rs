@@ -204,6 +204,7 @@ mod tests {
             header: MessageHeader::new(ROBOT, episode, step, 0),
             gait_count: GAITS as u32,
             mixture_weight_count: 0,
+            system_version: 0,
         };
         (header, entries)
     }

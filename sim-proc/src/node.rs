@@ -455,6 +455,7 @@ mod tests {
             header: MessageHeader::new(ROBOT, 0, 1, 0),
             gait_count: node.gait_count(),
             mixture_weight_count: 0,
+            system_version: 0,
         };
         assert!(!node.on_table(&header, &entries).unwrap(), "a later step's");
         assert!(node.awaits_table(&command(at, 2)), "no table of step 0 yet");

@@ -57,6 +57,14 @@ enum Command {
         /// The learner's model.
         #[arg(long, value_enum, default_value = "rte")]
         model: Model,
+        /// For dpmm-xy: the offline directory whose basis the adaptation
+        /// systems use (the repertoire must be its kept repertoire).
+        #[arg(long, value_name = "DIR")]
+        offline: Option<PathBuf>,
+        /// For dpmm-xy: the adaptation system the learner starts with (a
+        /// newer one the archive publishes is taken at the next episode).
+        #[arg(long, value_name = "SYSTEM", requires = "offline")]
+        system: Option<PathBuf>,
         /// Directory for the records, logs, CSV files and figures.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
@@ -234,6 +242,8 @@ fn main() -> Result<()> {
         Command::Run {
             episodes: e,
             model,
+            offline,
+            system,
             out,
             timeout,
             archive,
@@ -261,6 +271,7 @@ fn main() -> Result<()> {
                 gaits: rep.len(),
                 environment: e.env,
                 model,
+                mixture: offline.map(|offline| supervisor::live::MixtureFiles { offline, system }),
                 starts: e.starts,
                 max_steps: e.max_steps,
                 robot,
@@ -568,6 +579,7 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
             seed,
         },
         model: Model::Rte,
+        mixture: None,
         starts,
         max_steps: DEFAULT_MAX_STEPS,
         robot: 1,

@@ -106,3 +106,147 @@ fn the_archive_publishes_an_adaptation_system_of_what_it_stored() {
     assert_eq!(system, artifact::load::<AdaptationSystem>(&saved).unwrap());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The next prediction table for (`episode`, `step`), waking the learner
+/// and keeping the system publisher's late joiners connected meanwhile.
+fn table_for(
+    tables: &ipc_ports::TableSubscriber,
+    publisher: &ipc_ports::SystemPublisher,
+    wake: &dyn Fn(),
+    episode: u64,
+    step: u32,
+) -> ipc_types::PredictionTableHeader {
+    let start = Instant::now();
+    loop {
+        ipc_ports::connect_late_joiners(&[publisher]).unwrap();
+        while let Some(sample) = tables.receive().unwrap() {
+            let h = *sample.user_header();
+            if (h.header.episode, h.header.step) == (episode, step) {
+                return h;
+            }
+        }
+        wake();
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no table for episode {episode} step {step} in 30 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
+    use ipc_types::{Interaction, MessageHeader, RobotState, Topic};
+    let dir = tests::temp_dir("system-swap");
+    let paths = tiny_offline(&dir);
+    let kept = dynamics::Repertoire::load(&paths.kept).unwrap();
+    // A system of the tiny offline directory, in process: two
+    // environments' episodes clustered.
+    let envs = [offline::table1::TABLE_I[0], offline::table1::TABLE_I[2]].map(|mut e| {
+        e.episodes = 2;
+        e
+    });
+    let episodes = offline::table1::generate(&kept, &envs, 4, 2, &|_| {}).unwrap();
+    let db = dir.join("archive.db");
+    let mut archive = Archive::open(&db).unwrap();
+    for e in &episodes {
+        archive.store(&e.episode).unwrap();
+    }
+    let inputs = archive_proc::cluster::OfflineInputs::load(&dir).unwrap();
+    let options = archive_proc::cluster::ClusterOptions {
+        representation: dynamics::Representation::Displacement,
+        gibbs: dpmm::gibbs::GibbsConfig {
+            sweeps: 5,
+            ..Default::default()
+        },
+        threads: 2,
+        export_likelihoods: None,
+        from: None,
+        cancel: None,
+    };
+    let v1 = archive_proc::cluster::cluster(&archive, &inputs, &options)
+        .unwrap()
+        .system;
+    assert_eq!(v1.version, 1);
+    let v1_path = dir.join("v1.sys");
+    artifact::save(&v1, &v1_path).unwrap();
+    let v2 = AdaptationSystem {
+        version: 2,
+        ..v1.clone()
+    };
+
+    let namespace = format!("colearn-test-swap-{}", std::process::id());
+    let ports = Ports::new(ServiceNames::new(&namespace, 1)).unwrap();
+    let states = ports.publisher::<RobotState>(Topic::RobotState).unwrap();
+    let interactions = ports.publisher::<Interaction>(Topic::Interaction).unwrap();
+    let tables = ports.table_subscriber().unwrap();
+    let systems = ports.system_publisher().unwrap();
+    let waker = ports.waker(ipc_ports::Inbox::Learner).unwrap();
+    let wake = || {
+        waker.notify().unwrap();
+    };
+    let _learner = Server(
+        Command::new(tests::binary("learner-proc"))
+            .args([
+                "--model",
+                "dpmm-xy",
+                "--namespace",
+                &namespace,
+                "--repertoire",
+            ])
+            .arg(&paths.kept)
+            .arg("--offline")
+            .arg(&dir)
+            .arg("--system")
+            .arg(&v1_path)
+            .spawn()
+            .unwrap(),
+    );
+    ports
+        .wait_for_subscribers::<RobotState>(Topic::RobotState, 1, Duration::from_secs(30))
+        .unwrap();
+    let mut sequence = 0;
+    let mut send_state = |episode: u64, step: u32| {
+        let mut s = RobotState {
+            header: MessageHeader::new(1, episode, step, sequence),
+            ..RobotState::default()
+        };
+        sequence += 1;
+        s.header.stamp_now();
+        states.send_copy(s).unwrap();
+        wake();
+    };
+    send_state(1, 0);
+    let first = table_for(&tables, &systems, &wake, 1, 0);
+    assert_eq!(first.system_version, 1);
+    assert!(first.mixture_weight_count >= 2, "{first:?}");
+
+    // A newer system mid-episode: the episode keeps v1.
+    let bytes = artifact::encode(&v2, std::path::Path::new("v2")).unwrap();
+    archive_proc::serve::publish_system(&systems, &v2, &bytes, 1).unwrap();
+    let settle = Instant::now();
+    while settle.elapsed() < Duration::from_millis(500) {
+        ipc_ports::connect_late_joiners(&[&systems]).unwrap();
+        wake();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut i = Interaction {
+        header: MessageHeader::new(1, 1, 0, 0),
+        dx: 0.3,
+        dy: 0.1,
+        gait: 0,
+        ..Interaction::default()
+    };
+    i.header.stamp_now();
+    interactions.send_copy(i).unwrap();
+    wake();
+    let mid = table_for(&tables, &systems, &wake, 1, 1);
+    assert_eq!(mid.system_version, 1, "a system changed mid-episode");
+
+    // The next episode takes v2.
+    send_state(2, 0);
+    let next = table_for(&tables, &systems, &wake, 2, 0);
+    assert_eq!(next.system_version, 2);
+    drop(_learner);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -229,6 +229,7 @@ fn send_table(
             header: bench_header(sequence),
             gait_count: gaits,
             mixture_weight_count: 1,
+            system_version: 0,
         };
         let bytes = sample_bytes(sample.header(), sample.user_header(), sample.payload());
         // Stamped last: the table is complete, handed to iceoryx2 now.

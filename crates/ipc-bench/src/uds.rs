@@ -75,6 +75,7 @@ pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) 
                     header: bench_header(sequence),
                     gait_count: gaits,
                     mixture_weight_count: 1,
+                    system_version: 0,
                 };
                 // Stamped when the table is complete, as over iceoryx2:
                 // encoding and copying are the baseline's cost.

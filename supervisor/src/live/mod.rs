@@ -58,6 +58,15 @@ pub const SWAP_TIMEOUT: Duration = Duration::from_secs(60);
 /// answers (a run's archive outage must end before this).
 pub const UPLOAD_WAIT: Duration = Duration::from_secs(60);
 
+/// The files a mixture learner (dpmm-xy) of a live run reads.
+#[derive(Clone, Debug)]
+pub struct MixtureFiles {
+    /// The offline directory (its basis).
+    pub offline: PathBuf,
+    /// The system to start with (without it: RTE until one is published).
+    pub system: Option<PathBuf>,
+}
+
 /// One live run.
 #[derive(Clone, Debug)]
 pub struct LiveRun {
@@ -70,6 +79,8 @@ pub struct LiveRun {
     pub environment: EnvironmentArgs,
     /// The learner's model.
     pub model: Model,
+    /// What a mixture learner (dpmm-xy) reads, if it is one.
+    pub mixture: Option<MixtureFiles>,
     /// Episodes.
     pub starts: usize,
     /// Step budget per episode.
@@ -229,6 +240,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 "--capacity".into(),
                 live.max_steps.to_string(),
             ],
+            mixture_args(live.mixture.as_ref()),
             poll_flag.clone(),
             common.to_vec(),
         ]
@@ -499,4 +511,16 @@ pub fn upload_summary(out: &Path) -> Result<(usize, usize, usize)> {
         }
     }
     Ok((stored, resent, rejected))
+}
+
+/// The learner's arguments for a mixture's files.
+fn mixture_args(mixture: Option<&MixtureFiles>) -> Vec<String> {
+    let Some(m) = mixture else {
+        return Vec::new();
+    };
+    let mut args = vec!["--offline".into(), m.offline.display().to_string()];
+    if let Some(s) = &m.system {
+        args.extend(["--system".into(), s.display().to_string()]);
+    }
+    args
 }
