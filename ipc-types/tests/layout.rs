@@ -46,8 +46,14 @@ fn type_names_are_stable_and_distinct() {
     ];
     assert_eq!(names[1], "colearn.RobotState.v1");
     assert_eq!(names[4], "colearn.GaitPrediction.v1");
+    // v2: the adaptation system's version joined the header.
+    assert_eq!(names[5], "colearn.PredictionTableHeader.v2");
     for (i, a) in names.iter().enumerate() {
-        assert!(a.starts_with("colearn.") && a.ends_with(".v1"), "{a}");
+        let version = a.rsplit_once(".v").map(|(_, v)| v);
+        assert!(
+            a.starts_with("colearn.") && version.is_some_and(|v| v.parse::<u32>().is_ok()),
+            "{a}"
+        );
         for b in &names[i + 1..] {
             assert_ne!(a, b);
         }
