@@ -3,8 +3,7 @@
 use archive_proc::Archive;
 use archive_proc::cluster::{OfflineInputs, usable};
 use dpmm::gibbs::{Clustering, GibbsConfig};
-use dpmm::likelihood::{EpisodeData, LikelihoodTable};
-use dpmm::observation::Observed;
+use dpmm::likelihood::LikelihoodTable;
 use dynamics::{RepertoireId, Representation};
 
 fn main() -> anyhow::Result<()> {
@@ -23,19 +22,7 @@ fn main() -> anyhow::Result<()> {
     );
     let labels = archive.labels()?;
     let truth: Vec<String> = episodes.iter().map(|e| labels[&e.id].0.clone()).collect();
-    let data = episodes
-        .iter()
-        .map(|e| {
-            let o: Vec<Observed> = e.interactions.iter().map(Observed::from).collect();
-            EpisodeData::new(
-                &inputs.basis,
-                &inputs.baselines,
-                &o,
-                repr,
-                &inputs.priors.noise_epsilons,
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let data = archive_proc::cluster::episode_data(&episodes, &inputs, repr)?;
     let samples = inputs.sample_params(repr);
     let table = LikelihoodTable::compute(&data, &samples, 2)?;
     let mut c = Clustering::new(&table, &data, &samples, GibbsConfig::default())?;

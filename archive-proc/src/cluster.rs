@@ -148,6 +148,28 @@ pub fn usable(all: Vec<Episode>, kept: RepertoireId, gaits: usize) -> (Vec<Episo
     (ok, skipped)
 }
 
+/// The clustering's view of `episodes`: their data sets per output of
+/// `representation` over the offline inputs.
+pub fn episode_data(
+    episodes: &[Episode],
+    inputs: &OfflineInputs,
+    representation: Representation,
+) -> anyhow::Result<Vec<EpisodeData>> {
+    Ok(episodes
+        .iter()
+        .map(|e| {
+            let observed: Vec<Observed> = e.interactions.iter().map(Observed::from).collect();
+            EpisodeData::new(
+                &inputs.basis,
+                &inputs.baselines,
+                &observed,
+                representation,
+                &inputs.priors.noise_epsilons,
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?)
+}
+
 /// Clusters the archive's episodes.
 pub fn cluster(
     archive: &Archive,
@@ -162,19 +184,7 @@ pub fn cluster(
         archive.path().display()
     );
     let repr = options.representation;
-    let data = episodes
-        .iter()
-        .map(|e| {
-            let observed: Vec<Observed> = e.interactions.iter().map(Observed::from).collect();
-            EpisodeData::new(
-                &inputs.basis,
-                &inputs.baselines,
-                &observed,
-                repr,
-                &inputs.priors.noise_epsilons,
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let data = episode_data(&episodes, inputs, repr)?;
     let samples = inputs.sample_params(repr);
     let started = Instant::now();
     let table = LikelihoodTable::compute(&data, &samples, options.threads)?;

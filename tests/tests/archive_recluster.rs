@@ -34,6 +34,26 @@ fn tiny_offline(dir: &std::path::Path) -> OfflinePaths {
     p
 }
 
+/// Two episodes of each of two Table I environments over the kept
+/// repertoire, stored in a new archive at `db` as the robots' uploads would
+/// be.
+fn two_environments_stored(
+    paths: &OfflinePaths,
+    db: &std::path::Path,
+) -> (Archive, Vec<offline::table1::LabelledEpisode>) {
+    let kept = dynamics::Repertoire::load(&paths.kept).unwrap();
+    let envs = [offline::table1::TABLE_I[0], offline::table1::TABLE_I[2]].map(|mut e| {
+        e.episodes = 2;
+        e
+    });
+    let episodes = offline::table1::generate(&kept, &envs, 4, 2, &|_| {}).unwrap();
+    let mut archive = Archive::open(db).unwrap();
+    for e in &episodes {
+        archive.store(&e.episode).unwrap();
+    }
+    (archive, episodes)
+}
+
 struct Server(Child);
 
 impl Drop for Server {
@@ -47,20 +67,8 @@ impl Drop for Server {
 fn the_archive_publishes_an_adaptation_system_of_what_it_stored() {
     let dir = tests::temp_dir("recluster");
     let paths = tiny_offline(&dir);
-    let kept = dynamics::Repertoire::load(&paths.kept).unwrap();
-    // Two environments' episodes, stored as the robots' uploads would be.
-    let envs = [offline::table1::TABLE_I[0], offline::table1::TABLE_I[2]].map(|mut e| {
-        e.episodes = 2;
-        e
-    });
-    let episodes = offline::table1::generate(&kept, &envs, 4, 2, &|_| {}).unwrap();
     let db = dir.join("archive.db");
-    {
-        let mut archive = Archive::open(&db).unwrap();
-        for e in &episodes {
-            archive.store(&e.episode).unwrap();
-        }
-    }
+    let (_, episodes) = two_environments_stored(&paths, &db);
     let namespace = format!("colearn-test-recluster-{}", std::process::id());
     let _server = Server(
         Command::new(tests::binary("archive-proc"))
@@ -139,19 +147,9 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     use ipc_types::{Interaction, MessageHeader, RobotState, Topic};
     let dir = tests::temp_dir("system-swap");
     let paths = tiny_offline(&dir);
-    let kept = dynamics::Repertoire::load(&paths.kept).unwrap();
     // A system of the tiny offline directory, in process: two
     // environments' episodes clustered.
-    let envs = [offline::table1::TABLE_I[0], offline::table1::TABLE_I[2]].map(|mut e| {
-        e.episodes = 2;
-        e
-    });
-    let episodes = offline::table1::generate(&kept, &envs, 4, 2, &|_| {}).unwrap();
-    let db = dir.join("archive.db");
-    let mut archive = Archive::open(&db).unwrap();
-    for e in &episodes {
-        archive.store(&e.episode).unwrap();
-    }
+    let (archive, _) = two_environments_stored(&paths, &dir.join("archive.db"));
     let inputs = archive_proc::cluster::OfflineInputs::load(&dir).unwrap();
     let options = archive_proc::cluster::ClusterOptions {
         representation: dynamics::Representation::Displacement,
