@@ -304,7 +304,7 @@ pub fn priors_stage(
                 basis, &baselines, &samples, repr, &eps, s.seed, s.threads,
             )?;
             eprintln!(
-                "priors: {repr:?} noise calibration: ARI {:?} at x{:?}",
+                "priors: {repr:?} noise calibration: validation score {:?} at x{:?}",
                 c.scores,
                 crate::calibration::FACTORS
             );
