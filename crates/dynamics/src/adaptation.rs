@@ -65,12 +65,21 @@ impl Artifact for AdaptationSystem {
 
     fn validate(&self) -> Result<(), String> {
         let outputs = self.representation.dimension();
+        // Every cluster's parameters over the same basis dimensions.
+        let dims = self
+            .clusters
+            .first()
+            .and_then(|c| c.params.first())
+            .map_or(0, |p| p.weights.len());
         for (j, c) in self.clusters.iter().enumerate() {
             if c.params.len() != outputs {
                 return Err(format!(
                     "cluster {j} has {} outputs, expected {outputs}",
                     c.params.len()
                 ));
+            }
+            for p in &c.params {
+                p.check(dims).map_err(|r| format!("cluster {j}: {r}"))?;
             }
         }
         if !(self.alpha.is_finite() && self.alpha > 0.0) {

@@ -25,7 +25,7 @@ pub struct GpParams {
 }
 
 impl GpParams {
-    fn check(&self, dims: usize) -> Result<(), String> {
+    pub(crate) fn check(&self, dims: usize) -> Result<(), String> {
         if self.weights.len() != dims || self.length_scales.len() != dims {
             return Err(format!(
                 "{} weights and {} length scales for {dims} dimensions",

@@ -407,3 +407,46 @@ fn failed_save_cleans_up() {
     assert_eq!(entries, vec![std::ffi::OsString::from("occupied")]);
     assert_eq!(fs::read(target.join("keep")).unwrap(), b"x");
 }
+
+#[test]
+fn an_adaptation_system_with_a_non_finite_parameter_is_refused() {
+    use dynamics::{AdaptationSystem, ClusterModel, GpParams, RepertoireId, Representation};
+    let params = |w: f64| GpParams {
+        weights: vec![w, 0.1],
+        length_scales: vec![1.0, 2.0],
+        signal_variance: 0.1,
+        noise_variance: 0.01,
+    };
+    let system = |w: f64| AdaptationSystem {
+        version: 1,
+        representation: Representation::Displacement,
+        alpha: 1.0,
+        kept_repertoire: RepertoireId(1),
+        basis: 2,
+        priors: 3,
+        large_threshold: 30,
+        clusters: vec![ClusterModel {
+            episodes: 2,
+            interactions: 30,
+            refitted: true,
+            prior_sample: 0,
+            params: vec![params(0.5), params(w)],
+        }],
+        assignment: vec![],
+        log_posterior: 0.0,
+        sweeps: 1,
+        seed: 0,
+    };
+    let dir = scratch("system_nan");
+    let good = dir.join("good.sys");
+    artifact::save(&system(0.2), &good).unwrap();
+    assert_eq!(
+        artifact::load::<AdaptationSystem>(&good).unwrap(),
+        system(0.2)
+    );
+    // As a file (or the adaptation-system service) would bring it.
+    let bad = dir.join("bad.sys");
+    let bytes = artifact::encode(&system(f64::NAN), &bad).unwrap();
+    let err = artifact::decode::<AdaptationSystem>(&bytes, &bad).unwrap_err();
+    assert!(matches!(err, ArtifactError::Invalid { .. }), "{err}");
+}
