@@ -221,6 +221,7 @@ pub fn run(
                     let mut record = |l: &dyn Learner, curve: &mut Vec<f64>| {
                         let table = l.predictions();
                         curve.push(prediction_error(&table.mean, &actual));
+                        // The first mixture model's weights (Fig. 15).
                         if !table.weights.is_empty() && trace.len() < steps + 1 {
                             trace.push(table.weights.clone());
                         }

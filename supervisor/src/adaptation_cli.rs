@@ -112,7 +112,7 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
     )?;
     print_errors(&results);
     if let Some(db) = &args.archive {
-        print_own_cluster_weights(&results, &system, db)?;
+        print_own_cluster_weights(&results, &system);
         let update_dir = args.out.join("fig17");
         let updated = update(db, &inputs, &system, args.seed, threads, &update_dir)?;
         let after = AdaptationExperiment {
@@ -198,13 +198,9 @@ fn cluster_of_robot(system: &AdaptationSystem, robot: u32) -> Option<usize> {
 }
 
 /// The mean weight, at step 5, of each Table I environment's own cluster
-/// (the one holding most of its episodes in `system`).
-fn print_own_cluster_weights(
-    results: &AdaptationResults,
-    system: &AdaptationSystem,
-    db: &Path,
-) -> Result<()> {
-    let _ = Archive::open_existing(db)?;
+/// (the one holding most of its episodes in `system`, found by their robot
+/// ids: `colearn table1` gives each environment its own).
+fn print_own_cluster_weights(results: &AdaptationResults, system: &AdaptationSystem) {
     for e in &TABLE_I {
         let Some(c) = cluster_of_robot(system, e.robot) else {
             continue;
@@ -221,7 +217,6 @@ fn print_own_cluster_weights(
             );
         }
     }
-    Ok(())
 }
 
 /// Fig. 17's update: a copy of the archive in `dir` with one episode of the

@@ -42,8 +42,9 @@ pub const EPSILON_FRACTION: f64 = 0.01;
 /// repertoire's median execution variance (a baseline's spread squared):
 /// the executions the fits see are that noisy, and an unbounded fit on
 /// 32-64 points sets the noise near zero and explains everything with the
-/// kernel. Chosen by the held-out test (quick preset, factors 0, 0.5, 1,
-/// 2, 4, 8: median RMSE ratio 0.258, 0.249, 0.243, 0.236, 0.238, 0.243).
+/// kernel. Chosen by the held-out test before the noise calibration
+/// existed (quick preset, factors 0, 0.5, 1, 2, 4, 8: median RMSE ratio
+/// 0.258, 0.249, 0.243, 0.236, 0.238, 0.243).
 pub const NOISE_FLOOR_FACTOR: f64 = 2.0;
 /// The outputs of both representations, in the order the samples store
 /// their log likelihoods: dx, dy, v, omega, phi.
