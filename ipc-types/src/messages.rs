@@ -122,8 +122,8 @@ pub struct PredictionTableHeader {
     pub header: MessageHeader,
     /// Elements of the slice (the repertoire's size).
     pub gait_count: u32,
-    /// Components of the mixture of GPs that weighed in (1 for RTE, 0 for no
-    /// learning).
+    /// Weights of the mixture of GPs behind the table (its clusters and the
+    /// new situation); 0 for a learner that is no mixture (RTE, none).
     pub mixture_weight_count: u32,
     /// The version of the adaptation system behind the predictions (0: none;
     /// a mixture learner takes a newer one at an episode boundary).

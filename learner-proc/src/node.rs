@@ -77,8 +77,9 @@ impl LearnerNode {
     /// learner forgets the last one. Joining mid-episode (a restart or a
     /// swap) starts it the same way; the interactions of its earlier steps
     /// then come from the service's history.
-    /// Returns whether the state started an episode (where a mixture
-    /// learner may take a newer adaptation system).
+    /// Returns whether the state started an episode at its first step
+    /// (where a mixture learner may take a newer adaptation system; one
+    /// joining mid-episode does not).
     pub fn on_state(
         &mut self,
         state: &RobotState,
@@ -104,7 +105,9 @@ impl LearnerNode {
                     state.header.step
                 );
             }
-            return Ok(true);
+            // Only an episode's first step may change the mixture: a learner
+            // joining mid-episode keeps the system it has.
+            return Ok(state.header.step == 0);
         }
         Ok(false)
     }

@@ -86,7 +86,8 @@ mod tests {
         s.take();
         s.rejected(1);
         assert_eq!(s.current(), 1);
-        // The same version is not offered again as new.
+        // The refused version may be offered again (a late joiner's
+        // history brings it back) and is tried again at the next episode.
         assert!(s.offer(2, ()));
     }
 }

@@ -27,6 +27,10 @@ pub const REPETITIONS: usize = 100;
 pub struct NamedEnvironment {
     /// Its name in tables and figures (`env 1`, `unseen`).
     pub name: String,
+    /// The key of its seeds: an environment gets the same actual outcomes
+    /// and interactions whatever else the experiment holds (Fig. 17 runs
+    /// the unseen one alone and must see what Fig. 16 saw).
+    pub key: u64,
     /// The environment.
     pub label: EnvironmentLabel,
 }
@@ -131,7 +135,7 @@ fn actual_outcomes(
     kept: &Repertoire,
     label: &EnvironmentLabel,
     seed: u64,
-    env: usize,
+    env: u64,
     threads: usize,
 ) -> anyhow::Result<Vec<[f64; 2]>> {
     let gaits: Vec<usize> = (0..kept.len()).collect();
@@ -140,7 +144,7 @@ fn actual_outcomes(
         threads,
         || Ok(()),
         |(), _, &g| {
-            let s = derive(seed, Stage::AdaptationActual, &[env as u64, g as u64]);
+            let s = derive(seed, Stage::AdaptationActual, &[env, g as u64]);
             offline::execution::run(&kept.gaits()[g], g, label, s).map(|(o, _)| o.displacement)
         },
     )?)
@@ -152,14 +156,14 @@ fn interactions(
     kept: &Repertoire,
     label: &EnvironmentLabel,
     seed: u64,
-    env: usize,
+    env: u64,
     rep: usize,
     steps: usize,
 ) -> anyhow::Result<Vec<Interaction>> {
     let mut rng = ChaCha8Rng::seed_from_u64(derive(
         seed,
         Stage::AdaptationInteractions,
-        &[env as u64, rep as u64],
+        &[env, rep as u64],
     ));
     let gaits = rand::seq::index::sample(&mut rng, kept.len(), steps.min(kept.len())).into_vec();
     gaits
@@ -169,7 +173,7 @@ fn interactions(
             let s = derive(
                 seed,
                 Stage::AdaptationInteractions,
-                &[env as u64, rep as u64, k as u64 + 1],
+                &[env, rep as u64, k as u64 + 1],
             );
             let (o, _) = offline::execution::run(&kept.gaits()[g], g, label, s)?;
             Ok(Interaction {
@@ -198,8 +202,14 @@ pub fn run(
     let mut weights = Vec::new();
     let total = experiment.environments.len() * experiment.repetitions;
     let done = std::sync::atomic::AtomicUsize::new(0);
-    for (e, env) in experiment.environments.iter().enumerate() {
-        let actual = actual_outcomes(kept, &env.label, experiment.seed, e, experiment.threads)?;
+    for env in &experiment.environments {
+        let actual = actual_outcomes(
+            kept,
+            &env.label,
+            experiment.seed,
+            env.key,
+            experiment.threads,
+        )?;
         let reps: Vec<usize> = (0..experiment.repetitions).collect();
         // Per repetition: per model the error curve, and the mixture's weights.
         let runs = parallel::map_ordered(
@@ -212,7 +222,7 @@ pub fn run(
                     .collect()
             },
             |learners, _, &rep| -> anyhow::Result<Repetition> {
-                let seen = interactions(kept, &env.label, experiment.seed, e, rep, steps)?;
+                let seen = interactions(kept, &env.label, experiment.seed, env.key, rep, steps)?;
                 let mut errors = Vec::with_capacity(learners.len());
                 let mut trace = Vec::new();
                 for learner in learners.iter_mut() {

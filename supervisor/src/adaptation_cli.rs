@@ -64,6 +64,7 @@ pub struct DynamicsArgs {
 fn named(e: &TableIEnvironment) -> NamedEnvironment {
     NamedEnvironment {
         name: e.name.to_string(),
+        key: u64::from(e.robot),
         label: e.nominal,
     }
 }

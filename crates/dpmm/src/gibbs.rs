@@ -270,9 +270,9 @@ impl<'a> Clustering<'a> {
     /// not be among them): Eq. 44-46 for a given cluster, for diagnostics
     /// and for checking the sampler against an independent one.
     pub fn log_predictive_given(&mut self, i: usize, members: &[usize]) -> Result<f64> {
-        if i >= self.episodes.len() || members.iter().any(|&k| k >= self.episodes.len()) {
+        if i >= self.episodes.len() || members.iter().any(|&k| k >= self.episodes.len() || k == i) {
             return Err(DpmmError::Invalid(format!(
-                "episode {i} or a member of {members:?} is not among {} episodes",
+                "episode {i} is among {members:?}, or one of them is not among {} episodes",
                 self.episodes.len()
             )));
         }

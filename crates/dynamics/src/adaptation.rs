@@ -60,8 +60,11 @@ pub struct AdaptationSystem {
 
 impl Artifact for AdaptationSystem {
     const KIND: ArtifactKind = ArtifactKind::AdaptationSystem;
-    /// Version 1: the fields of [`AdaptationSystem`] in order.
-    const FORMAT_VERSION: u32 = 1;
+    /// Version 2: the fields of [`AdaptationSystem`] in order, the noise
+    /// variances calibrated and relative to the displacement noise scale
+    /// (version 1's were the raw fits over sigma^2 I, which a mixture
+    /// learner would now misread).
+    const FORMAT_VERSION: u32 = 2;
 
     fn validate(&self) -> Result<(), String> {
         let outputs = self.representation.dimension();

@@ -69,7 +69,8 @@ pub struct PriorSample {
     pub displacement: Vec<GpParams>,
     /// Parameters for v, omega and phi.
     pub arc: Vec<GpParams>,
-    /// Log marginal likelihood of the fit, per output, displacement then arc.
+    /// Log marginal likelihood of the fit, per output, displacement then arc
+    /// (of the fitted parameters, before the noise calibration).
     pub log_likelihood: Vec<f64>,
 }
 

@@ -10,7 +10,7 @@
 //! each observed arc over their median on the repertoire's baselines; for
 //! displacement (where the paper has sigma_n^2 I) each gait's measured
 //! execution variance over the repertoire's median
-//! (`dpmm::observation::displacement_noise_scale`), since this robot's gaits
+//! (`dynamics::displacement_noise_scales`), since this robot's gaits
 //! differ tenfold in how repeatable they are. The displacement noise is
 //! bounded below ([`NOISE_FLOOR_FACTOR`]), and after the fits every noise
 //! variance is calibrated (`crate::calibration`).

@@ -207,18 +207,22 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
     let health = ports.subscriber::<Health>(Topic::Health)?;
 
+    let archive_args: Vec<String> = vec![
+        "serve".into(),
+        "--db".into(),
+        live.archive.display().to_string(),
+        "--repertoire".into(),
+        repertoire.clone(),
+        "--namespace".into(),
+        namespace.clone(),
+    ];
+    // The run's archive stores, it does not re-cluster: its first systems
+    // would be of this run's few episodes, numbered from 1 like the
+    // system the learner starts with (see docs/architecture.md).
     let archive = Managed::spawn(
         "archive",
         &bin.join("archive-proc"),
-        &[
-            "serve".into(),
-            "--db".into(),
-            live.archive.display().to_string(),
-            "--repertoire".into(),
-            repertoire.clone(),
-            "--namespace".into(),
-            namespace.clone(),
-        ],
+        &archive_args,
         &live.out.join("archive.log"),
         analysis_cpus,
     )?;
