@@ -220,6 +220,23 @@ fn print_own_cluster_weights(results: &AdaptationResults, system: &AdaptationSys
     }
 }
 
+/// Stores generated episodes through the robots' store, each with its true
+/// environment as its label (for evaluation only); returns how many were
+/// new.
+pub fn store_labelled(
+    archive: &mut Archive,
+    episodes: &[offline::table1::LabelledEpisode],
+) -> Result<usize> {
+    let mut stored = 0;
+    for e in episodes {
+        if archive.store(&e.episode)? == archive_proc::StoreOutcome::Stored {
+            stored += 1;
+        }
+        archive.set_label(e.episode.id, e.label, &e.environment)?;
+    }
+    Ok(stored)
+}
+
 /// Fig. 17's update: a copy of the archive in `dir` with one episode of the
 /// unseen environment added, clustered by [`UPDATE_SWEEPS`] sweeps from
 /// `system`; the new system is saved as `dir/system.sys`.
@@ -248,10 +265,7 @@ fn update(
         }
     }
     let added = offline::table1::generate(&inputs.kept, &[UNSEEN], seed, threads, &|_| {})?;
-    for e in &added {
-        archive.store(&e.episode)?;
-        archive.set_label(e.episode.id, e.label, &e.environment)?;
-    }
+    store_labelled(&mut archive, &added)?;
     let options = ClusterOptions {
         representation: system.representation,
         gibbs: GibbsConfig {

@@ -472,13 +472,7 @@ fn table1(
     bar.finish_and_clear();
     let mut archive = archive_proc::Archive::open(db)?;
     archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;
-    let mut stored = 0;
-    for e in &episodes {
-        if archive.store(&e.episode)? == archive_proc::StoreOutcome::Stored {
-            stored += 1;
-        }
-        archive.set_label(e.episode.id, e.label, &e.environment)?;
-    }
+    let stored = supervisor::adaptation_cli::store_labelled(&mut archive, &episodes)?;
     let interactions: usize = episodes.iter().map(|e| e.episode.interactions.len()).sum();
     println!(
         "table1: {} episodes ({stored} new), {interactions} interactions -> {}",
