@@ -73,10 +73,7 @@ impl OfflineInputs {
         self.priors
             .samples
             .iter()
-            .map(|s| match representation {
-                Representation::Displacement => s.displacement.clone(),
-                Representation::Arc => s.arc.clone(),
-            })
+            .map(|s| s.params(representation).to_vec())
             .collect()
     }
 }
@@ -238,10 +235,7 @@ pub fn cluster(
         &samples,
         options.gibbs.large_threshold,
         &mle,
-        match repr {
-            Representation::Displacement => inputs.priors.noise_calibration[0],
-            Representation::Arc => inputs.priors.noise_calibration[1],
-        },
+        inputs.priors.noise_factor(repr),
     )?;
     let system = AdaptationSystem {
         version,

@@ -69,14 +69,14 @@ fn main() -> Result<()> {
                 .transpose()?;
             let initial_version = system.as_ref().map_or(0, |s| s.version);
             let learner: Box<dyn learner_proc::Learner + Send> = match system {
-                Some(system) => Box::new(learner_proc::MixtureLearner::new(
+                Some(system) => Model::DpmmXy.learner_with(
                     &repertoire,
-                    &learner_proc::MixtureInputs {
+                    cli.capacity,
+                    Some(&learner_proc::MixtureInputs {
                         system,
                         basis: basis.clone(),
-                    },
-                    cli.capacity,
-                )?),
+                    }),
+                )?,
                 None => {
                     tracing::info!(
                         "no adaptation system yet: the mixture is its new-situation term (RTE) until the archive publishes one"

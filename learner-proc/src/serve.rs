@@ -17,7 +17,7 @@ use ipc_types::{
 
 use crate::node::{Learned, LearnerNode};
 use crate::switch::SystemSwitch;
-use crate::{Learner, MixtureInputs, MixtureLearner};
+use crate::{Learner, MixtureInputs, Model};
 
 /// What a mixture learner is rebuilt from when a newer adaptation system
 /// arrives on the adaptation-system service.
@@ -72,9 +72,9 @@ fn take_system(
         system,
         basis: source.basis.clone(),
     };
-    match MixtureLearner::new(&source.repertoire, &inputs, source.capacity) {
+    match Model::DpmmXy.learner_with(&source.repertoire, source.capacity, Some(&inputs)) {
         Ok(m) => {
-            *learner = Box::new(m);
+            *learner = m;
             tracing::info!(
                 "using adaptation system v{version} ({clusters} clusters) from this episode"
             );

@@ -81,20 +81,7 @@ pub fn plot_errors(
             .flat_map(|c| c.summary())
             .map(|(m, s)| m + s)
             .fold(0.1_f64, f64::max);
-        let mut chart = ChartBuilder::on(&area)
-            .caption(*env, (figure::FONT, 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..(steps.max(2) - 1) as f64, 0.0..top * 1.05)
-            .map_err(|e| anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc("steps")
-            .y_desc("mean squared error (m^2)")
-            .label_style((figure::FONT, 13))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        let mut chart = panel(&area, env, steps, top * 1.05, "mean squared error (m^2)")?;
         for (m, c) in curves.iter().enumerate() {
             let colour = figure::series_color(m);
             let s = c.summary();
@@ -152,20 +139,7 @@ pub fn plot_weights(
         };
         let series = weight_series(trace, shown);
         let steps = series.first().map_or(1, |(_, v)| v.len());
-        let mut chart = ChartBuilder::on(&area)
-            .caption(*env, (figure::FONT, 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
-            .build_cartesian_2d(0.0..(steps.max(2) - 1) as f64, 0.0..1.0)
-            .map_err(|e| anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc("steps")
-            .y_desc("mean weight")
-            .label_style((figure::FONT, 13))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        let mut chart = panel(&area, env, steps, 1.0, "mean weight")?;
         for (k, (name, values)) in series.into_iter().enumerate() {
             let colour = figure::series_color(k);
             chart
@@ -183,6 +157,37 @@ pub fn plot_weights(
     }
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
+}
+
+/// A panel's axes: `steps` steps from 0 across, 0 to `top` up.
+fn panel<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    steps: usize,
+    top: f64,
+    y_desc: &str,
+) -> Result<
+    ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (figure::FONT, 18))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..(steps.max(2) - 1) as f64, 0.0..top)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("steps")
+        .y_desc(y_desc)
+        .label_style((figure::FONT, 13))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(chart)
 }
 
 /// The series labels of a panel.

@@ -81,12 +81,22 @@ pub const SPREAD_FLOOR: f64 = 0.25;
 /// sigma_n^2 D keeps the units of sigma_n^2. All 1 when no spread was
 /// measured.
 pub fn displacement_noise_scales(baselines: &[Baseline], k: usize) -> Vec<f64> {
-    let var: Vec<f64> = baselines.iter().map(|b| b.spread[k].powi(2)).collect();
-    let m = crate::stats::median(&var).unwrap_or(0.0);
+    let m = median_execution_variance(baselines, k);
     if !(m > 0.0 && m.is_finite()) {
-        return vec![1.0; var.len()];
+        return vec![1.0; baselines.len()];
     }
-    var.iter().map(|v| v.max(SPREAD_FLOOR * m) / m).collect()
+    baselines
+        .iter()
+        .map(|b| b.spread[k].powi(2).max(SPREAD_FLOOR * m) / m)
+        .collect()
+}
+
+/// The median over the repertoire of displacement output `k`'s execution
+/// variance (a baseline's spread squared): the unit of
+/// [`displacement_noise_scales`]; 0 when none was measured.
+pub fn median_execution_variance(baselines: &[Baseline], k: usize) -> f64 {
+    let var: Vec<f64> = baselines.iter().map(|b| b.spread[k].powi(2)).collect();
+    crate::stats::median(&var).unwrap_or(0.0)
 }
 
 #[cfg(test)]

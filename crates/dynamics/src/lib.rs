@@ -49,7 +49,10 @@ pub use adaptation::{AdaptationSystem, ClusterModel};
 pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
 pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind, content_id};
-pub use baseline::{BASELINE_EVALUATIONS, Baseline, SPREAD_FLOOR, displacement_noise_scales};
+pub use baseline::{
+    BASELINE_EVALUATIONS, Baseline, SPREAD_FLOOR, displacement_noise_scales,
+    median_execution_variance,
+};
 pub use basis::{DistortionBasis, OutputCoordinates, RepresentationBasis};
 pub use distortion_data::{DistortionData, Outcome};
 pub use environment::EnvironmentLabel;

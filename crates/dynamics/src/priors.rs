@@ -8,6 +8,7 @@ use crate::arc::{ArcParams, NoiseEpsilons};
 use crate::artifact::{Artifact, ArtifactKind};
 use crate::environment::EnvironmentLabel;
 use crate::episode::RepertoireId;
+use crate::representation::Representation;
 
 /// The parameters of one output's GP: mean `X_d w` (Eq. 31), Matern 3/2
 /// with one length scale per basis dimension, signal variance and noise
@@ -74,6 +75,24 @@ pub struct PriorSample {
     pub log_likelihood: Vec<f64>,
 }
 
+impl PriorSample {
+    /// The parameters of `representation`, one per output.
+    pub fn params(&self, representation: Representation) -> &[GpParams] {
+        match representation {
+            Representation::Displacement => &self.displacement,
+            Representation::Arc => &self.arc,
+        }
+    }
+
+    /// [`Self::params`], mutable.
+    pub fn params_mut(&mut self, representation: Representation) -> &mut [GpParams] {
+        match representation {
+            Representation::Displacement => &mut self.displacement,
+            Representation::Arc => &mut self.arc,
+        }
+    }
+}
+
 /// The prior samples of one distortion basis.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PriorSamples {
@@ -93,6 +112,16 @@ pub struct PriorSamples {
     /// The factor each representation's fitted noise variances were
     /// multiplied by (displacement, arc): `offline::calibration`.
     pub noise_calibration: [f64; 2],
+}
+
+impl PriorSamples {
+    /// The factor `representation`'s noise variances were calibrated by.
+    pub fn noise_factor(&self, representation: Representation) -> f64 {
+        match representation {
+            Representation::Displacement => self.noise_calibration[0],
+            Representation::Arc => self.noise_calibration[1],
+        }
+    }
 }
 
 impl Artifact for PriorSamples {

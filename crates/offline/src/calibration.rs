@@ -65,10 +65,6 @@ pub fn calibrate(
     seed: u64,
     threads: usize,
 ) -> Result<Calibration> {
-    let params = |s: &PriorSample| match representation {
-        Representation::Displacement => s.displacement.clone(),
-        Representation::Arc => s.arc.clone(),
-    };
     let prior: Vec<&PriorSample> = samples.iter().step_by(2).collect();
     let validation: Vec<&PriorSample> = samples.iter().skip(1).step_by(2).collect();
     let damage = |s: &PriorSample| s.environment.damaged_leg.map_or(0, usize::from);
@@ -107,8 +103,9 @@ pub fn calibrate(
             let scaled: Vec<Vec<GpParams>> = prior
                 .iter()
                 .map(|s| {
-                    params(s)
-                        .into_iter()
+                    s.params(representation)
+                        .iter()
+                        .cloned()
                         .map(|mut p| {
                             p.noise_variance *= f;
                             p
@@ -165,11 +162,7 @@ pub fn pair_score(damage: &[usize], environment: &[usize], found: &[usize]) -> f
 /// Multiplies every sample's noise variance of `representation` by `factor`.
 pub fn apply(samples: &mut [PriorSample], representation: Representation, factor: f64) {
     for s in samples {
-        let params = match representation {
-            Representation::Displacement => &mut s.displacement,
-            Representation::Arc => &mut s.arc,
-        };
-        for p in params {
+        for p in s.params_mut(representation) {
             p.noise_variance *= factor;
         }
     }

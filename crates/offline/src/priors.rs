@@ -198,8 +198,7 @@ pub fn fit_sample(
         let data = dataset(basis, baselines, &interactions, output, eps)?;
         let dims = basis.of(observation::split_output(output).0).size;
         let floor = if output < 2 {
-            let var: Vec<f64> = baselines.iter().map(|b| b.spread[output].powi(2)).collect();
-            stats::median(&var).unwrap_or(0.0) * NOISE_FLOOR_FACTOR
+            dynamics::median_execution_variance(baselines, output) * NOISE_FLOOR_FACTOR
         } else {
             0.0
         };
