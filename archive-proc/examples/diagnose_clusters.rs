@@ -1,5 +1,11 @@
 //! Diagnostic: for every labelled episode, the terms a sweep compares when
 //! the others sit in their true clusters.
+//!
+//! `diagnose_clusters DB OFFLINE [xy|arc]`; environment variables:
+//! `SCALE=F` multiplies every sample's noise variance by F first,
+//! `PAIR=L1,L2,...` prints each episode's log likelihood per output under
+//! those samples, `DETAIL=I [SAMPLE=L]` prints episode I's distortions
+//! against sample L's mean.
 use archive_proc::Archive;
 use archive_proc::cluster::{OfflineInputs, usable};
 use dpmm::gibbs::{Clustering, GibbsConfig};
@@ -23,7 +29,15 @@ fn main() -> anyhow::Result<()> {
     let labels = archive.labels()?;
     let truth: Vec<String> = episodes.iter().map(|e| labels[&e.id].0.clone()).collect();
     let data = archive_proc::cluster::episode_data(&episodes, &inputs, repr)?;
-    let samples = inputs.sample_params(repr);
+    let mut samples = inputs.sample_params(repr);
+    if let Ok(m) = std::env::var("SCALE") {
+        let m: f64 = m.parse()?;
+        for s in &mut samples {
+            for p in s.iter_mut() {
+                p.noise_variance *= m;
+            }
+        }
+    }
     let table = LikelihoodTable::compute(&data, &samples, 2)?;
     let mut c = Clustering::new(&table, &data, &samples, GibbsConfig::default())?;
     for i in 0..episodes.len() {
@@ -77,6 +91,20 @@ fn main() -> anyhow::Result<()> {
         found.log_posterior,
         found.clusters()
     );
+    if let Ok(pair) = std::env::var("PAIR") {
+        let ls: Vec<usize> = pair.split(',').map(|x| x.parse().unwrap()).collect();
+        for (i, e) in data.iter().enumerate() {
+            let mut line = format!("{i:2} {:6}", truth[i]);
+            for &l in &ls {
+                for (o, d) in e.datasets.iter().enumerate() {
+                    let m = dpmm::observation::model(&samples[l][o])?;
+                    line += &format!(" {:8.2}", m.log_marginal_likelihood(d)?);
+                }
+                line += " |";
+            }
+            println!("{line}");
+        }
+    }
     if let Ok(d) = std::env::var("DETAIL") {
         let i: usize = d.parse()?;
         let l: usize = std::env::var("SAMPLE")

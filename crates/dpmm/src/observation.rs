@@ -108,6 +108,29 @@ pub fn arc_noise_median(baselines: &[Baseline], k: usize, eps: &NoiseEpsilons) -
         .unwrap_or(1.0)
 }
 
+/// The noise variance sigma_n^2 of output `output` that the gaits' measured
+/// execution scatter implies, in the units of that output's D (a project
+/// choice; the paper fits the noise freely, which on 32-64 points lets an
+/// ARD kernel interpolate them and the noise reach its lower bound).
+///
+/// Displacement: the median execution variance of that axis. Arc: Eq. 39
+/// with Eq. 40's assumption: each parameter's term S_k sigma_k^2 is the same
+/// share of the end point's 2 sigma_eps^2, so sigma_k^2 = (2/3) sigma_eps^2
+/// / (S_k + eps_k), which at the median gait (D = 1) is (2/3) sigma_eps^2
+/// times [`arc_noise_median`], with sigma_eps^2 the median per-axis
+/// execution variance. 0 when no scatter was measured.
+pub fn execution_noise_variance(baselines: &[Baseline], output: usize, eps: &NoiseEpsilons) -> f64 {
+    match split_output(output) {
+        (Representation::Displacement, k) => dynamics::median_execution_variance(baselines, k),
+        (Representation::Arc, k) => {
+            let per_axis = 0.5
+                * (dynamics::median_execution_variance(baselines, 0)
+                    + dynamics::median_execution_variance(baselines, 1));
+            2.0 / 3.0 * per_axis * arc_noise_median(baselines, k, eps)
+        }
+    }
+}
+
 /// Eq. 40's relative noise of arc parameter `k` (0 v, 1 omega, 2 phi).
 fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
     let r = arc.relative_noise(EXECUTION_DURATION, eps);
@@ -116,10 +139,12 @@ fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
 
 /// The data set of output `output` of a group of interactions (one
 /// environment's, one episode's): the distortions at the gaits'
-/// coordinates, with a relative noise scale per interaction: Eq. 43's for
-/// the arc outputs (over its median on the repertoire's baselines, a fixed
-/// unit, so sigma_n^2 keeps its units), and the gait's measured execution
-/// variance for displacement ([`dynamics::displacement_noise_scales`]).
+/// coordinates, with a relative noise scale per interaction: for the arc
+/// outputs Eq. 43's (Eq. 40's sensitivity term over its median on the
+/// repertoire's baselines, a fixed unit, so sigma_n^2 keeps its units) times
+/// the gait's end-point execution variance
+/// ([`dynamics::endpoint_noise_scales`]); for displacement the gait's
+/// measured execution variance ([`dynamics::displacement_noise_scales`]).
 pub fn dataset(
     basis: &DistortionBasis,
     baselines: &[Baseline],
@@ -149,9 +174,10 @@ pub fn dataset(
         }
         (Representation::Arc, k) => {
             let median = arc_noise_median(baselines, k, eps);
+            let execution = dynamics::endpoint_noise_scales(baselines);
             let scale = observed
                 .iter()
-                .map(|o| relative_noise(&o.arc, k, eps) / median)
+                .map(|o| relative_noise(&o.arc, k, eps) / median * execution[o.gait])
                 .collect();
             data.with_noise_scale(scale).map_err(gp_error(what))
         }
@@ -182,5 +208,46 @@ pub fn params_of(model: &GpModel) -> GpParams {
         length_scales: model.kernel.length_scales.clone(),
         signal_variance: model.kernel.signal_variance,
         noise_variance: model.noise.variance,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn baseline(spread: [f64; 2], v: f64) -> Baseline {
+        Baseline {
+            spread,
+            evaluations: 8,
+            ..Baseline::single([v * 4.0, 0.0], ArcParams::new(v, 0.01, 0.0), 0.0)
+        }
+    }
+
+    #[test]
+    fn the_execution_noise_follows_the_measured_scatter() {
+        let eps = NoiseEpsilons::default();
+        let b: Vec<Baseline> = [0.1, 0.2, 0.3]
+            .iter()
+            .map(|&v| baseline([0.2, 0.1], v))
+            .collect();
+        assert!((execution_noise_variance(&b, 0, &eps) - 0.04).abs() < 1e-12);
+        assert!((execution_noise_variance(&b, 1, &eps) - 0.01).abs() < 1e-12);
+        // Arc: (2/3) of the per-axis variance 0.025, in units of D.
+        for k in 0..3 {
+            let want = 2.0 / 3.0 * 0.025 * arc_noise_median(&b, k, &eps);
+            let got = execution_noise_variance(&b, 2 + k, &eps);
+            assert!((got - want).abs() < 1e-12 * want, "{got} vs {want}");
+        }
+        // Twice the scatter, four times the noise.
+        let wide: Vec<Baseline> = b
+            .iter()
+            .map(|x| Baseline {
+                spread: [0.4, 0.2],
+                ..*x
+            })
+            .collect();
+        let ratio =
+            execution_noise_variance(&wide, 4, &eps) / execution_noise_variance(&b, 4, &eps);
+        assert!((ratio - 4.0).abs() < 1e-9, "{ratio}");
     }
 }

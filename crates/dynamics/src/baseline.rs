@@ -81,13 +81,35 @@ pub const SPREAD_FLOOR: f64 = 0.25;
 /// sigma_n^2 D keeps the units of sigma_n^2. All 1 when no spread was
 /// measured.
 pub fn displacement_noise_scales(baselines: &[Baseline], k: usize) -> Vec<f64> {
-    let m = median_execution_variance(baselines, k);
+    relative_variances(baselines.iter().map(|b| b.spread[k].powi(2)).collect())
+}
+
+/// The relative execution variance of every gait's end point (the dx and
+/// dy variances summed, floored and over the median as in
+/// [`displacement_noise_scales`]): Eq. 39's 2 sigma_eps^2 measured per gait.
+/// The paper takes sigma_eps to be the same for every policy; this robot's
+/// gaits differ tenfold in repeatability, and a gait that scatters its end
+/// point scatters its fitted arc too, so the arc outputs' D (Eq. 43) is
+/// Eq. 40's sensitivity term times this (a project choice).
+pub fn endpoint_noise_scales(baselines: &[Baseline]) -> Vec<f64> {
+    relative_variances(
+        baselines
+            .iter()
+            .map(|b| b.spread[0].powi(2) + b.spread[1].powi(2))
+            .collect(),
+    )
+}
+
+/// Each variance over the median, floored at [`SPREAD_FLOOR`]; all 1 when
+/// the median is not positive (nothing measured).
+fn relative_variances(variances: Vec<f64>) -> Vec<f64> {
+    let m = crate::stats::median(&variances).unwrap_or(0.0);
     if !(m > 0.0 && m.is_finite()) {
-        return vec![1.0; baselines.len()];
+        return vec![1.0; variances.len()];
     }
-    baselines
+    variances
         .iter()
-        .map(|b| b.spread[k].powi(2).max(SPREAD_FLOOR * m) / m)
+        .map(|v| v.max(SPREAD_FLOOR * m) / m)
         .collect()
 }
 
@@ -133,5 +155,16 @@ mod tests {
     fn without_measured_spreads_every_scale_is_one() {
         let b = vec![Baseline::single([1.0, 0.0], ArcParams::new(0.25, 0.0, 0.0), 0.0); 3];
         assert_eq!(displacement_noise_scales(&b, 0), vec![1.0; 3]);
+        assert_eq!(endpoint_noise_scales(&b), vec![1.0; 3]);
+    }
+
+    #[test]
+    fn endpoint_scales_sum_both_axes() {
+        let b: Vec<Baseline> = [0.1, 0.2, 0.4].map(with_spread).to_vec();
+        // Variances 0.01 + 0.01, 0.04 + 0.01, 0.16 + 0.01: median 0.05.
+        let s = endpoint_noise_scales(&b);
+        for (got, want) in s.iter().zip([0.02 / 0.05, 1.0, 0.17 / 0.05]) {
+            assert!((got - want).abs() < 1e-12, "{s:?}");
+        }
     }
 }

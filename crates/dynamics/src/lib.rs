@@ -50,7 +50,7 @@ pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wr
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
 pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind, content_id};
 pub use baseline::{
-    BASELINE_EVALUATIONS, Baseline, SPREAD_FLOOR, displacement_noise_scales,
+    BASELINE_EVALUATIONS, Baseline, SPREAD_FLOOR, displacement_noise_scales, endpoint_noise_scales,
     median_execution_variance,
 };
 pub use basis::{DistortionBasis, OutputCoordinates, RepresentationBasis};

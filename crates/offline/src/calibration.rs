@@ -13,13 +13,14 @@
 //! *predicts* an environment's episodes picks the fitted noise (it is the
 //! most likely), so the factor is chosen by the clustering itself:
 //!
-//! the samples are split in two halves; the even ones are the prior, and
-//! the odd ones' interactions, cut into episodes of [`CHUNK`] interactions,
-//! are clustered by the sampler ([`VALIDATION_SWEEPS`] sweeps) over that
-//! prior, once for every factor of [`FACTORS`]. The factor whose clusters
-//! best keep each environment's episodes together and different damage
-//! states apart ([`pair_score`]; ties to the smaller factor) is applied to
-//! every sample's noise variance, per representation. None of the
+//! the samples are split in two halves (even and odd); one half is the
+//! prior, and the other's interactions, cut into episodes of [`CHUNK`]
+//! interactions, are clustered by the sampler ([`VALIDATION_SWEEPS`]
+//! sweeps) over that prior, once for every factor of [`FACTORS`]; then the
+//! halves swap (two folds). The factor whose clusters best keep each
+//! environment's episodes together and different damage states apart
+//! ([`pair_score`], the mean of the two folds; ties to the smaller factor)
+//! is applied to every sample's noise variance, per representation. None of the
 //! clustering's own data is used, and no validation environment has its own
 //! sample in the prior, as an environment in the field never has. (Scoring
 //! by the adjusted Rand index against the damage states instead asks the
@@ -65,21 +66,83 @@ pub fn calibrate(
     seed: u64,
     threads: usize,
 ) -> Result<Calibration> {
-    let prior: Vec<&PriorSample> = samples.iter().step_by(2).collect();
-    let validation: Vec<&PriorSample> = samples.iter().skip(1).step_by(2).collect();
-    let damage = |s: &PriorSample| s.environment.damaged_leg.map_or(0, usize::from);
-    let distinct = |v: &[&PriorSample]| {
-        let mut d: Vec<usize> = v.iter().map(|s| damage(s)).collect();
-        d.sort_unstable();
-        d.dedup();
-        d.len()
-    };
-    if prior.is_empty() || validation.is_empty() || distinct(&validation) < 2 {
+    let even: Vec<&PriorSample> = samples.iter().step_by(2).collect();
+    let odd: Vec<&PriorSample> = samples.iter().skip(1).step_by(2).collect();
+    if even.is_empty() || odd.is_empty() || distinct_damage(&even) < 2 || distinct_damage(&odd) < 2
+    {
         return Ok(Calibration {
             factor: 1.0,
             scores: Vec::new(),
         });
     }
+    // Two folds, each half the prior of the other's episodes: one half's
+    // score is noisy (at the paper's preset the two best factors of one
+    // fold were 0.005 apart).
+    let folds = [
+        fold_scores(
+            basis,
+            baselines,
+            &even,
+            &odd,
+            representation,
+            eps,
+            seed,
+            threads,
+        )?,
+        fold_scores(
+            basis,
+            baselines,
+            &odd,
+            &even,
+            representation,
+            eps,
+            seed,
+            threads,
+        )?,
+    ];
+    let scores: Vec<f64> = (0..FACTORS.len())
+        .map(|k| 0.5 * (folds[0][k] + folds[1][k]))
+        .collect();
+    // The first (smallest) factor of the best score.
+    let mut best = 0;
+    for (k, s) in scores.iter().enumerate() {
+        if *s > scores[best] {
+            best = k;
+        }
+    }
+    Ok(Calibration {
+        factor: FACTORS[best],
+        scores,
+    })
+}
+
+/// The damage of a sample's environment (0 intact, else the leg).
+fn damage(s: &PriorSample) -> usize {
+    s.environment.damaged_leg.map_or(0, usize::from)
+}
+
+/// Distinct damage states among `samples`.
+fn distinct_damage(samples: &[&PriorSample]) -> usize {
+    let mut d: Vec<usize> = samples.iter().map(|s| damage(s)).collect();
+    d.sort_unstable();
+    d.dedup();
+    d.len()
+}
+
+/// The [`pair_score`] of clustering `validation`'s interactions, cut into
+/// episodes, over `prior`'s samples with their noise times each factor of
+/// [`FACTORS`].
+#[allow(clippy::too_many_arguments)]
+fn fold_scores(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    prior: &[&PriorSample],
+    validation: &[&PriorSample],
+    representation: Representation,
+    eps: &NoiseEpsilons,
+    seed: u64,
+    threads: usize,
+) -> Result<Vec<f64>> {
     let mut episodes = Vec::new();
     let mut truth = Vec::new();
     let mut environment = Vec::new();
@@ -97,7 +160,7 @@ pub fn calibrate(
             environment.push(e);
         }
     }
-    let scores = FACTORS
+    FACTORS
         .iter()
         .map(|&f| {
             let scaled: Vec<Vec<GpParams>> = prior
@@ -122,18 +185,7 @@ pub fn calibrate(
             let run = Clustering::new(&table, &episodes, &scaled, config)?.run()?;
             Ok(pair_score(&truth, &environment, &run.assignment))
         })
-        .collect::<Result<Vec<f64>>>()?;
-    // The first (smallest) factor of the best score.
-    let mut best = 0;
-    for (k, s) in scores.iter().enumerate() {
-        if *s > scores[best] {
-            best = k;
-        }
-    }
-    Ok(Calibration {
-        factor: FACTORS[best],
-        scores,
-    })
+        .collect()
 }
 
 /// How well `found` keeps each environment's episodes together and

@@ -7,13 +7,16 @@
 //! (Eq. 31), Matern 3/2 with one length scale per basis dimension (Sec. V-D:
 //! "Matern 3/2 fits better to our data"), signal variance, and noise
 //! sigma_n^2 D: for arc (Eq. 43) D holds the relative noises of Eq. 40 of
-//! each observed arc over their median on the repertoire's baselines; for
-//! displacement (where the paper has sigma_n^2 I) each gait's measured
-//! execution variance over the repertoire's median
-//! (`dynamics::displacement_noise_scales`), since this robot's gaits
-//! differ tenfold in how repeatable they are. The displacement noise is
-//! bounded below ([`NOISE_FLOOR_FACTOR`]), and after the fits every noise
-//! variance is calibrated (`crate::calibration`).
+//! each observed arc over their median on the repertoire's baselines, times
+//! the gait's end-point execution variance over the repertoire's median
+//! (`dynamics::endpoint_noise_scales`); for displacement (where the paper
+//! has sigma_n^2 I) each gait's measured execution variance over the
+//! repertoire's median (`dynamics::displacement_noise_scales`), since this
+//! robot's gaits differ tenfold in how repeatable they are. Every noise is
+//! bounded below by what the execution scatter implies
+//! ([`NOISE_FLOOR_FACTOR`], `dpmm::observation::execution_noise_variance`),
+//! and after the fits every noise variance is calibrated
+//! (`crate::calibration`).
 
 use dpmm::observation::{self, Observed};
 use dynamics::{
@@ -38,13 +41,16 @@ pub const PRIOR_INTERACTIONS: usize = 64;
 /// gets a finite, large relative noise, small enough not to touch typical
 /// gaits. The paper says only "a positive small constant".
 pub const EPSILON_FRACTION: f64 = 0.01;
-/// The displacement fits' noise variance is at least this many times the
-/// repertoire's median execution variance (a baseline's spread squared):
-/// the executions the fits see are that noisy, and an unbounded fit on
-/// 32-64 points sets the noise near zero and explains everything with the
-/// kernel. Chosen by the held-out test before the noise calibration
-/// existed (quick preset, factors 0, 0.5, 1, 2, 4, 8: median RMSE ratio
-/// 0.258, 0.249, 0.243, 0.236, 0.238, 0.243).
+/// Every fit's noise variance is at least this many times the noise the
+/// repertoire's execution scatter implies for that output
+/// (`dpmm::observation::execution_noise_variance`: for displacement the
+/// median execution variance, a baseline's spread squared): the executions
+/// the fits see are that noisy, and an unbounded fit on 32-64 points sets
+/// the noise near zero and explains everything with the kernel. Chosen for
+/// displacement by the held-out test before the noise calibration existed
+/// (quick preset, factors 0, 0.5, 1, 2, 4, 8: median RMSE ratio 0.258,
+/// 0.249, 0.243, 0.236, 0.238, 0.243); the arc outputs had no floor until
+/// their fitted omega noise was seen at the 1e-6 bound.
 pub const NOISE_FLOOR_FACTOR: f64 = 2.0;
 /// The outputs of both representations, in the order the samples store
 /// their log likelihoods: dx, dy, v, omega, phi.
@@ -197,11 +203,8 @@ pub fn fit_sample(
     for output in 0..OUTPUTS {
         let data = dataset(basis, baselines, &interactions, output, eps)?;
         let dims = basis.of(observation::split_output(output).0).size;
-        let floor = if output < 2 {
-            dynamics::median_execution_variance(baselines, output) * NOISE_FLOOR_FACTOR
-        } else {
-            0.0
-        };
+        let floor =
+            observation::execution_noise_variance(baselines, output, eps) * NOISE_FLOOR_FACTOR;
         let (p, lml) = fit(
             &data,
             dims,
