@@ -126,9 +126,13 @@ impl PriorSamples {
 
 impl Artifact for PriorSamples {
     const KIND: ArtifactKind = ArtifactKind::PriorSamples;
-    /// Version 2: the fields of [`PriorSamples`] in order (version 1 had
-    /// no noise calibration).
-    const FORMAT_VERSION: u32 = 2;
+    /// Version 3: the fields of [`PriorSamples`] in order. Version 1 had
+    /// no noise calibration; version 2 has the same fields, but its arc
+    /// parameters were fitted under the earlier arc noise model (D without
+    /// the gait's execution variance, no noise floor), which no longer
+    /// matches the data sets the clustering builds, so it is refused and
+    /// the priors stage runs again.
+    const FORMAT_VERSION: u32 = 3;
 
     fn validate(&self) -> Result<(), String> {
         if !self

@@ -330,7 +330,8 @@ pub fn priors_stage(
 }
 
 /// The held-out test of the priors, written to `out` as CSV (its first line
-/// names the priors it tested, so a current table is reused).
+/// names the priors it tested and the settings, so a current table is
+/// reused).
 pub fn heldout_stage(
     kept: &Repertoire,
     basis: &DistortionBasis,
@@ -338,7 +339,14 @@ pub fn heldout_stage(
     out: &Path,
     s: &OfflineSettings,
 ) -> Result<Vec<HeldOut>> {
-    let header = format!("# priors {:016x}", content_id(priors));
+    // Everything the table depends on, so a changed setting reruns it.
+    let header = format!(
+        "# priors {:016x} environments {} gaits {} seed {}",
+        content_id(priors),
+        s.heldout_environments,
+        s.heldout_gaits,
+        s.seed
+    );
     let current = std::fs::read_to_string(out)
         .ok()
         .filter(|t| t.lines().next() == Some(header.as_str()))
