@@ -35,7 +35,7 @@ const _: () = assert!(align_of::<RobotState>() == 8);
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 #[repr(C)]
-#[type_name("colearn.Interaction.v1")]
+#[type_name("colearn.Interaction.v2")]
 pub struct Interaction {
     /// Robot, episode, step (the step this gait was executed in), time, sequence.
     pub header: MessageHeader,
@@ -45,9 +45,13 @@ pub struct Interaction {
     pub dy: f64,
     /// Change of heading over the execution, radians.
     pub yaw_change: f64,
-    /// Turn of the path over the execution (omega x duration of the arc fit),
-    /// radians, anticlockwise positive.
-    pub path_turn: f64,
+    /// The arc fitted to the path (Eq. 32-35): tangential speed v, m/s.
+    /// (Version 1 carried only the path's turn, omega x duration.)
+    pub arc_v: f64,
+    /// The arc's angular velocity omega, rad/s, anticlockwise positive.
+    pub arc_omega: f64,
+    /// The arc's initial direction phi, radians.
+    pub arc_phi: f64,
     /// Index of the gait executed, into the repertoire.
     pub gait: u32,
     /// 1 if the robot hit a wall during the execution, else 0 (see
@@ -57,7 +61,7 @@ pub struct Interaction {
     pub reserved: [u8; 3],
 }
 
-const _: () = assert!(size_of::<Interaction>() == 72);
+const _: () = assert!(size_of::<Interaction>() == 88);
 const _: () = assert!(align_of::<Interaction>() == 8);
 
 impl Interaction {

@@ -166,7 +166,9 @@ impl Interaction {
         finite("dx", self.dx)?;
         finite("dy", self.dy)?;
         finite("yaw_change", self.yaw_change)?;
-        finite("path_turn", self.path_turn)?;
+        finite("arc_v", self.arc_v)?;
+        finite("arc_omega", self.arc_omega)?;
+        finite("arc_phi", self.arc_phi)?;
         if self.collided().is_none() {
             return Err(ValidationError::InvalidValue {
                 field: "collided",

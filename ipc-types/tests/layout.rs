@@ -29,8 +29,10 @@ fn every_message_starts_with_its_header_and_its_fields_sit_where_the_layout_says
     assert_eq!(offset_of!(Command, header), 0);
     assert_eq!(offset_of!(PredictionTableHeader, header), 0);
     assert_eq!(offset_of!(Health, header), 0);
-    assert_eq!(offset_of!(Interaction, gait), 64);
-    assert_eq!(offset_of!(Interaction, collided), 68);
+    assert_eq!(offset_of!(Interaction, arc_v), 56);
+    assert_eq!(offset_of!(Interaction, arc_phi), 72);
+    assert_eq!(offset_of!(Interaction, gait), 80);
+    assert_eq!(offset_of!(Interaction, collided), 84);
 }
 
 #[test]
@@ -45,6 +47,8 @@ fn type_names_are_stable_and_distinct() {
         type_name::<Health>(),
     ];
     assert_eq!(names[1], "colearn.RobotState.v1");
+    // v2: the arc fitted to the path replaced its turn.
+    assert_eq!(names[2], "colearn.Interaction.v2");
     assert_eq!(names[4], "colearn.GaitPrediction.v1");
     // v2: the adaptation system's version joined the header.
     assert_eq!(names[5], "colearn.PredictionTableHeader.v2");

@@ -1,26 +1,28 @@
 //! The mixture learner's step (issue 14's sizes: 10 clusters, 753 gaits, 20
-//! interactions) against refitting every cluster's GPs from scratch after
-//! each interaction, in the same run.
+//! interactions; 2 outputs for dpmm-xy, 3 for dpmm-arc) against refitting
+//! every cluster's GPs from scratch after each interaction, in the same run.
 //!
 //! `cargo run --release -p learner-proc --example mixture_step [-- REPEATS]`
 //!
 //! A synthetic adaptation system over a synthetic repertoire (753 gaits at
-//! the grid's cell centres, 5-D coordinates), displacement outputs (dx,
-//! dy): `dpmm-arc`'s three outputs are not built yet. The step is
-//! `MixtureLearner::observe`: every cluster's online GPs conditioned on the
-//! new point (O(n^2 + P n)), RTE's, the weights (Eq. 53) and the mixed table
-//! (Eq. 58). The batch refit conditions every cluster's two GPs on all n
-//! points afresh and predicts the P gaits (O(n^3 + P n^2)). Medians over
-//! the repeats, per interaction count n.
+//! the grid's cell centres, 5-D coordinates), once per representation. The
+//! step is `MixtureLearner::observe`: every cluster's online GPs conditioned
+//! on the new point (O(n^2 + P n)), the new situation's (RTE or the arc
+//! RTE), the weights (Eq. 53) and the mixed table (Eq. 58, arcs turned into
+//! displacements by Eq. 37). The batch refit conditions every cluster's GPs
+//! on all n points afresh and predicts the P gaits (O(n^3 + P n^2)).
+//! Medians over the repeats, per interaction count n.
 
 use std::time::Instant;
 
+use dpmm::observation::{self, NoiseScales, Observed, outputs_of};
 use dynamics::{
     AdaptationSystem, ArcParams, Baseline, ClusterModel, DistortionBasis, Gait, GpParams, Grid,
-    OutputCoordinates, Repertoire, RepertoireId, Representation, RepresentationBasis, content_id,
+    NoiseEpsilons, OutputCoordinates, Repertoire, RepertoireId, Representation,
+    RepresentationBasis, content_id,
 };
-use gp::{Dataset, GpModel, Kernel, KernelKind, MeanFunction, NoiseModel, Points};
-use learner_proc::{Interaction, Learner, MixtureInputs, MixtureLearner};
+use gp::Points;
+use learner_proc::{Interaction, Learner, MixtureContext, MixtureInputs, MixtureLearner};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -29,7 +31,7 @@ const CLUSTERS: usize = 10;
 const STEPS: usize = 20;
 const DIMS: usize = 5;
 
-fn setup(rng: &mut ChaCha8Rng) -> (Repertoire, MixtureInputs) {
+fn setup(rng: &mut ChaCha8Rng, representation: Representation) -> (Repertoire, MixtureInputs) {
     let grid = Grid::default();
     let size = grid.cell_size();
     let gaits: Vec<Gait> = (0..GAITS)
@@ -93,7 +95,7 @@ fn setup(rng: &mut ChaCha8Rng) -> (Repertoire, MixtureInputs) {
             interactions: 100,
             refitted: true,
             prior_sample: 0,
-            params: (0..2)
+            params: outputs_of(representation)
                 .map(|_| GpParams {
                     weights: (0..DIMS).map(|_| rng.random_range(-0.5..0.5)).collect(),
                     length_scales: (0..DIMS).map(|_| rng.random_range(0.5..3.0)).collect(),
@@ -105,7 +107,7 @@ fn setup(rng: &mut ChaCha8Rng) -> (Repertoire, MixtureInputs) {
         .collect();
     let system = AdaptationSystem {
         version: 1,
-        representation: Representation::Displacement,
+        representation,
         alpha: 1.0,
         kept_repertoire: RepertoireId::of(&repertoire),
         basis: content_id(&basis),
@@ -117,7 +119,12 @@ fn setup(rng: &mut ChaCha8Rng) -> (Repertoire, MixtureInputs) {
         sweeps: 0,
         seed: 0,
     };
-    (repertoire, MixtureInputs { system, basis })
+    let context = MixtureContext {
+        basis,
+        noise_epsilons: NoiseEpsilons::default(),
+        arc_distortion_variance: [0.01, 0.01, 0.1],
+    };
+    (repertoire, MixtureInputs { system, context })
 }
 
 /// Every cluster's GPs conditioned on `seen` from scratch, predicting every
@@ -126,36 +133,31 @@ fn batch_refit(
     repertoire: &Repertoire,
     inputs: &MixtureInputs,
     seen: &[Interaction],
-) -> Result<f64, gp::GpError> {
+) -> Result<f64, Box<dyn std::error::Error>> {
     let baselines: Vec<Baseline> = repertoire
         .gaits()
         .iter()
         .filter_map(|g| g.baseline)
         .collect();
+    let representation = inputs.system.representation;
+    let basis = &inputs.context.basis;
+    let scales = NoiseScales::new(&baselines, &inputs.context.noise_epsilons);
+    let observed: Vec<Observed> = seen
+        .iter()
+        .map(|i| Observed {
+            gait: i.gait,
+            displacement: i.displacement,
+            arc: i.arc.unwrap_or(ArcParams::new(0.0, 0.0, 0.0)),
+        })
+        .collect();
     let mut checksum = 0.0;
-    for d in 0..2 {
-        let coords = &inputs.basis.displacement.coordinates[d];
+    for (k, output) in outputs_of(representation).enumerate() {
+        let coords = &basis.of(representation).coordinates[k];
         let all: Vec<&[f64]> = (0..GAITS).map(|g| coords.row(g)).collect();
         let candidates = Points::from_rows(&all)?;
-        let rows: Vec<&[f64]> = seen.iter().map(|i| coords.row(i.gait)).collect();
-        let scales = dynamics::displacement_noise_scales(&baselines, d);
-        let targets = seen
-            .iter()
-            .map(|i| i.displacement[d] - baselines[i.gait].displacement[d])
-            .collect();
-        let data = Dataset::new(Points::from_rows(&rows)?, targets)?
-            .with_noise_scale(seen.iter().map(|i| scales[i.gait]).collect())?;
+        let data = observation::dataset_with(basis, &baselines, &scales, &observed, output)?;
         for c in &inputs.system.clusters {
-            let p = &c.params[d];
-            let model = GpModel::new(
-                Kernel::new(
-                    KernelKind::Matern32,
-                    p.length_scales.clone(),
-                    p.signal_variance,
-                )?,
-                MeanFunction::linear(p.weights.clone()),
-                NoiseModel::new(p.noise_variance)?,
-            )?;
+            let model = observation::model(&c.params[k])?;
             checksum += model.log_marginal_likelihood(&data)?;
             let prediction = model.condition(&data)?.predict(&candidates, None)?;
             checksum += prediction.mean[0] + prediction.variance[0];
@@ -175,42 +177,49 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|a| a.parse())
         .transpose()?
         .unwrap_or(30);
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let (repertoire, inputs) = setup(&mut rng);
-    let mut learner = MixtureLearner::new(&repertoire, &inputs, STEPS)?;
-    let mut online = vec![Vec::new(); STEPS];
-    let mut batch = vec![Vec::new(); STEPS];
-    let mut checksum = 0.0;
-    for _ in 0..repeats {
-        learner.reset();
-        let mut seen = Vec::new();
-        for n in 0..STEPS {
-            let g = rng.random_range(0..GAITS);
-            let b = repertoire.gaits()[g].displacement;
-            let i = Interaction::displacement_only(
-                g,
-                [
-                    b[0] + rng.random_range(-0.5..0.5),
-                    b[1] + rng.random_range(-0.5..0.5),
-                ],
-            );
-            let t = Instant::now();
-            learner.observe(&i)?;
-            online[n].push(t.elapsed().as_secs_f64() * 1e6);
-            checksum += learner.predictions().mean[0][0];
-            seen.push(i);
-            let t = Instant::now();
-            checksum += batch_refit(&repertoire, &inputs, &seen)?;
-            batch[n].push(t.elapsed().as_secs_f64() * 1e6);
+    for representation in [Representation::Displacement, Representation::Arc] {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (repertoire, inputs) = setup(&mut rng, representation);
+        let mut learner = MixtureLearner::new(&repertoire, &inputs, STEPS)?;
+        let mut online = vec![Vec::new(); STEPS];
+        let mut batch = vec![Vec::new(); STEPS];
+        let mut checksum = 0.0;
+        for _ in 0..repeats {
+            learner.reset();
+            let mut seen = Vec::new();
+            for n in 0..STEPS {
+                let g = rng.random_range(0..GAITS);
+                let b = repertoire.gaits()[g].baseline.expect("measured");
+                let arc = ArcParams::new(
+                    b.arc.v + rng.random_range(-0.1..0.1),
+                    b.arc.omega + rng.random_range(-0.1..0.1),
+                    b.arc.phi + rng.random_range(-0.3..0.3),
+                );
+                let d = [
+                    b.displacement[0] + rng.random_range(-0.5..0.5),
+                    b.displacement[1] + rng.random_range(-0.5..0.5),
+                ];
+                let i = Interaction::with_arc(g, d, arc);
+                let t = Instant::now();
+                learner.observe(&i)?;
+                online[n].push(t.elapsed().as_secs_f64() * 1e6);
+                checksum += learner.predictions().mean[0][0];
+                seen.push(i);
+                let t = Instant::now();
+                checksum += batch_refit(&repertoire, &inputs, &seen)?;
+                batch[n].push(t.elapsed().as_secs_f64() * 1e6);
+            }
         }
-    }
-    println!(
-        "mixture step: {CLUSTERS} clusters x 2 outputs, {GAITS} gaits, {repeats} repeats; medians in us (checksum {checksum:.3})"
-    );
-    println!("n | online step | batch refit | batch / online");
-    for n in [1, 5, 10, 15, 20] {
-        let (o, b) = (median(&mut online[n - 1]), median(&mut batch[n - 1]));
-        println!("{n} | {o:.0} | {b:.0} | {:.1}", b / o);
+        println!(
+            "{}: {CLUSTERS} clusters x {} outputs, {GAITS} gaits, {repeats} repeats; medians in us (checksum {checksum:.3})",
+            learner.name(),
+            outputs_of(representation).len()
+        );
+        println!("n | online step | batch refit | batch / online");
+        for n in [1, 5, 10, 15, 20] {
+            let (o, b) = (median(&mut online[n - 1]), median(&mut batch[n - 1]));
+            println!("{n} | {o:.0} | {b:.0} | {:.1}", b / o);
+        }
     }
     Ok(())
 }

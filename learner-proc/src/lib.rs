@@ -9,8 +9,9 @@
 //!   Matern 1/2 with signal variance 4;
 //! - [`NoLearning`], which always predicts the simulated outcomes.
 //!
-//! - [`MixtureLearner`] (`dpmm-xy`), the infinite mixture of GPs of Sec.
-//!   IV-E over an adaptation system's clusters and RTE.
+//! - [`MixtureLearner`] (`dpmm-xy`, `dpmm-arc`), the infinite mixture of
+//!   GPs of Sec. IV-E over an adaptation system's clusters and a
+//!   new-situation term (RTE, or [`ArcRte`] for arcs).
 //!
 //! This crate knows the repertoire and the GP library; it must not know the
 //! simulator, the maze or the planner. The process is [`LearnerNode`],
@@ -25,7 +26,7 @@ pub mod switch;
 
 pub use node::LearnerNode;
 
-pub use mixture::{MixtureInputs, MixtureLearner};
+pub use mixture::{ArcRte, MixtureContext, MixtureInputs, MixtureLearner};
 pub use rte::{RteConfig, RteLearner};
 
 /// The online models a robot can use.
@@ -39,6 +40,10 @@ pub enum Model {
     /// representation: needs an adaptation system.
     #[value(name = "dpmm-xy")]
     DpmmXy,
+    /// The infinite mixture of GPs in the arc representation: needs an arc
+    /// adaptation system and the arc of every interaction.
+    #[value(name = "dpmm-arc")]
+    DpmmArc,
 }
 
 impl Model {
@@ -48,6 +53,7 @@ impl Model {
             Model::Rte => "rte",
             Model::None => "none",
             Model::DpmmXy => "dpmm-xy",
+            Model::DpmmArc => "dpmm-arc",
         }
     }
 
@@ -69,13 +75,27 @@ impl Model {
         mixture: Option<&MixtureInputs>,
     ) -> Result<Box<dyn Learner + Send>, LearnError> {
         Ok(match self {
-            Model::DpmmXy => {
+            Model::DpmmXy | Model::DpmmArc => {
                 let inputs = mixture.ok_or_else(|| {
-                    LearnError::Repertoire(
-                        "dpmm-xy needs an adaptation system and its offline directory".into(),
-                    )
+                    LearnError::Repertoire(format!(
+                        "{} needs an adaptation system and its offline directory",
+                        self.name()
+                    ))
                 })?;
-                Box::new(MixtureLearner::new(repertoire, inputs, max_steps)?)
+                let learner = MixtureLearner::new(repertoire, inputs, max_steps)?;
+                if learner.name() != self.name() {
+                    return Err(LearnError::Repertoire(format!(
+                        "{} needs a {} adaptation system; this one is for {}",
+                        self.name(),
+                        if self == Model::DpmmXy {
+                            "displacement"
+                        } else {
+                            "arc"
+                        },
+                        learner.name()
+                    )));
+                }
+                Box::new(learner)
             }
             Model::Rte => Box::new(RteLearner::new(
                 repertoire,
@@ -89,7 +109,7 @@ impl Model {
     }
 }
 
-use dynamics::Repertoire;
+use dynamics::{ArcParams, Repertoire};
 
 /// Mean and variance of the displacement of every gait, in the robot frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -149,15 +169,31 @@ pub struct Interaction {
     /// The turn of its path over the execution, radians (omega x duration of
     /// the arc fit), for [`PredictionTable::turn`].
     pub turn: f64,
+    /// The arc fitted to its path (Eq. 32-35), when the source measured it:
+    /// `dpmm-arc` learns from it, the other models do not need it.
+    pub arc: Option<ArcParams>,
 }
 
 impl Interaction {
-    /// An interaction whose path turn is unknown (taken as straight).
+    /// An interaction whose path turn and arc are unknown (taken as
+    /// straight).
     pub fn displacement_only(gait: usize, displacement: [f64; 2]) -> Self {
         Self {
             gait,
             displacement,
             turn: 0.0,
+            arc: None,
+        }
+    }
+
+    /// An interaction with the arc fitted to its path; the turn is the arc's
+    /// (omega x the execution's duration), as the simulator reports it.
+    pub fn with_arc(gait: usize, displacement: [f64; 2], arc: ArcParams) -> Self {
+        Self {
+            gait,
+            displacement,
+            turn: arc.omega * dynamics::EXECUTION_DURATION,
+            arc: Some(arc),
         }
     }
 }
@@ -176,6 +212,12 @@ pub enum LearnError {
     /// The observed displacement or turn is not finite.
     #[error("observed displacement {0:?} or turn {1} is not finite")]
     NotFinite([f64; 2], f64),
+    /// The observed arc is not finite.
+    #[error("observed arc {0:?} is not finite")]
+    ArcNotFinite(ArcParams),
+    /// The model learns from arcs and the interaction has none.
+    #[error("{0} learns from the arc of every interaction, and this one has none")]
+    NoArc(&'static str),
     /// The episode is longer than the learner was sized for.
     #[error("episode longer than the learner's capacity of {0} interactions")]
     Full(usize),
@@ -251,6 +293,9 @@ pub(crate) fn check_observation(i: &Interaction, gaits: usize) -> Result<(), Lea
     }
     if !(i.displacement.iter().all(|v| v.is_finite()) && i.turn.is_finite()) {
         return Err(LearnError::NotFinite(i.displacement, i.turn));
+    }
+    if let Some(arc) = i.arc.filter(|a| !a.is_finite()) {
+        return Err(LearnError::ArcNotFinite(arc));
     }
     Ok(())
 }

@@ -38,11 +38,11 @@ struct Cli {
     /// share with the simulator (`colearn run --cpus poll` decides).
     #[arg(long)]
     poll: bool,
-    /// For dpmm-xy: the offline directory whose basis the adaptation
+    /// For dpmm-xy and dpmm-arc: the offline directory whose basis and priors the adaptation
     /// systems use (the repertoire must be its kept repertoire).
     #[arg(long, value_name = "DIR")]
     offline: Option<PathBuf>,
-    /// For dpmm-xy: the adaptation system to start with. Without it the
+    /// For dpmm-xy and dpmm-arc: the adaptation system to start with. Without it the
     /// mixture is its new-situation term (RTE) until the archive publishes
     /// one; a newer one on the adaptation-system service is taken at the
     /// next episode either way.
@@ -56,12 +56,14 @@ fn main() -> Result<()> {
     let _span = ipc_ports::log::process_span("learner", cli.robot).entered();
     let repertoire = Repertoire::load(&cli.repertoire)?;
     let (mut learner, source) = match cli.model {
-        Model::DpmmXy => {
+        Model::DpmmXy | Model::DpmmArc => {
             let dir = cli.offline.as_ref().ok_or_else(|| {
-                anyhow::anyhow!("dpmm-xy needs --offline DIR (the basis its systems use)")
+                anyhow::anyhow!(
+                    "{} needs --offline DIR (the basis and priors its systems use)",
+                    cli.model.name()
+                )
             })?;
-            let basis: dynamics::DistortionBasis =
-                dynamics::artifact::load(&dynamics::OfflinePaths::in_dir(dir).basis)?;
+            let context = learner_proc::MixtureContext::load(dir)?;
             let system: Option<dynamics::AdaptationSystem> = cli
                 .system
                 .as_ref()
@@ -69,25 +71,26 @@ fn main() -> Result<()> {
                 .transpose()?;
             let initial_version = system.as_ref().map_or(0, |s| s.version);
             let learner: Box<dyn learner_proc::Learner + Send> = match system {
-                Some(system) => Model::DpmmXy.learner_with(
+                Some(system) => cli.model.learner_with(
                     &repertoire,
                     cli.capacity,
                     Some(&learner_proc::MixtureInputs {
                         system,
-                        basis: basis.clone(),
+                        context: context.clone(),
                     }),
                 )?,
                 None => {
-                    tracing::info!(
-                        "no adaptation system yet: the mixture is its new-situation term (RTE) until the archive publishes one"
-                    );
+                    // (For dpmm-arc too: RTE, not the arc RTE, which is a
+                    // density of arcs only for the clusters' comparison.)
+                    tracing::info!("no adaptation system yet: RTE until the archive publishes one");
                     Model::Rte.learner(&repertoire, cli.capacity)?
                 }
             };
             tracing::info!("starting with adaptation system v{initial_version}");
             let source = learner_proc::serve::SystemSource {
+                model: cli.model,
                 repertoire: repertoire.clone(),
-                basis,
+                context,
                 capacity: cli.capacity,
                 initial_version,
             };

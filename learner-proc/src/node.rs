@@ -158,11 +158,11 @@ impl LearnerNode {
                 self.keep.push((m, received_ns)); // a later one: its turn comes
                 continue;
             }
-            let interaction = Interaction {
-                gait: m.gait as usize,
-                displacement: [m.dx, m.dy],
-                turn: m.path_turn,
-            };
+            let interaction = Interaction::with_arc(
+                m.gait as usize,
+                [m.dx, m.dy],
+                dynamics::ArcParams::new(m.arc_v, m.arc_omega, m.arc_phi),
+            );
             if let Err(e) = learner.observe(&interaction) {
                 // Refused: logged, and the step counts as taken, so the
                 // episode goes on with the table as it was.
@@ -244,7 +244,9 @@ mod tests {
             dx: 0.1,
             dy: 0.0,
             yaw_change: 0.0,
-            path_turn: 0.0,
+            arc_v: 0.025,
+            arc_omega: 0.0,
+            arc_phi: 0.0,
             gait: step % GAITS,
             collided: 0,
             reserved: [0; 3],

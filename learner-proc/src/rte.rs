@@ -187,9 +187,8 @@ mod tests {
         let prior = rte.predictions().clone();
         let observed = [prior.mean[10][0] * 0.5, prior.mean[10][1] - 1.0];
         rte.observe(&Interaction {
-            gait: 10,
-            displacement: observed,
             turn: 0.7,
+            ..Interaction::displacement_only(10, observed)
         })
         .unwrap();
         let after = rte.predictions();

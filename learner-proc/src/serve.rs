@@ -23,10 +23,13 @@ use crate::{Learner, MixtureInputs, Model};
 /// arrives on the adaptation-system service.
 #[derive(Clone, Debug)]
 pub struct SystemSource {
+    /// The mixture model (dpmm-xy or dpmm-arc): it takes systems of its
+    /// representation only.
+    pub model: Model,
     /// The (kept) repertoire the systems belong to.
     pub repertoire: dynamics::Repertoire,
-    /// The distortion basis of the offline directory.
-    pub basis: dynamics::DistortionBasis,
+    /// What the offline directory gives every system.
+    pub context: crate::MixtureContext,
     /// Most interactions of an episode.
     pub capacity: usize,
     /// The version the learner starts with (0: none, the mixture is RTE).
@@ -70,9 +73,12 @@ fn take_system(
     let clusters = system.clusters.len();
     let inputs = MixtureInputs {
         system,
-        basis: source.basis.clone(),
+        context: source.context.clone(),
     };
-    match Model::DpmmXy.learner_with(&source.repertoire, source.capacity, Some(&inputs)) {
+    match source
+        .model
+        .learner_with(&source.repertoire, source.capacity, Some(&inputs))
+    {
         Ok(m) => {
             *learner = m;
             tracing::info!(

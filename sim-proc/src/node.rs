@@ -329,15 +329,17 @@ pub struct Resumed {
     pub last_interaction: Option<Interaction>,
 }
 
-/// The interaction message of a step record: the path turn is the arc's
-/// omega over the execution, as [`MazeWorld::step`] reports it.
+/// The interaction message of a step record, with the arc fitted to its
+/// path as [`MazeWorld::step`] reports it.
 fn interaction_of(robot: u32, episode: u64, step: u32, record: &StepRecord) -> Interaction {
     Interaction {
         header: MessageHeader::new(robot, episode, step, 0),
         dx: record.observed[0],
         dy: record.observed[1],
         yaw_change: record.yaw_change,
-        path_turn: record.arc.omega * dynamics::EXECUTION_DURATION,
+        arc_v: record.arc.v,
+        arc_omega: record.arc.omega,
+        arc_phi: record.arc.phi,
         gait: record.gait as u32,
         collided: u8::from(record.collided),
         reserved: [0; 3],

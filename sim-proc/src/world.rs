@@ -161,6 +161,8 @@ pub struct WorldStep {
     pub execution: Execution,
     /// The turn of the executed path (omega of its arc fit x the duration).
     pub turn: f64,
+    /// The arc fitted to the executed path (Eq. 32-35).
+    pub arc: dynamics::ArcParams,
     /// Where it left the robot (or that it collided and was sent back).
     pub outcome: Outcome,
     /// Steps used so far in the episode, collisions counting [`COLLISION_STEPS`].
@@ -377,6 +379,7 @@ impl MazeWorld {
             gait,
             execution,
             turn,
+            arc,
             outcome,
             steps_used: self.steps_used,
         })

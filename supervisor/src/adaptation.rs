@@ -9,7 +9,7 @@
 //! measures the error: the mean over the repertoire of the squared distance
 //! between the predicted and the actual final positions. Every model sees
 //! the same gaits and executions in a repetition, so the curves differ only
-//! by the model. The mixture's weights are recorded for Fig. 15.
+//! by the model. The mixtures' weights are recorded for Fig. 15.
 
 use dynamics::{EnvironmentLabel, Repertoire};
 use learner_proc::{Interaction, Learner, MixtureInputs, Model};
@@ -79,11 +79,13 @@ impl ErrorCurves {
     }
 }
 
-/// The mixture's weights in one environment.
+/// A mixture's weights in one environment.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WeightTraces {
     /// The environment's name.
     pub environment: String,
+    /// The mixture model's name.
+    pub model: String,
     /// Per repetition, per step (before the first and after each), the
     /// weights: one per cluster, then the new situation's.
     pub weights: Vec<Vec<Vec<f64>>>,
@@ -111,13 +113,26 @@ impl WeightTraces {
 pub struct AdaptationResults {
     /// Per environment and model.
     pub curves: Vec<ErrorCurves>,
-    /// Per environment, if a mixture model ran.
+    /// Per environment and mixture model.
     pub weights: Vec<WeightTraces>,
 }
 
-/// One repetition: per model its error curve, and the mixture's weights
-/// per step (empty without a mixture).
-type Repetition = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+/// One repetition: per model its error curve, and its weights per step
+/// (empty for a model that is no mixture).
+type Repetition = (Vec<Vec<f64>>, Vec<Vec<Vec<f64>>>);
+
+/// The mixture inputs of `model` among `mixtures`: the one whose system
+/// has the model's representation (none for a model that is no mixture).
+pub fn mixture_for(model: Model, mixtures: &[MixtureInputs]) -> Option<&MixtureInputs> {
+    let representation = match model {
+        Model::DpmmXy => dynamics::Representation::Displacement,
+        Model::DpmmArc => dynamics::Representation::Arc,
+        Model::Rte | Model::None => return None,
+    };
+    mixtures
+        .iter()
+        .find(|m| m.system.representation == representation)
+}
 
 /// The error of a table of predicted means against the actual outcomes:
 /// the mean over gaits of the squared distance.
@@ -176,21 +191,19 @@ fn interactions(
                 &[env, rep as u64, k as u64 + 1],
             );
             let (o, _) = offline::execution::run(&kept.gaits()[g], g, label, s)?;
-            Ok(Interaction {
-                gait: g,
-                displacement: o.displacement,
-                // As the simulator reports it (`sim_proc::world`).
-                turn: o.arc.omega * dynamics::EXECUTION_DURATION,
-            })
+            // The turn as the simulator reports it (`sim_proc::world`).
+            Ok(Interaction::with_arc(g, o.displacement, o.arc))
         })
         .collect()
 }
 
-/// Runs the experiment; `progress(done, total)` after every repetition.
+/// Runs the experiment, each mixture model over the system of its
+/// representation among `mixtures`; `progress(done, total)` after every
+/// repetition.
 pub fn run(
     experiment: &AdaptationExperiment,
     kept: &Repertoire,
-    mixture: Option<&MixtureInputs>,
+    mixtures: &[MixtureInputs],
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> anyhow::Result<AdaptationResults> {
     anyhow::ensure!(
@@ -218,21 +231,21 @@ pub fn run(
             || -> anyhow::Result<Vec<Box<dyn Learner + Send>>> {
                 models
                     .iter()
-                    .map(|m| Ok(m.learner_with(kept, steps, mixture)?))
+                    .map(|&m| Ok(m.learner_with(kept, steps, mixture_for(m, mixtures))?))
                     .collect()
             },
             |learners, _, &rep| -> anyhow::Result<Repetition> {
                 let seen = interactions(kept, &env.label, experiment.seed, env.key, rep, steps)?;
                 let mut errors = Vec::with_capacity(learners.len());
-                let mut trace = Vec::new();
+                let mut traces = Vec::with_capacity(learners.len());
                 for learner in learners.iter_mut() {
                     learner.reset();
                     let mut curve = Vec::with_capacity(steps + 1);
+                    let mut trace = Vec::new();
                     let mut record = |l: &dyn Learner, curve: &mut Vec<f64>| {
                         let table = l.predictions();
                         curve.push(prediction_error(&table.mean, &actual));
-                        // The first mixture model's weights (Fig. 15).
-                        if !table.weights.is_empty() && trace.len() < steps + 1 {
+                        if !table.weights.is_empty() {
                             trace.push(table.weights.clone());
                         }
                     };
@@ -242,12 +255,13 @@ pub fn run(
                         record(learner.as_ref(), &mut curve);
                     }
                     errors.push(curve);
+                    traces.push(trace);
                 }
                 progress(
                     done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
                     total,
                 );
-                Ok((errors, trace))
+                Ok((errors, traces))
             },
         )?;
         for (m, model) in models.iter().enumerate() {
@@ -257,11 +271,14 @@ pub fn run(
                 errors: runs.iter().map(|(errs, _)| errs[m].clone()).collect(),
             });
         }
-        if runs.iter().any(|(_, t)| !t.is_empty()) {
-            weights.push(WeightTraces {
-                environment: env.name.clone(),
-                weights: runs.into_iter().map(|(_, t)| t).collect(),
-            });
+        for (m, model) in models.iter().enumerate() {
+            if runs.iter().any(|(_, t)| !t[m].is_empty()) {
+                weights.push(WeightTraces {
+                    environment: env.name.clone(),
+                    model: model.name().to_string(),
+                    weights: runs.iter().map(|(_, t)| t[m].clone()).collect(),
+                });
+            }
         }
     }
     Ok(AdaptationResults { curves, weights })
@@ -289,6 +306,7 @@ mod tests {
         assert_eq!(c.summary(), vec![(2.0, 1.0), (3.0, 0.0)]);
         let w = WeightTraces {
             environment: "env 1".into(),
+            model: "dpmm-xy".into(),
             weights: vec![vec![vec![0.5, 0.5]], vec![vec![1.0, 0.0]]],
         };
         assert_eq!(w.mean(), vec![vec![0.75, 0.25]]);

@@ -10,7 +10,7 @@ use archive_proc::Archive;
 use archive_proc::cluster::{ClusterOptions, OfflineInputs};
 use dpmm::gibbs::GibbsConfig;
 use dynamics::{AdaptationSystem, Representation};
-use learner_proc::{MixtureInputs, Model};
+use learner_proc::{MixtureContext, MixtureInputs, Model};
 use offline::table1::{TABLE_I, TableIEnvironment, UNSEEN};
 
 use crate::adaptation::{self, AdaptationExperiment, AdaptationResults, NamedEnvironment};
@@ -27,13 +27,15 @@ pub struct DynamicsArgs {
     /// The offline directory (kept repertoire, basis).
     #[arg(long, value_name = "DIR")]
     pub offline: PathBuf,
-    /// The adaptation system (from `archive-proc cluster`, representation xy).
-    #[arg(long, value_name = "SYSTEM")]
-    pub system: PathBuf,
-    /// The archive the system was clustered from (`colearn table1`): with
+    /// An adaptation system (from `archive-proc cluster`): one of each
+    /// representation the models need, given as `--system XY.sys --system
+    /// ARC.sys` (dpmm-xy uses the xy one, dpmm-arc the arc one).
+    #[arg(long = "system", value_name = "SYSTEM", required = true)]
+    pub systems: Vec<PathBuf>,
+    /// The archive the systems were clustered from (`colearn table1`): with
     /// it, Fig. 17 (one 35-interaction episode of the unseen environment
-    /// added to a copy, 20 more sweeps, Fig. 16 again) and the weight of
-    /// each environment's own cluster.
+    /// added to a copy, 20 more sweeps from each system, Fig. 16 again) and
+    /// the weight of each environment's own cluster.
     #[arg(long, value_name = "DB")]
     pub archive: Option<PathBuf>,
     /// Models compared, comma-separated.
@@ -41,7 +43,7 @@ pub struct DynamicsArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "dpmm-xy,rte,none"
+        default_value = "dpmm-xy,dpmm-arc,rte,none"
     )]
     pub models: Vec<Model>,
     /// Repetitions per environment (Sec. VI-B: 100).
@@ -69,17 +71,74 @@ fn named(e: &TableIEnvironment) -> NamedEnvironment {
     }
 }
 
+/// The systems of `paths`, at most one per representation, and one for
+/// every mixture model of `models`.
+fn load_systems(paths: &[PathBuf], models: &[Model]) -> Result<Vec<AdaptationSystem>> {
+    let mut systems: Vec<AdaptationSystem> = Vec::new();
+    for path in paths {
+        let system: AdaptationSystem = dynamics::artifact::load(path)
+            .with_context(|| format!("reading the adaptation system {}", path.display()))?;
+        anyhow::ensure!(
+            systems
+                .iter()
+                .all(|s| s.representation != system.representation),
+            "{}: a second {:?} adaptation system (give one per representation)",
+            path.display(),
+            system.representation
+        );
+        systems.push(system);
+    }
+    for (model, representation, name) in [
+        (Model::DpmmXy, Representation::Displacement, "xy"),
+        (Model::DpmmArc, Representation::Arc, "arc"),
+    ] {
+        anyhow::ensure!(
+            !models.contains(&model) || systems.iter().any(|s| s.representation == representation),
+            "{} needs an {name} adaptation system: add --system FILE (archive-proc cluster --representation {name}) or leave it out of --models",
+            model.name()
+        );
+    }
+    Ok(systems)
+}
+
+/// The mixture inputs of every system.
+fn mixtures(inputs: &OfflineInputs, systems: &[AdaptationSystem]) -> Result<Vec<MixtureInputs>> {
+    let context = MixtureContext::new(inputs.basis.clone(), &inputs.priors, &inputs.kept)?;
+    Ok(systems
+        .iter()
+        .map(|system| MixtureInputs {
+            system: system.clone(),
+            context: context.clone(),
+        })
+        .collect())
+}
+
+/// The mixture inputs of the systems at `paths` over the offline directory
+/// `dir`, checked to cover every mixture model of `models`.
+pub fn mixtures_of(dir: &Path, paths: &[PathBuf], models: &[Model]) -> Result<Vec<MixtureInputs>> {
+    let systems = load_systems(paths, models)?;
+    let context = MixtureContext::load(dir)?;
+    Ok(systems
+        .into_iter()
+        .map(|system| MixtureInputs {
+            system,
+            context: context.clone(),
+        })
+        .collect())
+}
+
+/// The model that uses `system`.
+fn model_of(system: &AdaptationSystem) -> Model {
+    match system.representation {
+        Representation::Displacement => Model::DpmmXy,
+        Representation::Arc => Model::DpmmArc,
+    }
+}
+
 /// Runs `colearn experiment dynamics`.
 pub fn run(args: &DynamicsArgs) -> Result<()> {
     let inputs = OfflineInputs::load(&args.offline)?;
-    let system: AdaptationSystem = dynamics::artifact::load(&args.system)
-        .with_context(|| format!("reading the adaptation system {}", args.system.display()))?;
-    anyhow::ensure!(
-        system.representation == Representation::Displacement
-            || !args.models.contains(&Model::DpmmXy),
-        "{}: dpmm-xy needs a displacement (xy) adaptation system",
-        args.system.display()
-    );
+    let systems = load_systems(&args.systems, &args.models)?;
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -94,7 +153,7 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
         threads,
     };
     std::fs::create_dir_all(&args.out)?;
-    let results = measure(&experiment, &inputs, &system, "adaptation")?;
+    let results = measure(&experiment, &inputs, &systems, "adaptation")?;
     write_csv(&results, &args.out)?;
     let fig = |n: u32| args.out.join(format!("fig{n}.png"));
     let table_i: Vec<&str> = TABLE_I.iter().map(|e| e.name).collect();
@@ -113,9 +172,14 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
     )?;
     print_errors(&results);
     if let Some(db) = &args.archive {
-        print_own_cluster_weights(&results, &system);
+        for system in &systems {
+            print_own_cluster_weights(&results, system);
+        }
         let update_dir = args.out.join("fig17");
-        let updated = update(db, &inputs, &system, args.seed, threads, &update_dir)?;
+        let updated = systems
+            .iter()
+            .map(|s| update(db, &inputs, s, args.seed, threads, &update_dir))
+            .collect::<Result<Vec<_>>>()?;
         let after = AdaptationExperiment {
             environments: vec![named(&UNSEEN)],
             ..experiment
@@ -128,14 +192,18 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
             "Prediction error in the unseen environment after its episode is clustered (Fig. 17)",
             &fig(17),
         )?;
-        println!("after the update (system v{}):", updated.version);
+        println!("after the update:");
         print_errors(&results);
-        if let Some(w) = results.weights.first() {
+        for system in &updated {
+            let model = model_of(system).name();
+            let Some(w) = results.weights.iter().find(|w| w.model == model) else {
+                continue;
+            };
             let mean = w.mean();
-            if let (Some(step), Some(c)) = (mean.get(5), cluster_of_robot(&updated, UNSEEN.robot)) {
+            if let (Some(step), Some(c)) = (mean.get(5), cluster_of_robot(system, UNSEEN.robot)) {
                 println!(
-                    "  weight of the cluster holding the unseen episode at step 5: {:.3}",
-                    step[c]
+                    "  {model} (system v{}): weight of the cluster holding the unseen episode at step 5: {:.3}",
+                    system.version, step[c]
                 );
             }
         }
@@ -144,20 +212,17 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
     Ok(())
 }
 
-/// The experiment over `system`, with a progress bar.
+/// The experiment over `systems`, with a progress bar.
 fn measure(
     experiment: &AdaptationExperiment,
     inputs: &OfflineInputs,
-    system: &AdaptationSystem,
+    systems: &[AdaptationSystem],
     what: &str,
 ) -> Result<AdaptationResults> {
-    let mixture = MixtureInputs {
-        system: system.clone(),
-        basis: inputs.basis.clone(),
-    };
+    let mixtures = mixtures(inputs, systems)?;
     let total = experiment.environments.len() * experiment.repetitions;
     let bar = offline::chain::bar(what, total as u64);
-    let results = adaptation::run(experiment, &inputs.kept, Some(&mixture), &|done, _| {
+    let results = adaptation::run(experiment, &inputs.kept, &mixtures, &|done, _| {
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
@@ -200,8 +265,10 @@ fn cluster_of_robot(system: &AdaptationSystem, robot: u32) -> Option<usize> {
 
 /// The mean weight, at step 5, of each Table I environment's own cluster
 /// (the one holding most of its episodes in `system`, found by their robot
-/// ids: `colearn table1` gives each environment its own).
+/// ids: `colearn table1` gives each environment its own), in the mixture of
+/// `system`'s model.
 fn print_own_cluster_weights(results: &AdaptationResults, system: &AdaptationSystem) {
+    let model = model_of(system).name();
     for e in &TABLE_I {
         let Some(c) = cluster_of_robot(system, e.robot) else {
             continue;
@@ -209,11 +276,11 @@ fn print_own_cluster_weights(results: &AdaptationResults, system: &AdaptationSys
         if let Some(step) = results
             .weights
             .iter()
-            .find(|w| w.environment == e.name)
+            .find(|w| w.environment == e.name && w.model == model)
             .and_then(|w| w.mean().get(5).cloned())
         {
             println!(
-                "  {:8} weight of its cluster ({c}) at step 5: {:.3}",
+                "  {:8} {model} weight of its cluster ({c}) at step 5: {:.3}",
                 e.name, step[c]
             );
         }
@@ -239,7 +306,8 @@ pub fn store_labelled(
 
 /// Fig. 17's update: a copy of the archive in `dir` with one episode of the
 /// unseen environment added, clustered by [`UPDATE_SWEEPS`] sweeps from
-/// `system`; the new system is saved as `dir/system.sys`.
+/// `system`; the new system is saved as `dir/system-xy.sys` or
+/// `dir/system-arc.sys`.
 fn update(
     db: &Path,
     inputs: &OfflineInputs,
@@ -280,7 +348,10 @@ fn update(
         cancel: None,
     };
     let outcome = archive_proc::cluster::cluster(&archive, inputs, &options)?;
-    let path = dir.join("system.sys");
+    let path = dir.join(match system.representation {
+        Representation::Displacement => "system-xy.sys",
+        Representation::Arc => "system-arc.sys",
+    });
     dynamics::artifact::save(&outcome.system, &path)?;
     println!(
         "fig17: added {} unseen episode(s) of {} interactions, {} sweeps from v{}: v{} with {} clusters -> {}",

@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use crate::adaptation::{AdaptationResults, ErrorCurves, WeightTraces};
 
 /// Writes `errors.csv` (every repetition), `summary.csv` (mean and std per
-/// environment, model and step) and `weights.csv` (the mixture's mean
+/// environment, model and step) and `weights.csv` (each mixture's mean
 /// weight per environment, step and component) into `dir`.
 pub fn write_csv(results: &AdaptationResults, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir)?;
@@ -31,7 +31,7 @@ pub fn write_csv(results: &AdaptationResults, dir: &Path) -> Result<()> {
     errors.flush()?;
     summary.flush()?;
     let mut weights = std::io::BufWriter::new(std::fs::File::create(dir.join("weights.csv"))?);
-    writeln!(weights, "environment,step,component,mean_weight")?;
+    writeln!(weights, "environment,model,step,component,mean_weight")?;
     for w in &results.weights {
         let mean = w.mean();
         let last = mean.first().map_or(0, |m| m.len().saturating_sub(1));
@@ -42,7 +42,7 @@ pub fn write_csv(results: &AdaptationResults, dir: &Path) -> Result<()> {
                 } else {
                     format!("cluster {c}")
                 };
-                writeln!(weights, "{},{t},{name},{v}", w.environment)?;
+                writeln!(weights, "{},{},{t},{name},{v}", w.environment, w.model)?;
             }
         }
     }
@@ -116,9 +116,10 @@ pub fn plot_errors(
     Ok(())
 }
 
-/// The mixture's mean weights against steps, one panel per environment of
-/// `environments`: the `shown` heaviest clusters (by their largest mean
-/// weight) and the new situation; the rest summed as "other clusters".
+/// The mixtures' mean weights against steps, one panel per mixture model
+/// (rows) and environment of `environments` (columns): the `shown` heaviest
+/// clusters (by their largest mean weight) and the new situation; the rest
+/// summed as "other clusters".
 pub fn plot_weights(
     results: &AdaptationResults,
     environments: &[&str],
@@ -126,20 +127,35 @@ pub fn plot_weights(
     out: &Path,
 ) -> Result<()> {
     figure::init();
-    let panels = environments.len().max(1);
-    let root = BitMapBackend::new(out, (560 * panels as u32, 420)).into_drawing_area();
+    let mut models: Vec<&str> = Vec::new();
+    for w in &results.weights {
+        if !models.contains(&w.model.as_str()) {
+            models.push(&w.model);
+        }
+    }
+    let (cols, rows) = (environments.len().max(1), models.len().max(1));
+    let root =
+        BitMapBackend::new(out, (560 * cols as u32, 420 * rows as u32 + 40)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let root = root
         .titled("Mixture weights against steps", (figure::FONT, 22))
         .map_err(|e| anyhow!("{e}"))?;
-    let areas = root.split_evenly((1, panels));
-    for (env, area) in environments.iter().zip(areas) {
-        let Some(trace) = results.weights.iter().find(|w| w.environment == *env) else {
+    let areas = root.split_evenly((rows, cols));
+    let cells = models
+        .iter()
+        .flat_map(|m| environments.iter().map(move |e| (*m, *e)));
+    for ((model, env), area) in cells.zip(areas) {
+        let Some(trace) = results
+            .weights
+            .iter()
+            .find(|w| w.environment == env && w.model == model)
+        else {
             continue;
         };
         let series = weight_series(trace, shown);
         let steps = series.first().map_or(1, |(_, v)| v.len());
-        let mut chart = panel(&area, env, steps, 1.0, "mean weight")?;
+        let caption = format!("{env} ({model})");
+        let mut chart = panel(&area, &caption, steps, 1.0, "mean weight")?;
         for (k, (name, values)) in series.into_iter().enumerate() {
             let colour = figure::series_color(k);
             chart

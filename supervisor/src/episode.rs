@@ -62,6 +62,7 @@ pub fn run_episode(
             gait: choice.gait,
             displacement: step.execution.displacement,
             turn: step.turn,
+            arc: Some(step.arc),
         })?;
         known.observe(choice.gait, step.outcome.collided());
     }

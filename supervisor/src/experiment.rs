@@ -25,8 +25,9 @@ pub struct MazeExperiment {
     pub seed: u64,
     /// Threads running episodes side by side (the results do not depend on it).
     pub threads: usize,
-    /// The adaptation system for the mixture models, frozen for the run.
-    pub mixture: Option<learner_proc::MixtureInputs>,
+    /// The adaptation systems of the mixture models (one per
+    /// representation), frozen for the run.
+    pub mixtures: Vec<learner_proc::MixtureInputs>,
 }
 
 /// Runs the experiment; `progress` is called after every finished episode.
@@ -49,7 +50,7 @@ pub fn run(
                     Ok(model.learner_with(
                         repertoire,
                         experiment.max_steps,
-                        experiment.mixture.as_ref(),
+                        crate::adaptation::mixture_for(model, &experiment.mixtures),
                     )?)
                 },
                 |learner, _, &(start, seed)| {

@@ -57,11 +57,11 @@ enum Command {
         /// The learner's model.
         #[arg(long, value_enum, default_value = "rte")]
         model: Model,
-        /// For dpmm-xy: the offline directory whose basis the adaptation
+        /// For dpmm-xy and dpmm-arc: the offline directory whose basis and priors the adaptation
         /// systems use (the repertoire must be its kept repertoire).
         #[arg(long, value_name = "DIR")]
         offline: Option<PathBuf>,
-        /// For dpmm-xy: the adaptation system the learner starts with (a
+        /// For dpmm-xy and dpmm-arc: the adaptation system (of its representation) the learner starts with (a
         /// newer one the archive publishes is taken at the next episode).
         #[arg(long, value_name = "SYSTEM", requires = "offline")]
         system: Option<PathBuf>,
@@ -129,13 +129,14 @@ enum Command {
         /// Threads running episodes (default: all cores); results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
-        /// The adaptation system the mixture models use (from
-        /// `archive-proc cluster`); with it, --offline.
-        #[arg(long, value_name = "SYSTEM", requires = "offline")]
-        system: Option<PathBuf>,
-        /// The offline directory the system belongs to (its basis); the
+        /// An adaptation system of the mixture models (from `archive-proc
+        /// cluster`), one per representation: `--system XY.sys --system
+        /// ARC.sys` for dpmm-xy and dpmm-arc; with it, --offline.
+        #[arg(long = "system", value_name = "SYSTEM", requires = "offline")]
+        systems: Vec<PathBuf>,
+        /// The offline directory the systems belong to (basis, priors); the
         /// repertoire must be its kept repertoire (DIR/kept.rep).
-        #[arg(long, value_name = "DIR", requires = "system")]
+        #[arg(long, value_name = "DIR", requires = "systems")]
         offline: Option<PathBuf>,
     },
     /// The whole offline chain (Sec. IV-A to IV-D): deployment baselines,
@@ -256,6 +257,7 @@ fn main() -> Result<()> {
             let (rep, environment) = e.load()?;
             // Refused before any process starts (the simulator would refuse it too).
             sim_proc::serve::check_step_budget(e.max_steps)?;
+
             let placement = cpus.resolve();
             tracing::info!("{placement}");
             tracing::info!(
@@ -321,16 +323,13 @@ fn main() -> Result<()> {
             model,
             out,
             threads,
-            system,
+            systems,
             offline,
         } => {
             let (rep, environment) = e.load()?;
-            let mixture = match (system, offline) {
-                (Some(system), Some(dir)) => Some(learner_proc::MixtureInputs {
-                    system: dynamics::artifact::load(&system)?,
-                    basis: dynamics::artifact::load(&dynamics::OfflinePaths::in_dir(&dir).basis)?,
-                }),
-                _ => None,
+            let mixtures = match offline {
+                Some(dir) => supervisor::adaptation_cli::mixtures_of(&dir, &systems, &model)?,
+                None => Vec::new(),
             };
             let (starts, seed) = (e.starts, e.env.seed);
             let experiment = MazeExperiment {
@@ -341,7 +340,7 @@ fn main() -> Result<()> {
                 seed,
                 threads: threads
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-                mixture,
+                mixtures,
             };
             eprintln!(
                 "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",

@@ -17,7 +17,7 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
         max_steps: 8,
         seed: 3,
         threads: 1,
-        mixture: None,
+        mixtures: Vec::new(),
     };
     let one = experiment::run(&exp, &repertoire, &|| {}).unwrap();
     exp.threads = 3;

@@ -45,10 +45,11 @@ impl EpisodeData {
         if observed.is_empty() {
             return Err(DpmmError::Invalid("an episode without interactions".into()));
         }
+        let scales = observation::NoiseScales::new(baselines, eps);
         Ok(Self {
             interactions: observed.len(),
             datasets: outputs_of(representation)
-                .map(|o| observation::dataset(basis, baselines, observed, o, eps))
+                .map(|o| observation::dataset_with(basis, baselines, &scales, observed, o))
                 .collect::<Result<_>>()?,
         })
     }

@@ -137,20 +137,76 @@ fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
     [r.v, r.omega, r.phi][k]
 }
 
+/// The relative noise scale D of every interaction (Eq. 43), per output:
+/// for displacement the gait's measured execution variance over the
+/// repertoire's median ([`dynamics::displacement_noise_scales`]); for arc
+/// Eq. 40's sensitivity term of the observed arc over its median on the
+/// repertoire's baselines (a fixed unit, so sigma_n^2 keeps its units) times
+/// the gait's end-point execution variance
+/// ([`dynamics::endpoint_noise_scales`]). Computed once per repertoire: the
+/// prior fits, the clustering and the online mixture share it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NoiseScales {
+    displacement: [Vec<f64>; 2],
+    endpoint: Vec<f64>,
+    arc_median: [f64; 3],
+    eps: NoiseEpsilons,
+}
+
+impl NoiseScales {
+    /// The scales of a repertoire with `baselines`, Eq. 40's epsilons `eps`.
+    pub fn new(baselines: &[Baseline], eps: &NoiseEpsilons) -> Self {
+        Self {
+            displacement: [0, 1].map(|k| dynamics::displacement_noise_scales(baselines, k)),
+            endpoint: dynamics::endpoint_noise_scales(baselines),
+            arc_median: [0, 1, 2].map(|k| arc_noise_median(baselines, k, eps)),
+            eps: *eps,
+        }
+    }
+
+    /// Gaits covered.
+    pub fn gaits(&self) -> usize {
+        self.endpoint.len()
+    }
+
+    /// D of output `output` for `observed` (whose gait must be covered).
+    pub fn of(&self, output: usize, observed: &Observed) -> f64 {
+        let g = observed.gait;
+        match split_output(output) {
+            (Representation::Displacement, k) => self.displacement[k][g],
+            (Representation::Arc, k) => {
+                relative_noise(&observed.arc, k, &self.eps) / self.arc_median[k] * self.endpoint[g]
+            }
+        }
+    }
+}
+
 /// The data set of output `output` of a group of interactions (one
 /// environment's, one episode's): the distortions at the gaits'
-/// coordinates, with a relative noise scale per interaction: for the arc
-/// outputs Eq. 43's (Eq. 40's sensitivity term over its median on the
-/// repertoire's baselines, a fixed unit, so sigma_n^2 keeps its units) times
-/// the gait's end-point execution variance
-/// ([`dynamics::endpoint_noise_scales`]); for displacement the gait's
-/// measured execution variance ([`dynamics::displacement_noise_scales`]).
+/// coordinates, with each interaction's noise scale ([`NoiseScales`]).
 pub fn dataset(
     basis: &DistortionBasis,
     baselines: &[Baseline],
     observed: &[Observed],
     output: usize,
     eps: &NoiseEpsilons,
+) -> Result<Dataset> {
+    dataset_with(
+        basis,
+        baselines,
+        &NoiseScales::new(baselines, eps),
+        observed,
+        output,
+    )
+}
+
+/// [`dataset`] with the repertoire's noise scales computed once.
+pub fn dataset_with(
+    basis: &DistortionBasis,
+    baselines: &[Baseline],
+    scales: &NoiseScales,
+    observed: &[Observed],
+    output: usize,
 ) -> Result<Dataset> {
     if let Some(o) = observed.iter().find(|o| o.gait >= baselines.len()) {
         return Err(crate::DpmmError::Invalid(format!(
@@ -165,23 +221,10 @@ pub fn dataset(
         .map(|o| distortion(output, o, &baselines[o.gait]))
         .collect();
     let what = format!("data set of output {output}");
-    let data = Dataset::new(inputs(basis, output, &gaits)?, targets).map_err(gp_error(&what))?;
-    match split_output(output) {
-        (Representation::Displacement, k) => {
-            let all = dynamics::displacement_noise_scales(baselines, k);
-            let scale = gaits.iter().map(|&g| all[g]).collect();
-            data.with_noise_scale(scale).map_err(gp_error(what))
-        }
-        (Representation::Arc, k) => {
-            let median = arc_noise_median(baselines, k, eps);
-            let execution = dynamics::endpoint_noise_scales(baselines);
-            let scale = observed
-                .iter()
-                .map(|o| relative_noise(&o.arc, k, eps) / median * execution[o.gait])
-                .collect();
-            data.with_noise_scale(scale).map_err(gp_error(what))
-        }
-    }
+    let scale = observed.iter().map(|o| scales.of(output, o)).collect();
+    Dataset::new(inputs(basis, output, &gaits)?, targets)
+        .and_then(|d| d.with_noise_scale(scale))
+        .map_err(gp_error(what))
 }
 
 /// The GP of one output with parameters `params`: mean X_d w (Eq. 31),

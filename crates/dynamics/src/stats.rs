@@ -40,9 +40,21 @@ pub fn median(values: &[f64]) -> Option<f64> {
     Some(f64::midpoint(below, upper))
 }
 
+/// The population variance of `values` (the mean squared deviation from
+/// their mean); `None` for no values. NaN propagates.
+#[must_use]
+pub fn variance(values: &[f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    Some(values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::median;
+    use super::{median, variance};
 
     #[test]
     fn odd_count_is_the_middle_value() {
@@ -116,5 +128,13 @@ mod tests {
             };
             assert_eq!(median(&values), Some(expected), "{values:?}");
         }
+    }
+
+    #[test]
+    fn variance_is_the_mean_squared_deviation() {
+        assert_eq!(variance(&[]), None);
+        assert_eq!(variance(&[3.0]), Some(0.0));
+        assert_eq!(variance(&[1.0, 3.0]), Some(1.0));
+        assert!(variance(&[1.0, f64::NAN]).unwrap().is_nan());
     }
 }

@@ -186,21 +186,36 @@ impl OnlineGp {
 
     /// Observes candidate `candidate` with one target per output.
     pub fn observe(&mut self, candidate: usize, targets: &[f64]) -> Result<()> {
+        let scale = self
+            .config
+            .candidate_noise_scale
+            .as_ref()
+            .and_then(|s| s.get(candidate))
+            .copied()
+            .unwrap_or(1.0);
+        self.observe_scaled(candidate, targets, scale)
+    }
+
+    /// Observes candidate `candidate` with noise scale `noise_scale` (the
+    /// observation's own, as Eq. 43's D when it depends on what was
+    /// observed) instead of the candidate's.
+    pub fn observe_scaled(
+        &mut self,
+        candidate: usize,
+        targets: &[f64],
+        noise_scale: f64,
+    ) -> Result<()> {
         if candidate >= self.n_cand {
             return Err(GpError::IndexOutOfRange {
                 index: candidate,
                 len: self.n_cand,
             });
         }
+        check_positive(noise_scale, "noise scale")?;
         let d = self.dim;
         self.scratch_x
             .copy_from_slice(&self.cand_scaled[candidate * d..(candidate + 1) * d]);
-        let scale = self
-            .config
-            .candidate_noise_scale
-            .as_ref()
-            .map_or(1.0, |s| s[candidate]);
-        self.append(Some(candidate), scale, targets)
+        self.append(Some(candidate), noise_scale, targets)
     }
 
     /// Observes an arbitrary point (not in the candidate set) with noise

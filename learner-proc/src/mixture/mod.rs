@@ -1,70 +1,162 @@
-//! The infinite mixture of GPs online (Sec. IV-E; Eq. 48, 52-53, 58), in the
-//! displacement representation (`dpmm-xy`).
+//! The infinite mixture of GPs online (Sec. IV-E; Eq. 48, 52-53, 58), in
+//! either representation: `dpmm-xy` (displacement) and `dpmm-arc`.
 //!
-//! Each cluster of the adaptation system is, per output (dx, dy), a GP over
-//! the kept repertoire's coordinates X_d with the cluster's parameters:
-//! prior mean X_d w (Eq. 31) for the distortion, Matern 3/2, noise. Every
-//! interaction conditions every cluster's GPs on the observed distortion
-//! (the O(n^2 + P n) online GP). The mixture weights (Eq. 53) are each
-//! cluster's episode count times its running marginal likelihood, and the
-//! new-situation term alpha times RTE's: both are densities of the observed
-//! (dx, dy), the clusters' of the distortion (the observed displacement
-//! less the gait's baseline, a shift), RTE's of the displacement itself.
-//! Before any interaction the weights are Eq. 48's prior, n_j : alpha.
-//! The prediction is the weighted mean of the components (Eq. 58), its
-//! variance the mixture's; the path turn follows RTE's rule.
+//! Each cluster of the adaptation system is, per output (dx, dy; or v,
+//! omega, phi), a GP over the kept repertoire's coordinates X_d with the
+//! cluster's parameters: prior mean X_d w (Eq. 31) for the distortion,
+//! Matern 3/2, noise sigma_n^2 times the interaction's D (Eq. 43, the
+//! clustering's [`dpmm::observation::NoiseScales`]). Every interaction
+//! conditions every cluster's GPs on the observed distortion (the O(n^2 +
+//! P n) online GP). The mixture weights (Eq. 53) are each cluster's episode
+//! count times its running marginal likelihood, and the new-situation term
+//! alpha times a learner's of the same quantities: RTE's of (dx, dy) (the
+//! clusters' density is of the distortion, the observed displacement less
+//! the gait's baseline, a shift of it), or [`ArcRte`]'s of the arc
+//! distortions. Before any interaction the weights are Eq. 48's prior, n_j
+//! : alpha.
+//!
+//! The prediction is the weighted mean of the components in displacement
+//! space (Eq. 58), its variance the mixture's: an arc component is turned
+//! into a displacement first (Eq. 37), since mixing angles across clusters
+//! is unsafe near +-pi. The path turn: xy follows RTE's rule (the last
+//! observed turn of an executed gait, else the simulated one); arc mixes
+//! the components' predicted omega.
 
-use dynamics::{AdaptationSystem, DistortionBasis, RepertoireId, Representation, content_id};
+mod arc;
+
+use dpmm::observation::{self, NoiseScales, Observed, outputs_of};
+use dynamics::{
+    AdaptationSystem, ArcParams, Baseline, DistortionBasis, NoiseEpsilons, PriorSamples,
+    Repertoire, RepertoireId, Representation, content_id, stats,
+};
 use gp::{
     Kernel, KernelKind, MeanFunction, NoiseModel, OnlineConfig, OnlineGp, Points,
     normalize_log_weights,
 };
 
+pub use arc::ArcRte;
+use arc::{Predicted, arc_prediction};
+
 use crate::rte::{RteConfig, RteLearner};
 use crate::{Interaction, LearnError, Learner, PredictionTable, check_observation};
+
+/// A weight below this leaves its component out of the prediction.
+const NEGLIGIBLE_WEIGHT: f64 = 1e-12;
+
+/// What a mixture learner needs of the offline directory, besides the
+/// adaptation system: the same for every system clustered over its priors.
+#[derive(Clone, Debug)]
+pub struct MixtureContext {
+    /// The distortion basis (the gaits' coordinates).
+    pub basis: DistortionBasis,
+    /// Eq. 40's epsilons of the priors: the arc noise scales D.
+    pub noise_epsilons: NoiseEpsilons,
+    /// Per arc parameter (v, omega, phi), the variance of its distortions
+    /// over the prior environments' interactions: [`ArcRte`]'s signal
+    /// variances.
+    pub arc_distortion_variance: [f64; 3],
+}
+
+impl MixtureContext {
+    /// The context of `basis` and `priors` over the kept repertoire `kept`
+    /// (whose baselines the distortions are measured from).
+    pub fn new(
+        basis: DistortionBasis,
+        priors: &PriorSamples,
+        kept: &Repertoire,
+    ) -> Result<Self, LearnError> {
+        let baselines = repertoire_baselines(kept)?;
+        let mut variance = [1.0; 3];
+        for (k, v) in variance.iter_mut().enumerate() {
+            let d: Vec<f64> = priors
+                .samples
+                .iter()
+                .flat_map(|s| &s.interactions)
+                .filter(|i| (i.gait as usize) < baselines.len())
+                .map(|i| {
+                    let o = Observed::from(i);
+                    observation::distortion(2 + k, &o, &baselines[o.gait])
+                })
+                .collect();
+            if let Some(var) = stats::variance(&d).filter(|v| v.is_finite() && *v > 0.0) {
+                *v = var;
+            }
+        }
+        Ok(Self {
+            basis,
+            noise_epsilons: priors.noise_epsilons,
+            arc_distortion_variance: variance,
+        })
+    }
+
+    /// The context of the offline directory `dir` (`colearn offline --out
+    /// DIR`): its basis, priors and kept repertoire.
+    pub fn load(dir: &std::path::Path) -> Result<Self, LearnError> {
+        let paths = dynamics::OfflinePaths::in_dir(dir);
+        let refuse = |e: &dyn std::fmt::Display| LearnError::Repertoire(e.to_string());
+        let basis = dynamics::artifact::load(&paths.basis).map_err(|e| refuse(&e))?;
+        let priors: PriorSamples =
+            dynamics::artifact::load(&paths.priors).map_err(|e| refuse(&e))?;
+        let kept = Repertoire::load(&paths.kept).map_err(|e| refuse(&e))?;
+        Self::new(basis, &priors, &kept)
+    }
+}
 
 /// What a mixture learner is built from.
 #[derive(Clone, Debug)]
 pub struct MixtureInputs {
     /// The adaptation system.
     pub system: AdaptationSystem,
-    /// The distortion basis (the gaits' coordinates).
-    pub basis: DistortionBasis,
+    /// What the offline directory gives.
+    pub context: MixtureContext,
 }
 
-/// `dpmm-xy`: the mixture over the system's clusters and RTE.
+fn repertoire_baselines(repertoire: &Repertoire) -> Result<Vec<Baseline>, LearnError> {
+    repertoire
+        .baselines()
+        .map_err(|e| LearnError::Repertoire(e.to_string()))
+}
+
+/// The term of an unseen situation (Eq. 53's alpha).
+#[derive(Debug)]
+enum NewSituation {
+    /// RTE: a density of (dx, dy).
+    Rte(Box<RteLearner>),
+    /// The arc RTE: a density of the arc distortions.
+    Arc(ArcRte),
+}
+
+/// `dpmm-xy` or `dpmm-arc`: the mixture over the system's clusters and a
+/// new situation.
 #[derive(Debug)]
 pub struct MixtureLearner {
-    /// Per cluster, one GP per output.
-    clusters: Vec<[OnlineGp; 2]>,
+    representation: Representation,
+    /// Per cluster, one GP per output of the representation.
+    clusters: Vec<Vec<OnlineGp>>,
     /// ln n_j, per cluster.
     ln_counts: Vec<f64>,
     ln_alpha: f64,
-    rte: RteLearner,
-    baselines: Vec<[f64; 2]>,
+    new_situation: NewSituation,
+    baselines: Vec<Baseline>,
+    scales: NoiseScales,
+    /// Interactions learned since the last reset.
+    observations: usize,
+    capacity: usize,
     table: PredictionTable,
     weights: Vec<f64>,
 }
 
-fn gp_error(e: gp::GpError) -> LearnError {
-    LearnError::Gp(e)
-}
-
 impl MixtureLearner {
     /// The mixture of `inputs` over `repertoire` (the kept repertoire the
-    /// system belongs to), for episodes of at most `capacity` interactions.
+    /// system belongs to), for episodes of at most `capacity` interactions;
+    /// `dpmm-xy` or `dpmm-arc` as the system's representation says.
     pub fn new(
-        repertoire: &dynamics::Repertoire,
+        repertoire: &Repertoire,
         inputs: &MixtureInputs,
         capacity: usize,
     ) -> Result<Self, LearnError> {
         let system = &inputs.system;
         let refuse = |why: String| Err(LearnError::Repertoire(why));
-        if system.representation != Representation::Displacement {
-            return refuse(
-                "the adaptation system models arcs; dpmm-xy needs a displacement one".into(),
-            );
-        }
         if system.kept_repertoire != RepertoireId::of(repertoire) {
             return refuse(format!(
                 "the adaptation system belongs to repertoire {}, not {}",
@@ -72,29 +164,35 @@ impl MixtureLearner {
                 RepertoireId::of(repertoire)
             ));
         }
-        if system.basis != content_id(&inputs.basis) {
+        if system.basis != content_id(&inputs.context.basis) {
             return refuse("the adaptation system was made with another basis".into());
         }
-        let baselines = repertoire
-            .baselines()
-            .map_err(|e| LearnError::Repertoire(e.to_string()))?;
-        let coords = &inputs.basis.displacement.coordinates;
-        let candidates = |d: usize| -> Result<Points, LearnError> {
-            let rows: Vec<&[f64]> = (0..repertoire.len()).map(|i| coords[d].row(i)).collect();
-            Points::from_rows(&rows).map_err(gp_error)
-        };
-        let points = [candidates(0)?, candidates(1)?];
-        // The clustering's noise model: sigma_n^2 times each gait's relative
-        // execution variance (`dynamics::displacement_noise_scales`).
-        let scales = [
-            dynamics::displacement_noise_scales(&baselines, 0),
-            dynamics::displacement_noise_scales(&baselines, 1),
-        ];
+        let representation = system.representation;
+        let baselines = repertoire_baselines(repertoire)?;
+        let outputs = outputs_of(representation);
+        let points = outputs
+            .clone()
+            .map(|o| -> Result<Points, LearnError> {
+                let (_, k) = observation::split_output(o);
+                let coords = &inputs.context.basis.of(representation).coordinates[k];
+                let rows: Vec<&[f64]> = (0..repertoire.len()).map(|i| coords.row(i)).collect();
+                Ok(Points::from_rows(&rows)?)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let mut clusters = Vec::with_capacity(system.clusters.len());
         for c in &system.clusters {
-            let gps: Vec<OnlineGp> = (0..2)
-                .map(|d| {
-                    let p = &c.params[d];
+            if c.params.len() != points.len() {
+                return refuse(format!(
+                    "a cluster has {} outputs; the representation has {}",
+                    c.params.len(),
+                    points.len()
+                ));
+            }
+            let gps = c
+                .params
+                .iter()
+                .zip(&points)
+                .map(|(p, x)| {
                     let config = OnlineConfig {
                         kernel: Kernel::new(
                             KernelKind::Matern32,
@@ -105,22 +203,48 @@ impl MixtureLearner {
                         jitter: gp::JitterPolicy::default(),
                         means: vec![MeanFunction::linear(p.weights.clone())],
                         capacity,
-                        candidate_noise_scale: Some(scales[d].clone()),
+                        candidate_noise_scale: None,
                     };
-                    OnlineGp::new(config, points[d].clone())
+                    OnlineGp::new(config, x.clone())
                 })
-                .collect::<Result<_, _>>()?;
-            let [x, y]: [OnlineGp; 2] = gps.try_into().expect("two outputs");
-            clusters.push([x, y]);
+                .collect::<Result<Vec<_>, _>>()?;
+            clusters.push(gps);
         }
-        let rte = RteLearner::new(
-            repertoire,
-            RteConfig {
-                capacity,
-                ..RteConfig::default()
-            },
-        )?;
+        let scales = NoiseScales::new(&baselines, &inputs.context.noise_epsilons);
+        let new_situation = match representation {
+            Representation::Displacement => NewSituation::Rte(Box::new(RteLearner::new(
+                repertoire,
+                RteConfig {
+                    capacity,
+                    ..RteConfig::default()
+                },
+            )?)),
+            Representation::Arc => {
+                // The noise the execution scatter implies (as RTE's is the
+                // end point's scatter); a hundredth of the signal variance
+                // when no scatter was measured (a hand-made repertoire).
+                let noise = [0, 1, 2].map(|k| {
+                    let v = observation::execution_noise_variance(
+                        &baselines,
+                        2 + k,
+                        &inputs.context.noise_epsilons,
+                    );
+                    if v > 0.0 && v.is_finite() {
+                        v
+                    } else {
+                        0.01 * inputs.context.arc_distortion_variance[k]
+                    }
+                });
+                NewSituation::Arc(ArcRte::new(
+                    &baselines,
+                    inputs.context.arc_distortion_variance,
+                    noise,
+                    capacity,
+                )?)
+            }
+        };
         let mut learner = Self {
+            representation,
             ln_counts: system
                 .clusters
                 .iter()
@@ -128,9 +252,12 @@ impl MixtureLearner {
                 .collect(),
             ln_alpha: system.alpha.ln(),
             clusters,
-            table: rte.predictions().clone(),
-            rte,
-            baselines: baselines.iter().map(|b| b.displacement).collect(),
+            new_situation,
+            table: PredictionTable::from_repertoire(repertoire)?,
+            baselines,
+            scales,
+            observations: 0,
+            capacity,
             weights: Vec::new(),
         };
         learner.refresh()?;
@@ -142,91 +269,213 @@ impl MixtureLearner {
         &self.weights
     }
 
+    /// The representation the clusters model.
+    pub fn representation(&self) -> Representation {
+        self.representation
+    }
+
     fn refresh(&mut self) -> Result<(), LearnError> {
         let mut log_w: Vec<f64> = self
             .clusters
             .iter()
             .zip(&self.ln_counts)
             .map(|(gps, ln_n)| {
-                ln_n + gps[0].total_log_marginal_likelihood()
-                    + gps[1].total_log_marginal_likelihood()
+                ln_n + gps
+                    .iter()
+                    .map(OnlineGp::total_log_marginal_likelihood)
+                    .sum::<f64>()
             })
             .collect();
-        log_w.push(self.ln_alpha + self.rte.log_marginal_likelihood());
+        log_w.push(
+            self.ln_alpha
+                + match &self.new_situation {
+                    NewSituation::Rte(rte) => rte.log_marginal_likelihood(),
+                    NewSituation::Arc(arc) => arc.log_marginal_likelihood(),
+                },
+        );
         // In place: log weights become probabilities.
         normalize_log_weights(&mut log_w)?;
         self.weights = log_w;
-        let rte = self.rte.predictions();
-        let n = self.baselines.len();
+        let mut mix = Moments::new(self.baselines.len());
         let w_new = self.weights[self.clusters.len()];
-        let mut mean = vec![[0.0; 2]; n];
-        let mut second = vec![[0.0; 2]; n];
-        for i in 0..n {
-            for d in 0..2 {
-                let m = rte.mean[i][d];
-                mean[i][d] = w_new * m;
-                second[i][d] = w_new * (rte.variance[i][d] + m * m);
+        match &self.new_situation {
+            NewSituation::Rte(rte) => {
+                let t = rte.predictions();
+                for i in 0..self.baselines.len() {
+                    mix.add(
+                        i,
+                        w_new,
+                        Predicted {
+                            mean: t.mean[i],
+                            variance: t.variance[i],
+                            turn: t.turn[i],
+                        },
+                    );
+                }
             }
-        }
-        for (gps, &w) in self.clusters.iter().zip(&self.weights) {
-            if w < 1e-12 {
-                continue;
-            }
-            for (d, gp) in gps.iter().enumerate() {
-                let mu = gp.mean(0)?;
-                let var = gp.variance();
-                for i in 0..n {
-                    let m = self.baselines[i][d] + mu[i];
-                    mean[i][d] += w * m;
-                    second[i][d] += w * (var[i] + m * m);
+            NewSituation::Arc(arc) => {
+                for (i, p) in arc.predictions(&self.baselines)?.into_iter().enumerate() {
+                    mix.add(i, w_new, p);
                 }
             }
         }
-        for i in 0..n {
-            self.table.mean[i] = mean[i];
-            for d in 0..2 {
-                self.table.variance[i][d] = (second[i][d] - mean[i][d] * mean[i][d]).max(0.0);
+        for (gps, &w) in self.clusters.iter().zip(&self.weights) {
+            if w < NEGLIGIBLE_WEIGHT {
+                continue;
+            }
+            let means = gps
+                .iter()
+                .map(|gp| gp.mean(0))
+                .collect::<Result<Vec<_>, _>>()?;
+            let vars: Vec<&[f64]> = gps.iter().map(OnlineGp::variance).collect();
+            for (i, b) in self.baselines.iter().enumerate() {
+                let p = match self.representation {
+                    Representation::Displacement => Predicted {
+                        mean: [
+                            b.displacement[0] + means[0][i],
+                            b.displacement[1] + means[1][i],
+                        ],
+                        variance: [vars[0][i], vars[1][i]],
+                        turn: 0.0,
+                    },
+                    Representation::Arc => arc_prediction(
+                        b,
+                        [means[0][i], means[1][i], means[2][i]],
+                        [vars[0][i], vars[1][i], vars[2][i]],
+                    ),
+                };
+                mix.add(i, w, p);
             }
         }
-        self.table.turn.clone_from(&rte.turn);
+        mix.write(&mut self.table);
+        if let NewSituation::Rte(rte) = &self.new_situation {
+            // xy: RTE's rule for the path turn.
+            self.table.turn.clone_from(&rte.predictions().turn);
+        }
         self.table.weights.clone_from(&self.weights);
         Ok(())
+    }
+
+    /// What the models see of `interaction`: the displacement learner does
+    /// not need the arc, the arc one refuses an interaction without it.
+    fn observed(&self, interaction: &Interaction) -> Result<Observed, LearnError> {
+        let arc = match (self.representation, interaction.arc) {
+            (_, Some(arc)) => arc,
+            (Representation::Displacement, None) => ArcParams::new(0.0, 0.0, 0.0),
+            (Representation::Arc, None) => return Err(LearnError::NoArc("dpmm-arc")),
+        };
+        Ok(Observed {
+            gait: interaction.gait,
+            displacement: interaction.displacement,
+            arc,
+        })
+    }
+
+    /// Conditions every cluster's GPs and the new situation on `observed`;
+    /// on failure every GP is back where it was.
+    fn condition(&mut self, interaction: &Interaction, o: &Observed) -> Result<(), LearnError> {
+        let n = self.observations;
+        let outputs = outputs_of(self.representation);
+        let baseline = &self.baselines[o.gait];
+        let targets: Vec<f64> = outputs
+            .clone()
+            .map(|out| observation::distortion(out, o, baseline))
+            .collect();
+        let scales: Vec<f64> = outputs.map(|out| self.scales.of(out, o)).collect();
+        let mut result = Ok(());
+        'clusters: for gps in &mut self.clusters {
+            for (k, gp) in gps.iter_mut().enumerate() {
+                if let Err(e) = gp.observe_scaled(o.gait, &[targets[k]], scales[k]) {
+                    result = Err(e.into());
+                    break 'clusters;
+                }
+            }
+        }
+        if result.is_ok() {
+            result = match &mut self.new_situation {
+                NewSituation::Rte(rte) => rte.observe(interaction),
+                NewSituation::Arc(arc) => arc.observe(
+                    o.gait,
+                    [targets[0], targets[1], targets[2]],
+                    [scales[0], scales[1], scales[2]],
+                ),
+            };
+        }
+        if result.is_err() {
+            for gp in self.clusters.iter_mut().flatten() {
+                gp.truncate(n);
+            }
+        }
+        result
+    }
+}
+
+/// The mixture's first and second moments per gait (Eq. 58 and its
+/// variance), and its mean turn.
+struct Moments {
+    mean: Vec<[f64; 2]>,
+    second: Vec<[f64; 2]>,
+    turn: Vec<f64>,
+}
+
+impl Moments {
+    fn new(n: usize) -> Self {
+        Self {
+            mean: vec![[0.0; 2]; n],
+            second: vec![[0.0; 2]; n],
+            turn: vec![0.0; n],
+        }
+    }
+
+    fn add(&mut self, i: usize, w: f64, p: Predicted) {
+        for d in 0..2 {
+            self.mean[i][d] += w * p.mean[d];
+            self.second[i][d] += w * (p.variance[d] + p.mean[d] * p.mean[d]);
+        }
+        self.turn[i] += w * p.turn;
+    }
+
+    fn write(&self, table: &mut PredictionTable) {
+        for i in 0..self.mean.len() {
+            table.mean[i] = self.mean[i];
+            for d in 0..2 {
+                table.variance[i][d] =
+                    (self.second[i][d] - self.mean[i][d] * self.mean[i][d]).max(0.0);
+            }
+            table.turn[i] = self.turn[i];
+        }
     }
 }
 
 impl Learner for MixtureLearner {
     fn name(&self) -> &'static str {
-        "dpmm-xy"
+        match self.representation {
+            Representation::Displacement => "dpmm-xy",
+            Representation::Arc => "dpmm-arc",
+        }
     }
 
     fn reset(&mut self) {
-        for gps in &mut self.clusters {
-            for gp in gps.iter_mut() {
-                gp.reset();
-            }
+        for gp in self.clusters.iter_mut().flatten() {
+            gp.reset();
         }
-        self.rte.reset();
+        match &mut self.new_situation {
+            NewSituation::Rte(rte) => rte.reset(),
+            NewSituation::Arc(arc) => arc.reset(),
+        }
+        self.observations = 0;
         self.refresh()
             .expect("the prior's weights and means are finite");
     }
 
     fn observe(&mut self, interaction: &Interaction) -> Result<(), LearnError> {
         check_observation(interaction, self.table.len())?;
-        if self.rte.observations()
-            >= self
-                .clusters
-                .first()
-                .map_or(usize::MAX, |g| g[0].capacity())
-        {
-            return Err(LearnError::Full(self.rte.observations()));
+        if self.observations >= self.capacity {
+            return Err(LearnError::Full(self.observations));
         }
-        let g = interaction.gait;
-        for gps in &mut self.clusters {
-            for (d, gp) in gps.iter_mut().enumerate() {
-                gp.observe(g, &[interaction.displacement[d] - self.baselines[g][d]])?;
-            }
-        }
-        self.rte.observe(interaction)?;
+        let o = self.observed(interaction)?;
+        self.condition(interaction, &o)?;
+        self.observations += 1;
         self.refresh()
     }
 
@@ -235,142 +484,9 @@ impl Learner for MixtureLearner {
     }
 
     fn observations(&self) -> usize {
-        self.rte.observations()
+        self.observations
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use dynamics::{
-        ArcParams, Baseline, ClusterModel, Gait, GpParams, Grid, OutputCoordinates, Repertoire,
-        RepresentationBasis,
-    };
-
-    const GAITS: usize = 30;
-
-    /// Gaits on a line; their 1-D coordinate is their index, scaled.
-    fn setup() -> (Repertoire, MixtureInputs) {
-        let grid = Grid::default();
-        let gaits = (0..GAITS)
-            .map(|i| {
-                let d = [-4.4 + 0.3 * i as f64, 0.5];
-                Gait {
-                    genes: [0.5; 24],
-                    cell: grid.cell_of(d).unwrap(),
-                    fitness: 1.0,
-                    displacement: d,
-                    yaw_change: 0.0,
-                    arc: ArcParams::new(0.5, 0.01, 0.0),
-                    arc_fit_loss: 0.0,
-                    lifespan_steps: 400,
-                    electrical_cost: 1.0,
-                    baseline: Some(Baseline::single(d, ArcParams::new(0.5, 0.01, 0.0), 0.0)),
-                }
-            })
-            .collect();
-        let repertoire = Repertoire::new(grid, gaits).unwrap();
-        let coords = |name: &str| OutputCoordinates {
-            output: name.into(),
-            dims: 1,
-            values: (0..GAITS).map(|i| i as f64 / 10.0 - 2.0).collect(),
-        };
-        let repr = |representation, names: &[&str]| RepresentationBasis {
-            representation,
-            size: 1,
-            error_all: vec![],
-            error_kept: vec![],
-            size_all: 1,
-            refinement_loss: vec![],
-            coordinates: names.iter().map(|n| coords(n)).collect(),
-        };
-        let basis = DistortionBasis {
-            repertoire: RepertoireId(1),
-            distortions: 2,
-            kept_repertoire: RepertoireId::of(&repertoire),
-            kept: (0..GAITS as u32).collect(),
-            gaits: GAITS as u32,
-            error_threshold: 3.0,
-            displacement: repr(Representation::Displacement, &["dx", "dy"]),
-            arc: repr(Representation::Arc, &["v", "omega", "phi"]),
-        };
-        // Cluster 0 shifts dx by +0.5 x coordinate, cluster 1 by -0.5 x.
-        let cluster = |episodes, w: f64| ClusterModel {
-            episodes,
-            interactions: 30,
-            refitted: true,
-            prior_sample: 0,
-            params: vec![
-                GpParams {
-                    weights: vec![w],
-                    length_scales: vec![1.0],
-                    signal_variance: 0.01,
-                    noise_variance: 0.01,
-                },
-                GpParams {
-                    weights: vec![0.0],
-                    length_scales: vec![1.0],
-                    signal_variance: 0.01,
-                    noise_variance: 0.01,
-                },
-            ],
-        };
-        let system = AdaptationSystem {
-            version: 1,
-            representation: Representation::Displacement,
-            alpha: 1.0,
-            kept_repertoire: RepertoireId::of(&repertoire),
-            basis: content_id(&basis),
-            priors: 0,
-            large_threshold: 30,
-            clusters: vec![cluster(3, 0.5), cluster(6, -0.5)],
-            assignment: vec![],
-            log_posterior: 0.0,
-            sweeps: 0,
-            seed: 0,
-        };
-        (repertoire, MixtureInputs { system, basis })
-    }
-
-    #[test]
-    fn the_weights_start_at_the_crp_prior_and_follow_the_evidence() {
-        let (repertoire, inputs) = setup();
-        let mut m = MixtureLearner::new(&repertoire, &inputs, 32).unwrap();
-        // Eq. 48: n_j / (n + alpha) and alpha / (n + alpha).
-        let w = m.weights().to_vec();
-        for (got, want) in w.iter().zip([0.3, 0.6, 0.1]) {
-            assert!((got - want).abs() < 1e-12, "{w:?}");
-        }
-        // The robot is in cluster 0's situation.
-        for g in [2, 7, 12, 17, 22, 28] {
-            let x = g as f64 / 10.0 - 2.0;
-            let b = repertoire.gaits()[g].baseline.unwrap().displacement;
-            m.observe(&Interaction::displacement_only(g, [b[0] + 0.5 * x, b[1]]))
-                .unwrap();
-        }
-        let w = m.weights();
-        assert!(w[0] > 0.95, "{w:?}");
-        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-        // An unseen gait is predicted with cluster 0's distortion.
-        let g = 5;
-        let x = g as f64 / 10.0 - 2.0;
-        let b = repertoire.gaits()[g].baseline.unwrap().displacement;
-        let p = m.predictions().mean[g];
-        assert!(
-            (p[0] - (b[0] + 0.5 * x)).abs() < 0.1,
-            "{p:?} vs {}",
-            b[0] + 0.5 * x
-        );
-        // Reset: back to the prior.
-        m.reset();
-        assert!((m.weights()[1] - 0.6).abs() < 1e-12);
-    }
-
-    #[test]
-    fn a_system_of_another_repertoire_is_refused() {
-        let (repertoire, mut inputs) = setup();
-        inputs.system.kept_repertoire = RepertoireId(99);
-        let err = MixtureLearner::new(&repertoire, &inputs, 8).unwrap_err();
-        assert!(err.to_string().contains("belongs to repertoire"), "{err}");
-    }
-}
+mod tests;

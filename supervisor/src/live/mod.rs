@@ -58,10 +58,10 @@ pub const SWAP_TIMEOUT: Duration = Duration::from_secs(60);
 /// answers (a run's archive outage must end before this).
 pub const UPLOAD_WAIT: Duration = Duration::from_secs(60);
 
-/// The files a mixture learner (dpmm-xy) of a live run reads.
+/// The files a mixture learner (dpmm-xy, dpmm-arc) of a live run reads.
 #[derive(Clone, Debug)]
 pub struct MixtureFiles {
-    /// The offline directory (its basis).
+    /// The offline directory (its basis and priors).
     pub offline: PathBuf,
     /// The system to start with (without it: RTE until one is published).
     pub system: Option<PathBuf>,
@@ -79,7 +79,7 @@ pub struct LiveRun {
     pub environment: EnvironmentArgs,
     /// The learner's model.
     pub model: Model,
-    /// What a mixture learner (dpmm-xy) reads, if it is one.
+    /// What a mixture learner (dpmm-xy, dpmm-arc) reads, if it is one.
     pub mixture: Option<MixtureFiles>,
     /// Episodes.
     pub starts: usize,
