@@ -76,14 +76,25 @@ impl EpisodeRecord {
         self.steps.iter().filter(|s| s.collided).count()
     }
 
-    /// Distance travelled: the length of every move that did not collide.
-    pub fn travelled(&self) -> f64 {
+    /// Distance travelled in `maze` (Table II's): the straight distance
+    /// from pose to pose of every move that did not collide, the move that
+    /// reached the exit counted up to where it crosses the exit line. (Pose
+    /// to pose, as the paper's figures imply: 57-61 m for an exit 55.4 m
+    /// along the suggested path; a legged gait's sway would add several
+    /// metres more along the trajectories.)
+    pub fn travelled(&self, maze: &Maze) -> f64 {
+        let exit = maze.exit();
         let mut at = self.start.position();
         let mut total = 0.0;
         for s in &self.steps {
-            let p = s.pose.position();
-            total += at.distance(p);
-            at = p;
+            let move_ = maze::Segment::new(at, s.pose.position());
+            if self.steps_to_exit.is_some()
+                && let Some(t) = move_.first_meeting(&exit)
+            {
+                return total + t * move_.length();
+            }
+            total += move_.length();
+            at = move_.b;
         }
         total
     }
@@ -466,5 +477,45 @@ mod tests {
             record.to_episode(id, RepertoireId(9), 7),
             Err(RecordError::Gait(u32::MAX as usize + 1))
         );
+    }
+
+    #[test]
+    fn the_distance_travelled_stops_at_the_exit_and_skips_collisions() {
+        let maze = Maze::paper();
+        let exit = maze.exit();
+        // Two metres short of the exit's middle, then two moves across it.
+        let mid = exit.at(0.5);
+        let at = |dx: f64, collided: bool, from: Pose| StepRecord {
+            collided,
+            pose: if collided {
+                from
+            } else {
+                Pose::new(mid.x + dx, mid.y, 0.0)
+            },
+            ..step(0)
+        };
+        let start = Pose::new(mid.x + 2.0, mid.y, 0.0);
+        let steps = vec![
+            at(1.0, false, start),
+            at(0.0, true, Pose::new(mid.x + 1.0, mid.y, 0.0)),
+            at(-1.0, false, start),
+        ];
+        let record = EpisodeRecord {
+            start,
+            steps: steps.clone(),
+            steps_to_exit: Some(4),
+        };
+        // 1 m, nothing for the collision, 1 m of the last 2 m move.
+        assert!(
+            (record.travelled(&maze) - 2.0).abs() < 1e-9,
+            "{}",
+            record.travelled(&maze)
+        );
+        // Not reached: every move counts whole.
+        let unfinished = EpisodeRecord {
+            steps_to_exit: None,
+            ..record
+        };
+        assert!((unfinished.travelled(&maze) - 3.0).abs() < 1e-9);
     }
 }

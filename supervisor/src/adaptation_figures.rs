@@ -83,32 +83,14 @@ pub fn plot_errors(
             .fold(0.1_f64, f64::max);
         let mut chart = panel(&area, env, steps, top * 1.05, "mean squared error (m^2)")?;
         for (m, c) in curves.iter().enumerate() {
-            let colour = figure::series_color(m);
-            let s = c.summary();
-            let band: Vec<(f64, f64)> = s
-                .iter()
-                .enumerate()
-                .map(|(t, (mean, sd))| (t as f64, mean + sd))
-                .chain(
-                    s.iter()
-                        .enumerate()
-                        .rev()
-                        .map(|(t, (mean, sd))| (t as f64, (mean - sd).max(0.0))),
-                )
-                .collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))
-                .map_err(|e| anyhow!("{e}"))?;
-            chart
-                .draw_series(LineSeries::new(
-                    s.iter().enumerate().map(|(t, (mean, _))| (t as f64, *mean)),
-                    colour.stroke_width(2),
-                ))
-                .map_err(|e| anyhow!("{e}"))?
-                .label(c.model.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-                });
+            figure::draw_mean_band(
+                &mut chart,
+                &c.summary(),
+                figure::series_color(m),
+                &c.model,
+                Some(0.0),
+            )
+            .map_err(|e| anyhow!("{e}"))?;
         }
         draw_legend(&mut chart)?;
     }

@@ -5,8 +5,14 @@ use maze::Maze;
 use planner_proc::{Planner, PlannerConfig};
 use robot::Environment;
 
+use std::fs::File;
+use std::io::BufWriter;
+
+use anyhow::{Context, Result};
+
 use crate::episode::{EpisodeError, run_episode};
-use crate::report::ModelResults;
+use crate::figures;
+use crate::report::{self, ModelResults};
 
 pub use learner_proc::Model;
 
@@ -73,4 +79,27 @@ pub fn run(
             })
         })
         .collect()
+}
+
+/// Writes the experiment's CSV files and figures into `out`.
+pub fn write_outputs(results: &[report::ModelResults], out: &std::path::Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let maze = Maze::paper();
+    let episodes_csv = out.join("episodes.csv");
+    report::write_episodes_csv(results, &maze, BufWriter::new(File::create(&episodes_csv)?))
+        .with_context(|| format!("writing {}", episodes_csv.display()))?;
+    let summary_csv = out.join("summary.csv");
+    report::write_summary_csv(results, &maze, BufWriter::new(File::create(&summary_csv)?))
+        .with_context(|| format!("writing {}", summary_csv.display()))?;
+    let steps_csv = out.join("steps.csv");
+    report::write_steps_csv(results, BufWriter::new(File::create(&steps_csv)?))
+        .with_context(|| format!("writing {}", steps_csv.display()))?;
+    let trajectories = out.join("trajectories.png");
+    figures::plot_trajectories(&maze, results, &trajectories)?;
+    let progress = out.join("progress.png");
+    figures::plot_progress(&maze, results, &progress)?;
+    for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
 }

@@ -1,5 +1,6 @@
 //! The maze figures: trajectories in the maze (like Fig. 19) and effective
-//! distance against steps (like Fig. 18).
+//! distance against steps (every episode of one environment, and Fig. 18's
+//! mean and spread per environment).
 
 use std::path::Path;
 
@@ -173,20 +174,7 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
         .map_err(|e| anyhow!("{e}"))?;
     for (m, r) in results.iter().enumerate() {
         let colour = figure::series_color(m);
-        // Each episode as a step curve: distance after each used step.
-        let curves: Vec<Vec<f64>> = r
-            .episodes
-            .iter()
-            .map(|e| {
-                let mut curve = vec![maze.effective_distance(e.start.position())];
-                for s in &e.steps {
-                    while curve.len() <= s.steps_used {
-                        curve.push(s.effective_distance);
-                    }
-                }
-                curve
-            })
-            .collect();
+        let curves = progress_curves(maze, r);
         for c in &curves {
             chart
                 .draw_series(LineSeries::new(
@@ -195,12 +183,8 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
                 ))
                 .map_err(|e| anyhow!("{e}"))?;
         }
-        // Mean: an episode that ended holds its last value.
         let mean: Vec<(f64, f64)> = (0..=max_steps)
-            .map(|i| {
-                let sum: f64 = curves.iter().map(|c| c[i.min(c.len() - 1)]).sum();
-                (i as f64, sum / curves.len().max(1) as f64)
-            })
+            .map(|i| (i as f64, mean_std_at(&curves, i).0))
             .collect();
         chart
             .draw_series(LineSeries::new(mean, colour.stroke_width(3)))
@@ -218,6 +202,105 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
         .position(SeriesLabelPosition::LowerRight)
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Each episode of `r` as a step curve: its effective distance in `maze`
+/// after each used step (a collision's two steps hold the same value).
+fn progress_curves(maze: &Maze, r: &ModelResults) -> Vec<Vec<f64>> {
+    r.episodes
+        .iter()
+        .map(|e| {
+            let mut curve = vec![maze.effective_distance(e.start.position())];
+            for s in &e.steps {
+                while curve.len() <= s.steps_used {
+                    curve.push(s.effective_distance);
+                }
+            }
+            curve
+        })
+        .collect()
+}
+
+/// Mean and standard deviation over `curves` at step `i`; an episode that
+/// ended holds its last value.
+fn mean_std_at(curves: &[Vec<f64>], i: usize) -> (f64, f64) {
+    let v: Vec<f64> = curves
+        .iter()
+        .filter(|c| !c.is_empty())
+        .map(|c| c[i.min(c.len() - 1)])
+        .collect();
+    let m = crate::report::MeanStd::of(&v);
+    (m.mean, m.std)
+}
+
+/// Fig. 18: effective distance against steps, one panel per environment:
+/// each model's mean over its episodes with a band of one standard
+/// deviation, and the exit's effective distance.
+pub fn plot_effective_distance(
+    maze: &Maze,
+    environments: &[crate::table2::EnvironmentResults],
+    out: &Path,
+) -> Result<()> {
+    figure::init();
+    let panels = environments.len().max(1);
+    let cols = panels.min(2);
+    let rows = panels.div_ceil(cols);
+    let root =
+        BitMapBackend::new(out, (560 * cols as u32, 420 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let root = root
+        .titled(
+            "Effective distance against steps (Fig. 18)",
+            (figure::FONT, 22),
+        )
+        .map_err(|e| anyhow!("{e}"))?;
+    let exit = maze.exit_distance();
+    for (env, area) in environments.iter().zip(root.split_evenly((rows, cols))) {
+        let max_steps = env
+            .results
+            .iter()
+            .flat_map(|r| r.episodes.iter().map(|e| e.steps_used()))
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&env.name, (figure::FONT, 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..max_steps as f64, 0.0..exit * 1.1)
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("steps (a collision costs two)")
+            .y_desc("effective distance")
+            .label_style((figure::FONT, 13))
+            .max_light_lines(1)
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .draw_series(LineSeries::new(
+                [(0.0, exit), (max_steps as f64, exit)],
+                BLACK.mix(0.4).stroke_width(1),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+        for (m, r) in env.results.iter().enumerate() {
+            let curves = progress_curves(maze, r);
+            let stats: Vec<(f64, f64)> = (0..=max_steps).map(|i| mean_std_at(&curves, i)).collect();
+            figure::draw_mean_band(&mut chart, &stats, figure::series_color(m), &r.model, None)
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font((figure::FONT, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }

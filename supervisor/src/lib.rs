@@ -17,3 +17,4 @@ pub mod figures;
 pub mod latency;
 pub mod live;
 pub mod report;
+pub mod table2;

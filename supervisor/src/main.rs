@@ -1,7 +1,5 @@
 //! `colearn`: run colearn's experiments.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -13,7 +11,7 @@ use robot::cli::EnvironmentArgs;
 use sim_proc::cli::EpisodeArgs;
 use supervisor::episode::DEFAULT_MAX_STEPS;
 use supervisor::experiment::{self, MazeExperiment, Model};
-use supervisor::{figures, report};
+use supervisor::report;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -176,6 +174,11 @@ enum ExperimentCommand {
     /// error after each step, the mixture's weights; Fig. 14-16, and Fig. 17
     /// with --archive.
     Dynamics(supervisor::adaptation_cli::DynamicsArgs),
+    /// Table II (Sec. VI-C) and Fig. 18: every model through the maze from
+    /// the same random starts in each of Table I's environments, in
+    /// process on all cores; every measure over the episodes that reached
+    /// the exit, the ratios to rte and the paper's figures beside them.
+    Table2(supervisor::table2::Table2Args),
 }
 
 #[derive(Subcommand, Debug)]
@@ -216,6 +219,9 @@ fn main() -> Result<()> {
         Command::Demo { out, starts, seed } => demo(&out, starts, seed)?,
         Command::Experiment(ExperimentCommand::Dynamics(args)) => {
             supervisor::adaptation_cli::run(&args)?;
+        }
+        Command::Experiment(ExperimentCommand::Table2(args)) => {
+            supervisor::table2::run(&args)?;
         }
         Command::Bench(BenchCommand::Ipc {
             quick,
@@ -303,8 +309,8 @@ fn main() -> Result<()> {
                 model: model.name().to_string(),
                 episodes,
             }];
-            println!("{}", report::table(&results));
-            write_outputs(&results, &out)?;
+            println!("{}", report::table(&results, &maze::Maze::paper()));
+            supervisor::experiment::write_outputs(&results, &out)?;
         }
         Command::Swap {
             role,
@@ -355,9 +361,9 @@ fn main() -> Result<()> {
             );
             let results = experiment::run(&experiment, &rep, &|| bar.inc(1))?;
             bar.finish_and_clear();
-            println!("{}", report::table(&results));
+            println!("{}", report::table(&results, &maze::Maze::paper()));
 
-            write_outputs(&results, &out)?;
+            supervisor::experiment::write_outputs(&results, &out)?;
         }
     }
     Ok(())
@@ -416,29 +422,6 @@ fn print_uploads(out: &std::path::Path) -> Result<()> {
         "archive: {stored} episodes stored ({resent} sent more than once), {rejected} rejected; log {}",
         out.join("archive.log").display()
     );
-    Ok(())
-}
-
-/// Writes the experiment's CSV files and figures into `out`.
-fn write_outputs(results: &[report::ModelResults], out: &std::path::Path) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let episodes_csv = out.join("episodes.csv");
-    report::write_episodes_csv(results, BufWriter::new(File::create(&episodes_csv)?))
-        .with_context(|| format!("writing {}", episodes_csv.display()))?;
-    let summary_csv = out.join("summary.csv");
-    report::write_summary_csv(results, BufWriter::new(File::create(&summary_csv)?))
-        .with_context(|| format!("writing {}", summary_csv.display()))?;
-    let steps_csv = out.join("steps.csv");
-    report::write_steps_csv(results, BufWriter::new(File::create(&steps_csv)?))
-        .with_context(|| format!("writing {}", steps_csv.display()))?;
-    let maze = maze::Maze::paper();
-    let trajectories = out.join("trajectories.png");
-    figures::plot_trajectories(&maze, results, &trajectories)?;
-    let progress = out.join("progress.png");
-    figures::plot_progress(&maze, results, &progress)?;
-    for f in [episodes_csv, summary_csv, steps_csv, trajectories, progress] {
-        println!("wrote {}", f.display());
-    }
     Ok(())
 }
 
@@ -595,8 +578,8 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
         model: "rte".into(),
         episodes,
     }];
-    println!("{}", report::table(&results));
-    write_outputs(&results, &run_dir)?;
+    println!("{}", report::table(&results, &maze::Maze::paper()));
+    supervisor::experiment::write_outputs(&results, &run_dir)?;
     println!(
         "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv, uploads.csv; process logs *.log)\narchive: {} (every run's episodes; see `archive-proc stats --db {}`)",
         repertoire.display(),

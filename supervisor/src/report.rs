@@ -1,7 +1,11 @@
 //! Table II: the maze results of several models over the same starts.
+//! Every measure is over the episodes that reached the exit (the paper's
+//! "to reach the exit"), whose count stands beside it.
 
 use std::fmt::Write as _;
 use std::io::{self, Write};
+
+use maze::Maze;
 
 use crate::episode::EpisodeRecord;
 
@@ -62,23 +66,30 @@ impl ModelResults {
         MeanStd::of(&v)
     }
 
-    fn over_all(&self, f: impl Fn(&EpisodeRecord) -> f64) -> MeanStd {
-        MeanStd::of(&self.episodes.iter().map(f).collect::<Vec<_>>())
+    fn over_reached(&self, f: impl Fn(&EpisodeRecord) -> f64) -> MeanStd {
+        MeanStd::of(
+            &self
+                .episodes
+                .iter()
+                .filter(|e| e.steps_to_exit.is_some())
+                .map(f)
+                .collect::<Vec<_>>(),
+        )
     }
 
-    /// Collisions per episode.
+    /// Collisions per episode that reached the exit.
     pub fn collisions(&self) -> MeanStd {
-        self.over_all(|e| e.collisions() as f64)
+        self.over_reached(|e| e.collisions() as f64)
     }
 
-    /// Distance travelled per episode.
-    pub fn travelled(&self) -> MeanStd {
-        self.over_all(EpisodeRecord::travelled)
+    /// Distance travelled to the exit per episode that reached it.
+    pub fn travelled(&self, maze: &Maze) -> MeanStd {
+        self.over_reached(|e| e.travelled(maze))
     }
 
-    /// Prediction RMSE per episode.
+    /// Prediction RMSE per episode that reached the exit.
     pub fn prediction_rmse(&self) -> MeanStd {
-        self.over_all(EpisodeRecord::prediction_rmse)
+        self.over_reached(EpisodeRecord::prediction_rmse)
     }
 }
 
@@ -90,8 +101,9 @@ fn cell(m: MeanStd, decimals: usize) -> String {
     }
 }
 
-/// The table as text, one column per model.
-pub fn table(results: &[ModelResults]) -> String {
+/// The table as text, one column per model; the measures over the
+/// episodes that reached the exit in `maze`.
+pub fn table(results: &[ModelResults], maze: &Maze) -> String {
     let mut rows: Vec<(String, Vec<String>)> = vec![
         ("".into(), results.iter().map(|r| r.model.clone()).collect()),
         (
@@ -102,19 +114,19 @@ pub fn table(results: &[ModelResults]) -> String {
                 .collect(),
         ),
         (
-            "steps to reach the exit".into(),
+            "steps to reach the exit (of those)".into(),
             results.iter().map(|r| cell(r.steps_to_exit(), 2)).collect(),
         ),
         (
-            "number of collisions".into(),
+            "number of collisions (of those)".into(),
             results.iter().map(|r| cell(r.collisions(), 2)).collect(),
         ),
         (
-            "total travelled distance".into(),
-            results.iter().map(|r| cell(r.travelled(), 3)).collect(),
+            "distance travelled to the exit".into(),
+            results.iter().map(|r| cell(r.travelled(maze), 3)).collect(),
         ),
         (
-            "model prediction error (RMSE)".into(),
+            "prediction error, RMSE (of those)".into(),
             results
                 .iter()
                 .map(|r| cell(r.prediction_rmse(), 3))
@@ -149,8 +161,13 @@ pub fn table(results: &[ModelResults]) -> String {
     out
 }
 
-/// One CSV row per episode: model, start, outcome and the four measures.
-pub fn write_episodes_csv(results: &[ModelResults], mut out: impl Write) -> io::Result<()> {
+/// One CSV row per episode: model, start, outcome and the four measures
+/// (travelled: to the exit in `maze` if the episode reached it).
+pub fn write_episodes_csv(
+    results: &[ModelResults],
+    maze: &Maze,
+    mut out: impl Write,
+) -> io::Result<()> {
     writeln!(
         out,
         "model,start,start_x,start_y,start_theta,reached_exit,steps_used,steps_to_exit,collisions,travelled,prediction_rmse"
@@ -169,7 +186,7 @@ pub fn write_episodes_csv(results: &[ModelResults], mut out: impl Write) -> io::
                 e.steps_used(),
                 e.steps_to_exit.map_or(String::new(), |s| s.to_string()),
                 e.collisions(),
-                e.travelled(),
+                e.travelled(maze),
                 e.prediction_rmse()
             )?;
         }
@@ -177,14 +194,19 @@ pub fn write_episodes_csv(results: &[ModelResults], mut out: impl Write) -> io::
     Ok(())
 }
 
-/// The table's figures as CSV: one row per model and measure.
-pub fn write_summary_csv(results: &[ModelResults], mut out: impl Write) -> io::Result<()> {
+/// The table's figures as CSV: one row per model and measure (each over
+/// the episodes that reached the exit).
+pub fn write_summary_csv(
+    results: &[ModelResults],
+    maze: &Maze,
+    mut out: impl Write,
+) -> io::Result<()> {
     writeln!(out, "model,measure,mean,std,count")?;
     for r in results {
         for (name, m) in [
             ("steps_to_exit", r.steps_to_exit()),
             ("collisions", r.collisions()),
-            ("travelled", r.travelled()),
+            ("travelled", r.travelled(maze)),
             ("prediction_rmse", r.prediction_rmse()),
         ] {
             writeln!(out, "{},{name},{},{},{}", r.model, m.mean, m.std, m.count)?;

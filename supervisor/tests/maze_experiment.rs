@@ -22,7 +22,8 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
     let one = experiment::run(&exp, &repertoire, &|| {}).unwrap();
     exp.threads = 3;
     let three = experiment::run(&exp, &repertoire, &|| {}).unwrap();
-    assert_eq!(report::table(&one), report::table(&three));
+    let maze = maze::Maze::paper();
+    assert_eq!(report::table(&one, &maze), report::table(&three, &maze));
     for (a, b) in one.iter().zip(&three) {
         for (x, y) in a.episodes.iter().zip(&b.episodes) {
             assert_eq!(x.start, y.start);
@@ -47,7 +48,7 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
             let moves = e.steps.len() - e.collisions();
             assert_eq!(e.steps_used(), moves + COLLISION_STEPS * e.collisions());
             assert!(e.steps_used() <= exp.max_steps + 1);
-            assert!(e.prediction_rmse().is_finite() && e.travelled() >= 0.0);
+            assert!(e.prediction_rmse().is_finite() && e.travelled(&maze) >= 0.0);
             // A collision leaves the robot where it was.
             let mut at = e.start;
             for s in &e.steps {

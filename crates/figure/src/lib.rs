@@ -44,3 +44,45 @@ pub const SERIES: [RGBColor; 10] = [
 pub fn series_color(i: usize) -> RGBColor {
     SERIES[i % SERIES.len()]
 }
+
+/// Axes of f64 against f64, as every line figure here has.
+pub type Axes = plotters::coord::cartesian::Cartesian2d<
+    plotters::coord::types::RangedCoordf64,
+    plotters::coord::types::RangedCoordf64,
+>;
+
+/// Draws a mean curve over x = 0, 1, 2, ... (`stats[i]` is the mean and the
+/// standard deviation at x = i) with a faint band of one standard deviation
+/// either side (cut at `floor` below, if given), labelled `label` for the
+/// legend.
+pub fn draw_mean_band<DB: plotters::prelude::DrawingBackend>(
+    chart: &mut plotters::prelude::ChartContext<'_, DB, Axes>,
+    stats: &[(f64, f64)],
+    colour: RGBColor,
+    label: &str,
+    floor: Option<f64>,
+) -> Result<(), plotters::drawing::DrawingAreaErrorKind<DB::ErrorType>> {
+    use plotters::prelude::{Color, LineSeries, PathElement, Polygon};
+    let low = |m: f64, s: f64| floor.map_or(m - s, |f| (m - s).max(f));
+    let band: Vec<(f64, f64)> = stats
+        .iter()
+        .enumerate()
+        .map(|(i, (m, s))| (i as f64, m + s))
+        .chain(
+            stats
+                .iter()
+                .enumerate()
+                .rev()
+                .map(|(i, (m, s))| (i as f64, low(*m, *s))),
+        )
+        .collect();
+    chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15))))?;
+    chart
+        .draw_series(LineSeries::new(
+            stats.iter().enumerate().map(|(i, (m, _))| (i as f64, *m)),
+            colour.stroke_width(2),
+        ))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+    Ok(())
+}

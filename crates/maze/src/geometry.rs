@@ -178,6 +178,32 @@ impl Segment {
             || (d4 == 0.0 && on_segment(self, o.b))
     }
 
+    /// Where along this segment (0 at `a`, 1 at `b`) it first meets `o`:
+    /// `None` if they do not meet; for collinear overlapping segments, the
+    /// first point of the overlap.
+    #[must_use]
+    pub fn first_meeting(&self, o: &Self) -> Option<f64> {
+        if !self.intersects(o) {
+            return None;
+        }
+        let (d, e) = (self.b - self.a, o.b - o.a);
+        let denom = d.cross(e);
+        if denom == 0.0 {
+            // Collinear: the first end of either segment lying on the other.
+            let len_sq = d.norm_sq();
+            if len_sq == 0.0 {
+                return Some(0.0);
+            }
+            let t = |p: Point| (p - self.a).dot(d) / len_sq;
+            return [0.0, t(o.a), t(o.b)]
+                .into_iter()
+                .filter(|&t| (0.0..=1.0).contains(&t) && o.distance_sq_to_point(self.at(t)) == 0.0)
+                .min_by(f64::total_cmp)
+                .or(Some(0.0));
+        }
+        Some(((o.a - self.a).cross(e) / denom).clamp(0.0, 1.0))
+    }
+
     /// Exact minimum distance between two closed segments (0 when they intersect).
     #[must_use]
     pub fn distance_to_segment(&self, o: &Self) -> f64 {
@@ -420,5 +446,16 @@ mod tests {
         assert_abs_diff_eq!(wrap_angle(-PI), PI, epsilon = 1e-12);
         assert_abs_diff_eq!(wrap_angle(-0.5), -0.5, epsilon = 1e-15);
         assert_abs_diff_eq!(wrap_angle(7.0), 7.0 - 2.0 * PI, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_crossing_is_found_where_it_is() {
+        let s = Segment::new(Point::new(0.0, 0.0), Point::new(4.0, 0.0));
+        let across = Segment::new(Point::new(1.0, -1.0), Point::new(1.0, 1.0));
+        assert!((s.first_meeting(&across).unwrap() - 0.25).abs() < 1e-12);
+        let apart = Segment::new(Point::new(5.0, -1.0), Point::new(5.0, 1.0));
+        assert_eq!(s.first_meeting(&apart), None);
+        let along = Segment::new(Point::new(2.0, 0.0), Point::new(6.0, 0.0));
+        assert!((s.first_meeting(&along).unwrap() - 0.5).abs() < 1e-12);
     }
 }

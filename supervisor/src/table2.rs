@@ -1,0 +1,308 @@
+//! `colearn experiment table2`: Table II of the paper (Sec. VI-C) and Fig.
+//! 18: in each of Table I's environments (nominal damage, friction and
+//! torque), every model navigates the maze from the same random starts
+//! (uniform in the start area, heading from N(0, 30 deg)), in process on
+//! all cores, with the adaptation systems frozen. Every measure is over the
+//! episodes that reached the exit, their count beside it, with each model's
+//! ratio to rte and the paper's figures alongside.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use dynamics::{OfflinePaths, Repertoire};
+use learner_proc::Model;
+use maze::Maze;
+use offline::table1::TABLE_I;
+use sim_proc::world::DEFAULT_MAX_STEPS;
+
+use crate::experiment::{self, MazeExperiment};
+use crate::report::{MeanStd, ModelResults};
+
+/// Sec. VI-C: "we randomly initialize the robot 100 times".
+pub const STARTS: usize = 100;
+
+/// Table II of the paper, per environment (env 1-4): steps to reach the
+/// exit, collisions, travelled distance and prediction RMSE, each for
+/// (dpmm-xy, dpmm-arc, rte).
+pub const PAPER: [[[f64; 3]; 4]; 4] = [
+    [
+        [21.5, 21.04, 24.23],
+        [3.64, 3.35, 5.06],
+        [57.459, 57.262, 57.447],
+        [0.759, 0.849, 1.048],
+    ],
+    [
+        [23.52, 32.21, 37.61],
+        [2.24, 6.41, 4.29],
+        [57.669, 58.077, 59.833],
+        [0.800, 1.059, 1.618],
+    ],
+    [
+        [25.99, 28.42, 40.8],
+        [2.72, 4.6, 3.73],
+        [57.754, 57.546, 60.921],
+        [1.122, 1.162, 1.479],
+    ],
+    [
+        [22.13, 22.93, 33.38],
+        [1.31, 2.07, 2.91],
+        [56.822, 57.683, 58.4387],
+        [0.709, 0.678, 1.346],
+    ],
+];
+
+/// The options of `colearn experiment table2`.
+#[derive(clap::Args, Debug)]
+pub struct Table2Args {
+    /// The offline directory (kept repertoire, basis, priors).
+    #[arg(long, value_name = "DIR")]
+    pub offline: PathBuf,
+    /// An adaptation system (from `archive-proc cluster`), one per
+    /// representation the models need: `--system XY.sys --system ARC.sys`.
+    #[arg(long = "system", value_name = "SYSTEM")]
+    pub systems: Vec<PathBuf>,
+    /// Models compared, comma-separated, each over the same starts.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "dpmm-xy,dpmm-arc,rte,none"
+    )]
+    pub models: Vec<Model>,
+    /// Random starts per environment (Sec. VI-C: 100).
+    #[arg(long, default_value_t = STARTS)]
+    pub starts: usize,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = DEFAULT_MAX_STEPS)]
+    pub max_steps: usize,
+    /// Seed of the starts and of the simulator's perturbation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Threads (default: all cores); the results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Directory of table2.md, table2.csv, fig18.png and each environment's
+    /// episodes, steps and figures.
+    #[arg(long, default_value = "out/table2")]
+    pub out: PathBuf,
+}
+
+/// One environment's results.
+#[derive(Clone, Debug)]
+pub struct EnvironmentResults {
+    /// Its name (`env 1` ...).
+    pub name: String,
+    /// Per model, its episodes.
+    pub results: Vec<ModelResults>,
+}
+
+/// Runs `colearn experiment table2`.
+pub fn run(args: &Table2Args) -> Result<()> {
+    let paths = OfflinePaths::in_dir(&args.offline);
+    let kept = Repertoire::load(&paths.kept)
+        .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
+    let mixtures = if args.systems.is_empty() {
+        Vec::new()
+    } else {
+        crate::adaptation_cli::mixtures_of(&args.offline, &args.systems, &args.models)?
+    };
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let maze = Maze::paper();
+    let mut all = Vec::with_capacity(TABLE_I.len());
+    for e in &TABLE_I {
+        let experiment = MazeExperiment {
+            environment: offline::environments::simulated(&e.nominal),
+            models: args.models.clone(),
+            starts: args.starts,
+            max_steps: args.max_steps,
+            seed: args.seed,
+            threads,
+            mixtures: mixtures.clone(),
+        };
+        let bar = offline::chain::bar(e.name, (args.models.len() * args.starts) as u64);
+        let results = experiment::run(&experiment, &kept, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        let dir = args.out.join(e.name.replace(' ', "-"));
+        experiment::write_outputs(&results, &dir)?;
+        all.push(EnvironmentResults {
+            name: e.name.to_string(),
+            results,
+        });
+    }
+    let text = markdown(&all, &maze, args);
+    std::fs::write(args.out.join("table2.md"), &text)?;
+    write_csv(&all, &maze, &args.out.join("table2.csv"))?;
+    crate::figures::plot_effective_distance(&maze, &all, &args.out.join("fig18.png"))?;
+    println!("{text}");
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Table II's measures in its order (the order of [`PAPER`]'s rows), each
+/// with the decimals it is shown with.
+const MEASURES: [(&str, usize); 4] = [
+    ("steps to reach the exit", 2),
+    ("collisions", 2),
+    ("distance travelled to the exit", 3),
+    ("prediction error (RMSE)", 3),
+];
+
+/// Measure `i` of [`MEASURES`] over `r`'s episodes that reached the exit.
+fn measure(r: &ModelResults, maze: &Maze, i: usize) -> MeanStd {
+    match i {
+        0 => r.steps_to_exit(),
+        1 => r.collisions(),
+        2 => r.travelled(maze),
+        _ => r.prediction_rmse(),
+    }
+}
+
+/// The paper's column of `model` (None for a model it did not run).
+fn paper_column(model: &str) -> Option<usize> {
+    ["dpmm-xy", "dpmm-arc", "rte"]
+        .iter()
+        .position(|m| *m == model)
+}
+
+/// Table II as markdown: per environment and measure, each model's mean ±
+/// std over the episodes that reached the exit (n / N), its ratio to rte,
+/// and the paper's.
+pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> String {
+    let models: Vec<&str> = all
+        .first()
+        .map(|e| e.results.iter().map(|r| r.model.as_str()).collect())
+        .unwrap_or_default();
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Table II: {} starts per environment, seed {}, budget {} steps; every measure over the episodes that reached the exit (n / N); ratio: to rte's mean; paper: dpmm-xy / dpmm-arc / rte.\n",
+        args.starts, args.seed, args.max_steps
+    );
+    let _ = write!(out, "| environment | measure |");
+    for m in &models {
+        let _ = write!(out, " {m} |");
+    }
+    for m in models.iter().filter(|m| **m != "rte") {
+        let _ = write!(out, " {m} / rte |");
+    }
+    let _ = writeln!(out, " paper |");
+    let columns = 3 + models.len() + models.iter().filter(|m| **m != "rte").count();
+    let _ = writeln!(out, "{}", "|---".repeat(columns) + "|");
+    for (k, env) in all.iter().enumerate() {
+        let rte = env.results.iter().find(|r| r.model == "rte");
+        for (i, (name, d)) in MEASURES.iter().enumerate() {
+            let _ = write!(out, "| {} | {name} |", env.name);
+            for r in &env.results {
+                let (m, d) = (measure(r, maze, i), *d);
+                let cell = if m.count == 0 {
+                    "-".to_string()
+                } else {
+                    format!("{:.*} ± {:.*}", d, m.mean, d, m.std)
+                };
+                let _ = write!(out, " {cell} ({} / {}) |", r.reached(), r.episodes.len());
+            }
+            let base = rte.map(|r| measure(r, maze, i).mean);
+            for r in env.results.iter().filter(|r| r.model != "rte") {
+                let m = measure(r, maze, i).mean;
+                match base.filter(|b| *b != 0.0 && b.is_finite() && m.is_finite()) {
+                    Some(b) => {
+                        let paper = paper_column(&r.model)
+                            .filter(|_| k < PAPER.len())
+                            .map(|c| PAPER[k][i][c] / PAPER[k][i][2]);
+                        let _ = match paper {
+                            Some(p) => write!(out, " {:.2} (paper {p:.2}) |", m / b),
+                            None => write!(out, " {:.2} |", m / b),
+                        };
+                    }
+                    None => {
+                        let _ = write!(out, " - |");
+                    }
+                }
+            }
+            let paper = PAPER
+                .get(k)
+                .map(|p| format!("{} / {} / {}", p[i][0], p[i][1], p[i][2]))
+                .unwrap_or_default();
+            let _ = writeln!(out, " {paper} |");
+        }
+    }
+    out
+}
+
+/// Table II as CSV: environment, model, measure, mean, std, reached,
+/// episodes.
+fn write_csv(all: &[EnvironmentResults], maze: &Maze, path: &std::path::Path) -> Result<()> {
+    let mut text = String::from("environment,model,measure,mean,std,reached,episodes\n");
+    for env in all {
+        for r in &env.results {
+            for (i, (name, _)) in MEASURES.iter().enumerate() {
+                let m = measure(r, maze, i);
+                let _ = writeln!(
+                    text,
+                    "{},{},{name},{},{},{},{}",
+                    env.name,
+                    r.model,
+                    m.mean,
+                    m.std,
+                    r.reached(),
+                    r.episodes.len()
+                );
+            }
+        }
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim_proc::world::EpisodeRecord;
+
+    fn episodes(model: &str, steps: &[Option<usize>]) -> ModelResults {
+        ModelResults {
+            model: model.into(),
+            episodes: steps
+                .iter()
+                .map(|&s| EpisodeRecord {
+                    start: maze::Pose::default(),
+                    steps: Vec::new(),
+                    steps_to_exit: s,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn every_cell_is_over_the_episodes_that_reached_the_exit_with_its_ratio_to_rte() {
+        let all = vec![EnvironmentResults {
+            name: "env 1".into(),
+            results: vec![
+                episodes("dpmm-xy", &[Some(20), None]),
+                episodes("rte", &[Some(40), Some(50)]),
+            ],
+        }];
+        let args = Table2Args {
+            offline: PathBuf::new(),
+            systems: Vec::new(),
+            models: vec![Model::DpmmXy, Model::Rte],
+            starts: 2,
+            max_steps: 100,
+            seed: 1,
+            threads: None,
+            out: PathBuf::new(),
+        };
+        let text = markdown(&all, &Maze::paper(), &args);
+        let steps = text
+            .lines()
+            .find(|l| l.contains("steps to reach the exit"))
+            .unwrap();
+        assert!(steps.contains("20.00 ± 0.00 (1 / 2)"), "{steps}");
+        assert!(steps.contains("45.00 ± 7.07 (2 / 2)"), "{steps}");
+        // 20 / 45, and the paper's 21.5 / 24.23.
+        assert!(steps.contains("0.44 (paper 0.89)"), "{steps}");
+        assert!(steps.contains("21.5 / 21.04 / 24.23"), "{steps}");
+    }
+}
