@@ -41,3 +41,7 @@ pub const ADAPTATION_SYSTEM_MAX_SUBSCRIBERS: usize = 64;
 /// Bytes an adaptation-system sample starts with; larger systems grow the
 /// publisher's memory (power-of-two reallocation).
 pub const ADAPTATION_SYSTEM_INITIAL_BYTES: usize = 64 * 1024;
+/// Weights a mixture-weights sample starts with (clusters plus the new
+/// situation); more clusters grow the publisher's memory (power-of-two
+/// reallocation).
+pub const MIXTURE_WEIGHTS_INITIAL: usize = 16;

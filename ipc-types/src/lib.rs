@@ -38,12 +38,12 @@ pub mod validate;
 
 pub use header::{MessageHeader, monotonic_now_ns};
 pub use messages::{
-    AdaptationSystemHeader, Command, GaitPrediction, Health, Interaction, PredictionTableHeader,
-    ProcessRole, ProcessState, RobotState,
+    AdaptationSystemHeader, Command, GaitPrediction, Health, Interaction, MixtureWeightsHeader,
+    PredictionTableHeader, ProcessRole, ProcessState, RobotState,
 };
 pub use names::{DEFAULT_NAMESPACE, ServiceNames, Topic};
 pub use requests::{
     EpisodeUploadHeader, SwapOutcome, SwapReply, SwapRequest, UploadOutcome, UploadReceipt,
     join_episode_id, split_episode_id,
 };
-pub use validate::{Expected, ValidationError};
+pub use validate::{Expected, ValidationError, WEIGHT_SUM_TOLERANCE};

@@ -137,6 +137,27 @@ pub struct PredictionTableHeader {
 const _: () = assert!(size_of::<PredictionTableHeader>() == 48);
 const _: () = assert!(align_of::<PredictionTableHeader>() == 8);
 
+/// The user header of a mixture-weights sample; the payload is an `[f64]`
+/// slice: the weights of the mixture of GPs behind one prediction table
+/// (Eq. 53), one per cluster of the adaptation system, then the new
+/// situation's, summing to 1. A mixture learner publishes it beside every
+/// table, with that table's header (robot, episode, step, sequence) and
+/// system version, so a reader pairs the two; the table's
+/// `mixture_weight_count` is the slice's length.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
+#[repr(C)]
+#[type_name("colearn.MixtureWeightsHeader.v1")]
+pub struct MixtureWeightsHeader {
+    /// The prediction table's header.
+    pub header: MessageHeader,
+    /// The table's adaptation-system version.
+    pub system_version: u64,
+}
+
+const _: () = assert!(size_of::<MixtureWeightsHeader>() == 40);
+const _: () = assert!(align_of::<MixtureWeightsHeader>() == 8);
+
 /// The user header of an adaptation-system sample; the payload is a `[u8]`
 /// slice holding the system's artifact bytes (`dynamics::artifact`: its own
 /// header and checksum, so a receiver checks what it decodes). Published by

@@ -21,16 +21,20 @@ pub enum Topic {
     PredictionTable,
     /// [`crate::Health`], every process -> supervisor.
     Health,
+    /// [`crate::MixtureWeightsHeader`] + `[f64]`, a mixture learner -> any
+    /// reader (beside every prediction table).
+    MixtureWeights,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::RobotState,
         Self::Interaction,
         Self::Command,
         Self::PredictionTable,
         Self::Health,
+        Self::MixtureWeights,
     ];
 
     /// The last part of the topic's service name.
@@ -41,6 +45,7 @@ impl Topic {
             Self::Command => "command",
             Self::PredictionTable => "prediction-table",
             Self::Health => "health",
+            Self::MixtureWeights => "mixture-weights",
         }
     }
 }

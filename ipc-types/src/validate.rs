@@ -6,8 +6,8 @@
 
 use crate::header::MessageHeader;
 use crate::messages::{
-    Command, GaitPrediction, Health, Interaction, PredictionTableHeader, ProcessRole, ProcessState,
-    RobotState,
+    Command, GaitPrediction, Health, Interaction, MixtureWeightsHeader, PredictionTableHeader,
+    ProcessRole, ProcessState, RobotState,
 };
 
 /// What a receiver expects of the messages it accepts.
@@ -84,6 +84,16 @@ pub enum ValidationError {
         header_count: u32,
         /// Gaits in the repertoire.
         gait_count: u32,
+    },
+    /// A value outside the range it must lie in.
+    #[error("{field} is {value}, outside {range}")]
+    OutOfRange {
+        /// Which value.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// Where it must lie.
+        range: &'static str,
     },
     /// A flag, enumeration or reserved field with a value it cannot have.
     #[error("{field} has the invalid value {value}")]
@@ -237,6 +247,42 @@ impl PredictionTableHeader {
             .iter()
             .enumerate()
             .try_for_each(|(gait, entry)| entry.validate(gait))
+    }
+}
+
+/// How far the weights of a mixture may sum from 1 (rounding only).
+pub const WEIGHT_SUM_TOLERANCE: f64 = 1e-6;
+
+impl MixtureWeightsHeader {
+    /// Header checks, at least one weight, every weight in [0, 1] and the
+    /// sum 1 (within [`WEIGHT_SUM_TOLERANCE`]).
+    pub fn validate(&self, weights: &[f64], expected: &Expected) -> Result<(), ValidationError> {
+        self.header.validate(expected)?;
+        if weights.is_empty() {
+            return Err(ValidationError::InvalidValue {
+                field: "mixture weight count",
+                value: 0,
+            });
+        }
+        for &w in weights {
+            finite("mixture weight", w)?;
+            if !(0.0..=1.0).contains(&w) {
+                return Err(ValidationError::OutOfRange {
+                    field: "mixture weight",
+                    value: w,
+                    range: "[0, 1]",
+                });
+            }
+        }
+        let sum: f64 = weights.iter().sum();
+        if (sum - 1.0).abs() > WEIGHT_SUM_TOLERANCE {
+            return Err(ValidationError::OutOfRange {
+                field: "the mixture weights' sum",
+                value: sum,
+                range: "1 +- 1e-6",
+            });
+        }
+        Ok(())
     }
 }
 

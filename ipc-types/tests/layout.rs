@@ -29,6 +29,8 @@ fn every_message_starts_with_its_header_and_its_fields_sit_where_the_layout_says
     assert_eq!(offset_of!(Command, header), 0);
     assert_eq!(offset_of!(PredictionTableHeader, header), 0);
     assert_eq!(offset_of!(Health, header), 0);
+    assert_eq!(offset_of!(MixtureWeightsHeader, header), 0);
+    assert_eq!(offset_of!(MixtureWeightsHeader, system_version), 32);
     assert_eq!(offset_of!(Interaction, arc_v), 56);
     assert_eq!(offset_of!(Interaction, arc_phi), 72);
     assert_eq!(offset_of!(Interaction, gait), 80);
@@ -45,10 +47,12 @@ fn type_names_are_stable_and_distinct() {
         type_name::<GaitPrediction>(),
         type_name::<PredictionTableHeader>(),
         type_name::<Health>(),
+        type_name::<MixtureWeightsHeader>(),
     ];
     assert_eq!(names[1], "colearn.RobotState.v1");
     // v2: the arc fitted to the path replaced its turn.
     assert_eq!(names[2], "colearn.Interaction.v2");
+    assert_eq!(names[7], "colearn.MixtureWeightsHeader.v1");
     assert_eq!(names[4], "colearn.GaitPrediction.v1");
     // v2: the adaptation system's version joined the header.
     assert_eq!(names[5], "colearn.PredictionTableHeader.v2");

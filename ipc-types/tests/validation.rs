@@ -243,3 +243,35 @@ fn an_interaction_with_reserved_bytes_set_is_refused() {
         );
     }
 }
+
+#[test]
+fn mixture_weights_are_probabilities_summing_to_one() {
+    let head = MixtureWeightsHeader {
+        header: header(6),
+        system_version: 2,
+    };
+    assert_eq!(head.validate(&[0.25, 0.7, 0.05], &EXPECTED), Ok(()));
+    assert!(matches!(
+        head.validate(&[], &EXPECTED),
+        Err(ValidationError::InvalidValue { .. })
+    ));
+    assert!(matches!(
+        head.validate(&[0.5, f64::NAN], &EXPECTED),
+        Err(ValidationError::NotFinite { .. })
+    ));
+    assert!(matches!(
+        head.validate(&[1.5, -0.5], &EXPECTED),
+        Err(ValidationError::OutOfRange { .. })
+    ));
+    assert!(matches!(
+        head.validate(&[0.5, 0.4], &EXPECTED),
+        Err(ValidationError::OutOfRange { .. })
+    ));
+    // Another robot's weights are refused like any other message.
+    let mut other = head;
+    other.header.robot_id = 4;
+    assert!(matches!(
+        other.validate(&[1.0], &EXPECTED),
+        Err(ValidationError::WrongRobot { .. })
+    ));
+}

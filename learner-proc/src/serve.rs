@@ -11,8 +11,8 @@ use ipc_ports::{
     hand_over, sleep_until_woken,
 };
 use ipc_types::{
-    GaitPrediction, Interaction as InteractionMessage, MessageHeader, PredictionTableHeader,
-    ProcessRole, RobotState, Topic, ValidationError, monotonic_now_ns,
+    GaitPrediction, Interaction as InteractionMessage, MessageHeader, MixtureWeightsHeader,
+    PredictionTableHeader, ProcessRole, RobotState, Topic, ValidationError, monotonic_now_ns,
 };
 
 use crate::node::{Learned, LearnerNode};
@@ -100,8 +100,9 @@ fn take_system(
 ///
 /// With `systems` (a mixture learner), it also follows the
 /// adaptation-system service: a newer system is taken where the next
-/// episode starts ([`SystemSwitch`]), and every table says which version
-/// produced it.
+/// episode starts ([`SystemSwitch`]), every table says which version
+/// produced it, and the mixture's weights behind every table go out on the
+/// mixture-weights service with the table's header.
 ///
 /// With `poll`, the learner polls for the next interaction from shortly
 /// before it is predicted to arrive (one gait execution after its table,
@@ -122,6 +123,7 @@ pub fn serve(
     let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
     let interactions = ports.subscriber::<InteractionMessage>(Topic::Interaction)?;
     let tables = ports.table_publisher(gaits)?;
+    let weights = systems.map(|_| ports.weights_publisher()).transpose()?;
     let wake_planner = ports.waker(Inbox::Planner)?;
     let inbox = ports.inbox(Inbox::Learner)?;
     // A heartbeat after every table: how far this learner has caught up
@@ -151,8 +153,17 @@ pub fn serve(
             };
             sequence += 1;
             header.header.stamp_now();
-            let sent = header.header.timestamp_ns;
+            let (sent, stamped) = (header.header.timestamp_ns, header.header);
             sample.send()?;
+            if let Some(publisher) = weights.as_ref().filter(|_| !table.weights.is_empty()) {
+                let sample = publisher.loan_slice_uninit(table.weights.len())?;
+                let mut sample = sample.write_from_fn(|i| table.weights[i]);
+                *sample.user_header_mut() = MixtureWeightsHeader {
+                    header: stamped,
+                    system_version: version,
+                };
+                sample.send()?;
+            }
             Ok(sent)
         };
 
@@ -163,6 +174,9 @@ pub fn serve(
         let woken = next_interaction.wait(&inbox, || Ok(interactions.has_samples()?))?;
         if !woken && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
             connect_late_joiners(&[&tables, health.publisher()])?;
+            if let Some(w) = &weights {
+                connect_late_joiners(&[w])?;
+            }
         }
         if let Some(subscriber) = &system_subscriber {
             receive_systems(subscriber, &mut switch)?;

@@ -142,6 +142,29 @@ fn table_for(
     }
 }
 
+/// The mixture weights of `episode`'s `step` (the table's header and the
+/// weights), within 30 s.
+fn weights_for(
+    weights: &ipc_ports::WeightsSubscriber,
+    episode: u64,
+    step: u32,
+) -> (ipc_types::MixtureWeightsHeader, Vec<f64>) {
+    let start = Instant::now();
+    loop {
+        while let Some(sample) = weights.receive().unwrap() {
+            let h = *sample.user_header();
+            if (h.header.episode, h.header.step) == (episode, step) {
+                return (h, sample.payload().to_vec());
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no weights for episode {episode} step {step} in 30 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 #[test]
 fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     use ipc_types::{Interaction, MessageHeader, RobotState, Topic};
@@ -178,6 +201,7 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     let states = ports.publisher::<RobotState>(Topic::RobotState).unwrap();
     let interactions = ports.publisher::<Interaction>(Topic::Interaction).unwrap();
     let tables = ports.table_subscriber().unwrap();
+    let weights = ports.weights_subscriber().unwrap();
     let systems = ports.system_publisher().unwrap();
     let waker = ports.waker(ipc_ports::Inbox::Learner).unwrap();
     let wake = || {
@@ -218,6 +242,21 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     let first = table_for(&tables, &systems, &wake, 1, 0);
     assert_eq!(first.system_version, 1);
     assert!(first.mixture_weight_count >= 2, "{first:?}");
+    // The table's weights, beside it with its header: Eq. 48's prior
+    // (n_j : alpha over the clusters and the new situation).
+    let (w_header, w) = weights_for(&weights, 1, 0);
+    assert_eq!(w_header.header, first.header);
+    assert_eq!(w_header.system_version, 1);
+    assert_eq!(w.len(), first.mixture_weight_count as usize);
+    let total: f64 = v1
+        .clusters
+        .iter()
+        .map(|c| f64::from(c.episodes))
+        .sum::<f64>()
+        + v1.alpha;
+    for (got, c) in w.iter().zip(&v1.clusters) {
+        assert!((got - f64::from(c.episodes) / total).abs() < 1e-9, "{w:?}");
+    }
 
     // A newer system mid-episode: the episode keeps v1.
     let bytes = artifact::encode(&v2, std::path::Path::new("v2")).unwrap();

@@ -63,6 +63,10 @@ pub type FixedSubscriber<T> = Subscriber<Service, T, ()>;
 pub type TablePublisher = Publisher<Service, [GaitPrediction], PredictionTableHeader>;
 /// A subscriber of prediction tables.
 pub type TableSubscriber = Subscriber<Service, [GaitPrediction], PredictionTableHeader>;
+/// A mixture learner's publisher of mixture weights.
+pub type WeightsPublisher = Publisher<Service, [f64], ipc_types::MixtureWeightsHeader>;
+/// A subscriber of mixture weights.
+pub type WeightsSubscriber = Subscriber<Service, [f64], ipc_types::MixtureWeightsHeader>;
 /// The archive's adaptation-system publisher (artifact bytes).
 pub type SystemPublisher = Publisher<Service, [u8], ipc_types::AdaptationSystemHeader>;
 /// A learner's adaptation-system subscriber.
@@ -251,6 +255,47 @@ impl Ports {
             .subscriber_builder()
             .create()
             .map_err(Error::port("prediction table subscriber"))
+    }
+
+    fn weights_service(
+        &self,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+            Service,
+            [f64],
+            ipc_types::MixtureWeightsHeader,
+        >,
+    > {
+        let name = service_name(&self.names.topic(Topic::MixtureWeights))?;
+        with_pipeline_capacities(
+            self.node
+                .service_builder(&name)
+                .publish_subscribe::<[f64]>()
+                .user_header::<ipc_types::MixtureWeightsHeader>(),
+            Topic::MixtureWeights,
+        )
+        .open_or_create()
+        .map_err(|e| Error::service(Topic::MixtureWeights.suffix(), e))
+    }
+
+    /// A mixture learner's publisher of mixture weights (the slice grows
+    /// with the clusters).
+    pub fn weights_publisher(&self) -> Result<WeightsPublisher> {
+        self.weights_service()?
+            .publisher_builder()
+            .initial_max_slice_len(capacity::MIXTURE_WEIGHTS_INITIAL)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .max_loaned_samples(capacity::PUBLISHER_MAX_LOANED_SAMPLES)
+            .create()
+            .map_err(Error::port("mixture weights publisher"))
+    }
+
+    /// A subscriber of mixture weights.
+    pub fn weights_subscriber(&self) -> Result<WeightsSubscriber> {
+        self.weights_service()?
+            .subscriber_builder()
+            .create()
+            .map_err(Error::port("mixture weights subscriber"))
     }
 
     fn system_service(
