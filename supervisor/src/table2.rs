@@ -2,9 +2,11 @@
 //! 18: in each of Table I's environments (nominal damage, friction and
 //! torque), every model navigates the maze from the same random starts
 //! (uniform in the start area, heading from N(0, 30 deg)), in process on
-//! all cores, with the adaptation systems frozen. Every measure is over the
-//! episodes that reached the exit, their count beside it, with each model's
-//! ratio to rte and the paper's figures alongside.
+//! all cores, with the adaptation systems frozen; or, with `--live`, each
+//! model through the live multi-process pipeline (`colearn run`), which
+//! gives the same episodes. Every measure is over the episodes that reached
+//! the exit, their count beside it, with each model's ratio to rte and the
+//! paper's figures alongside.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -70,6 +72,9 @@ pub struct Table2Args {
         default_value = "dpmm-xy,dpmm-arc,rte,none"
     )]
     pub models: Vec<Model>,
+    /// Table I's environments to run (1 to 4), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4")]
+    pub environments: Vec<usize>,
     /// Random starts per environment (Sec. VI-C: 100).
     #[arg(long, default_value_t = STARTS)]
     pub starts: usize,
@@ -86,6 +91,12 @@ pub struct Table2Args {
     /// episodes, steps and figures.
     #[arg(long, default_value = "out/table2")]
     pub out: PathBuf,
+    /// Run every model through the live pipeline (simulator, learner,
+    /// planner and archive processes over iceoryx2, one run per model and
+    /// environment, one episode after another) instead of in process: the
+    /// same episodes, slower.
+    #[arg(long)]
+    pub live: bool,
 }
 
 /// One environment's results.
@@ -93,6 +104,8 @@ pub struct Table2Args {
 pub struct EnvironmentResults {
     /// Its name (`env 1` ...).
     pub name: String,
+    /// Its index in Table I (0 for env 1), and in [`PAPER`].
+    pub index: usize,
     /// Per model, its episodes.
     pub results: Vec<ModelResults>,
 }
@@ -111,8 +124,16 @@ pub fn run(args: &Table2Args) -> Result<()> {
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let maze = Maze::paper();
-    let mut all = Vec::with_capacity(TABLE_I.len());
-    for e in &TABLE_I {
+    if let Some(bad) = args
+        .environments
+        .iter()
+        .find(|&&k| k == 0 || k > TABLE_I.len())
+    {
+        anyhow::bail!("--environments: {bad} is not one of Table I's 1 to 4");
+    }
+    let mut all = Vec::with_capacity(args.environments.len());
+    for &k in &args.environments {
+        let e = &TABLE_I[k - 1];
         let experiment = MazeExperiment {
             environment: offline::environments::simulated(&e.nominal),
             models: args.models.clone(),
@@ -122,13 +143,19 @@ pub fn run(args: &Table2Args) -> Result<()> {
             threads,
             mixtures: mixtures.clone(),
         };
-        let bar = offline::chain::bar(e.name, (args.models.len() * args.starts) as u64);
-        let results = experiment::run(&experiment, &kept, &|| bar.inc(1))?;
-        bar.finish_and_clear();
         let dir = args.out.join(e.name.replace(' ', "-"));
+        let results = if args.live {
+            live(args, e, &kept, &mixtures, &dir)?
+        } else {
+            let bar = offline::chain::bar(e.name, (args.models.len() * args.starts) as u64);
+            let results = experiment::run(&experiment, &kept, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            results
+        };
         experiment::write_outputs(&results, &dir)?;
         all.push(EnvironmentResults {
             name: e.name.to_string(),
+            index: k - 1,
             results,
         });
     }
@@ -140,6 +167,78 @@ pub fn run(args: &Table2Args) -> Result<()> {
     println!("wrote {}", args.out.display());
     Ok(())
 }
+
+/// Every model's episodes in environment `e` through the live pipeline, one
+/// `colearn run` each (its records, logs and archive under `dir/live-MODEL`).
+fn live(
+    args: &Table2Args,
+    e: &offline::table1::TableIEnvironment,
+    kept: &Repertoire,
+    mixtures: &[learner_proc::MixtureInputs],
+    dir: &std::path::Path,
+) -> Result<Vec<ModelResults>> {
+    let paths = OfflinePaths::in_dir(&args.offline);
+    let environment = robot::cli::EnvironmentArgs {
+        damage: e.nominal.damaged_leg.map_or(
+            robot::environment::Damage::Intact,
+            robot::environment::Damage::Leg,
+        ),
+        friction: e.nominal.friction,
+        torque: e.nominal.torque_scale,
+        perturbation: robot::environment::DEFAULT_PERTURBATION,
+        seed: args.seed,
+    };
+    args.models
+        .iter()
+        .map(|&model| {
+            // The system file of the model's representation (the mixtures
+            // are in the order of --system).
+            let system = crate::adaptation::mixture_for(model, mixtures).and_then(|m| {
+                mixtures
+                    .iter()
+                    .position(|x| std::ptr::eq(x, m))
+                    .map(|i| args.systems[i].clone())
+            });
+            let out = dir.join(format!("live-{}", model.name()));
+            eprintln!("{}: {} live ({} starts)", e.name, model.name(), args.starts);
+            let (episodes, _) = crate::live::run(&crate::live::LiveRun {
+                repertoire: paths.kept.clone(),
+                gaits: kept.len(),
+                environment,
+                model,
+                mixture: system.map(|s| crate::live::MixtureFiles {
+                    offline: args.offline.clone(),
+                    system: Some(s),
+                }),
+                starts: args.starts,
+                max_steps: args.max_steps,
+                robot: 1,
+                archive: out.join("archive.db"),
+                namespace: format!(
+                    "colearn-table2-{}-{}-{}",
+                    std::process::id(),
+                    e.robot,
+                    model.name()
+                ),
+                out,
+                timeout: LIVE_TIMEOUT_BASE + LIVE_TIMEOUT_PER_EPISODE * args.starts as u32,
+                kills: Vec::new(),
+                swaps: Vec::new(),
+                placement: crate::live::PlacementChoice::One.resolve(),
+            })?;
+            Ok(ModelResults {
+                model: model.name().to_string(),
+                episodes,
+            })
+        })
+        .collect()
+}
+
+/// A live run fails after this long, plus [`LIVE_TIMEOUT_PER_EPISODE`] per
+/// episode (an episode takes about a second on 2 cores).
+const LIVE_TIMEOUT_BASE: std::time::Duration = std::time::Duration::from_secs(120);
+/// See [`LIVE_TIMEOUT_BASE`].
+const LIVE_TIMEOUT_PER_EPISODE: std::time::Duration = std::time::Duration::from_secs(30);
 
 /// Table II's measures in its order (the order of [`PAPER`]'s rows), each
 /// with the decimals it is shown with.
@@ -191,7 +290,8 @@ pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> S
     let _ = writeln!(out, " paper |");
     let columns = 3 + models.len() + models.iter().filter(|m| **m != "rte").count();
     let _ = writeln!(out, "{}", "|---".repeat(columns) + "|");
-    for (k, env) in all.iter().enumerate() {
+    for env in all {
+        let k = env.index;
         let rte = env.results.iter().find(|r| r.model == "rte");
         for (i, (name, d)) in MEASURES.iter().enumerate() {
             let _ = write!(out, "| {} | {name} |", env.name);
@@ -279,6 +379,7 @@ mod tests {
     fn every_cell_is_over_the_episodes_that_reached_the_exit_with_its_ratio_to_rte() {
         let all = vec![EnvironmentResults {
             name: "env 1".into(),
+            index: 0,
             results: vec![
                 episodes("dpmm-xy", &[Some(20), None]),
                 episodes("rte", &[Some(40), Some(50)]),
@@ -288,11 +389,13 @@ mod tests {
             offline: PathBuf::new(),
             systems: Vec::new(),
             models: vec![Model::DpmmXy, Model::Rte],
+            environments: vec![1],
             starts: 2,
             max_steps: 100,
             seed: 1,
             threads: None,
             out: PathBuf::new(),
+            live: false,
         };
         let text = markdown(&all, &Maze::paper(), &args);
         let steps = text

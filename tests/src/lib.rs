@@ -12,6 +12,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 pub mod archive_fixtures;
+pub mod offline_fixtures;
 
 /// The packages whose binaries the tests spawn.
 const PROCESS_PACKAGES: [&str; 5] = [

@@ -5,54 +5,10 @@
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use archive_proc::Archive;
-use dynamics::{AdaptationSystem, OfflinePaths, artifact};
+use dynamics::{AdaptationSystem, artifact};
 use ipc_ports::Ports;
 use ipc_types::ServiceNames;
-use offline::basis::BasisSettings;
-use offline::{OfflineSettings, Preset, chain};
-
-/// A tiny offline directory over the tiny repertoire: a handful of
-/// environments and prior samples, enough to cluster with.
-fn tiny_offline(dir: &std::path::Path) -> OfflinePaths {
-    let p = OfflinePaths::in_dir(dir);
-    tests::tiny_repertoire().save(&p.repertoire).unwrap();
-    let mut s = OfflineSettings::preset(Preset::Quick, 3, 2);
-    s.basis_environments_per_damage = 1;
-    s.basis = BasisSettings {
-        max_size: 4,
-        refine_iterations: 20,
-        threads: 2,
-        ..BasisSettings::default()
-    };
-    s.prior_environments = 6;
-    s.prior_interactions = 16;
-    let measured = dynamics::Repertoire::load(&p.repertoire).unwrap();
-    let data = chain::distortions_stage(&measured, &p.distortions, &s).unwrap();
-    let (basis, kept) = chain::basis_stage(&measured, &data, &p.basis, &p.kept, &s).unwrap();
-    chain::priors_stage(&kept, &basis, &p.priors, &s).unwrap();
-    p
-}
-
-/// Two episodes of each of two Table I environments over the kept
-/// repertoire, stored in a new archive at `db` as the robots' uploads would
-/// be.
-fn two_environments_stored(
-    paths: &OfflinePaths,
-    db: &std::path::Path,
-) -> (Archive, Vec<offline::table1::LabelledEpisode>) {
-    let kept = dynamics::Repertoire::load(&paths.kept).unwrap();
-    let envs = [offline::table1::TABLE_I[0], offline::table1::TABLE_I[2]].map(|mut e| {
-        e.episodes = 2;
-        e
-    });
-    let episodes = offline::table1::generate(&kept, &envs, 4, 2, &|_| {}).unwrap();
-    let mut archive = Archive::open(db).unwrap();
-    for e in &episodes {
-        archive.store(&e.episode).unwrap();
-    }
-    (archive, episodes)
-}
+use tests::offline_fixtures::{tiny_offline, two_environments_stored};
 
 struct Server(Child);
 
@@ -173,21 +129,7 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     // A system of the tiny offline directory, in process: two
     // environments' episodes clustered.
     let (archive, _) = two_environments_stored(&paths, &dir.join("archive.db"));
-    let inputs = archive_proc::cluster::OfflineInputs::load(&dir).unwrap();
-    let options = archive_proc::cluster::ClusterOptions {
-        representation: dynamics::Representation::Displacement,
-        gibbs: dpmm::gibbs::GibbsConfig {
-            sweeps: 5,
-            ..Default::default()
-        },
-        threads: 2,
-        export_likelihoods: None,
-        from: None,
-        cancel: None,
-    };
-    let v1 = archive_proc::cluster::cluster(&archive, &inputs, &options)
-        .unwrap()
-        .system;
+    let v1 = tests::offline_fixtures::tiny_system(&dir, &archive);
     assert_eq!(v1.version, 1);
     let v1_path = dir.join("v1.sys");
     artifact::save(&v1, &v1_path).unwrap();
