@@ -121,6 +121,7 @@ fn setup(rng: &mut ChaCha8Rng, representation: Representation) -> (Repertoire, M
     };
     let context = MixtureContext {
         basis,
+        priors: 0,
         noise_epsilons: NoiseEpsilons::default(),
         arc_distortion_variance: [0.01, 0.01, 0.1],
     };

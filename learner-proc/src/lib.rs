@@ -57,6 +57,16 @@ impl Model {
         }
     }
 
+    /// The representation of the adaptation systems this model mixes over
+    /// (none for a model that is no mixture).
+    pub fn representation(self) -> Option<dynamics::Representation> {
+        match self {
+            Model::DpmmXy => Some(dynamics::Representation::Displacement),
+            Model::DpmmArc => Some(dynamics::Representation::Arc),
+            Model::Rte | Model::None => None,
+        }
+    }
+
     /// A fresh learner of this kind over `repertoire`, for episodes of at
     /// most `max_steps` interactions.
     pub fn learner(
@@ -74,6 +84,24 @@ impl Model {
         max_steps: usize,
         mixture: Option<&MixtureInputs>,
     ) -> Result<Box<dyn Learner + Send>, LearnError> {
+        self.learner_with_rte(
+            repertoire,
+            mixture,
+            RteConfig {
+                capacity: max_steps,
+                ..RteConfig::default()
+            },
+        )
+    }
+
+    /// [`Self::learner_with`] with RTE's configuration `rte` (for `rte`, and
+    /// the new situation of `dpmm-xy`); its capacity is every model's.
+    pub fn learner_with_rte(
+        self,
+        repertoire: &Repertoire,
+        mixture: Option<&MixtureInputs>,
+        rte: RteConfig,
+    ) -> Result<Box<dyn Learner + Send>, LearnError> {
         Ok(match self {
             Model::DpmmXy | Model::DpmmArc => {
                 let inputs = mixture.ok_or_else(|| {
@@ -82,28 +110,24 @@ impl Model {
                         self.name()
                     ))
                 })?;
-                let learner = MixtureLearner::new(repertoire, inputs, max_steps)?;
-                if learner.name() != self.name() {
+                if self.representation() != Some(inputs.system.representation) {
                     return Err(LearnError::Repertoire(format!(
-                        "{} needs a {} adaptation system; this one is for {}",
+                        "{} needs a {} adaptation system; this one is {}",
                         self.name(),
                         if self == Model::DpmmXy {
                             "displacement"
                         } else {
                             "arc"
                         },
-                        learner.name()
+                        match inputs.system.representation {
+                            dynamics::Representation::Displacement => "displacement",
+                            dynamics::Representation::Arc => "arc",
+                        }
                     )));
                 }
-                Box::new(learner)
+                Box::new(MixtureLearner::with_rte(repertoire, inputs, rte)?)
             }
-            Model::Rte => Box::new(RteLearner::new(
-                repertoire,
-                RteConfig {
-                    capacity: max_steps,
-                    ..RteConfig::default()
-                },
-            )?),
+            Model::Rte => Box::new(RteLearner::new(repertoire, rte)?),
             Model::None => Box::new(NoLearning::new(repertoire)?),
         })
     }

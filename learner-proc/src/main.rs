@@ -42,10 +42,10 @@ struct Cli {
     /// systems use (the repertoire must be its kept repertoire).
     #[arg(long, value_name = "DIR")]
     offline: Option<PathBuf>,
-    /// For dpmm-xy and dpmm-arc: the adaptation system to start with. Without it the
-    /// mixture is its new-situation term (RTE) until the archive publishes
-    /// one; a newer one on the adaptation-system service is taken at the
-    /// next episode either way.
+    /// For dpmm-xy and dpmm-arc: the adaptation system to start with. Without
+    /// it the learner is RTE until the archive publishes one; a newer one
+    /// (of the model's representation) on the adaptation-system service is
+    /// taken at the next episode either way.
     #[arg(long, value_name = "SYSTEM", requires = "offline")]
     system: Option<PathBuf>,
 }

@@ -8,16 +8,21 @@ use crate::{Interaction, LearnError, Learner, PredictionTable, check_observation
 /// Sec. V-E: "we used Matern 1/2 with prior variance set to 4".
 pub const RTE_SIGNAL_VARIANCE: f64 = 4.0;
 /// Length scale in the input space, the gaits' simulated (x, y) displacement,
-/// metres. The paper does not give it. One metre is about three grid cells
-/// (0.3 m each): an observation informs the gaits whose simulated outcomes
-/// are within a step or so of it, which is as far as "similar displacement,
-/// similar distortion" plausibly holds for damage and payload.
-pub const RTE_LENGTH_SCALE: f64 = 1.0;
-/// Observation noise variance, m^2. The paper does not give it; 0.01 is a
-/// standard deviation of 0.1 m, about the spread of one gait's endpoint over
-/// repeated executions in the simulator (measured in the calibration of
-/// `crates/robot/README.md`).
-pub const RTE_NOISE_VARIANCE: f64 = 0.01;
+/// metres. The paper gives neither it nor the noise; both are chosen by a
+/// rule that does not look at the maze: the largest log evidence
+/// ([`RteConfig::log_evidence`]) of the prior environments' interactions
+/// (128 environments x 64 interactions of the paper preset on the quick
+/// repertoire; `learner-proc/examples/rte_evidence.rs`), over length scales
+/// 0.25-32 m and noise variances 0.003-1 m^2: 16 m and 0.2 m^2 (log evidence
+/// -17071, against -24095 at the values used before, 1 m and 0.01 m^2). So
+/// long a length scale (the repertoire spans about 9 m) says a damage or
+/// payload shifts every gait's outcome alike, far more than it varies
+/// between neighbouring gaits.
+pub const RTE_LENGTH_SCALE: f64 = 16.0;
+/// Observation noise variance, m^2: see [`RTE_LENGTH_SCALE`] for the rule.
+/// 0.2 m^2 is a standard deviation of 0.45 m, the order of the gaits'
+/// measured execution scatter (end-point spreads of 0.03-1.2 m).
+pub const RTE_NOISE_VARIANCE: f64 = 0.2;
 /// Interactions one episode may hold by default.
 pub const DEFAULT_CAPACITY: usize = 1024;
 
@@ -59,6 +64,62 @@ pub struct RteLearner {
     simulated_turn: Vec<f64>,
 }
 
+impl RteConfig {
+    /// RTE's kernel: Matern 1/2 over the 2-D simulated displacement.
+    fn kernel(&self) -> Result<Kernel, gp::GpError> {
+        Kernel::isotropic(
+            KernelKind::Matern12,
+            2,
+            self.length_scale,
+            self.signal_variance,
+        )
+    }
+
+    /// The log evidence of RTE's model with this configuration for groups
+    /// of interactions, each one environment's `(gait, observed
+    /// displacement)` over gaits of `baselines`: the sum over groups and
+    /// both outputs of the log marginal likelihood of the displacements
+    /// under RTE's prior (mean the gait's baseline, Matern 1/2 over the
+    /// baselines' displacements). A rule for RTE's length scale and noise
+    /// that does not look at the maze: the marginal likelihood is the
+    /// product of each interaction's predictive density given the earlier
+    /// ones, RTE's own use, in environments of the kind it meets (the prior
+    /// environments'); `learner-proc/examples/rte_evidence.rs` evaluates it.
+    pub fn log_evidence(
+        &self,
+        baselines: &[dynamics::Baseline],
+        groups: &[Vec<(usize, [f64; 2])>],
+    ) -> Result<f64, LearnError> {
+        let model = gp::GpModel::new(
+            self.kernel()?,
+            MeanFunction::zero(),
+            NoiseModel::new(self.noise_variance)?,
+        )?;
+        let mut total = 0.0;
+        for group in groups.iter().filter(|g| !g.is_empty()) {
+            if let Some(&(g, _)) = group.iter().find(|(g, _)| *g >= baselines.len()) {
+                return Err(LearnError::UnknownGait {
+                    gait: g,
+                    gaits: baselines.len(),
+                });
+            }
+            let rows: Vec<[f64; 2]> = group
+                .iter()
+                .map(|(g, _)| baselines[*g].displacement)
+                .collect();
+            for d in 0..2 {
+                let targets = group
+                    .iter()
+                    .map(|(g, y)| y[d] - baselines[*g].displacement[d])
+                    .collect();
+                let data = gp::Dataset::new(Points::from_rows(&rows)?, targets)?;
+                total += model.log_marginal_likelihood(&data)?;
+            }
+        }
+        Ok(total)
+    }
+}
+
 impl RteLearner {
     /// RTE over `repertoire`.
     pub fn new(repertoire: &Repertoire, config: RteConfig) -> Result<Self, LearnError> {
@@ -68,14 +129,8 @@ impl RteLearner {
         let prior = PredictionTable::from_repertoire(repertoire)?;
         let candidates = Points::from_rows(&prior.mean)?;
         let column = |d: usize| prior.mean.iter().map(|m| m[d]).collect::<Vec<_>>();
-        let kernel = Kernel::isotropic(
-            KernelKind::Matern12,
-            2,
-            config.length_scale,
-            config.signal_variance,
-        )?;
         let online = OnlineConfig::shared(
-            kernel,
+            config.kernel()?,
             NoiseModel::new(config.noise_variance)?,
             vec![
                 MeanFunction::table(column(0)),
@@ -183,7 +238,14 @@ mod tests {
     #[test]
     fn an_observed_gait_moves_toward_its_outcome_and_its_neighbours_follow() {
         let repertoire = line_repertoire(20);
-        let mut rte = RteLearner::new(&repertoire, RteConfig::default()).unwrap();
+        // A short length scale and little noise, so locality shows (the
+        // defaults' 16 m moves every gait of this line alike).
+        let config = RteConfig {
+            length_scale: 1.0,
+            noise_variance: 0.01,
+            ..RteConfig::default()
+        };
+        let mut rte = RteLearner::new(&repertoire, config).unwrap();
         let prior = rte.predictions().clone();
         let observed = [prior.mean[10][0] * 0.5, prior.mean[10][1] - 1.0];
         rte.observe(&Interaction {
@@ -260,6 +322,52 @@ mod tests {
         );
         assert!(
             none.observe(&Interaction::displacement_only(9, [0.0, 0.0]))
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn the_evidence_prefers_the_length_scale_the_data_have() {
+        let repertoire = line_repertoire(20);
+        let baselines = repertoire.baselines().unwrap();
+        let at = |l: f64, groups: &[Vec<(usize, [f64; 2])>]| {
+            RteConfig {
+                length_scale: l,
+                noise_variance: 0.01,
+                ..RteConfig::default()
+            }
+            .log_evidence(&baselines, groups)
+            .unwrap()
+        };
+        // Each environment shifts every gait alike: a long length scale.
+        let shifted: Vec<Vec<(usize, [f64; 2])>> = [0.8, -1.1, 0.4]
+            .iter()
+            .map(|&c| {
+                (0..20)
+                    .step_by(3)
+                    .map(|g| {
+                        let b = baselines[g].displacement;
+                        (g, [b[0] + c, b[1] - c])
+                    })
+                    .collect()
+            })
+            .collect();
+        assert!(at(16.0, &shifted) > at(0.5, &shifted));
+        // Neighbours that disagree (alternating signs): a short one.
+        let alternating: Vec<Vec<(usize, [f64; 2])>> = vec![
+            (0..20)
+                .map(|g| {
+                    let b = baselines[g].displacement;
+                    let c = if g % 2 == 0 { 1.0 } else { -1.0 };
+                    (g, [b[0] + c, b[1]])
+                })
+                .collect(),
+        ];
+        assert!(at(0.1, &alternating) > at(16.0, &alternating));
+        // A gait outside the repertoire is an error, not a panic.
+        assert!(
+            RteConfig::default()
+                .log_evidence(&baselines, &[vec![(99, [0.0, 0.0])]])
                 .is_err()
         );
     }

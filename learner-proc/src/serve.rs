@@ -36,15 +36,23 @@ pub struct SystemSource {
     pub initial_version: u64,
 }
 
-/// Takes every adaptation system the service holds into `switch` (decoded
-/// and checked; a bad one is logged and dropped).
+/// Takes every adaptation system of `model`'s representation the service
+/// holds into `switch` (decoded and checked; a bad one is logged and
+/// dropped, one of the other representation skipped).
 fn receive_systems(
     subscriber: &ipc_ports::SystemSubscriber,
     switch: &mut SystemSwitch<dynamics::AdaptationSystem>,
+    model: Model,
 ) -> Result<()> {
     let from = std::path::Path::new("the adaptation-system service");
     while let Some(sample) = subscriber.receive()? {
         match dynamics::artifact::decode::<dynamics::AdaptationSystem>(sample.payload(), from) {
+            Ok(system) if model.representation() != Some(system.representation) => {
+                tracing::debug!(
+                    "skipping adaptation system v{} of another representation",
+                    system.version
+                );
+            }
             Ok(system) => {
                 let version = system.version;
                 if switch.offer(version, system) {
@@ -56,6 +64,27 @@ fn receive_systems(
             Err(e) => tracing::warn!("ignoring an adaptation system: {e}"),
         }
     }
+    Ok(())
+}
+
+/// Sends the mixture `weights` behind the table of `header` (nothing for a
+/// table without weights).
+fn publish_weights(
+    publisher: &ipc_ports::WeightsPublisher,
+    weights: &[f64],
+    header: MessageHeader,
+    system_version: u64,
+) -> Result<()> {
+    if weights.is_empty() {
+        return Ok(());
+    }
+    let sample = publisher.loan_slice_uninit(weights.len())?;
+    let mut sample = sample.write_from_fn(|i| weights[i]);
+    *sample.user_header_mut() = MixtureWeightsHeader {
+        header,
+        system_version,
+    };
+    sample.send()?;
     Ok(())
 }
 
@@ -134,7 +163,7 @@ pub fn serve(
     let system_subscriber = systems.map(|_| ports.system_subscriber()).transpose()?;
 
     let mut publish =
-        |learner: &dyn Learner, version: u64, episode: u64, step: u32| -> Result<u64> {
+        |learner: &dyn Learner, version: u64, episode: u64, step: u32| -> Result<MessageHeader> {
             let table = learner.predictions();
             let sample = tables.loan_slice_uninit(gaits)?;
             let mut sample = sample.write_from_fn(|i| GaitPrediction {
@@ -153,18 +182,9 @@ pub fn serve(
             };
             sequence += 1;
             header.header.stamp_now();
-            let (sent, stamped) = (header.header.timestamp_ns, header.header);
+            let stamped = header.header;
             sample.send()?;
-            if let Some(publisher) = weights.as_ref().filter(|_| !table.weights.is_empty()) {
-                let sample = publisher.loan_slice_uninit(table.weights.len())?;
-                let mut sample = sample.write_from_fn(|i| table.weights[i]);
-                *sample.user_header_mut() = MixtureWeightsHeader {
-                    header: stamped,
-                    system_version: version,
-                };
-                sample.send()?;
-            }
-            Ok(sent)
+            Ok(stamped)
         };
 
     // The next interaction, due one gait execution after each table.
@@ -178,8 +198,8 @@ pub fn serve(
                 connect_late_joiners(&[w])?;
             }
         }
-        if let Some(subscriber) = &system_subscriber {
-            receive_systems(subscriber, &mut switch)?;
+        if let (Some(subscriber), Some(source)) = (&system_subscriber, systems) {
+            receive_systems(subscriber, &mut switch, source.model)?;
         }
         while let Some(sample) = states.receive()? {
             match node.on_state(sample.payload(), learner.as_mut()) {
@@ -203,10 +223,23 @@ pub fn serve(
         let Some(due) = node.step(learner.as_mut()) else {
             continue;
         };
-        let sent = publish(learner.as_ref(), switch.current(), due.episode, due.step)?;
+        let stamped = publish(learner.as_ref(), switch.current(), due.episode, due.step)?;
+        let sent = stamped.timestamp_ns;
         // The planner first; the simulator is not woken: it takes the
         // table (for its prediction error) when the command wakes it.
         hand_over(&wake_planner)?;
+        // Then the weights, off the planner's path; they are for readers
+        // that watch the mixture, so a failure is logged, not fatal.
+        if let Some(publisher) = &weights
+            && let Err(e) = publish_weights(
+                publisher,
+                &learner.predictions().weights,
+                stamped,
+                switch.current(),
+            )
+        {
+            tracing::warn!("could not publish the mixture weights: {e}");
+        }
         // Latency only for steps learned one at a time (not replays).
         match due.learned {
             [

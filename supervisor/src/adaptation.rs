@@ -124,11 +124,7 @@ type Repetition = (Vec<Vec<f64>>, Vec<Vec<Vec<f64>>>);
 /// The mixture inputs of `model` among `mixtures`: the one whose system
 /// has the model's representation (none for a model that is no mixture).
 pub fn mixture_for(model: Model, mixtures: &[MixtureInputs]) -> Option<&MixtureInputs> {
-    let representation = match model {
-        Model::DpmmXy => dynamics::Representation::Displacement,
-        Model::DpmmArc => dynamics::Representation::Arc,
-        Model::Rte | Model::None => return None,
-    };
+    let representation = model.representation()?;
     mixtures
         .iter()
         .find(|m| m.system.representation == representation)

@@ -24,7 +24,7 @@ const SHOWN_CLUSTERS: usize = 4;
 /// The options of `colearn experiment dynamics`.
 #[derive(clap::Args, Debug)]
 pub struct DynamicsArgs {
-    /// The offline directory (kept repertoire, basis).
+    /// The offline directory (kept repertoire, basis, priors).
     #[arg(long, value_name = "DIR")]
     pub offline: PathBuf,
     /// An adaptation system (from `archive-proc cluster`): one of each
@@ -88,12 +88,13 @@ fn load_systems(paths: &[PathBuf], models: &[Model]) -> Result<Vec<AdaptationSys
         );
         systems.push(system);
     }
-    for (model, representation, name) in [
-        (Model::DpmmXy, Representation::Displacement, "xy"),
-        (Model::DpmmArc, Representation::Arc, "arc"),
-    ] {
+    for &model in models {
+        let Some(representation) = model.representation() else {
+            continue;
+        };
+        let name = archive_proc::cluster_report::short_name(representation);
         anyhow::ensure!(
-            !models.contains(&model) || systems.iter().any(|s| s.representation == representation),
+            systems.iter().any(|s| s.representation == representation),
             "{} needs an {name} adaptation system: add --system FILE (archive-proc cluster --representation {name}) or leave it out of --models",
             model.name()
         );
@@ -113,10 +114,14 @@ fn mixtures(inputs: &OfflineInputs, systems: &[AdaptationSystem]) -> Result<Vec<
         .collect())
 }
 
-/// The mixture inputs of the systems at `paths` over the offline directory
-/// `dir`, checked to cover every mixture model of `models`.
+/// The mixture inputs of the systems at `paths` (in their order) over the
+/// offline directory `dir`, checked to cover every mixture model of
+/// `models`.
 pub fn mixtures_of(dir: &Path, paths: &[PathBuf], models: &[Model]) -> Result<Vec<MixtureInputs>> {
     let systems = load_systems(paths, models)?;
+    if systems.is_empty() {
+        return Ok(Vec::new());
+    }
     let context = MixtureContext::load(dir)?;
     Ok(systems
         .into_iter()
@@ -129,10 +134,10 @@ pub fn mixtures_of(dir: &Path, paths: &[PathBuf], models: &[Model]) -> Result<Ve
 
 /// The model that uses `system`.
 fn model_of(system: &AdaptationSystem) -> Model {
-    match system.representation {
-        Representation::Displacement => Model::DpmmXy,
-        Representation::Arc => Model::DpmmArc,
-    }
+    [Model::DpmmXy, Model::DpmmArc]
+        .into_iter()
+        .find(|m| m.representation() == Some(system.representation))
+        .unwrap_or(Model::DpmmXy)
 }
 
 /// Runs `colearn experiment dynamics`.

@@ -34,6 +34,9 @@ pub struct MazeExperiment {
     /// The adaptation systems of the mixture models (one per
     /// representation), frozen for the run.
     pub mixtures: Vec<learner_proc::MixtureInputs>,
+    /// RTE's length scale and noise (rte, and dpmm-xy's new situation);
+    /// the capacity is `max_steps`.
+    pub rte: learner_proc::RteConfig,
 }
 
 /// Runs the experiment; `progress` is called after every finished episode.
@@ -53,10 +56,13 @@ pub fn run(
                 &plan,
                 experiment.threads,
                 || -> Result<_, EpisodeError> {
-                    Ok(model.learner_with(
+                    Ok(model.learner_with_rte(
                         repertoire,
-                        experiment.max_steps,
                         crate::adaptation::mixture_for(model, &experiment.mixtures),
+                        learner_proc::RteConfig {
+                            capacity: experiment.max_steps,
+                            ..experiment.rte
+                        },
                     )?)
                 },
                 |learner, _, &(start, seed)| {

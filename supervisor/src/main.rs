@@ -176,8 +176,9 @@ enum ExperimentCommand {
     Dynamics(supervisor::adaptation_cli::DynamicsArgs),
     /// Table II (Sec. VI-C) and Fig. 18: every model through the maze from
     /// the same random starts in each of Table I's environments, in
-    /// process on all cores; every measure over the episodes that reached
-    /// the exit, the ratios to rte and the paper's figures beside them.
+    /// process on all cores (or, with --live, through the live pipeline);
+    /// every measure over the episodes that reached the exit, the ratios to
+    /// rte and the paper's figures beside them.
     Table2(supervisor::table2::Table2Args),
 }
 
@@ -347,6 +348,7 @@ fn main() -> Result<()> {
                 threads: threads
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
                 mixtures,
+                rte: learner_proc::RteConfig::default(),
             };
             eprintln!(
                 "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",

@@ -84,13 +84,21 @@ pub struct Table2Args {
     /// Seed of the starts and of the simulator's perturbation.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Threads (default: all cores); the results do not depend on it.
+    /// Threads of the in-process run (default: all cores); the results do
+    /// not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Directory of table2.md, table2.csv, fig18.png and each environment's
     /// episodes, steps and figures.
     #[arg(long, default_value = "out/table2")]
     pub out: PathBuf,
+    /// RTE's length scale, metres of simulated displacement (rte, and
+    /// dpmm-xy's new situation; in process only).
+    #[arg(long, default_value_t = learner_proc::RteConfig::default().length_scale)]
+    pub rte_length_scale: f64,
+    /// RTE's observation noise variance, m^2 (in process only).
+    #[arg(long, default_value_t = learner_proc::RteConfig::default().noise_variance)]
+    pub rte_noise: f64,
     /// Run every model through the live pipeline (simulator, learner,
     /// planner and archive processes over iceoryx2, one run per model and
     /// environment, one episode after another) instead of in process: the
@@ -115,15 +123,18 @@ pub fn run(args: &Table2Args) -> Result<()> {
     let paths = OfflinePaths::in_dir(&args.offline);
     let kept = Repertoire::load(&paths.kept)
         .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
-    let mixtures = if args.systems.is_empty() {
-        Vec::new()
-    } else {
-        crate::adaptation_cli::mixtures_of(&args.offline, &args.systems, &args.models)?
-    };
+    let mixtures = crate::adaptation_cli::mixtures_of(&args.offline, &args.systems, &args.models)?;
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let maze = Maze::paper();
+    let default = learner_proc::RteConfig::default();
+    anyhow::ensure!(
+        !args.live
+            || (args.rte_length_scale == default.length_scale
+                && args.rte_noise == default.noise_variance),
+        "--rte-length-scale and --rte-noise are for the in-process run: the live learner uses RTE's defaults"
+    );
     if let Some(bad) = args
         .environments
         .iter()
@@ -142,6 +153,11 @@ pub fn run(args: &Table2Args) -> Result<()> {
             seed: args.seed,
             threads,
             mixtures: mixtures.clone(),
+            rte: learner_proc::RteConfig {
+                length_scale: args.rte_length_scale,
+                noise_variance: args.rte_noise,
+                ..learner_proc::RteConfig::default()
+            },
         };
         let dir = args.out.join(e.name.replace(' ', "-"));
         let results = if args.live {
@@ -193,10 +209,10 @@ fn live(
         .map(|&model| {
             // The system file of the model's representation (the mixtures
             // are in the order of --system).
-            let system = crate::adaptation::mixture_for(model, mixtures).and_then(|m| {
+            let system = model.representation().and_then(|r| {
                 mixtures
                     .iter()
-                    .position(|x| std::ptr::eq(x, m))
+                    .position(|m| m.system.representation == r)
                     .map(|i| args.systems[i].clone())
             });
             let out = dir.join(format!("live-{}", model.name()));
@@ -396,6 +412,8 @@ mod tests {
             threads: None,
             out: PathBuf::new(),
             live: false,
+            rte_length_scale: 1.0,
+            rte_noise: 0.01,
         };
         let text = markdown(&all, &Maze::paper(), &args);
         let steps = text

@@ -18,6 +18,7 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
         seed: 3,
         threads: 1,
         mixtures: Vec::new(),
+        rte: learner_proc::RteConfig::default(),
     };
     let one = experiment::run(&exp, &repertoire, &|| {}).unwrap();
     exp.threads = 3;

@@ -187,6 +187,13 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     // The table's weights, beside it with its header: Eq. 48's prior
     // (n_j : alpha over the clusters and the new situation).
     let (w_header, w) = weights_for(&weights, 1, 0);
+    let expected = ipc_types::Expected {
+        robot_id: 1,
+        episode: 1,
+        min_step: 0,
+        gait_count: first.gait_count,
+    };
+    assert_eq!(w_header.validate(&w, &expected), Ok(()));
     assert_eq!(w_header.header, first.header);
     assert_eq!(w_header.system_version, 1);
     assert_eq!(w.len(), first.mixture_weight_count as usize);
@@ -199,6 +206,7 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     for (got, c) in w.iter().zip(&v1.clusters) {
         assert!((got - f64::from(c.episodes) / total).abs() < 1e-9, "{w:?}");
     }
+    assert!((w[w.len() - 1] - v1.alpha / total).abs() < 1e-9, "{w:?}");
 
     // A newer system mid-episode: the episode keeps v1.
     let bytes = artifact::encode(&v2, std::path::Path::new("v2")).unwrap();

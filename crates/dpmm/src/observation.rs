@@ -116,16 +116,16 @@ pub fn arc_noise_median(baselines: &[Baseline], k: usize, eps: &NoiseEpsilons) -
 /// Displacement: the median execution variance of that axis. Arc: Eq. 39
 /// with Eq. 40's assumption: each parameter's term S_k sigma_k^2 is the same
 /// share of the end point's 2 sigma_eps^2, so sigma_k^2 = (2/3) sigma_eps^2
-/// / (S_k + eps_k), which at the median gait (D = 1) is (2/3) sigma_eps^2
-/// times [`arc_noise_median`], with sigma_eps^2 the median per-axis
-/// execution variance. 0 when no scatter was measured.
+/// / (S_k + eps_k), which at a gait of median sensitivity and median
+/// end-point scatter (D = 1) is (2/3) sigma_eps^2 times
+/// [`arc_noise_median`], with 2 sigma_eps^2 that gait's end-point variance
+/// ([`dynamics::median_endpoint_variance`]). 0 when no scatter was
+/// measured.
 pub fn execution_noise_variance(baselines: &[Baseline], output: usize, eps: &NoiseEpsilons) -> f64 {
     match split_output(output) {
         (Representation::Displacement, k) => dynamics::median_execution_variance(baselines, k),
         (Representation::Arc, k) => {
-            let per_axis = 0.5
-                * (dynamics::median_execution_variance(baselines, 0)
-                    + dynamics::median_execution_variance(baselines, 1));
+            let per_axis = 0.5 * dynamics::median_endpoint_variance(baselines);
             2.0 / 3.0 * per_axis * arc_noise_median(baselines, k, eps)
         }
     }
@@ -143,8 +143,8 @@ fn relative_noise(arc: &ArcParams, k: usize, eps: &NoiseEpsilons) -> f64 {
 /// Eq. 40's sensitivity term of the observed arc over its median on the
 /// repertoire's baselines (a fixed unit, so sigma_n^2 keeps its units) times
 /// the gait's end-point execution variance
-/// ([`dynamics::endpoint_noise_scales`]). Computed once per repertoire: the
-/// prior fits, the clustering and the online mixture share it.
+/// ([`dynamics::endpoint_noise_scales`]). One rule for the prior fits, the
+/// clustering and the online mixture (which computes it once).
 #[derive(Clone, Debug, PartialEq)]
 pub struct NoiseScales {
     displacement: [Vec<f64>; 2],
@@ -162,11 +162,6 @@ impl NoiseScales {
             arc_median: [0, 1, 2].map(|k| arc_noise_median(baselines, k, eps)),
             eps: *eps,
         }
-    }
-
-    /// Gaits covered.
-    pub fn gaits(&self) -> usize {
-        self.endpoint.len()
     }
 
     /// D of output `output` for `observed` (whose gait must be covered).
@@ -269,15 +264,19 @@ mod tests {
     #[test]
     fn the_execution_noise_follows_the_measured_scatter() {
         let eps = NoiseEpsilons::default();
-        let b: Vec<Baseline> = [0.1, 0.2, 0.3]
+        // dx spreads 0.1, 0.2, 0.3; dy 0.3, 0.1, 0.2: the median of the
+        // summed variances (0.1) is not the sum of the medians (0.08).
+        let b: Vec<Baseline> = [(0.1, 0.3), (0.2, 0.1), (0.3, 0.2)]
             .iter()
-            .map(|&v| baseline([0.2, 0.1], v))
+            .zip([0.1, 0.2, 0.3])
+            .map(|(&(x, y), v)| baseline([x, y], v))
             .collect();
         assert!((execution_noise_variance(&b, 0, &eps) - 0.04).abs() < 1e-12);
-        assert!((execution_noise_variance(&b, 1, &eps) - 0.01).abs() < 1e-12);
-        // Arc: (2/3) of the per-axis variance 0.025, in units of D.
+        assert!((execution_noise_variance(&b, 1, &eps) - 0.04).abs() < 1e-12);
+        // Arc: (2/3) of half the median end-point variance (0.01 + 0.09,
+        // 0.04 + 0.01, 0.09 + 0.04: median 0.1), in units of D.
         for k in 0..3 {
-            let want = 2.0 / 3.0 * 0.025 * arc_noise_median(&b, k, &eps);
+            let want = 2.0 / 3.0 * 0.05 * arc_noise_median(&b, k, &eps);
             let got = execution_noise_variance(&b, 2 + k, &eps);
             assert!((got - want).abs() < 1e-12 * want, "{got} vs {want}");
         }
@@ -285,7 +284,7 @@ mod tests {
         let wide: Vec<Baseline> = b
             .iter()
             .map(|x| Baseline {
-                spread: [0.4, 0.2],
+                spread: x.spread.map(|s| 2.0 * s),
                 ..*x
             })
             .collect();

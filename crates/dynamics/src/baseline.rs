@@ -92,12 +92,21 @@ pub fn displacement_noise_scales(baselines: &[Baseline], k: usize) -> Vec<f64> {
 /// point scatters its fitted arc too, so the arc outputs' D (Eq. 43) is
 /// Eq. 40's sensitivity term times this (a project choice).
 pub fn endpoint_noise_scales(baselines: &[Baseline]) -> Vec<f64> {
-    relative_variances(
-        baselines
-            .iter()
-            .map(|b| b.spread[0].powi(2) + b.spread[1].powi(2))
-            .collect(),
-    )
+    relative_variances(endpoint_variances(baselines))
+}
+
+/// The median over the repertoire of the end point's execution variance
+/// (dx and dy summed): the unit of [`endpoint_noise_scales`] (the variance
+/// of the gait whose scale is 1); 0 when none was measured.
+pub fn median_endpoint_variance(baselines: &[Baseline]) -> f64 {
+    crate::stats::median(&endpoint_variances(baselines)).unwrap_or(0.0)
+}
+
+fn endpoint_variances(baselines: &[Baseline]) -> Vec<f64> {
+    baselines
+        .iter()
+        .map(|b| b.spread[0].powi(2) + b.spread[1].powi(2))
+        .collect()
 }
 
 /// Each variance over the median, floored at [`SPREAD_FLOOR`]; all 1 when

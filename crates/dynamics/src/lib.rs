@@ -51,7 +51,7 @@ pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_cen
 pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind, content_id};
 pub use baseline::{
     BASELINE_EVALUATIONS, Baseline, SPREAD_FLOOR, displacement_noise_scales, endpoint_noise_scales,
-    median_execution_variance,
+    median_endpoint_variance, median_execution_variance,
 };
 pub use basis::{DistortionBasis, OutputCoordinates, RepresentationBasis};
 pub use distortion_data::{DistortionData, Outcome};

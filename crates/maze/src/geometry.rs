@@ -189,15 +189,17 @@ impl Segment {
         let (d, e) = (self.b - self.a, o.b - o.a);
         let denom = d.cross(e);
         if denom == 0.0 {
-            // Collinear: the first end of either segment lying on the other.
-            let len_sq = d.norm_sq();
-            if len_sq == 0.0 {
+            // Collinear (they meet): at once if this segment starts on `o`,
+            // else at the first end of `o` along it.
+            let (len_sq, o_len_sq) = (d.norm_sq(), e.norm_sq());
+            let on_o = o_len_sq == 0.0 || (0.0..=1.0).contains(&((self.a - o.a).dot(e) / o_len_sq));
+            if len_sq == 0.0 || on_o {
                 return Some(0.0);
             }
             let t = |p: Point| (p - self.a).dot(d) / len_sq;
-            return [0.0, t(o.a), t(o.b)]
+            return [t(o.a), t(o.b)]
                 .into_iter()
-                .filter(|&t| (0.0..=1.0).contains(&t) && o.distance_sq_to_point(self.at(t)) == 0.0)
+                .filter(|t| (0.0..=1.0).contains(t))
                 .min_by(f64::total_cmp)
                 .or(Some(0.0));
         }
@@ -457,5 +459,8 @@ mod tests {
         assert_eq!(s.first_meeting(&apart), None);
         let along = Segment::new(Point::new(2.0, 0.0), Point::new(6.0, 0.0));
         assert!((s.first_meeting(&along).unwrap() - 0.5).abs() < 1e-12);
+        // Starting inside the other: they meet at once.
+        let inside = Segment::new(Point::new(3.0, 0.0), Point::new(8.0, 0.0));
+        assert_eq!(inside.first_meeting(&along), Some(0.0));
     }
 }

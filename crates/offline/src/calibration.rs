@@ -51,8 +51,8 @@ pub const VALIDATION_SWEEPS: usize = 50;
 pub struct Calibration {
     /// The factor chosen.
     pub factor: f64,
-    /// The validation clustering's [`pair_score`] at every factor of
-    /// [`FACTORS`].
+    /// The validation clusterings' [`pair_score`], the mean of the two
+    /// folds, at every factor of [`FACTORS`].
     pub scores: Vec<f64>,
 }
 

@@ -49,6 +49,9 @@ const NEGLIGIBLE_WEIGHT: f64 = 1e-12;
 pub struct MixtureContext {
     /// The distortion basis (the gaits' coordinates).
     pub basis: DistortionBasis,
+    /// The id of the prior samples ([`dynamics::content_id`]): a system
+    /// clustered over other priors has another noise model and is refused.
+    pub priors: u64,
     /// Eq. 40's epsilons of the priors: the arc noise scales D.
     pub noise_epsilons: NoiseEpsilons,
     /// Per arc parameter (v, omega, phi), the variance of its distortions
@@ -84,6 +87,7 @@ impl MixtureContext {
         }
         Ok(Self {
             basis,
+            priors: content_id(priors),
             noise_epsilons: priors.noise_epsilons,
             arc_distortion_variance: variance,
         })
@@ -149,12 +153,31 @@ pub struct MixtureLearner {
 impl MixtureLearner {
     /// The mixture of `inputs` over `repertoire` (the kept repertoire the
     /// system belongs to), for episodes of at most `capacity` interactions;
-    /// `dpmm-xy` or `dpmm-arc` as the system's representation says.
+    /// `dpmm-xy` or `dpmm-arc` as the system's representation says. Its
+    /// new situation (xy) is RTE with the default hyperparameters.
     pub fn new(
         repertoire: &Repertoire,
         inputs: &MixtureInputs,
         capacity: usize,
     ) -> Result<Self, LearnError> {
+        Self::with_rte(
+            repertoire,
+            inputs,
+            RteConfig {
+                capacity,
+                ..RteConfig::default()
+            },
+        )
+    }
+
+    /// [`Self::new`] with RTE's configuration `rte` (its capacity is the
+    /// mixture's) for the new situation of `dpmm-xy`.
+    pub fn with_rte(
+        repertoire: &Repertoire,
+        inputs: &MixtureInputs,
+        rte: RteConfig,
+    ) -> Result<Self, LearnError> {
+        let capacity = rte.capacity;
         let system = &inputs.system;
         let refuse = |why: String| Err(LearnError::Repertoire(why));
         if system.kept_repertoire != RepertoireId::of(repertoire) {
@@ -166,6 +189,12 @@ impl MixtureLearner {
         }
         if system.basis != content_id(&inputs.context.basis) {
             return refuse("the adaptation system was made with another basis".into());
+        }
+        if system.priors != inputs.context.priors {
+            return refuse(
+                "the adaptation system was clustered over other prior samples (cluster it again over this offline directory's)"
+                    .into(),
+            );
         }
         let representation = system.representation;
         let baselines = repertoire_baselines(repertoire)?;
@@ -212,13 +241,9 @@ impl MixtureLearner {
         }
         let scales = NoiseScales::new(&baselines, &inputs.context.noise_epsilons);
         let new_situation = match representation {
-            Representation::Displacement => NewSituation::Rte(Box::new(RteLearner::new(
-                repertoire,
-                RteConfig {
-                    capacity,
-                    ..RteConfig::default()
-                },
-            )?)),
+            Representation::Displacement => {
+                NewSituation::Rte(Box::new(RteLearner::new(repertoire, rte)?))
+            }
             Representation::Arc => {
                 // The noise the execution scatter implies (as RTE's is the
                 // end point's scatter); a hundredth of the signal variance

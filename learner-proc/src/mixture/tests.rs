@@ -99,6 +99,7 @@ fn setup() -> (Repertoire, MixtureInputs) {
         system,
         context: MixtureContext {
             basis,
+            priors: 0,
             noise_epsilons: dynamics::NoiseEpsilons::default(),
             arc_distortion_variance: [0.01, 0.01, 0.01],
         },
@@ -310,7 +311,8 @@ fn a_model_of_the_other_representation_is_refused() {
         .err()
         .unwrap();
     assert!(
-        err.to_string().contains("dpmm-xy needs a displacement"),
+        err.to_string()
+            .contains("dpmm-xy needs a displacement adaptation system; this one is arc"),
         "{err}"
     );
     assert!(
@@ -318,4 +320,26 @@ fn a_model_of_the_other_representation_is_refused() {
             .learner_with(&repertoire, 4, Some(&inputs))
             .is_ok()
     );
+}
+
+#[test]
+fn a_failed_observation_leaves_every_gp_where_it_was() {
+    let (repertoire, inputs) = setup();
+    let mut m = MixtureLearner::new(&repertoire, &inputs, 4).unwrap();
+    let before = m.predictions().clone();
+    // Cluster 1's first GP is full: the interaction conditions cluster 0's
+    // GPs, then fails there.
+    for _ in 0..4 {
+        m.clusters[1][0].observe_scaled(0, &[0.0], 1.0).unwrap();
+    }
+    let b = repertoire.gaits()[3].baseline.unwrap().displacement;
+    assert!(m.observe(&Interaction::displacement_only(3, b)).is_err());
+    for gp in m.clusters.iter().flatten() {
+        assert_eq!(gp.len(), 0);
+    }
+    assert_eq!(m.observations(), 0);
+    assert_eq!(m.predictions(), &before);
+    // And it learns the next one normally.
+    m.observe(&Interaction::displacement_only(3, b)).unwrap();
+    assert!(m.clusters.iter().flatten().all(|gp| gp.len() == 1));
 }
