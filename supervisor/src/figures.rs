@@ -13,6 +13,16 @@ use crate::report::ModelResults;
 /// Draws the maze and, for every model, its episode from the first start:
 /// executed paths solid, collisions dashed in the model's colour with a red end.
 pub fn plot_trajectories(maze: &Maze, results: &[ModelResults], out: &Path) -> Result<()> {
+    plot_first_episodes(maze, results, "Maze runs from the first start", out)
+}
+
+/// [`plot_trajectories`] with the title `title` (Fig. 19).
+pub fn plot_first_episodes(
+    maze: &Maze,
+    results: &[ModelResults],
+    title: &str,
+    out: &Path,
+) -> Result<()> {
     figure::init();
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in maze.boundary() {
@@ -26,7 +36,7 @@ pub fn plot_trajectories(maze: &Maze, results: &[ModelResults], out: &Path) -> R
     let root = BitMapBackend::new(out, (px, py)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("Maze runs from the first start", (figure::FONT, 22))
+        .caption(title, (figure::FONT, 22))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(45)
@@ -74,7 +84,7 @@ pub fn plot_trajectories(maze: &Maze, results: &[ModelResults], out: &Path) -> R
                         points,
                         4,
                         4,
-                        colour.mix(0.6).stroke_width(2),
+                        colour.mix(0.35).stroke_width(2),
                     ))
                     .map_err(|e| anyhow!("{e}"))?;
                 if let Some(end) = step.path.last() {

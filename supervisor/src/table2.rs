@@ -175,6 +175,11 @@ pub fn run(args: &Table2Args) -> Result<()> {
             results,
         });
     }
+    if args.environments.contains(&2) {
+        let path = args.out.join("fig19.png");
+        fig19(args, &kept, &mixtures, &maze, &path)?;
+        println!("wrote {}", path.display());
+    }
     let text = markdown(&all, &maze, args);
     std::fs::write(args.out.join("table2.md"), &text)?;
     write_csv(&all, &maze, &args.out.join("table2.csv"))?;
@@ -255,6 +260,57 @@ fn live(
 const LIVE_TIMEOUT_BASE: std::time::Duration = std::time::Duration::from_secs(120);
 /// See [`LIVE_TIMEOUT_BASE`].
 const LIVE_TIMEOUT_PER_EPISODE: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// Fig. 19: every model's episode in env 2 from the centre of the start
+/// area, heading 0 (in process), its colliding moves dashed and faint.
+fn fig19(
+    args: &Table2Args,
+    kept: &Repertoire,
+    mixtures: &[learner_proc::MixtureInputs],
+    maze: &Maze,
+    out: &std::path::Path,
+) -> Result<()> {
+    let env = &TABLE_I[1];
+    let environment = offline::environments::simulated(&env.nominal);
+    let planner = planner_proc::Planner::new(maze.clone(), planner_proc::PlannerConfig::default())?;
+    let centre = maze.start_area().centre();
+    let start = maze::Pose::new(centre.x, centre.y, 0.0);
+    let results = args
+        .models
+        .iter()
+        .map(|&model| -> Result<ModelResults> {
+            let mut learner = model.learner_with_rte(
+                kept,
+                crate::adaptation::mixture_for(model, mixtures),
+                learner_proc::RteConfig {
+                    capacity: args.max_steps,
+                    length_scale: args.rte_length_scale,
+                    noise_variance: args.rte_noise,
+                    ..learner_proc::RteConfig::default()
+                },
+            )?;
+            let episode = crate::episode::run_episode(
+                kept,
+                &planner,
+                learner.as_mut(),
+                &environment,
+                start,
+                args.max_steps,
+                args.seed,
+            )?;
+            Ok(ModelResults {
+                model: model.name().to_string(),
+                episodes: vec![episode],
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    crate::figures::plot_first_episodes(
+        maze,
+        &results,
+        "Env 2 from the centre of the start area, heading 0 (Fig. 19)",
+        out,
+    )
+}
 
 /// Table II's measures in its order (the order of [`PAPER`]'s rows), each
 /// with the decimals it is shown with.
