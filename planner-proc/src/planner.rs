@@ -23,6 +23,11 @@ pub struct PlannerConfig {
     pub collision_weight: f64,
     /// The clearance penalty (Eq. 59).
     pub penalty: Penalty,
+    /// This project's two departures from the paper (`src/arc.rs`): each
+    /// gait's path tested as the arc of its predicted turn (else the straight
+    /// chord to its predicted end), and a gait seen to collide from the
+    /// current pose counted as colliding. Off: the paper's planner.
+    pub departures: bool,
 }
 
 impl Default for PlannerConfig {
@@ -31,6 +36,18 @@ impl Default for PlannerConfig {
             robot_radius: maze::PAPER_ROBOT_RADIUS,
             collision_weight: COLLISION_WEIGHT,
             penalty: Penalty::PAPER,
+            departures: true,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// The paper's planner: chords, no memory of collisions (the ablation
+    /// of the departures).
+    pub fn paper() -> Self {
+        Self {
+            departures: false,
+            ..Self::default()
         }
     }
 }
@@ -343,8 +360,12 @@ impl Planner {
         let mut first_skipped = None;
         for (i, &d) in predictions.iter().enumerate() {
             let bar = best.map_or(f64::NEG_INFINITY, |(_, b)| b.score);
-            let turn = hints.turns.map_or(0.0, |t| t[i]);
-            let known = hints.known_collisions.contains(&i);
+            let turn = if self.config.departures {
+                hints.turns.map_or(0.0, |t| t[i])
+            } else {
+                0.0
+            };
+            let known = self.config.departures && hints.known_collisions.contains(&i);
             match self.evaluate_in(&f, d, turn, known, bar) {
                 // Strictly above the bar: ties keep the lower index.
                 Eval::Scored(e) if e.score > bar => best = Some((i, e)),

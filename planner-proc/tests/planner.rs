@@ -390,3 +390,20 @@ fn a_gait_seen_to_collide_from_here_is_not_chosen_again() {
     let choice = p.choose_with(pose, &table, &all).unwrap();
     assert!(choice.collides);
 }
+
+#[test]
+fn the_papers_planner_tests_chords_and_forgets_collisions() {
+    let paper = Planner::new(Maze::paper(), PlannerConfig::paper()).unwrap();
+    let pose = Pose::new(5.0, 1.2, 0.0);
+    let table = [[4.0, 0.0], [3.0, 0.0]];
+    // The curving gait that colearn's planner refuses (see the arc test
+    // above), and a gait seen to collide: both taken as the paper would.
+    let hints = planner_proc::Hints {
+        turns: Some(&[-100f64.to_radians(), 0.0]),
+        known_collisions: &[0],
+    };
+    assert_eq!(planner().choose_with(pose, &table, &hints).unwrap().gait, 1);
+    let choice = paper.choose_with(pose, &table, &hints).unwrap();
+    assert_eq!(choice.gait, 0);
+    assert!(!choice.collides);
+}

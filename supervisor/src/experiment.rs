@@ -37,6 +37,9 @@ pub struct MazeExperiment {
     /// RTE's length scale and noise (rte, and dpmm-xy's new situation);
     /// the capacity is `max_steps`.
     pub rte: learner_proc::RteConfig,
+    /// The planner (the default keeps this project's departures;
+    /// `PlannerConfig::paper()` the paper's).
+    pub planner: PlannerConfig,
 }
 
 /// Runs the experiment; `progress` is called after every finished episode.
@@ -46,7 +49,7 @@ pub fn run(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<ModelResults>, EpisodeError> {
     let maze = Maze::paper();
-    let planner = Planner::new(maze.clone(), PlannerConfig::default())?;
+    let planner = Planner::new(maze.clone(), experiment.planner)?;
     let plan = sim_proc::world::episode_plan(&maze, experiment.seed, experiment.starts);
     experiment
         .models

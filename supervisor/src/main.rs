@@ -349,6 +349,7 @@ fn main() -> Result<()> {
                     .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
                 mixtures,
                 rte: learner_proc::RteConfig::default(),
+                planner: planner_proc::PlannerConfig::default(),
             };
             eprintln!(
                 "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",

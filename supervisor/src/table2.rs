@@ -99,12 +99,37 @@ pub struct Table2Args {
     /// RTE's observation noise variance, m^2 (in process only).
     #[arg(long, default_value_t = learner_proc::RteConfig::default().noise_variance)]
     pub rte_noise: f64,
+    /// The planner: colearn's (each gait's path tested as the arc of its
+    /// predicted turn, a collision seen from the pose remembered) or the
+    /// paper's (chords, no memory): the ablation of the two departures (in
+    /// process only).
+    #[arg(long, value_enum, default_value = "colearn")]
+    pub planner: PlannerChoice,
     /// Run every model through the live pipeline (simulator, learner,
     /// planner and archive processes over iceoryx2, one run per model and
     /// environment, one episode after another) instead of in process: the
     /// same episodes, slower.
     #[arg(long)]
     pub live: bool,
+}
+
+/// Which planner Table II uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlannerChoice {
+    /// This project's: arcs and the memory of seen collisions.
+    Colearn,
+    /// The paper's: chords, no memory.
+    Paper,
+}
+
+impl PlannerChoice {
+    /// The planner's configuration.
+    pub fn config(self) -> planner_proc::PlannerConfig {
+        match self {
+            Self::Colearn => planner_proc::PlannerConfig::default(),
+            Self::Paper => planner_proc::PlannerConfig::paper(),
+        }
+    }
 }
 
 /// One environment's results.
@@ -135,6 +160,10 @@ pub fn run(args: &Table2Args) -> Result<()> {
                 && args.rte_noise == default.noise_variance),
         "--rte-length-scale and --rte-noise are for the in-process run: the live learner uses RTE's defaults"
     );
+    anyhow::ensure!(
+        !args.live || args.planner == PlannerChoice::Colearn,
+        "--planner paper is for the in-process run: the live planner is colearn's"
+    );
     if let Some(bad) = args
         .environments
         .iter()
@@ -158,6 +187,7 @@ pub fn run(args: &Table2Args) -> Result<()> {
                 noise_variance: args.rte_noise,
                 ..learner_proc::RteConfig::default()
             },
+            planner: args.planner.config(),
         };
         let dir = args.out.join(e.name.replace(' ', "-"));
         let results = if args.live {
@@ -272,7 +302,7 @@ fn fig19(
 ) -> Result<()> {
     let env = &TABLE_I[1];
     let environment = offline::environments::simulated(&env.nominal);
-    let planner = planner_proc::Planner::new(maze.clone(), planner_proc::PlannerConfig::default())?;
+    let planner = planner_proc::Planner::new(maze.clone(), args.planner.config())?;
     let centre = maze.start_area().centre();
     let start = maze::Pose::new(centre.x, centre.y, 0.0);
     let results = args
@@ -349,8 +379,8 @@ pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> S
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "Table II: {} starts per environment, seed {}, budget {} steps; every measure over the episodes that reached the exit (n / N); ratio: to rte's mean; paper: dpmm-xy / dpmm-arc / rte.\n",
-        args.starts, args.seed, args.max_steps
+        "Table II: {} starts per environment, seed {}, budget {} steps, {:?} planner, RTE {} m and {} m^2; every measure over the episodes that reached the exit (n / N); ratio: to rte's mean; paper: dpmm-xy / dpmm-arc / rte.\n",
+        args.starts, args.seed, args.max_steps, args.planner, args.rte_length_scale, args.rte_noise
     );
     let _ = write!(out, "| environment | measure |");
     for m in &models {
@@ -470,6 +500,7 @@ mod tests {
             live: false,
             rte_length_scale: 1.0,
             rte_noise: 0.01,
+            planner: PlannerChoice::Colearn,
         };
         let text = markdown(&all, &Maze::paper(), &args);
         let steps = text

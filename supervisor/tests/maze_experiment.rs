@@ -19,6 +19,7 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
         threads: 1,
         mixtures: Vec::new(),
         rte: learner_proc::RteConfig::default(),
+        planner: planner_proc::PlannerConfig::default(),
     };
     let one = experiment::run(&exp, &repertoire, &|| {}).unwrap();
     exp.threads = 3;
