@@ -164,6 +164,26 @@ fn panel<'a, 'b>(
     steps: usize,
     top: f64,
     y_desc: &str,
+) -> Result<ChartContext<'a, BitMapBackend<'b>, figure::Axes>> {
+    steps_panel(
+        area,
+        caption,
+        (steps.max(2) - 1) as f64,
+        top,
+        "steps",
+        y_desc,
+    )
+}
+
+/// A panel of one of the step figures (here and Fig. 18): 0 to `right`
+/// across, 0 to `top` up.
+pub(crate) fn steps_panel<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    right: f64,
+    top: f64,
+    x_desc: &str,
+    y_desc: &str,
 ) -> Result<
     ChartContext<
         'a,
@@ -176,11 +196,11 @@ fn panel<'a, 'b>(
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(50)
-        .build_cartesian_2d(0.0..(steps.max(2) - 1) as f64, 0.0..top)
+        .build_cartesian_2d(0.0..right, 0.0..top)
         .map_err(|e| anyhow!("{e}"))?;
     chart
         .configure_mesh()
-        .x_desc("steps")
+        .x_desc(x_desc)
         .y_desc(y_desc)
         .label_style((figure::FONT, 13))
         .draw()

@@ -275,21 +275,14 @@ pub fn plot_effective_distance(
             .max()
             .unwrap_or(1)
             .max(1);
-        let mut chart = ChartBuilder::on(&area)
-            .caption(&env.name, (figure::FONT, 18))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..max_steps as f64, 0.0..exit * 1.1)
-            .map_err(|e| anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc("steps (a collision costs two)")
-            .y_desc("effective distance")
-            .label_style((figure::FONT, 13))
-            .max_light_lines(1)
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        let mut chart = crate::adaptation_figures::steps_panel(
+            &area,
+            &env.name,
+            max_steps as f64,
+            exit * 1.1,
+            "steps (a collision costs two)",
+            "effective distance",
+        )?;
         chart
             .draw_series(LineSeries::new(
                 [(0.0, exit), (max_steps as f64, exit)],
