@@ -48,12 +48,16 @@ pub fn two_environments_stored(
     (archive, episodes)
 }
 
-/// A displacement adaptation system of [`two_environments_stored`]'s
-/// archive in `dir` (5 sweeps), clustered in process.
-pub fn tiny_system(dir: &std::path::Path, archive: &Archive) -> dynamics::AdaptationSystem {
+/// An adaptation system of [`two_environments_stored`]'s archive in `dir`
+/// (5 sweeps), clustered in process in `representation`.
+pub fn tiny_system(
+    dir: &std::path::Path,
+    archive: &Archive,
+    representation: dynamics::Representation,
+) -> dynamics::AdaptationSystem {
     let inputs = archive_proc::cluster::OfflineInputs::load(dir).unwrap();
     let options = archive_proc::cluster::ClusterOptions {
-        representation: dynamics::Representation::Displacement,
+        representation,
         gibbs: dpmm::gibbs::GibbsConfig {
             sweeps: 5,
             ..Default::default()

@@ -129,7 +129,11 @@ fn a_learner_takes_a_newer_adaptation_system_at_the_next_episode_only() {
     // A system of the tiny offline directory, in process: two
     // environments' episodes clustered.
     let (archive, _) = two_environments_stored(&paths, &dir.join("archive.db"));
-    let v1 = tests::offline_fixtures::tiny_system(&dir, &archive);
+    let v1 = tests::offline_fixtures::tiny_system(
+        &dir,
+        &archive,
+        dynamics::Representation::Displacement,
+    );
     assert_eq!(v1.version, 1);
     let v1_path = dir.join("v1.sys");
     artifact::save(&v1, &v1_path).unwrap();

@@ -1,6 +1,7 @@
 //! `colearn experiment table2 --live` runs every model through the real
-//! process pipeline and gives the episodes of the in-process run, the
-//! mixture learner's included.
+//! process pipeline and gives the episodes of the in-process run, both
+//! mixture learners' included (dpmm-arc learns from the arcs the
+//! interaction messages carry).
 
 use std::process::Command;
 
@@ -12,7 +13,11 @@ fn table2_live_gives_the_in_process_episodes() {
     let paths = tiny_offline(&dir);
     let (archive, _) = two_environments_stored(&paths, &dir.join("archive.db"));
     let system = dir.join("system-xy.sys");
-    dynamics::artifact::save(&tiny_system(&dir, &archive), &system).unwrap();
+    let arc_system = dir.join("system-arc.sys");
+    let xy = tiny_system(&dir, &archive, dynamics::Representation::Displacement);
+    dynamics::artifact::save(&xy, &system).unwrap();
+    let arc = tiny_system(&dir, &archive, dynamics::Representation::Arc);
+    dynamics::artifact::save(&arc, &arc_system).unwrap();
     let run = |name: &str, live: bool| {
         let out = dir.join(name);
         let mut c = Command::new(tests::binary("colearn"));
@@ -20,7 +25,9 @@ fn table2_live_gives_the_in_process_episodes() {
             .arg(&dir)
             .arg("--system")
             .arg(&system)
-            .args(["--models", "dpmm-xy,rte", "--environments", "3"])
+            .arg("--system")
+            .arg(&arc_system)
+            .args(["--models", "dpmm-xy,dpmm-arc,rte", "--environments", "3"])
             .args(["--starts", "2", "--max-steps", "10", "--seed", "3"])
             .arg("--out")
             .arg(&out);
@@ -46,6 +53,8 @@ fn table2_live_gives_the_in_process_episodes() {
         assert!(a.lines().count() > 2, "{file}: {a}");
     }
     let steps = std::fs::read_to_string(in_process.join("env-3/steps.csv")).unwrap();
-    assert!(steps.lines().any(|l| l.starts_with("dpmm-xy,")), "{steps}");
+    for model in ["dpmm-xy,", "dpmm-arc,"] {
+        assert!(steps.lines().any(|l| l.starts_with(model)), "{steps}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
