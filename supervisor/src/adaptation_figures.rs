@@ -58,17 +58,7 @@ pub fn plot_errors(
     title: &str,
     out: &Path,
 ) -> Result<()> {
-    figure::init();
-    let panels = environments.len().max(1);
-    let cols = panels.min(2);
-    let rows = panels.div_ceil(cols);
-    let root =
-        BitMapBackend::new(out, (560 * cols as u32, 400 * rows as u32 + 40)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let root = root
-        .titled(title, (figure::FONT, 22))
-        .map_err(|e| anyhow!("{e}"))?;
-    let areas = root.split_evenly((rows, cols));
+    let (root, areas) = panel_grid(out, environments.len(), 400, title)?;
     for (env, area) in environments.iter().zip(areas) {
         let curves: Vec<&ErrorCurves> = results
             .curves
@@ -155,6 +145,31 @@ pub fn plot_weights(
     }
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
+}
+
+/// A drawing area of a PNG figure.
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// A figure of `panels` panels, two to a row, each `height` pixels high,
+/// under `title`: the root (to present once drawn) and the panels' areas.
+pub(crate) fn panel_grid<'a>(
+    out: &'a Path,
+    panels: usize,
+    height: u32,
+    title: &str,
+) -> Result<(Area<'a>, Vec<Area<'a>>)> {
+    figure::init();
+    let panels = panels.max(1);
+    let cols = panels.min(2);
+    let rows = panels.div_ceil(cols);
+    let root =
+        BitMapBackend::new(out, (560 * cols as u32, height * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let inner = root
+        .titled(title, (figure::FONT, 22))
+        .map_err(|e| anyhow!("{e}"))?;
+    let areas = inner.split_evenly((rows, cols));
+    Ok((root, areas))
 }
 
 /// A panel's axes: `steps` steps from 0 across, 0 to `top` up.

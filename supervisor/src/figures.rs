@@ -253,21 +253,14 @@ pub fn plot_effective_distance(
     environments: &[crate::table2::EnvironmentResults],
     out: &Path,
 ) -> Result<()> {
-    figure::init();
-    let panels = environments.len().max(1);
-    let cols = panels.min(2);
-    let rows = panels.div_ceil(cols);
-    let root =
-        BitMapBackend::new(out, (560 * cols as u32, 420 * rows as u32 + 40)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let root = root
-        .titled(
-            "Effective distance against steps (Fig. 18)",
-            (figure::FONT, 22),
-        )
-        .map_err(|e| anyhow!("{e}"))?;
+    let (root, areas) = crate::adaptation_figures::panel_grid(
+        out,
+        environments.len(),
+        420,
+        "Effective distance against steps (Fig. 18)",
+    )?;
     let exit = maze.exit_distance();
-    for (env, area) in environments.iter().zip(root.split_evenly((rows, cols))) {
+    for (env, area) in environments.iter().zip(areas) {
         let max_steps = env
             .results
             .iter()

@@ -203,33 +203,16 @@ fn the_weights_are_eq_53_evaluated_by_brute_force() {
             f64::from(c.episodes).ln() + lml
         })
         .collect();
-    // The new situation: RTE, prior mean the baseline, input the baseline.
-    let rte = gp::GpModel::new(
-        Kernel::isotropic(
-            KernelKind::Matern12,
-            2,
-            crate::RteConfig::default().length_scale,
-            crate::RteConfig::default().signal_variance,
-        )
-        .unwrap(),
-        MeanFunction::zero(),
-        NoiseModel::new(crate::RteConfig::default().noise_variance).unwrap(),
-    )
-    .unwrap();
-    let x: Vec<Vec<f64>> = gaits
+    // The new situation: RTE's evidence of the same interactions, a batch GP
+    // (prior mean the baseline, input the baseline).
+    let group: Vec<(usize, [f64; 2])> = gaits
         .iter()
-        .map(|&g| baselines[g].displacement.to_vec())
+        .copied()
+        .zip(observed.iter().copied())
         .collect();
-    let lml_new: f64 = (0..2)
-        .map(|d| {
-            let y = gaits
-                .iter()
-                .zip(&observed)
-                .map(|(&g, o)| o[d] - baselines[g].displacement[d])
-                .collect();
-            batch(rte.clone(), x.clone(), y)
-        })
-        .sum();
+    let lml_new = crate::RteConfig::default()
+        .log_evidence(&baselines, &[group])
+        .unwrap();
     log_w.push(inputs.system.alpha.ln() + lml_new);
     let top = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let total: f64 = log_w.iter().map(|l| (l - top).exp()).sum();
@@ -342,4 +325,12 @@ fn a_failed_observation_leaves_every_gp_where_it_was() {
     // And it learns the next one normally.
     m.observe(&Interaction::displacement_only(3, b)).unwrap();
     assert!(m.clusters.iter().flatten().all(|gp| gp.len() == 1));
+}
+
+#[test]
+fn a_system_clustered_over_other_priors_is_refused() {
+    let (repertoire, mut inputs) = setup();
+    inputs.context.priors = 7;
+    let err = MixtureLearner::new(&repertoire, &inputs, 8).unwrap_err();
+    assert!(err.to_string().contains("other prior samples"), "{err}");
 }
