@@ -5,13 +5,74 @@
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow};
 use dynamics::{EnvironmentLabel, EpisodeId, Representation};
 use plotters::prelude::*;
 
-use crate::cluster::{ClusterOutcome, OfflineInputs};
+use crate::Archive;
+use crate::cluster::{ClusterOptions, ClusterOutcome, OfflineInputs};
+
+/// `archive-proc cluster` (and `colearn paper`'s clustering stages): clusters
+/// the archive `db` over the offline directory `offline`, saves the
+/// adaptation system at `out` and the report in `report_dir`, and returns the
+/// report's text, whose last line reads `cluster: REPR E episodes, C
+/// clusters, misclassified M, ARI A`.
+pub fn cluster_archive(
+    db: &Path,
+    offline: &Path,
+    options: &ClusterOptions,
+    out: &Path,
+    report_dir: &Path,
+) -> Result<String> {
+    let archive = Archive::open_existing(db)?;
+    let inputs = OfflineInputs::load(offline)?;
+    let outcome = crate::cluster::cluster(&archive, &inputs, options)?;
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    dynamics::artifact::save(&outcome.system, out)?;
+    let (mut text, agreement) = write(&outcome, &archive.labels()?, report_dir)?;
+    let (m, ari) = agreement.map_or(("-".to_string(), "-".to_string()), |a| {
+        (a.misclassified.to_string(), format!("{:.3}", a.ari))
+    });
+    writeln!(
+        text,
+        "cluster: {} {} episodes, {} clusters, misclassified {m}, ARI {ari}",
+        short_name(options.representation),
+        outcome.episodes.len(),
+        outcome.system.clusters.len()
+    )?;
+    Ok(text)
+}
+
+/// `archive-proc fig13`: Fig. 13 of the archive `db`'s labelled episodes,
+/// one panel per adaptation system of `systems`, written to `out`.
+pub fn fig13_of(db: &Path, offline: &Path, systems: &[PathBuf], out: &Path) -> Result<()> {
+    let archive = Archive::open_existing(db)?;
+    let inputs = OfflineInputs::load(offline)?;
+    let episodes = archive.episodes()?;
+    let mut panels = Vec::new();
+    for path in systems {
+        let system: dynamics::AdaptationSystem = dynamics::artifact::load(path)?;
+        let of: HashMap<_, _> = system.assignment.iter().copied().collect();
+        let (mine, clusters): (Vec<_>, Vec<_>) = episodes
+            .iter()
+            .filter_map(|e| of.get(&e.id).map(|&c| (e.clone(), c as usize)))
+            .unzip();
+        panels.push((
+            format!(
+                "{} clustering: {} clusters (colour); environments (marker)",
+                short_name(system.representation),
+                system.clusters.len()
+            ),
+            mine,
+            clusters,
+        ));
+    }
+    fig13(&inputs, &panels, &archive.labels()?, out)
+}
 
 /// The short name of a representation in reports (`xy` or `arc`).
 pub fn short_name(representation: Representation) -> &'static str {

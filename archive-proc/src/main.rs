@@ -182,14 +182,11 @@ fn cores() -> usize {
 }
 
 fn cluster(args: &ClusterArgs) -> Result<()> {
-    use archive_proc::{cluster, cluster_report};
-    let archive = Archive::open_existing(&args.db)?;
-    let inputs = cluster::OfflineInputs::load(&args.offline)?;
     let from = match &args.from {
         Some(p) => Some(dynamics::artifact::load::<dynamics::AdaptationSystem>(p)?),
         None => None,
     };
-    let options = cluster::ClusterOptions {
+    let options = archive_proc::cluster::ClusterOptions {
         representation: args.representation.into(),
         gibbs: dpmm::GibbsConfig {
             alpha: args.alpha,
@@ -202,53 +199,31 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         from,
         cancel: None,
     };
-    let outcome = cluster::cluster(&archive, &inputs, &options)?;
-    dynamics::artifact::save(&outcome.system, &args.out)?;
-    let labels = archive.labels()?;
     let report_dir = args.report.clone().unwrap_or_else(|| {
         let mut name = args.out.as_os_str().to_os_string();
         name.push(".report");
         PathBuf::from(name)
     });
-    let (text, agreement) = cluster_report::write(&outcome, &labels, &report_dir)?;
-    print!("{text}");
+    let text = archive_proc::cluster_report::cluster_archive(
+        &args.db,
+        &args.offline,
+        &options,
+        &args.out,
+        &report_dir,
+    )?;
+    // The summary line stays last (scripts read it).
+    let (body, last) = text
+        .trim_end()
+        .rsplit_once('\n')
+        .unwrap_or(("", text.trim_end()));
+    println!("{body}");
     println!("report in {}", report_dir.display());
-    let (m, ari) = agreement.map_or(("-".to_string(), "-".to_string()), |a| {
-        (a.misclassified.to_string(), format!("{:.3}", a.ari))
-    });
-    println!(
-        "cluster: {} {} episodes, {} clusters, misclassified {m}, ARI {ari}",
-        cluster_report::short_name(options.representation),
-        outcome.episodes.len(),
-        outcome.system.clusters.len()
-    );
+    println!("{last}");
     Ok(())
 }
 
 fn fig13(db: &Path, offline: &Path, systems: &[PathBuf], out: &Path) -> Result<()> {
-    use archive_proc::{cluster, cluster_report};
-    let archive = Archive::open_existing(db)?;
-    let inputs = cluster::OfflineInputs::load(offline)?;
-    let episodes = archive.episodes()?;
-    let mut panels = Vec::new();
-    for path in systems {
-        let system: dynamics::AdaptationSystem = dynamics::artifact::load(path)?;
-        let of: std::collections::HashMap<_, _> = system.assignment.iter().copied().collect();
-        let (mine, clusters): (Vec<_>, Vec<_>) = episodes
-            .iter()
-            .filter_map(|e| of.get(&e.id).map(|&c| (e.clone(), c as usize)))
-            .unzip();
-        panels.push((
-            format!(
-                "{} clustering: {} clusters (colour); environments (marker)",
-                cluster_report::short_name(system.representation),
-                system.clusters.len()
-            ),
-            mine,
-            clusters,
-        ));
-    }
-    cluster_report::fig13(&inputs, &panels, &archive.labels()?, out)?;
+    archive_proc::cluster_report::fig13_of(db, offline, systems, out)?;
     println!("wrote {}", out.display());
     Ok(())
 }

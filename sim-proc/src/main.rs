@@ -264,7 +264,9 @@ fn main() -> Result<()> {
         Command::Basis(args) => offline::cli::basis(&args)?,
         Command::Priors(args) => offline::cli::priors(&args)?,
         Command::Repertoire { file, csv, png } => {
-            let repertoire = Repertoire::load(&file)?;
+            // A fresh MAP-Elites repertoire has no baselines yet; summing it
+            // up and drawing it need none.
+            let repertoire = Repertoire::load_unmeasured(&file)?;
             println!("{}", repertoire.summary());
             if let Some(csv) = csv {
                 repertoire

@@ -175,15 +175,28 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
         "Prediction error in the unseen environment (Fig. 16)",
         &fig(16),
     )?;
-    print_errors(&results);
+    // What the run found, printed and kept as summary.txt (`colearn paper`
+    // quotes it).
+    let mut summary = String::new();
+    write_errors(&mut summary, &results);
     if let Some(db) = &args.archive {
         for system in &systems {
-            print_own_cluster_weights(&results, system);
+            write_own_cluster_weights(&mut summary, &results, system);
         }
         let update_dir = args.out.join("fig17");
         let updated = systems
             .iter()
-            .map(|s| update(db, &inputs, s, args.seed, threads, &update_dir))
+            .map(|s| {
+                update(
+                    db,
+                    &inputs,
+                    s,
+                    args.seed,
+                    threads,
+                    &update_dir,
+                    &mut summary,
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let after = AdaptationExperiment {
             environments: vec![named(&UNSEEN)],
@@ -197,8 +210,8 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
             "Prediction error in the unseen environment after its episode is clustered (Fig. 17)",
             &fig(17),
         )?;
-        println!("after the update:");
-        print_errors(&results);
+        summary.push_str("after the update:\n");
+        write_errors(&mut summary, &results);
         for system in &updated {
             let model = model_of(system).name();
             let Some(w) = results.weights.iter().find(|w| w.model == model) else {
@@ -206,13 +219,17 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
             };
             let mean = w.mean();
             if let (Some(step), Some(c)) = (mean.get(5), cluster_of_robot(system, UNSEEN.robot)) {
-                println!(
-                    "  {model} (system v{}): weight of the cluster holding the unseen episode at step 5: {:.3}",
+                summary.push_str(&format!(
+                    "  {model} (system v{}): weight of the cluster holding the unseen episode at step 5: {:.3}\n",
                     system.version, step[c]
-                );
+                ));
             }
         }
     }
+    print!("{summary}");
+    let summary_path = args.out.join("summary.txt");
+    std::fs::write(&summary_path, &summary)
+        .with_context(|| format!("writing {}", summary_path.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
 }
@@ -235,12 +252,12 @@ fn measure(
 }
 
 /// One line per environment and model: the mean error at a few steps.
-fn print_errors(results: &AdaptationResults) {
+fn write_errors(out: &mut String, results: &AdaptationResults) {
     for c in &results.curves {
         let s = c.summary();
         let at = |t: usize| s.get(t).map_or(f64::NAN, |v| v.0);
-        println!(
-            "  {:8} {:8} error (m^2) at step 0 {:.3}, 1 {:.3}, 5 {:.3}, 10 {:.3}, {} {:.3}",
+        out.push_str(&format!(
+            "  {:8} {:8} error (m^2) at step 0 {:.3}, 1 {:.3}, 5 {:.3}, 10 {:.3}, {} {:.3}\n",
             c.environment,
             c.model,
             at(0),
@@ -249,7 +266,7 @@ fn print_errors(results: &AdaptationResults) {
             at(10),
             s.len().saturating_sub(1),
             at(s.len().saturating_sub(1))
-        );
+        ));
     }
 }
 
@@ -272,7 +289,11 @@ fn cluster_of_robot(system: &AdaptationSystem, robot: u32) -> Option<usize> {
 /// (the one holding most of its episodes in `system`, found by their robot
 /// ids: `colearn table1` gives each environment its own), in the mixture of
 /// `system`'s model.
-fn print_own_cluster_weights(results: &AdaptationResults, system: &AdaptationSystem) {
+fn write_own_cluster_weights(
+    out: &mut String,
+    results: &AdaptationResults,
+    system: &AdaptationSystem,
+) {
     let model = model_of(system).name();
     for e in &TABLE_I {
         let Some(c) = cluster_of_robot(system, e.robot) else {
@@ -284,10 +305,10 @@ fn print_own_cluster_weights(results: &AdaptationResults, system: &AdaptationSys
             .find(|w| w.environment == e.name && w.model == model)
             .and_then(|w| w.mean().get(5).cloned())
         {
-            println!(
-                "  {:8} {model} weight of its cluster ({c}) at step 5: {:.3}",
+            out.push_str(&format!(
+                "  {:8} {model} weight of its cluster ({c}) at step 5: {:.3}\n",
                 e.name, step[c]
-            );
+            ));
         }
     }
 }
@@ -320,6 +341,7 @@ fn update(
     seed: u64,
     threads: usize,
     dir: &Path,
+    summary: &mut String,
 ) -> Result<AdaptationSystem> {
     std::fs::create_dir_all(dir)?;
     let copy = dir.join("archive.db");
@@ -358,8 +380,8 @@ fn update(
         Representation::Arc => "system-arc.sys",
     });
     dynamics::artifact::save(&outcome.system, &path)?;
-    println!(
-        "fig17: added {} unseen episode(s) of {} interactions, {} sweeps from v{}: v{} with {} clusters -> {}",
+    summary.push_str(&format!(
+        "fig17: added {} unseen episode(s) of {} interactions, {} sweeps from v{}: v{} with {} clusters -> {}\n",
         added.len(),
         UNSEEN.length.unwrap_or(0),
         UPDATE_SWEEPS,
@@ -367,6 +389,6 @@ fn update(
         outcome.system.version,
         outcome.system.clusters.len(),
         path.display()
-    );
+    ));
     Ok(outcome.system)
 }

@@ -69,6 +69,13 @@ pub fn plot_first_episodes(
             BLACK.mix(0.25).stroke_width(1),
         ))
         .map_err(|e| anyhow!("{e}"))?;
+    let start = maze.start_area();
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(start.min.x, start.min.y), (start.max.x, start.max.y)],
+            BLUE.mix(0.6).stroke_width(1),
+        )))
+        .map_err(|e| anyhow!("{e}"))?;
 
     for (m, r) in results.iter().enumerate() {
         let Some(episode) = r.episodes.first() else {
@@ -133,17 +140,20 @@ pub fn plot_first_episodes(
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
             });
     }
-    chart
-        .configure_series_labels()
-        .label_font((figure::FONT, 15))
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::Coordinate(
-            (f64::from(px) * 0.22) as i32,
-            (f64::from(py) * 0.32) as i32,
-        ))
-        .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+    // The maze alone (Fig. 12) has no legend.
+    if !results.is_empty() {
+        chart
+            .configure_series_labels()
+            .label_font((figure::FONT, 15))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::Coordinate(
+                (f64::from(px) * 0.22) as i32,
+                (f64::from(py) * 0.32) as i32,
+            ))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }

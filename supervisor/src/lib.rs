@@ -11,10 +11,13 @@
 pub mod adaptation;
 pub mod adaptation_cli;
 pub mod adaptation_figures;
+pub mod artifacts;
 pub mod episode;
 pub mod experiment;
 pub mod figures;
 pub mod latency;
 pub mod live;
+pub mod paper;
+pub mod paper_index;
 pub mod report;
 pub mod table2;

@@ -44,6 +44,12 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Every figure (Fig. 7-19) and table (I, II) of the paper in one
+    /// folder with an index.md beside the paper's numbers: builds or reuses
+    /// each artifact (repertoire, offline chain, Table I's archive,
+    /// clusterings), then runs the experiments. A progress line per stage;
+    /// rerun the same command to resume.
+    Paper(supervisor::paper::PaperArgs),
     /// The paper's experiments.
     #[command(subcommand)]
     Experiment(ExperimentCommand),
@@ -319,12 +325,21 @@ fn main() -> Result<()> {
             timeout,
         } => swap(role, &namespace, timeout)?,
         Command::Offline(args) => offline::cli::run_chain(&args)?,
+        Command::Paper(args) => supervisor::paper::run(&args)?,
         Command::Table1 {
             offline,
             out,
             seed,
             threads,
-        } => table1(&offline, &out, seed, threads)?,
+        } => {
+            let threads = threads.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+            });
+            println!(
+                "{}",
+                supervisor::artifacts::table1_archive(&offline, &out, seed, threads)?
+            );
+        }
         Command::Maze {
             episodes: e,
             model,
@@ -428,90 +443,19 @@ fn print_uploads(out: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-/// `colearn table1`.
-fn table1(
-    dir: &std::path::Path,
-    db: &std::path::Path,
-    seed: u64,
-    threads: Option<usize>,
-) -> Result<()> {
-    let paths = dynamics::OfflinePaths::in_dir(dir);
-    let kept = Repertoire::load(&paths.kept).with_context(|| {
-        format!(
-            "the kept repertoire of {} (run `colearn offline --out {}` first)",
-            dir.display(),
-            dir.display()
-        )
-    })?;
-    let threads = threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get));
-    let envs = offline::table1::TABLE_I;
-    let total: usize = envs.iter().map(|e| e.episodes).sum();
-    eprintln!(
-        "table1: {total} episodes of 6-20 interactions from {} environments",
-        envs.len()
-    );
-    let bar = offline::chain::bar("table1", (total * 13) as u64);
-    let episodes =
-        offline::table1::generate(&kept, &envs, seed, threads, &|d| bar.set_position(d as u64))?;
-    bar.finish_and_clear();
-    let mut archive = archive_proc::Archive::open(db)?;
-    archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;
-    let stored = supervisor::adaptation_cli::store_labelled(&mut archive, &episodes)?;
-    let interactions: usize = episodes.iter().map(|e| e.episode.interactions.len()).sum();
-    println!(
-        "table1: {} episodes ({stored} new), {interactions} interactions -> {}",
-        episodes.len(),
-        db.display()
-    );
-    Ok(())
-}
-
 /// `colearn demo`.
 fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
-    use map_elites::{self, MapElitesConfig, Preset, RunOptions};
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let repertoire = out.join("repertoire.rep");
-    if repertoire.exists() {
-        eprintln!("demo: using the repertoire {}", repertoire.display());
-    } else {
-        let config = MapElitesConfig::preset(Preset::Quick, seed);
-        eprintln!(
-            "demo: building a quick repertoire ({} + {} x {} evaluations of 4 s gaits)...",
-            config.initial_population, config.iterations, config.offspring
-        );
-        let bar = ProgressBar::new(config.iterations as u64);
-        bar.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] it {pos}/{len} {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        let options = RunOptions {
-            checkpoint: Some(map_elites::default_checkpoint_path(&repertoire)),
-            resume: true,
-            ..RunOptions::default()
-        };
-        let outcome = map_elites::run(&config, &options, |p| {
-            bar.set_position(p.iteration as u64);
-            bar.set_message(format!(
-                "cells {} ({:.0} evals/s)",
-                p.filled, p.evaluations_per_second
-            ));
-        })?;
-        bar.finish_and_clear();
-        outcome.repertoire.save(&repertoire)?;
-        let _ = std::fs::remove_file(map_elites::default_checkpoint_path(&repertoire));
+    if supervisor::artifacts::build_repertoire(
+        &repertoire,
+        map_elites::Preset::Quick,
+        seed,
+        "demo",
+    )? {
         eprintln!("demo: measuring each gait's deployment baseline...");
-        eprintln!(
-            "demo: {}",
-            outcome
-                .repertoire
-                .summary()
-                .to_string()
-                .lines()
-                .next()
-                .unwrap_or("")
-        );
+    } else {
+        eprintln!("demo: using the repertoire {}", repertoire.display());
     }
     // Measures the baselines of a fresh repertoire, and upgrades one a
     // previous version of the demo left (a no-op when they are current).

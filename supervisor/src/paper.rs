@@ -1,0 +1,557 @@
+//! `colearn paper`: every figure (Fig. 7-19) and table (I, II) of the paper
+//! from one command. It chains the stages the other commands run one by one
+//! (MAP-Elites, the offline chain, Table I's archive, the two clusterings,
+//! the dynamics experiment, Table II) into one folder, then writes its
+//! `index.md` ([`crate::paper_index`]) with the paper's numbers beside ours.
+//!
+//! Resumable: each finished stage leaves a marker in `OUT/stages/` holding
+//! what it was run with and how long it took; a rerun skips a stage whose
+//! marker matches and whose outputs exist, and reruns everything after a
+//! stage that ran. MAP-Elites and the offline chain also resume inside a
+//! stage (their own checkpoints). This module owns only the order and the
+//! bookkeeping: every stage is another module's function.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use dynamics::Representation;
+use learner_proc::Model;
+
+use crate::adaptation_cli::DynamicsArgs;
+use crate::table2::{PlannerChoice, Table2Args};
+
+/// How big a run is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PaperPreset {
+    /// Minutes on 2 cores: the quick MAP-Elites repertoire (512 + 100 x 128
+    /// evaluations) and the offline chain's quick preset (10 basis
+    /// environments, 32 x 32 prior samples); the experiments at the paper's
+    /// sizes (100 repetitions, 100 starts).
+    Quick,
+    /// The paper's sizes throughout (4000 MAP-Elites iterations, 30 basis
+    /// environments, 128 x 64 prior samples): hours on 2 cores; resumable.
+    Paper,
+}
+
+impl PaperPreset {
+    fn map_elites(self) -> map_elites::Preset {
+        match self {
+            Self::Quick => map_elites::Preset::Quick,
+            Self::Paper => map_elites::Preset::Paper,
+        }
+    }
+
+    fn offline(self) -> offline::Preset {
+        match self {
+            Self::Quick => offline::Preset::Quick,
+            Self::Paper => offline::Preset::Paper,
+        }
+    }
+
+    /// The preset's name in paths and the index.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Quick => "quick",
+            Self::Paper => "paper",
+        }
+    }
+}
+
+/// The options of `colearn paper`.
+#[derive(clap::Args, Debug)]
+pub struct PaperArgs {
+    /// The sizes of the run.
+    #[arg(long, value_enum, default_value = "quick")]
+    pub preset: PaperPreset,
+    /// The folder of index.md, figures/ and every artifact (default:
+    /// out/paper-PRESET).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Copy index.md and figures/ here as well (e.g. docs/paper).
+    #[arg(long, value_name = "DIR")]
+    pub publish: Option<PathBuf>,
+    /// Use this repertoire instead of building one by MAP-Elites (e.g. a
+    /// paper-preset run made earlier with `sim-proc map-elites`).
+    #[arg(long, value_name = "FILE.rep")]
+    pub repertoire: Option<PathBuf>,
+    /// Seed of every stage.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Threads (default: all cores); no result depends on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Repetitions of the dynamics experiment (Fig. 14-17; Sec. VI-B: 100).
+    #[arg(long, default_value_t = crate::adaptation::REPETITIONS)]
+    pub repetitions: usize,
+    /// Random starts per environment of Table II (Sec. VI-C: 100).
+    #[arg(long, default_value_t = crate::table2::STARTS)]
+    pub starts: usize,
+}
+
+/// The paths of a paper run inside its folder.
+#[derive(Clone, Debug)]
+pub struct PaperPaths {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The MAP-Elites repertoire.
+    pub repertoire: PathBuf,
+    /// The offline chain's folder.
+    pub offline: PathBuf,
+    /// Table I's archive.
+    pub archive: PathBuf,
+    /// The adaptation systems and their reports.
+    pub systems: PathBuf,
+    /// The dynamics experiment's folder (Fig. 14-17).
+    pub dynamics: PathBuf,
+    /// Table II's folder (Fig. 18-19).
+    pub table2: PathBuf,
+    /// Every figure, named figNN.png.
+    pub figures: PathBuf,
+}
+
+impl PaperPaths {
+    /// The layout under `dir`; `repertoire` overrides the built one.
+    pub fn in_dir(dir: &Path, repertoire: Option<&Path>) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            repertoire: repertoire.map_or_else(|| dir.join("repertoire.rep"), Path::to_path_buf),
+            offline: dir.join("offline"),
+            archive: dir.join("table1.db"),
+            systems: dir.join("systems"),
+            dynamics: dir.join("dynamics"),
+            table2: dir.join("table2"),
+            figures: dir.join("figures"),
+        }
+    }
+
+    /// The adaptation system of `representation`.
+    pub fn system(&self, representation: Representation) -> PathBuf {
+        self.systems.join(format!(
+            "{}.sys",
+            archive_proc::cluster_report::short_name(representation)
+        ))
+    }
+
+    /// The report folder of the system of `representation`.
+    pub fn report(&self, representation: Representation) -> PathBuf {
+        self.systems.join(format!(
+            "{}.report",
+            archive_proc::cluster_report::short_name(representation)
+        ))
+    }
+
+    /// Figure `n`'s file in the figures folder.
+    pub fn figure(&self, n: u32) -> PathBuf {
+        self.figures.join(format!("fig{n:02}.png"))
+    }
+}
+
+/// One stage's record: its name, and the seconds it took when it last ran.
+#[derive(Clone, Debug)]
+pub struct StageTime {
+    /// The stage.
+    pub name: String,
+    /// Wall seconds of the run that made its outputs.
+    pub seconds: f64,
+    /// Whether this invocation ran it (or found it current).
+    pub ran: bool,
+}
+
+/// The stages' bookkeeping: markers, progress lines, timings.
+struct Stages {
+    markers: PathBuf,
+    total: usize,
+    index: usize,
+    /// A stage ran: every later one must run too.
+    dirty: bool,
+    times: Vec<StageTime>,
+}
+
+impl Stages {
+    fn new(dir: &Path, total: usize) -> Result<Self> {
+        let markers = dir.join("stages");
+        std::fs::create_dir_all(&markers)
+            .with_context(|| format!("creating {}", markers.display()))?;
+        Ok(Self {
+            markers,
+            total,
+            index: 0,
+            dirty: false,
+            times: Vec::new(),
+        })
+    }
+
+    /// Runs stage `name` unless its marker says it ran with `key` and
+    /// `outputs` exist (and no earlier stage ran).
+    fn run(
+        &mut self,
+        name: &str,
+        key: &str,
+        outputs: &[&Path],
+        stage: impl FnOnce() -> Result<()>,
+    ) -> Result<()> {
+        self.index += 1;
+        let tag = format!("paper [{}/{}] {name}", self.index, self.total);
+        let marker = self.markers.join(format!("{name}.done"));
+        let recorded = std::fs::read_to_string(&marker).ok().and_then(|m| {
+            let mut lines = m.lines();
+            (lines.next() == Some(key))
+                .then(|| lines.next().and_then(|s| s.parse::<f64>().ok()))
+                .flatten()
+        });
+        if let Some(seconds) =
+            recorded.filter(|_| !self.dirty && outputs.iter().all(|p| p.exists()))
+        {
+            eprintln!("{tag}: current ({}), skipped", human(seconds));
+            self.times.push(StageTime {
+                name: name.into(),
+                seconds,
+                ran: false,
+            });
+            return Ok(());
+        }
+        self.dirty = true;
+        // A stage stopped half-way must not look finished.
+        let _ = std::fs::remove_file(&marker);
+        eprintln!("{tag}...");
+        let start = Instant::now();
+        stage().with_context(|| format!("stage {name}"))?;
+        let seconds = start.elapsed().as_secs_f64();
+        std::fs::write(&marker, format!("{key}\n{seconds}\n"))
+            .with_context(|| format!("writing {}", marker.display()))?;
+        eprintln!("{tag}: done in {}", human(seconds));
+        self.times.push(StageTime {
+            name: name.into(),
+            seconds,
+            ran: true,
+        });
+        Ok(())
+    }
+}
+
+/// `12.3 s` or `4 min 05 s`.
+pub fn human(seconds: f64) -> String {
+    if seconds < 60.0 {
+        format!("{seconds:.1} s")
+    } else {
+        let s = seconds.round() as u64;
+        format!("{} min {:02} s", s / 60, s % 60)
+    }
+}
+
+/// Copies `from` to `to`, naming both in the error.
+fn copy(from: &Path, to: &Path) -> Result<()> {
+    std::fs::copy(from, to)
+        .map(|_| ())
+        .with_context(|| format!("copying {} to {}", from.display(), to.display()))
+}
+
+const MODELS: [Model; 4] = [Model::DpmmXy, Model::DpmmArc, Model::Rte, Model::None];
+const REPRESENTATIONS: [Representation; 2] = [Representation::Displacement, Representation::Arc];
+
+/// Runs `colearn paper`.
+pub fn run(args: &PaperArgs) -> Result<()> {
+    let started = Instant::now();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("out/paper-{}", args.preset.name())));
+    let paths = PaperPaths::in_dir(&dir, args.repertoire.as_deref());
+    std::fs::create_dir_all(&paths.figures)
+        .with_context(|| format!("creating {}", paths.figures.display()))?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let seed = args.seed;
+    let preset = args.preset;
+    let mut stages = Stages::new(&dir, 7)?;
+
+    let repertoire_key = match &args.repertoire {
+        Some(p) => format!("given {}", p.display()),
+        None => format!("map-elites {} seed {seed}", preset.name()),
+    };
+    stages.run(
+        "repertoire",
+        &repertoire_key,
+        &[&paths.repertoire, &paths.figure(7)],
+        || {
+            if args.repertoire.is_none() {
+                crate::artifacts::build_repertoire(
+                    &paths.repertoire,
+                    preset.map_elites(),
+                    seed,
+                    "paper",
+                )?;
+            }
+            // Fig. 7 is MAP-Elites' outcome: the baselines come later.
+            let repertoire = dynamics::Repertoire::load_unmeasured(&paths.repertoire)?;
+            map_elites::repertoire_plot::plot_repertoire(
+                &repertoire,
+                &format!(
+                    "The repertoire (Fig. 7): {} gaits in {} of {} cells",
+                    repertoire.len(),
+                    repertoire.filled_cells(),
+                    repertoire.grid().cell_count()
+                ),
+                &paths.figure(7),
+            )
+        },
+    )?;
+
+    let offline_summary = paths.offline.join("summary.txt");
+    stages.run(
+        "offline",
+        &format!("{} seed {seed}", preset.name()),
+        &[&offline_summary],
+        || {
+            let settings = offline::OfflineSettings::preset(preset.offline(), seed, threads);
+            let summary = offline::chain::run(&paths.repertoire, &paths.offline, &settings)?;
+            let figures = dynamics::OfflinePaths::in_dir(&paths.offline).figures;
+            for n in 8..=11 {
+                copy(
+                    &figures.join(format!("fig{n:02}.png")),
+                    &paths.figure(n),
+                )?;
+            }
+            let (xy, arc) = offline::chain::heldout_ratios(&summary.heldout);
+            std::fs::write(
+                &offline_summary,
+                format!(
+                    "{summary}\nheld-out median RMSE over the baseline's: xy {xy:.3}, arc {arc:.3}\n"
+                ),
+            )?;
+            Ok(())
+        },
+    )?;
+
+    let table1_summary = dir.join("table1.txt");
+    stages.run(
+        "table1",
+        &format!("seed {seed}"),
+        &[&paths.archive, &table1_summary],
+        || {
+            for suffix in ["", "-wal", "-shm"] {
+                let _ = std::fs::remove_file(format!("{}{suffix}", paths.archive.display()));
+            }
+            let line =
+                crate::artifacts::table1_archive(&paths.offline, &paths.archive, seed, threads)?;
+            println!("{line}");
+            std::fs::write(&table1_summary, format!("{line}\n"))?;
+            Ok(())
+        },
+    )?;
+
+    let systems: Vec<PathBuf> = REPRESENTATIONS.iter().map(|&r| paths.system(r)).collect();
+    let system_refs: Vec<&Path> = systems.iter().map(PathBuf::as_path).collect();
+    stages.run(
+        "cluster",
+        &format!("seed {seed} sweeps {}", dpmm::gibbs::SWEEPS),
+        &system_refs,
+        || {
+            for &representation in &REPRESENTATIONS {
+                let options = archive_proc::cluster::ClusterOptions {
+                    representation,
+                    gibbs: dpmm::GibbsConfig {
+                        alpha: dpmm::gibbs::ALPHA,
+                        sweeps: dpmm::gibbs::SWEEPS,
+                        large_threshold: dpmm::gibbs::LARGE_THRESHOLD,
+                        seed,
+                    },
+                    threads,
+                    export_likelihoods: None,
+                    from: None,
+                    cancel: None,
+                };
+                let text = archive_proc::cluster_report::cluster_archive(
+                    &paths.archive,
+                    &paths.offline,
+                    &options,
+                    &paths.system(representation),
+                    &paths.report(representation),
+                )?;
+                println!("{}", text.trim_end().lines().last().unwrap_or(""));
+            }
+            archive_proc::cluster_report::fig13_of(
+                &paths.archive,
+                &paths.offline,
+                &systems,
+                &paths.figure(13),
+            )
+        },
+    )?;
+
+    stages.run(
+        "dynamics",
+        &format!("seed {seed} repetitions {}", args.repetitions),
+        &[&paths.dynamics.join("summary.txt")],
+        || {
+            crate::adaptation_cli::run(&DynamicsArgs {
+                offline: paths.offline.clone(),
+                systems: systems.clone(),
+                archive: Some(paths.archive.clone()),
+                models: MODELS.to_vec(),
+                repetitions: args.repetitions,
+                steps: crate::adaptation::STEPS,
+                seed,
+                threads: Some(threads),
+                out: paths.dynamics.clone(),
+            })?;
+            for n in 14..=17 {
+                copy(
+                    &paths.dynamics.join(format!("fig{n}.png")),
+                    &paths.figure(n),
+                )?;
+            }
+            Ok(())
+        },
+    )?;
+
+    stages.run(
+        "table2",
+        &format!("seed {seed} starts {}", args.starts),
+        &[&paths.table2.join("table2.md")],
+        || {
+            crate::table2::run(&Table2Args {
+                offline: paths.offline.clone(),
+                systems: systems.clone(),
+                models: MODELS.to_vec(),
+                environments: vec![1, 2, 3, 4],
+                starts: args.starts,
+                max_steps: crate::episode::DEFAULT_MAX_STEPS,
+                seed,
+                threads: Some(threads),
+                out: paths.table2.clone(),
+                rte_length_scale: learner_proc::RteConfig::default().length_scale,
+                rte_noise: learner_proc::RteConfig::default().noise_variance,
+                planner: PlannerChoice::Colearn,
+                live: false,
+            })?;
+            for n in 18..=19 {
+                copy(&paths.table2.join(format!("fig{n}.png")), &paths.figure(n))?;
+            }
+            Ok(())
+        },
+    )?;
+
+    // Fig. 12 and the index depend on no artifact: they are always redrawn.
+    crate::figures::plot_first_episodes(
+        &maze::Maze::paper(),
+        &[],
+        "The maze (Fig. 12): walls, exit (green), start area (blue), suggested path (grey)",
+        &paths.figure(12),
+    )?;
+    let index = dir.join("index.md");
+    stages.index += 1;
+    let text = crate::paper_index::write(&paths, preset, seed, &stages.times, started.elapsed())?;
+    std::fs::write(&index, text).with_context(|| format!("writing {}", index.display()))?;
+    eprintln!(
+        "paper [{}/{}] index: {}",
+        stages.index,
+        stages.total,
+        index.display()
+    );
+    if let Some(publish) = &args.publish {
+        publish_to(&paths, publish)?;
+        eprintln!(
+            "paper: published index.md and figures/ to {}",
+            publish.display()
+        );
+    }
+    println!(
+        "paper: {} preset in {} ({} of stage time) -> {}",
+        preset.name(),
+        human(started.elapsed().as_secs_f64()),
+        human(stages.times.iter().map(|t| t.seconds).sum()),
+        index.display()
+    );
+    Ok(())
+}
+
+/// Copies the index and every figure into `to` (`to/index.md`,
+/// `to/figures/`).
+fn publish_to(paths: &PaperPaths, to: &Path) -> Result<()> {
+    let figures = to.join("figures");
+    std::fs::create_dir_all(&figures).with_context(|| format!("creating {}", figures.display()))?;
+    copy(&paths.dir.join("index.md"), &to.join("index.md"))?;
+    for n in 7..=19 {
+        let from = paths.figure(n);
+        if from.exists() {
+            copy(&from, &figures.join(format!("fig{n:02}.png")))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("colearn-paper-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// Runs the stages `a` then `b` (each writing its output file), and
+    /// returns which of them ran.
+    fn run_two(dir: &Path, key_a: &str, key_b: &str) -> Vec<&'static str> {
+        let mut ran = Vec::new();
+        let mut stages = Stages::new(dir, 2).unwrap();
+        let (out_a, out_b) = (dir.join("a.out"), dir.join("b.out"));
+        stages
+            .run("a", key_a, &[&out_a], || {
+                ran.push("a");
+                Ok(std::fs::write(&out_a, "a")?)
+            })
+            .unwrap();
+        stages
+            .run("b", key_b, &[&out_b], || {
+                ran.push("b");
+                Ok(std::fs::write(&out_b, "b")?)
+            })
+            .unwrap();
+        ran
+    }
+
+    #[test]
+    fn a_rerun_skips_current_stages_and_reruns_after_a_change() {
+        let dir = temp_dir("stages");
+        assert_eq!(run_two(&dir, "seed 1", "x"), ["a", "b"]);
+        assert_eq!(run_two(&dir, "seed 1", "x"), Vec::<&str>::new());
+        // b's options changed: only b runs.
+        assert_eq!(run_two(&dir, "seed 1", "y"), ["b"]);
+        // a's changed: b runs after it even though its key matches.
+        assert_eq!(run_two(&dir, "seed 2", "y"), ["a", "b"]);
+        // An output removed by hand makes its stage (and the rest) run.
+        std::fs::remove_file(dir.join("a.out")).unwrap();
+        assert_eq!(run_two(&dir, "seed 2", "y"), ["a", "b"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_failed_stage_leaves_no_marker() {
+        let dir = temp_dir("failed");
+        let out = dir.join("a.out");
+        let mut stages = Stages::new(&dir, 1).unwrap();
+        stages
+            .run("a", "k", &[&out], || Ok(std::fs::write(&out, "a")?))
+            .unwrap();
+        // The same stage with new options fails half-way: its old marker
+        // must not make the next run skip it.
+        let mut stages = Stages::new(&dir, 1).unwrap();
+        let failed = stages.run("a", "k2", &[&out], || anyhow::bail!("stopped"));
+        assert!(failed.is_err());
+        let mut ran = false;
+        let mut stages = Stages::new(&dir, 1).unwrap();
+        stages
+            .run("a", "k", &[&out], || {
+                ran = true;
+                Ok(())
+            })
+            .unwrap();
+        assert!(ran, "the stage ran again after a failure");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
