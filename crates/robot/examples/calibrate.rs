@@ -2,10 +2,10 @@
 //! standing sag, how far random gaits go, how torque scale, friction and
 //! damage slow them, and how much the perturbation spreads one gait.
 //!
-//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [model=multibody,jointed]`
-//! (defaults: 200 gaits, the calibrated motors and solver substeps). With
-//! several substep counts, the same figures are printed for each, in one run,
-//! with the time they took.
+//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [pgs=N,M,...] [model=multibody,jointed]`
+//! (defaults: 200 gaits, the calibrated motors and solver settings). With
+//! several substep or PGS iteration counts, the same figures are printed for
+//! each combination, in one run, with the time they took.
 
 use dynamics::stats::median;
 use robot::ant::reset_height;
@@ -25,11 +25,15 @@ fn main() -> anyhow::Result<()> {
     let (settings, args): (Vec<String>, Vec<String>) =
         std::env::args().skip(1).partition(|a| a.contains('='));
     let mut substeps = vec![robot::simulation::SOLVER_SUBSTEPS];
+    let mut pgs = vec![robot::simulation::PGS_ITERATIONS];
     let mut bodies = vec![BodyModel::Multibody];
     for setting in &settings {
         match setting.split_once('=') {
             Some(("substeps", list)) => {
                 substeps = list.split(',').map(str::parse).collect::<Result<_, _>>()?
+            }
+            Some(("pgs", list)) => {
+                pgs = list.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
             Some(("model", list)) => {
                 bodies = list
@@ -42,7 +46,7 @@ fn main() -> anyhow::Result<()> {
                     .collect::<Result<_, _>>()?
             }
             _ => anyhow::bail!(
-                "unknown setting {setting:?}: substeps=N,... or model=multibody,jointed"
+                "unknown setting {setting:?}: substeps=N,..., pgs=N,... or model=multibody,jointed"
             ),
         }
     }
@@ -53,27 +57,41 @@ fn main() -> anyhow::Result<()> {
         calibration.torque_per_action = t.parse()?;
         calibration.armature = a.parse()?;
     }
+    let mut reference = None;
     for &body in &bodies {
-        for &solver_substeps in &substeps {
-            let started = std::time::Instant::now();
-            println!("== {body:?}, {solver_substeps} solver substep(s) per step");
-            figures(
-                &ExecutionConfig {
-                    calibration,
-                    solver_substeps,
-                    body,
-                    ..ExecutionConfig::default()
-                },
-                n,
-            )?;
-            println!("   ({:.1} s)", started.elapsed().as_secs_f64());
+        for &substeps in &substeps {
+            for &pgs_iterations in &pgs {
+                let started = std::time::Instant::now();
+                println!(
+                    "== {body:?}, {substeps} solver substep(s) per step, {pgs_iterations} PGS iteration(s) per substep"
+                );
+                let endpoints = figures(
+                    &ExecutionConfig {
+                        calibration,
+                        solver: robot::SolverSettings {
+                            substeps,
+                            pgs_iterations,
+                        },
+                        body,
+                        ..ExecutionConfig::default()
+                    },
+                    n,
+                )?;
+                let seconds = started.elapsed().as_secs_f64();
+                match &reference {
+                    None => reference = Some(endpoints),
+                    Some(r) => println!("{}", paired(r, &endpoints)),
+                }
+                println!("   ({seconds:.1} s)");
+            }
         }
     }
     Ok(())
 }
 
-/// Prints the calibration figures of `config` over `n` random gaits.
-fn figures(config: &ExecutionConfig, n: usize) -> anyhow::Result<()> {
+/// Prints the calibration figures of `config` over `n` random gaits; returns
+/// every gait's endpoint in the default environment.
+fn figures(config: &ExecutionConfig, n: usize) -> anyhow::Result<Vec<[f64; 2]>> {
     let calibration = config.calibration;
     let run = |g: &Genes, env: &Environment, seed: u64| execute_with(config, g, env, seed, |_| {});
     println!(
@@ -104,6 +122,7 @@ fn figures(config: &ExecutionConfig, n: usize) -> anyhow::Result<()> {
         ),
     ];
     let mut baseline = None;
+    let mut endpoints = Vec::new();
     for (name, env) in envs {
         let mut dist = Vec::new();
         let mut fell = 0;
@@ -111,6 +130,9 @@ fn figures(config: &ExecutionConfig, n: usize) -> anyhow::Result<()> {
             let e = run(g, &env, i as u64)?;
             dist.push(e.displacement[0].hypot(e.displacement[1]));
             fell += usize::from(e.lifespan < e.steps);
+            if baseline.is_none() {
+                endpoints.push(e.displacement);
+            }
         }
         let m = median(&dist).expect("n >= 1 gaits");
         let base = *baseline.get_or_insert(m);
@@ -143,5 +165,21 @@ fn figures(config: &ExecutionConfig, n: usize) -> anyhow::Result<()> {
         median(&spreads).expect("n >= 1 gaits"),
         percentile(&spreads, 1.0)
     );
-    Ok(())
+    Ok(endpoints)
+}
+
+/// Per gait, how far its default-environment endpoint under one setting
+/// lies from the same gait's (same seed) under the reference: a paired
+/// figure, far less noisy than comparing the medians of two samples.
+fn paired(reference: &[[f64; 2]], endpoints: &[[f64; 2]]) -> String {
+    let d: Vec<f64> = reference
+        .iter()
+        .zip(endpoints)
+        .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+        .collect();
+    format!(
+        "against the first setting, per gait (same seed, default environment): endpoint distance median {:.3} m, p90 {:.3} m",
+        median(&d).expect("n >= 1 gaits"),
+        percentile(&d, 0.9)
+    )
 }

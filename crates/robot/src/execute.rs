@@ -33,8 +33,8 @@ pub struct ExecutionConfig {
     pub trajectory_every: usize,
     /// The motor calibration (the default is the calibrated robot).
     pub calibration: MotorCalibration,
-    /// Rapier solver substeps per step (the default is the calibrated one).
-    pub solver_substeps: usize,
+    /// Rapier's solver settings (the default is the calibrated one).
+    pub solver: crate::simulation::SolverSettings,
     /// How the bodies are held together (the default is the calibrated one).
     pub body: crate::simulation::BodyModel,
 }
@@ -45,7 +45,7 @@ impl Default for ExecutionConfig {
             steps: EXECUTION_STEPS,
             trajectory_every: TRAJECTORY_EVERY,
             calibration: MotorCalibration::default(),
-            solver_substeps: crate::simulation::SOLVER_SUBSTEPS,
+            solver: crate::simulation::SolverSettings::default(),
             body: crate::simulation::BodyModel::Multibody,
         }
     }
@@ -101,7 +101,7 @@ pub fn execute_with(
         environment,
         seed,
         &config.calibration,
-        config.solver_substeps,
+        config.solver,
         config.body,
     )?;
     let [x0, y0, _] = sim.torso_position();

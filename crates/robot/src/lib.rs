@@ -28,7 +28,7 @@ pub mod simulation;
 pub use controller::{GENE_COUNT, Genes, PeriodicController};
 pub use environment::{Damage, Environment};
 pub use execute::{Execution, ExecutionConfig, execute, execute_with};
-pub use simulation::{AntSimulation, BodyModel, MotorCalibration};
+pub use simulation::{AntSimulation, BodyModel, MotorCalibration, SolverSettings};
 
 /// What can go wrong when asking for a simulation.
 #[derive(Debug, thiserror::Error)]

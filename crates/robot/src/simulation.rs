@@ -16,6 +16,8 @@ use crate::jointed::JointedAnt;
 pub const DT: f64 = 0.01;
 /// Rapier solver substeps per step (see [`AntSimulation::new`]).
 pub const SOLVER_SUBSTEPS: usize = 2;
+/// PGS iterations per substep (rapier's default; see [`SolverSettings`]).
+pub const PGS_ITERATIONS: usize = 1;
 /// Proportional gain of the hip motors, action units per radian (Sec. V-A).
 pub const HIP_KP: f64 = 1.43;
 /// Derivative gain of the hip motors, action units per rad/s (Sec. V-A).
@@ -82,6 +84,28 @@ pub fn gains(joint: usize) -> (f64, f64) {
         (HIP_KP, HIP_KD)
     } else {
         (KNEE_KP, KNEE_KD)
+    }
+}
+
+/// Rapier's solver settings: the knobs the calibration tables compare
+/// (`examples/calibrate.rs`), the calibrated ones by default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SolverSettings {
+    /// Substeps per step (rapier's `num_solver_iterations`). Each rebuilds
+    /// the multibody's mass matrix and its LU, three quarters of a step's
+    /// time.
+    pub substeps: usize,
+    /// PGS iterations per substep (rapier's `num_internal_pgs_iterations`):
+    /// the constraints solved again without rebuilding the mass matrix.
+    pub pgs_iterations: usize,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            substeps: SOLVER_SUBSTEPS,
+            pgs_iterations: PGS_ITERATIONS,
+        }
     }
 }
 
@@ -152,28 +176,28 @@ impl AntSimulation {
             environment,
             seed,
             calibration,
-            SOLVER_SUBSTEPS,
+            SolverSettings::default(),
             BodyModel::Multibody,
         )
     }
 
-    /// [`AntSimulation::with_calibration`] with `solver_substeps` rapier
-    /// substeps per step (at least 1), to judge other settings against the
-    /// calibrated ones (`examples/calibrate.rs`).
+    /// [`AntSimulation::with_calibration`] with other solver settings (at
+    /// least one substep and one PGS iteration) and bodies, to judge them
+    /// against the calibrated ones (`examples/calibrate.rs`).
     pub fn with_settings(
         genes: &Genes,
         environment: &Environment,
         seed: u64,
         calibration: &MotorCalibration,
-        solver_substeps: usize,
+        solver: SolverSettings,
         body: BodyModel,
     ) -> Result<Self, SimError> {
         environment.validate()?;
         calibration.validate()?;
-        if solver_substeps == 0 {
-            return Err(SimError::InvalidConfig(
-                "at least one solver substep".into(),
-            ));
+        if solver.substeps == 0 || solver.pgs_iterations == 0 {
+            return Err(SimError::InvalidConfig(format!(
+                "at least one solver substep and one PGS iteration, got {solver:?}"
+            )));
         }
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -ant::GRAVITY as f32);
@@ -186,7 +210,8 @@ impl AntSimulation {
         // Two substeps of 5 ms: the statistics of 200 random gaits (median and
         // p90 distance in four environments) match four substeps closely, and
         // a step is cheaper (the crate README's calibration).
-        world.integration_parameters.num_solver_iterations = solver_substeps;
+        world.integration_parameters.num_solver_iterations = solver.substeps;
+        world.integration_parameters.num_internal_pgs_iterations = solver.pgs_iterations;
         let ant = match body {
             BodyModel::Multibody => Body::Multibody(ant::build(
                 &mut world,
