@@ -104,9 +104,13 @@ impl ServiceNames {
     }
 
     /// The request-response service on which the supervisor of a running
-    /// pipeline takes swap requests (`colearn swap`).
+    /// robot's pipeline takes swap requests (`colearn swap`): one per
+    /// robot, since a fleet runs several in one namespace.
     pub fn supervisor_control(&self) -> String {
-        format!("{}/supervisor/control", self.namespace)
+        format!(
+            "{}/robot/{}/supervisor/control",
+            self.namespace, self.robot_id
+        )
     }
 
     /// The namespace.

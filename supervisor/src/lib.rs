@@ -15,6 +15,7 @@ pub mod artifacts;
 pub mod episode;
 pub mod experiment;
 pub mod figures;
+pub mod fleet;
 pub mod latency;
 pub mod live;
 pub mod paper;

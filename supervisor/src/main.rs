@@ -50,6 +50,11 @@ enum Command {
     /// clusterings), then runs the experiments. A progress line per stage;
     /// rerun the same command to resume.
     Paper(supervisor::paper::PaperArgs),
+    /// Robots that learn together: each its own simulator, learner and
+    /// planner processes, one archive for all that stores every upload and
+    /// re-clusters while they run; and, with --share off or both, the same
+    /// robots each alone. Reports steps to the exit per episode both ways.
+    Fleet(supervisor::fleet::FleetArgs),
     /// The paper's experiments.
     #[command(subcommand)]
     Experiment(ExperimentCommand),
@@ -116,6 +121,10 @@ enum Command {
         /// The running pipeline's namespace.
         #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
         namespace: String,
+        /// The robot whose process to swap (a fleet runs several in one
+        /// namespace).
+        #[arg(long, default_value_t = 1)]
+        robot: u32,
         /// Give up waiting for the answer after this many seconds.
         #[arg(long, default_value_t = 120)]
         timeout: u64,
@@ -291,7 +300,9 @@ fn main() -> Result<()> {
                 max_steps: e.max_steps,
                 robot,
                 out: out.clone(),
-                archive: archive.unwrap_or_else(|| out.join("archive.db")),
+                archive: supervisor::live::ArchiveChoice::Own(
+                    archive.unwrap_or_else(|| out.join("archive.db")),
+                ),
                 namespace,
                 timeout: std::time::Duration::from_secs(timeout),
                 kills: kill,
@@ -322,10 +333,12 @@ fn main() -> Result<()> {
         Command::Swap {
             role,
             namespace,
+            robot,
             timeout,
-        } => swap(role, &namespace, timeout)?,
+        } => swap(role, &namespace, robot, timeout)?,
         Command::Offline(args) => offline::cli::run_chain(&args)?,
         Command::Paper(args) => supervisor::paper::run(&args)?,
+        Command::Fleet(args) => supervisor::fleet::run(&args)?,
         Command::Table1 {
             offline,
             out,
@@ -388,16 +401,16 @@ fn main() -> Result<()> {
 }
 
 /// `colearn swap`.
-fn swap(role: supervisor::live::Role, namespace: &str, timeout: u64) -> Result<()> {
+fn swap(role: supervisor::live::Role, namespace: &str, robot: u32, timeout: u64) -> Result<()> {
     use ipc_types::SwapOutcome;
     anyhow::ensure!(
         role.swappable(),
         "only the learner and the planner can be swapped, not the {}",
         role.name()
     );
-    let ports = ipc_ports::Ports::new(ipc_types::ServiceNames::new(namespace, 1))?;
+    let ports = ipc_ports::Ports::new(ipc_types::ServiceNames::new(namespace, robot))?;
     eprintln!(
-        "swap: asking the pipeline in namespace {namespace:?} to swap its {}",
+        "swap: asking robot {robot}'s pipeline in namespace {namespace:?} to swap its {}",
         role.name()
     );
     let reply = ipc_ports::control::request_swap(
@@ -507,7 +520,7 @@ fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
         max_steps: DEFAULT_MAX_STEPS,
         robot: 1,
         out: run_dir.clone(),
-        archive: out.join("archive.db"),
+        archive: supervisor::live::ArchiveChoice::Own(out.join("archive.db")),
         namespace: ipc_types::DEFAULT_NAMESPACE.into(),
         timeout: std::time::Duration::from_secs(1800),
         kills: Vec::new(),

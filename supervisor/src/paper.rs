@@ -143,7 +143,15 @@ impl PaperPaths {
 
     /// Figure `n`'s file in the figures folder.
     pub fn figure(&self, n: u32) -> PathBuf {
-        self.figures.join(format!("fig{n:02}.png"))
+        self.figures.join(figure_name(n))
+    }
+
+    /// Copies the figures `numbers` that a stage drew in `dir` into the
+    /// figures folder.
+    fn take_figures(&self, dir: &Path, numbers: std::ops::RangeInclusive<u32>) -> Result<()> {
+        numbers
+            .into_iter()
+            .try_for_each(|n| copy(&dir.join(figure_name(n)), &self.figure(n)))
     }
 }
 
@@ -240,6 +248,12 @@ pub fn human(seconds: f64) -> String {
     }
 }
 
+/// `figNN.png`, the name every stage gives figure `n` (Fig. 8 is
+/// `fig08.png`).
+fn figure_name(n: u32) -> String {
+    format!("fig{n:02}.png")
+}
+
 /// Copies `from` to `to`, naming both in the error.
 fn copy(from: &Path, to: &Path) -> Result<()> {
     std::fs::copy(from, to)
@@ -307,13 +321,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         || {
             let settings = offline::OfflineSettings::preset(preset.offline(), seed, threads);
             let summary = offline::chain::run(&paths.repertoire, &paths.offline, &settings)?;
-            let figures = dynamics::OfflinePaths::in_dir(&paths.offline).figures;
-            for n in 8..=11 {
-                copy(
-                    &figures.join(format!("fig{n:02}.png")),
-                    &paths.figure(n),
-                )?;
-            }
+            paths.take_figures(&dynamics::OfflinePaths::in_dir(&paths.offline).figures, 8..=11)?;
             let (xy, arc) = offline::chain::heldout_ratios(&summary.heldout);
             std::fs::write(
                 &offline_summary,
@@ -397,13 +405,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
                 threads: Some(threads),
                 out: paths.dynamics.clone(),
             })?;
-            for n in 14..=17 {
-                copy(
-                    &paths.dynamics.join(format!("fig{n}.png")),
-                    &paths.figure(n),
-                )?;
-            }
-            Ok(())
+            paths.take_figures(&paths.dynamics, 14..=17)
         },
     )?;
 
@@ -427,10 +429,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
                 planner: PlannerChoice::Colearn,
                 live: false,
             })?;
-            for n in 18..=19 {
-                copy(&paths.table2.join(format!("fig{n}.png")), &paths.figure(n))?;
-            }
-            Ok(())
+            paths.take_figures(&paths.table2, 18..=19)
         },
     )?;
 
@@ -443,7 +442,14 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     )?;
     let index = dir.join("index.md");
     stages.index += 1;
-    let text = crate::paper_index::write(&paths, preset, seed, &stages.times, started.elapsed())?;
+    let text = crate::paper_index::write(
+        &paths,
+        preset,
+        args.repertoire.is_some(),
+        seed,
+        &stages.times,
+        started.elapsed(),
+    )?;
     std::fs::write(&index, text).with_context(|| format!("writing {}", index.display()))?;
     eprintln!(
         "paper [{}/{}] index: {}",
@@ -477,7 +483,7 @@ fn publish_to(paths: &PaperPaths, to: &Path) -> Result<()> {
     for n in 7..=19 {
         let from = paths.figure(n);
         if from.exists() {
-            copy(&from, &figures.join(format!("fig{n:02}.png")))?;
+            copy(&from, &figures.join(figure_name(n)))?;
         }
     }
     Ok(())

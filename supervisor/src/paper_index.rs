@@ -115,6 +115,7 @@ fn table2_headline(out: &mut String, csv: &Path) -> Result<()> {
 pub fn write(
     paths: &PaperPaths,
     preset: PaperPreset,
+    given_repertoire: bool,
     seed: u64,
     times: &[StageTime],
     wall: Duration,
@@ -127,8 +128,13 @@ pub fn write(
     );
     let _ = writeln!(
         out,
-        "`colearn paper --preset {} --seed {seed}` on {cores} cores. Every number and figure below comes from that run's stages (the run's folder, `--out`, holds their artifacts); the paper's numbers are quoted beside ours. Sec., Eq., Fig. and Table are the paper's.\n",
-        preset.name()
+        "`colearn paper --preset {} --seed {seed}{}` on {cores} cores. Every number and figure below comes from that run's stages (the run's folder, `--out`, holds their artifacts); the paper's numbers are quoted beside ours. Sec., Eq., Fig. and Table are the paper's.\n",
+        preset.name(),
+        if given_repertoire {
+            format!(" --repertoire {}", paths.repertoire.display())
+        } else {
+            String::new()
+        }
     );
     let total: f64 = times.iter().map(|t| t.seconds).sum();
     let _ = writeln!(out, "## Stages\n");
@@ -154,11 +160,18 @@ pub fn write(
 
     let _ = writeln!(out, "## The repertoire (Sec. V-B, Fig. 7)\n");
     if let Ok(r) = dynamics::Repertoire::load_unmeasured(&paths.repertoire) {
+        let source = if given_repertoire {
+            format!(
+                "given with `--repertoire {}`, not built by this run",
+                paths.repertoire.display()
+            )
+        } else {
+            format!("MAP-Elites, {} preset", preset.name())
+        };
         let _ = writeln!(
             out,
-            "{} gaits from MAP-Elites ({} preset). The paper: 4000 iterations, a repertoire filling most of the 2-D displacement grid.\n",
+            "{} gaits ({source}). The paper: 4000 iterations, a repertoire filling most of the 2-D displacement grid.\n",
             r.len(),
-            preset.name()
         );
     }
     figure(&mut out, 7, "the repertoire");

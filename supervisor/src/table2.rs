@@ -264,7 +264,7 @@ fn live(
                 starts: args.starts,
                 max_steps: args.max_steps,
                 robot: 1,
-                archive: out.join("archive.db"),
+                archive: crate::live::ArchiveChoice::Own(out.join("archive.db")),
                 namespace: format!(
                     "colearn-table2-{}-{}-{}",
                     std::process::id(),

@@ -30,6 +30,7 @@ mod supervision;
 
 pub use actions::{Kill, Role, Swap};
 pub use placement::{Placement, PlacementChoice};
+pub(crate) use process::Managed;
 pub use process::binaries_dir;
 pub use supervision::{Action, Limits, RunEvents, Supervision};
 
@@ -45,7 +46,6 @@ use robot::cli::EnvironmentArgs;
 use sim_proc::world::{EpisodeRecord, load_records};
 
 use crate::experiment::Model;
-use process::Managed;
 
 /// How often the supervisor looks at its processes.
 const WATCH_PERIOD: Duration = Duration::from_millis(20);
@@ -89,9 +89,8 @@ pub struct LiveRun {
     pub robot: u32,
     /// Where the records and logs go.
     pub out: PathBuf,
-    /// The episode archive (created if missing; it keeps every run's
-    /// episodes).
-    pub archive: PathBuf,
+    /// The archive the robot uploads to.
+    pub archive: ArchiveChoice,
     /// The iceoryx2 namespace: one running pipeline per namespace.
     pub namespace: String,
     /// The whole run fails after this long.
@@ -104,12 +103,25 @@ pub struct LiveRun {
     pub placement: Placement,
 }
 
+/// Which archive a run's robot uploads to.
+#[derive(Clone, Debug)]
+pub enum ArchiveChoice {
+    /// The run starts (and restarts) its own `archive-proc serve` on this
+    /// file (created if missing; it keeps every run's episodes).
+    Own(PathBuf),
+    /// Another process serves the namespace's archive (a fleet's, for
+    /// several robots): the run starts none, and its robot's uploads wait in
+    /// its spool while that archive is down.
+    Shared,
+}
+
 /// The run's processes.
 struct Processes {
     simulator: Managed,
     learner: Managed,
     planner: Managed,
-    archive: Managed,
+    /// `None` when the archive is shared.
+    archive: Option<Managed>,
     /// A swap's successor, while it catches up.
     successor: Option<(Role, Managed)>,
     /// The `colearn swap` request waiting for the swap under way.
@@ -117,12 +129,14 @@ struct Processes {
 }
 
 impl Processes {
-    fn get_mut(&mut self, role: Role) -> &mut Managed {
+    /// The process of `role`, if this run has one (a shared archive is
+    /// another's).
+    fn get_mut(&mut self, role: Role) -> Option<&mut Managed> {
         match role {
-            Role::Simulator => &mut self.simulator,
-            Role::Learner => &mut self.learner,
-            Role::Planner => &mut self.planner,
-            Role::Archive => &mut self.archive,
+            Role::Simulator => Some(&mut self.simulator),
+            Role::Learner => Some(&mut self.learner),
+            Role::Planner => Some(&mut self.planner),
+            Role::Archive => self.archive.as_mut(),
         }
     }
 
@@ -170,6 +184,11 @@ fn answer(
 /// Runs the episodes over the live pipeline and returns their records and
 /// what happened to the processes.
 pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
+    if matches!(live.archive, ArchiveChoice::Shared)
+        && live.kills.iter().any(|k| k.role == Role::Archive)
+    {
+        bail!("a shared archive is not this run's to kill: kill it where it was started");
+    }
     let bin = binaries_dir()?;
     std::fs::create_dir_all(&live.out)
         .with_context(|| format!("creating {}", live.out.display()))?;
@@ -206,26 +225,31 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     }
     let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
     let health = ports.subscriber::<Health>(Topic::Health)?;
+    // The mixture's weights carry the version of the system behind each
+    // table (a learner without a mixture publishes none).
+    let weights = ports.weights_subscriber()?;
 
-    let archive_args: Vec<String> = vec![
-        "serve".into(),
-        "--db".into(),
-        live.archive.display().to_string(),
-        "--repertoire".into(),
-        repertoire.clone(),
-        "--namespace".into(),
-        namespace.clone(),
-    ];
-    // The run's archive stores, it does not re-cluster: its first systems
-    // would be of this run's few episodes, numbered from 1 like the
+    // The run's own archive stores, it does not re-cluster: its first
+    // systems would be of this run's few episodes, numbered from 1 like the
     // system the learner starts with (see docs/architecture.md).
-    let archive = Managed::spawn(
-        "archive",
-        &bin.join("archive-proc"),
-        &archive_args,
-        &live.out.join("archive.log"),
-        analysis_cpus,
-    )?;
+    let archive = match &live.archive {
+        ArchiveChoice::Own(db) => Some(Managed::spawn(
+            "archive",
+            &bin.join("archive-proc"),
+            &[
+                "serve".into(),
+                "--db".into(),
+                db.display().to_string(),
+                "--repertoire".into(),
+                repertoire.clone(),
+                "--namespace".into(),
+                namespace.clone(),
+            ],
+            &live.out.join("archive.log"),
+            analysis_cpus,
+        )?),
+        ArchiveChoice::Shared => None,
+    };
     // The learner and the planner poll for their messages, or are woken.
     let poll_flag: Vec<String> = if live.placement.polls() {
         vec!["--poll".into()]
@@ -355,13 +379,20 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         while let Some(h) = health.receive()? {
             actions.extend(supervision.on_heartbeat(h.payload()));
         }
+        while let Some(w) = weights.receive()? {
+            let h = w.user_header();
+            supervision.on_system_version(h.header.episode, h.system_version);
+        }
         let successor_exited = match &mut processes.successor {
             Some((_, p)) => p.exited()?.map(|status| status.to_string()),
             None => None,
         };
         actions.extend(supervision.check_swap(successor_exited, now));
         for role in [Role::Simulator, Role::Learner, Role::Planner, Role::Archive] {
-            if let Some(status) = processes.get_mut(role).exited()? {
+            let Some(process) = processes.get_mut(role) else {
+                continue;
+            };
+            if let Some(status) = process.exited()? {
                 actions.extend(supervision.on_exit(
                     role,
                     status.success(),
@@ -383,7 +414,9 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                             format!(", down for {down_for:?}")
                         }
                     );
-                    processes.get_mut(role).kill();
+                    if let Some(p) = processes.get_mut(role) {
+                        p.kill();
+                    }
                 }
                 Action::StartSwap { role } => {
                     tracing::info!(
@@ -396,7 +429,11 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                         },
                         supervision.states_seen()
                     );
-                    match processes.get_mut(role).spawn_twin() {
+                    let twin = processes
+                        .get_mut(role)
+                        .context("no process of that role to swap")
+                        .and_then(|p| p.spawn_twin());
+                    match twin {
                         Ok(new) => {
                             supervision.swap_started(new.pid());
                             processes.successor = Some((role, new));
@@ -422,7 +459,10 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                         continue;
                     };
                     let new_pid = new.pid();
-                    let mut old = std::mem::replace(processes.get_mut(role), new);
+                    let Some(slot) = processes.get_mut(role) else {
+                        continue;
+                    };
+                    let mut old = std::mem::replace(slot, new);
                     let old_pid = old.pid();
                     old.stop();
                     tracing::info!("the new {} caught up; the old one is stopped", role.name());
@@ -439,7 +479,9 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                 }
                 Action::Answer { .. } => {} // answered where the request was taken
                 Action::Restart { role } => {
-                    let p = processes.get_mut(role);
+                    let Some(p) = processes.get_mut(role) else {
+                        continue;
+                    };
                     // A swap completed in this same round may have put a
                     // live successor in the dead process's place.
                     if p.exited()?.is_some() {
@@ -447,9 +489,10 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
                         p.restart()?;
                     }
                 }
-                Action::Fail { role, why } => {
-                    bail!("{why}; see {}", processes.get_mut(role).log().display());
-                }
+                Action::Fail { role, why } => match processes.get_mut(role) {
+                    Some(p) => bail!("{why}; see {}", p.log().display()),
+                    None => bail!("{why}"),
+                },
                 Action::Finish => break 'watch,
             }
         }
@@ -474,7 +517,9 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     processes.planner.stop();
     // Last: the robot has had its answers, and SIGTERM lets the archive
     // finish the request it holds.
-    processes.archive.stop();
+    if let Some(archive) = &mut processes.archive {
+        archive.stop();
+    }
     let records =
         load_records(&results).with_context(|| format!("reading {}", results.display()))?;
     Ok((records, supervision.events().clone()))
@@ -489,7 +534,7 @@ fn abandon_swap(processes: &mut Processes, role: Role, why: &str, robot: u32, at
     if let Some((_, mut new)) = processes.successor.take() {
         new.stop();
     }
-    let old_pid = processes.get_mut(role).pid();
+    let old_pid = processes.get_mut(role).map_or(0, |p| p.pid());
     processes.answer(robot, role, SwapOutcome::Failed, (old_pid, 0), at);
 }
 

@@ -86,6 +86,10 @@ pub struct RunEvents {
     pub swaps: Vec<(&'static str, usize)>,
     /// Swaps given up, as (role, why).
     pub failed_swaps: Vec<(&'static str, String)>,
+    /// Per episode (as the robot numbers them), the adaptation-system
+    /// version of its first prediction table (mixture learners only; a
+    /// learner takes a new version only where an episode starts).
+    pub system_versions: std::collections::BTreeMap<u64, u64>,
 }
 
 /// A swap under way.
@@ -147,6 +151,15 @@ impl Supervision {
     pub fn on_state(&mut self, episode: u64, step: u32) {
         self.states_seen += 1;
         self.at = (episode, step);
+    }
+
+    /// A prediction table of `episode` came from adaptation system
+    /// `version`.
+    pub fn on_system_version(&mut self, episode: u64, version: u64) {
+        self.events
+            .system_versions
+            .entry(episode)
+            .or_insert(version);
     }
 
     /// Kills and scheduled swaps now due (one swap at a time).

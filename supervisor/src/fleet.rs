@@ -1,0 +1,518 @@
+//! `colearn fleet`: robots that learn together. Each robot is its own
+//! simulator, learner and planner processes (a [`live::run`] whose archive
+//! is shared), all in one namespace with one `archive-proc serve` that
+//! stores every upload at once and re-clusters off the upload path
+//! (`archive_proc::recluster`'s rule), publishing each new adaptation
+//! system; every learner takes the newest where its next episode starts.
+//!
+//! `--share off` runs the same robots, seeds and starts with an archive
+//! each (its own namespace, its own re-clustering): a mixture over its own
+//! past episodes only, RTE until it has one. Comparing the two is the gain
+//! of sharing. This module owns the fleet's layout and its report; running
+//! one robot is [`live`]'s, clustering the archive's.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use dynamics::Representation;
+use learner_proc::Model;
+use offline::table1::{TABLE_I, TableIEnvironment};
+use sim_proc::world::EpisodeRecord;
+
+use crate::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
+
+/// The first fleet robot's id: above Table I's robots (from
+/// [`offline::table1::FIRST_ROBOT`], one per environment), whose episodes a
+/// fleet's archive may hold, so the archive tells the fleet's robots apart.
+pub const FIRST_ROBOT: u32 = offline::table1::FIRST_ROBOT + 100;
+
+/// Whether the robots share one archive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Share {
+    /// One archive for the fleet.
+    On,
+    /// An archive per robot.
+    Off,
+    /// Both, one after the other, with the same seeds.
+    Both,
+}
+
+/// The options of `colearn fleet`.
+#[derive(clap::Args, Debug)]
+pub struct FleetArgs {
+    /// The offline directory (kept repertoire, basis, priors) every robot
+    /// and the archive use.
+    #[arg(long, value_name = "DIR")]
+    pub offline: PathBuf,
+    /// Robots.
+    #[arg(long, default_value_t = 4)]
+    pub robots: usize,
+    /// Maze episodes per robot.
+    #[arg(long, default_value_t = 6)]
+    pub episodes: usize,
+    /// The robots' environments, Table I's by name (env1 ... env4), given
+    /// to robots in turn (several robots may share one).
+    #[arg(long, value_delimiter = ',', default_value = "env1,env2,env3,env4")]
+    pub envs: Vec<String>,
+    /// Sharing on, off, or both.
+    #[arg(long, value_enum, default_value = "both")]
+    pub share: Share,
+    /// With sharing on, the archive starts as a copy of this one (e.g.
+    /// `colearn table1`'s): other robots' experience. Without it the fleet
+    /// starts from nothing: RTE until the first clustering.
+    #[arg(long, value_name = "DB")]
+    pub archive: Option<PathBuf>,
+    /// The robots' learner: dpmm-xy or dpmm-arc (the archive clusters in
+    /// its representation).
+    #[arg(long, value_enum, default_value = "dpmm-xy")]
+    pub model: Model,
+    /// New interactions that make a new clustering due.
+    #[arg(long, default_value_t = dpmm::gibbs::LARGE_THRESHOLD as u64)]
+    pub recluster_every: u64,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = crate::episode::DEFAULT_MAX_STEPS)]
+    pub max_steps: usize,
+    /// Seed of the starts, the perturbation and the clusterings.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Directory of each robot's records and logs, the archives, the
+    /// report and the figure.
+    #[arg(long, default_value = "out/fleet")]
+    pub out: PathBuf,
+}
+
+/// One robot's part in a fleet run.
+#[derive(Clone, Debug)]
+pub struct RobotRun {
+    /// Its id.
+    pub robot: u32,
+    /// Its environment (Table I's).
+    pub environment: &'static str,
+    /// Its episodes, in order.
+    pub episodes: Vec<EpisodeRecord>,
+    /// Per episode (in order), the adaptation-system version behind its
+    /// tables (`None`: no system yet, RTE).
+    pub versions: Vec<Option<u64>>,
+}
+
+/// The Table I environment named `name` (`env1` or `env 1`).
+fn environment(name: &str) -> Result<&'static TableIEnvironment> {
+    let wanted = name.replace(' ', "");
+    TABLE_I
+        .iter()
+        .find(|e| e.name.replace(' ', "") == wanted)
+        .with_context(|| format!("--envs: {name:?} is not one of Table I's env1 ... env4"))
+}
+
+/// The representation of a mixture model; other models have no place in a
+/// fleet that learns together.
+fn representation_of(model: Model) -> Result<Representation> {
+    model.representation().with_context(|| {
+        format!(
+            "--model {}: a fleet's robots learn from the archive, so dpmm-xy or dpmm-arc",
+            model.name()
+        )
+    })
+}
+
+/// The archive process of `namespace` on `db`, re-clustering.
+fn spawn_archive(
+    args: &FleetArgs,
+    kept: &Path,
+    db: &Path,
+    namespace: &str,
+    log: &Path,
+) -> Result<Managed> {
+    let bin = live::binaries_dir()?;
+    let representation = archive_proc::cluster_report::short_name(representation_of(args.model)?);
+    Managed::spawn(
+        "archive",
+        &bin.join("archive-proc"),
+        &[
+            "serve".into(),
+            "--db".into(),
+            db.display().to_string(),
+            "--repertoire".into(),
+            kept.display().to_string(),
+            "--namespace".into(),
+            namespace.into(),
+            "--offline".into(),
+            args.offline.display().to_string(),
+            "--representation".into(),
+            representation.into(),
+            "--recluster-every".into(),
+            args.recluster_every.to_string(),
+            "--seed".into(),
+            args.seed.to_string(),
+        ],
+        log,
+        &[],
+    )
+}
+
+/// Runs the fleet one way (`share` on or off) under `dir`.
+fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> {
+    let paths = dynamics::OfflinePaths::in_dir(&args.offline);
+    let kept = dynamics::Repertoire::load(&paths.kept)
+        .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
+    let envs = args
+        .envs
+        .iter()
+        .map(|n| environment(n))
+        .collect::<Result<Vec<_>>>()?;
+    anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
+    anyhow::ensure!(args.robots > 0, "--robots: at least one");
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let tag = if share { "on" } else { "off" };
+    let model = args.model;
+    let representation = representation_of(model)?;
+    let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
+    // One namespace and archive for the fleet, or one each.
+    let namespace_of = |robot: u32| {
+        if share {
+            format!("colearn-fleet-{}-on", std::process::id())
+        } else {
+            format!("colearn-fleet-{}-off-{robot}", std::process::id())
+        }
+    };
+    let db_of = |robot: u32| {
+        if share {
+            dir.join("archive.db")
+        } else {
+            dir.join(format!("archive-{robot}.db"))
+        }
+    };
+    // With a seed archive, its clustering is the system every learner
+    // starts with; saved where the archive's worker looks, it is also the
+    // one the archive republishes and continues from.
+    let mut first_system = None;
+    if share && let Some(seed_db) = &args.archive {
+        let db = db_of(0);
+        std::fs::copy(seed_db, &db)
+            .with_context(|| format!("copying {} into the fleet", seed_db.display()))?;
+        let mut systems_dir = db.as_os_str().to_os_string();
+        systems_dir.push(".systems");
+        let system = PathBuf::from(systems_dir).join("system-v1.sys");
+        let options = archive_proc::cluster::ClusterOptions {
+            representation,
+            gibbs: dpmm::GibbsConfig {
+                alpha: dpmm::gibbs::ALPHA,
+                sweeps: dpmm::gibbs::SWEEPS,
+                large_threshold: dpmm::gibbs::LARGE_THRESHOLD,
+                seed: args.seed,
+            },
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            export_likelihoods: None,
+            from: None,
+            cancel: None,
+        };
+        let text = archive_proc::cluster_report::cluster_archive(
+            &db,
+            &args.offline,
+            &options,
+            &system,
+            &dir.join("seed-clustering"),
+        )?;
+        eprintln!(
+            "fleet: the seed archive {}: {}",
+            seed_db.display(),
+            text.trim_end().lines().last().unwrap_or("")
+        );
+        first_system = Some(system);
+    }
+    let mut archives = Vec::new();
+    for &robot in if share { &robots[..1] } else { &robots[..] } {
+        archives.push(spawn_archive(
+            args,
+            &paths.kept,
+            &db_of(robot),
+            &namespace_of(robot),
+            &dir.join(if share {
+                "archive.log".to_string()
+            } else {
+                format!("archive-{robot}.log")
+            }),
+        )?);
+    }
+    eprintln!(
+        "fleet (sharing {tag}): {} robots x {} episodes, {} archive(s); logs in {}",
+        robots.len(),
+        args.episodes,
+        archives.len(),
+        dir.display()
+    );
+    let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
+        let handles: Vec<_> = robots
+            .iter()
+            .enumerate()
+            .map(|(i, &robot)| {
+                let e = envs[i % envs.len()];
+                let run = live::LiveRun {
+                    repertoire: paths.kept.clone(),
+                    gaits: kept.len(),
+                    environment: robot::cli::EnvironmentArgs {
+                        damage: e.nominal.damaged_leg.map_or(
+                            robot::environment::Damage::Intact,
+                            robot::environment::Damage::Leg,
+                        ),
+                        friction: e.nominal.friction,
+                        torque: e.nominal.torque_scale,
+                        perturbation: robot::environment::DEFAULT_PERTURBATION,
+                        // The same starts with sharing on and off.
+                        seed: args.seed * 1000 + u64::from(robot),
+                    },
+                    model,
+                    mixture: Some(MixtureFiles {
+                        offline: args.offline.clone(),
+                        system: first_system.clone(),
+                    }),
+                    starts: args.episodes,
+                    max_steps: args.max_steps,
+                    robot,
+                    out: dir.join(format!("robot-{robot}")),
+                    archive: ArchiveChoice::Shared,
+                    namespace: namespace_of(robot),
+                    timeout: Duration::from_secs(120 + 60 * args.episodes as u64),
+                    kills: Vec::new(),
+                    swaps: Vec::new(),
+                    // Several robots share the cores: the OS places them.
+                    placement: PlacementChoice::Free.resolve(),
+                };
+                s.spawn(move || -> Result<RobotRun> {
+                    let (episodes, events) =
+                        live::run(&run).with_context(|| format!("robot {robot} ({})", e.name))?;
+                    // Message headers number a robot's episodes from 0.
+                    let versions = (0..episodes.len() as u64)
+                        .map(|k| events.system_versions.get(&k).copied())
+                        .collect();
+                    Ok(RobotRun {
+                        robot,
+                        environment: e.name,
+                        episodes,
+                        versions,
+                    })
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a robot's thread panicked")))
+            })
+            .collect()
+    });
+    for archive in &mut archives {
+        archive.stop();
+    }
+    results.into_iter().collect()
+}
+
+/// Steps of an episode for the means: to the exit, or the whole budget.
+fn steps(e: &EpisodeRecord, budget: usize) -> usize {
+    e.steps_to_exit.unwrap_or(budget)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// The report: per sharing, environment and episode index, the steps,
+/// collisions and versions; then the first and last thirds.
+pub fn report(runs: &[(bool, Vec<RobotRun>)], budget: usize) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "| sharing | environment | episode | robots | steps to exit (budget {budget} if not reached) | reached | collisions | system versions |\n|---|---|---|---|---|---|---|---|"
+    );
+    for (share, robots) in runs {
+        let mut names: Vec<&str> = robots.iter().map(|r| r.environment).collect();
+        names.sort_unstable();
+        names.dedup();
+        for name in names {
+            let mine: Vec<&RobotRun> = robots.iter().filter(|r| r.environment == name).collect();
+            let count = mine.iter().map(|r| r.episodes.len()).max().unwrap_or(0);
+            for k in 0..count {
+                let at: Vec<(&EpisodeRecord, Option<u64>)> = mine
+                    .iter()
+                    .filter_map(|r| r.episodes.get(k).map(|e| (e, r.versions[k])))
+                    .collect();
+                let s: Vec<f64> = at.iter().map(|(e, _)| steps(e, budget) as f64).collect();
+                let c: Vec<f64> = at.iter().map(|(e, _)| e.collisions() as f64).collect();
+                let reached = at.iter().filter(|(e, _)| e.steps_to_exit.is_some()).count();
+                let versions: Vec<String> = at
+                    .iter()
+                    .map(|(_, v)| v.map_or("rte".into(), |v| format!("v{v}")))
+                    .collect();
+                let _ = writeln!(
+                    out,
+                    "| {} | {name} | {} | {} | {:.1} | {reached}/{} | {:.1} | {} |",
+                    if *share { "on" } else { "off" },
+                    k + 1,
+                    at.len(),
+                    mean(&s),
+                    at.len(),
+                    mean(&c),
+                    versions.join(" ")
+                );
+            }
+        }
+    }
+    out.push('\n');
+    for (share, robots) in runs {
+        let third = |pick: &dyn Fn(usize, usize) -> bool| {
+            let v: Vec<f64> = robots
+                .iter()
+                .flat_map(|r| {
+                    let n = r.episodes.len();
+                    r.episodes
+                        .iter()
+                        .enumerate()
+                        .filter(move |(k, _)| pick(*k, n))
+                        .map(|(_, e)| steps(e, budget) as f64)
+                })
+                .collect();
+            mean(&v)
+        };
+        let first = third(&|k, n| k < n.div_ceil(3));
+        let last = third(&|k, n| k >= n - n.div_ceil(3));
+        let firsts: Vec<f64> = robots
+            .iter()
+            .filter_map(|r| r.episodes.first().map(|e| steps(e, budget) as f64))
+            .collect();
+        let _ = writeln!(
+            out,
+            "sharing {}: mean steps, first episode {:.1}, first third {first:.1}, last third {last:.1}",
+            if *share { "on" } else { "off" },
+            mean(&firsts)
+        );
+    }
+    out
+}
+
+/// One row per robot and episode: sharing, robot, environment, episode (from
+/// 1), steps to the exit (empty if not reached), collisions, and the
+/// adaptation-system version behind it (empty: none yet, RTE).
+pub fn csv(runs: &[(bool, Vec<RobotRun>)]) -> String {
+    let mut out =
+        String::from("sharing,robot,environment,episode,steps_to_exit,collisions,system_version\n");
+    for (share, robots) in runs {
+        for r in robots {
+            for (k, e) in r.episodes.iter().enumerate() {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{}",
+                    if *share { "on" } else { "off" },
+                    r.robot,
+                    r.environment,
+                    k + 1,
+                    e.steps_to_exit.map_or(String::new(), |s| s.to_string()),
+                    e.collisions(),
+                    r.versions[k].map_or(String::new(), |v| v.to_string())
+                );
+            }
+        }
+    }
+    out
+}
+
+/// Runs `colearn fleet`.
+pub fn run(args: &FleetArgs) -> Result<()> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let ways: &[bool] = match args.share {
+        Share::On => &[true],
+        Share::Off => &[false],
+        Share::Both => &[true, false],
+    };
+    let mut runs = Vec::new();
+    for &share in ways {
+        let dir = args.out.join(if share { "share-on" } else { "share-off" });
+        let started = std::time::Instant::now();
+        let robots = run_once(args, share, &dir)?;
+        eprintln!(
+            "fleet (sharing {}): done in {:.1} s",
+            if share { "on" } else { "off" },
+            started.elapsed().as_secs_f64()
+        );
+        runs.push((share, robots));
+    }
+    let text = report(&runs, args.max_steps);
+    std::fs::write(args.out.join("fleet.md"), &text)?;
+    std::fs::write(args.out.join("fleet.csv"), csv(&runs))?;
+    plot(&runs, args.max_steps, &args.out.join("fleet.png"))?;
+    println!("{text}");
+    println!(
+        "wrote {}, fleet.csv and {}",
+        args.out.join("fleet.md").display(),
+        args.out.join("fleet.png").display()
+    );
+    Ok(())
+}
+
+/// Steps to exit against episode index, sharing on and off: the mean over
+/// robots with a band of one standard deviation.
+pub fn plot(runs: &[(bool, Vec<RobotRun>)], budget: usize, out: &Path) -> Result<()> {
+    use plotters::prelude::*;
+    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("{e}");
+    figure::init();
+    let count = runs
+        .iter()
+        .flat_map(|(_, r)| r.iter().map(|r| r.episodes.len()))
+        .max()
+        .unwrap_or(1);
+    let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Steps to the exit against episode, sharing the archive or not",
+            (figure::FONT, 20),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(
+            -0.2..(count.max(2) - 1) as f64 + 0.2,
+            0.0..budget as f64 * 1.05,
+        )
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("episode (0 = first)")
+        .y_desc("steps to the exit")
+        .label_style((figure::FONT, 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, (share, robots)) in runs.iter().enumerate() {
+        let stats: Vec<(f64, f64)> = (0..count)
+            .map(|k| {
+                let v: Vec<f64> = robots
+                    .iter()
+                    .filter_map(|r| r.episodes.get(k).map(|e| steps(e, budget) as f64))
+                    .collect();
+                let m = mean(&v);
+                (m, dynamics::stats::variance(&v).map_or(0.0, f64::sqrt))
+            })
+            .collect();
+        figure::draw_mean_band(
+            &mut chart,
+            &stats,
+            figure::series_color(i),
+            if *share { "sharing on" } else { "sharing off" },
+            Some(0.0),
+        )
+        .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font((figure::FONT, 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
