@@ -74,6 +74,13 @@ pub struct FleetArgs {
     /// Step budget per episode.
     #[arg(long, default_value_t = crate::episode::DEFAULT_MAX_STEPS)]
     pub max_steps: usize,
+    /// Fault injection: SIGKILL the archive this many seconds after the
+    /// robots start (sharing on or off: every archive of the run).
+    #[arg(long, value_name = "SECONDS")]
+    pub kill_archive_after: Option<f64>,
+    /// How long a killed archive stays down before it is started again.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    pub archive_down: f64,
     /// Seed of the starts, the perturbation and the clusterings.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -297,6 +304,44 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
                 })
             })
             .collect();
+        // The archive's watch while the robots run: a dead archive is
+        // started again (after `--archive-down` if the fleet killed it);
+        // meanwhile the robots go on with their last system and their
+        // episodes wait in their spools.
+        let mut kill_at = args
+            .kill_archive_after
+            .map(|s| std::time::Instant::now() + Duration::from_secs_f64(s));
+        let mut down_until: Option<std::time::Instant> = None;
+        while !handles.iter().all(|h| h.is_finished()) {
+            let now = std::time::Instant::now();
+            if kill_at.is_some_and(|t| now >= t) {
+                kill_at = None;
+                eprintln!(
+                    "fleet: killing the archive (SIGKILL), down for {} s",
+                    args.archive_down
+                );
+                for a in &mut archives {
+                    a.kill();
+                }
+                down_until = Some(now + Duration::from_secs_f64(args.archive_down));
+            }
+            if down_until.is_none_or(|t| now >= t) {
+                down_until = None;
+                for a in &mut archives {
+                    match a.exited() {
+                        Ok(Some(status)) => {
+                            eprintln!("fleet: the archive exited ({status}); restarting it");
+                            if let Err(e) = a.restart() {
+                                tracing::error!("the archive could not restart: {e:#}");
+                            }
+                        }
+                        Ok(None) => {}
+                        Err(e) => tracing::warn!("watching the archive: {e:#}"),
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
         handles
             .into_iter()
             .map(|h| {

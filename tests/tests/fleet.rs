@@ -82,3 +82,32 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_fleet_archive_killed_mid_run_loses_nothing() {
+    let dir = tests::temp_dir("fleet-kill");
+    let paths = tiny_offline(&dir);
+    let (archive, seeded) = two_environments_stored(&paths, &dir.join("seed.db"));
+    drop(archive);
+    let out = dir.join("fleet");
+    let result = Command::new(tests::binary("colearn"))
+        .args(["fleet", "--offline"])
+        .arg(&dir)
+        .arg("--archive")
+        .arg(dir.join("seed.db"))
+        .args(["--robots", "2", "--episodes", "3", "--envs", "env2,env4"])
+        .args(["--share", "on", "--max-steps", "8", "--seed", "6"])
+        .args(["--kill-archive-after", "1", "--archive-down", "2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "colearn fleet failed: {stderr}");
+    assert!(stderr.contains("restarting it"), "no restart: {stderr}");
+    // Episodes finished while the archive was down waited in their
+    // robots' spools: all are stored, each once.
+    let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
+    // (The store is keyed by episode id, so a resent one counts once.)
+    assert_eq!(db.episodes().unwrap().len(), seeded.len() + 6, "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
