@@ -138,22 +138,19 @@ fn spawn_archive(
         "archive",
         &bin.join("archive-proc"),
         &[
-            "serve".into(),
-            "--db".into(),
-            db.display().to_string(),
-            "--repertoire".into(),
-            kept.display().to_string(),
-            "--namespace".into(),
-            namespace.into(),
-            "--offline".into(),
-            args.offline.display().to_string(),
-            "--representation".into(),
-            representation.into(),
-            "--recluster-every".into(),
-            args.recluster_every.to_string(),
-            "--seed".into(),
-            args.seed.to_string(),
-        ],
+            live::archive_serve_args(db, kept, namespace),
+            vec![
+                "--offline".into(),
+                args.offline.display().to_string(),
+                "--representation".into(),
+                representation.into(),
+                "--recluster-every".into(),
+                args.recluster_every.to_string(),
+                "--seed".into(),
+                args.seed.to_string(),
+            ],
+        ]
+        .concat(),
         log,
         &[],
     )
@@ -206,10 +203,8 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
         let options = archive_proc::cluster::ClusterOptions {
             representation,
             gibbs: dpmm::GibbsConfig {
-                alpha: dpmm::gibbs::ALPHA,
-                sweeps: dpmm::gibbs::SWEEPS,
-                large_threshold: dpmm::gibbs::LARGE_THRESHOLD,
                 seed: args.seed,
+                ..dpmm::GibbsConfig::default()
             },
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             export_likelihoods: None,
@@ -260,17 +255,11 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
                 let run = live::LiveRun {
                     repertoire: paths.kept.clone(),
                     gaits: kept.len(),
-                    environment: robot::cli::EnvironmentArgs {
-                        damage: e.nominal.damaged_leg.map_or(
-                            robot::environment::Damage::Intact,
-                            robot::environment::Damage::Leg,
-                        ),
-                        friction: e.nominal.friction,
-                        torque: e.nominal.torque_scale,
-                        perturbation: robot::environment::DEFAULT_PERTURBATION,
-                        // The same starts with sharing on and off.
-                        seed: args.seed * 1000 + u64::from(robot),
-                    },
+                    // The same starts with sharing on and off.
+                    environment: robot::cli::EnvironmentArgs::of(
+                        &offline::environments::simulated(&e.nominal),
+                        args.seed * 1000 + u64::from(robot),
+                    ),
                     model,
                     mixture: Some(MixtureFiles {
                         offline: args.offline.clone(),

@@ -361,10 +361,8 @@ pub fn run(args: &PaperArgs) -> Result<()> {
                 let options = archive_proc::cluster::ClusterOptions {
                     representation,
                     gibbs: dpmm::GibbsConfig {
-                        alpha: dpmm::gibbs::ALPHA,
-                        sweeps: dpmm::gibbs::SWEEPS,
-                        large_threshold: dpmm::gibbs::LARGE_THRESHOLD,
                         seed,
+                        ..dpmm::GibbsConfig::default()
                     },
                     threads,
                     export_likelihoods: None,

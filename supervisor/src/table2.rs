@@ -229,16 +229,8 @@ fn live(
     dir: &std::path::Path,
 ) -> Result<Vec<ModelResults>> {
     let paths = OfflinePaths::in_dir(&args.offline);
-    let environment = robot::cli::EnvironmentArgs {
-        damage: e.nominal.damaged_leg.map_or(
-            robot::environment::Damage::Intact,
-            robot::environment::Damage::Leg,
-        ),
-        friction: e.nominal.friction,
-        torque: e.nominal.torque_scale,
-        perturbation: robot::environment::DEFAULT_PERTURBATION,
-        seed: args.seed,
-    };
+    let environment =
+        robot::cli::EnvironmentArgs::of(&offline::environments::simulated(&e.nominal), args.seed);
     args.models
         .iter()
         .map(|&model| {

@@ -1,18 +1,22 @@
 //! `colearn fleet`: two robots and one archive in one namespace. Every
 //! episode is stored exactly once, the archive re-clusters while they run,
-//! and a learner takes the newer adaptation system between episodes.
+//! a learner takes the newer adaptation system between episodes, and an
+//! archive killed mid-run loses nothing.
 
 use std::collections::HashMap;
+use std::path::PathBuf;
 use std::process::Command;
 
 use tests::offline_fixtures::{tiny_offline, two_environments_stored};
 
-#[test]
-fn two_robots_share_one_archive_that_reclusters_while_they_run() {
-    let dir = tests::temp_dir("fleet");
+/// Runs `colearn fleet` (sharing on, two robots of three 8-step episodes)
+/// over the tiny offline directory in `name`'s folder, its archive seeded
+/// with two environments' episodes (other robots' experience, stored as
+/// `colearn table1` would), with `extra` options. Returns the folder, the
+/// fleet's output folder, how many episodes the seed held, and the stderr.
+fn fleet(name: &str, extra: &[&str]) -> (PathBuf, PathBuf, usize, String) {
+    let dir = tests::temp_dir(name);
     let paths = tiny_offline(&dir);
-    // Other robots' experience: the tiny offline directory's two
-    // environments, stored as colearn table1 would.
     let (archive, seeded) = two_environments_stored(&paths, &dir.join("seed.db"));
     drop(archive);
     let out = dir.join("fleet");
@@ -21,34 +25,35 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
         .arg(&dir)
         .arg("--archive")
         .arg(dir.join("seed.db"))
-        .args(["--robots", "2", "--episodes", "3", "--envs", "env2,env3"])
-        .args([
-            "--share",
-            "on",
-            "--max-steps",
-            "8",
-            "--recluster-every",
-            "4",
-        ])
-        .args(["--seed", "5", "--out"])
+        .args(["--robots", "2", "--episodes", "3", "--share", "on"])
+        .args(["--max-steps", "8"])
+        .args(extra)
+        .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        result.status.success(),
-        "colearn fleet failed: {}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    let stderr = String::from_utf8_lossy(&result.stderr).into_owned();
+    assert!(result.status.success(), "colearn fleet failed: {stderr}");
+    (dir, out, seeded.len(), stderr)
+}
 
+#[test]
+fn two_robots_share_one_archive_that_reclusters_while_they_run() {
+    let (dir, out, seeded, _) = fleet(
+        "fleet",
+        &[
+            "--envs",
+            "env2,env3",
+            "--recluster-every",
+            "4",
+            "--seed",
+            "5",
+        ],
+    );
     // Every episode stored once: the seed's and three of each robot's.
     let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
     let episodes = db.episodes().unwrap();
-    assert_eq!(
-        episodes.len(),
-        seeded.len() + 6,
-        "{} episodes",
-        episodes.len()
-    );
+    assert_eq!(episodes.len(), seeded + 6, "{} episodes", episodes.len());
     let mut per_robot: HashMap<u32, usize> = HashMap::new();
     for e in &episodes {
         *per_robot.entry(e.id.robot()).or_default() += 1;
@@ -85,29 +90,25 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
 
 #[test]
 fn a_fleet_archive_killed_mid_run_loses_nothing() {
-    let dir = tests::temp_dir("fleet-kill");
-    let paths = tiny_offline(&dir);
-    let (archive, seeded) = two_environments_stored(&paths, &dir.join("seed.db"));
-    drop(archive);
-    let out = dir.join("fleet");
-    let result = Command::new(tests::binary("colearn"))
-        .args(["fleet", "--offline"])
-        .arg(&dir)
-        .arg("--archive")
-        .arg(dir.join("seed.db"))
-        .args(["--robots", "2", "--episodes", "3", "--envs", "env2,env4"])
-        .args(["--share", "on", "--max-steps", "8", "--seed", "6"])
-        .args(["--kill-archive-after", "1", "--archive-down", "2", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert!(result.status.success(), "colearn fleet failed: {stderr}");
+    // SIGKILL after 1 s, down for 2 s, then restarted by the fleet.
+    let (dir, out, seeded, stderr) = fleet(
+        "fleet-kill",
+        &[
+            "--envs",
+            "env2,env4",
+            "--seed",
+            "6",
+            "--kill-archive-after",
+            "1",
+            "--archive-down",
+            "2",
+        ],
+    );
     assert!(stderr.contains("restarting it"), "no restart: {stderr}");
     // Episodes finished while the archive was down waited in their
-    // robots' spools: all are stored, each once.
+    // robots' spools: all are stored, each once (the store is keyed by
+    // episode id, so a resent one counts once).
     let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
-    // (The store is keyed by episode id, so a resent one counts once.)
-    assert_eq!(db.episodes().unwrap().len(), seeded.len() + 6, "{stderr}");
+    assert_eq!(db.episodes().unwrap().len(), seeded + 6, "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

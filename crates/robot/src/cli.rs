@@ -39,6 +39,17 @@ impl EnvironmentArgs {
         Ok(env)
     }
 
+    /// The options of `environment`, with `seed`.
+    pub fn of(environment: &Environment, seed: u64) -> Self {
+        Self {
+            damage: environment.damage,
+            friction: environment.friction,
+            torque: environment.torque_scale,
+            perturbation: environment.perturbation,
+            seed,
+        }
+    }
+
     /// The flags that give these same options to another process.
     pub fn to_flags(&self) -> Vec<String> {
         vec![

@@ -236,15 +236,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         ArchiveChoice::Own(db) => Some(Managed::spawn(
             "archive",
             &bin.join("archive-proc"),
-            &[
-                "serve".into(),
-                "--db".into(),
-                db.display().to_string(),
-                "--repertoire".into(),
-                repertoire.clone(),
-                "--namespace".into(),
-                namespace.clone(),
-            ],
+            &archive_serve_args(db, &live.repertoire, &namespace),
             &live.out.join("archive.log"),
             analysis_cpus,
         )?),
@@ -560,6 +552,20 @@ pub fn upload_summary(out: &Path) -> Result<(usize, usize, usize)> {
         }
     }
     Ok((stored, resent, rejected))
+}
+
+/// `archive-proc serve`'s arguments: the archive `db` bound to
+/// `repertoire`, serving `namespace`.
+pub(crate) fn archive_serve_args(db: &Path, repertoire: &Path, namespace: &str) -> Vec<String> {
+    vec![
+        "serve".into(),
+        "--db".into(),
+        db.display().to_string(),
+        "--repertoire".into(),
+        repertoire.display().to_string(),
+        "--namespace".into(),
+        namespace.into(),
+    ]
 }
 
 /// The learner's arguments for a mixture's files.
