@@ -84,8 +84,9 @@ pub struct FleetArgs {
     /// Seed of the starts, the perturbation and the clusterings.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Directory of each robot's records and logs, the archives, the
-    /// report and the figure.
+    /// Directory of the report and the figure; each way's robots' records
+    /// and logs and its archives go to OUT/share-on and OUT/share-off, which
+    /// a new run replaces.
     #[arg(long, default_value = "out/fleet")]
     pub out: PathBuf,
 }
