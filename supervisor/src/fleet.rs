@@ -94,6 +94,8 @@ pub struct FleetArgs {
 /// One robot's part in a fleet run.
 #[derive(Clone, Debug)]
 pub struct RobotRun {
+    /// Where its records, logs and per-step timings are.
+    pub dir: PathBuf,
     /// Its id.
     pub robot: u32,
     /// Its environment (Table I's).
@@ -286,6 +288,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
                         .map(|k| events.system_versions.get(&k).copied())
                         .collect();
                     Ok(RobotRun {
+                        dir: run.out.clone(),
                         robot,
                         environment: e.name,
                         episodes,
@@ -475,7 +478,21 @@ pub fn run(args: &FleetArgs) -> Result<()> {
         );
         runs.push((share, robots));
     }
-    let text = report(&runs, args.max_steps);
+    let mut text = report(&runs, args.max_steps);
+    // The control loops' latencies, every robot's steps together: the
+    // archive's clustering must not disturb them.
+    for (share, robots) in &runs {
+        let measures = robots
+            .iter()
+            .map(|r| crate::latency::measure(&r.dir.join("timings")))
+            .collect::<Result<Vec<_>>>()?;
+        let _ = writeln!(
+            text,
+            "\nsharing {}, every robot's control loop:\n```\n{}```",
+            if *share { "on" } else { "off" },
+            crate::latency::table(&crate::latency::merge(measures))
+        );
+    }
     std::fs::write(args.out.join("fleet.md"), &text)?;
     std::fs::write(args.out.join("fleet.csv"), csv(&runs))?;
     plot(&runs, args.max_steps, &args.out.join("fleet.png"))?;

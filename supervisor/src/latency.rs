@@ -107,6 +107,22 @@ pub fn measure(dir: &Path) -> Result<Vec<Measure>> {
     Ok(m.into())
 }
 
+/// The measures of several robots' runs (each [`measure`]'s, in its
+/// order) as one, each histogram the union of theirs.
+pub fn merge(runs: Vec<Vec<Measure>>) -> Vec<Measure> {
+    let mut runs = runs.into_iter();
+    let Some(mut all) = runs.next() else {
+        return Vec::new();
+    };
+    for run in runs {
+        for (into, m) in all.iter_mut().zip(run) {
+            // Same bounds on both sides: adding cannot fail.
+            let _ = into.histogram.add(&m.histogram);
+        }
+    }
+    all
+}
+
 /// The measures as a text table (microseconds).
 pub fn table(measures: &[Measure]) -> String {
     let mut out = format!(
