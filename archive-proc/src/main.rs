@@ -112,6 +112,10 @@ enum Command {
         /// Seed of the clusterings.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Nice value of the clustering (0 normal, 19 lowest): below the
+        /// robots' control loops, so it takes the CPU they leave.
+        #[arg(long, default_value_t = archive_proc::recluster::CLUSTERING_NICE)]
+        clustering_nice: i32,
     },
 }
 
@@ -264,6 +268,7 @@ fn main() -> ExitCode {
             sweeps,
             sweeps_more,
             seed,
+            clustering_nice,
         } => {
             let recluster = offline.map(|offline| archive_proc::recluster::ReclusterConfig {
                 offline,
@@ -280,6 +285,7 @@ fn main() -> ExitCode {
                 // One core for the clustering: the robots' control loops
                 // need the others.
                 threads: 1,
+                nice: clustering_nice,
             });
             serve(db, repertoire, &namespace, recluster)
         }

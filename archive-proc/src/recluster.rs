@@ -27,6 +27,12 @@ use crate::cluster::{ClusterOptions, OfflineInputs, cluster};
 
 /// How often the worker looks at the archive's interaction count.
 pub const POLL: Duration = Duration::from_millis(500);
+/// The worker's default nice value (and its likelihood threads'): below
+/// the robots' processes, so on a machine they share a clustering takes the
+/// CPU the control loops leave (issue 16), at the price of clustering less
+/// often when they leave little; uploads are answered by the serving loop,
+/// at normal priority.
+pub const CLUSTERING_NICE: i32 = 10;
 
 /// What the worker does.
 #[derive(Clone, Debug)]
@@ -45,6 +51,9 @@ pub struct ReclusterConfig {
     pub sweeps_more: usize,
     /// Seed of every clustering.
     pub seed: u64,
+    /// The worker's nice value (its likelihood threads inherit it);
+    /// [`CLUSTERING_NICE`] by default.
+    pub nice: i32,
     /// Threads for the likelihood tables.
     pub threads: usize,
 }
@@ -129,6 +138,9 @@ pub fn spawn(db: PathBuf, config: ReclusterConfig) -> anyhow::Result<Worker> {
     let handle = std::thread::Builder::new()
         .name("recluster".into())
         .spawn(move || {
+            if let Err(e) = ipc_ports::cpu::lower_this_thread(config.nice) {
+                tracing::warn!(error = %e, "cannot lower the clustering's priority");
+            }
             if let Err(e) = work(&db, &config, &inputs, &tx, &flag) {
                 tracing::error!(error = %format!("{e:#}"), "the clustering worker stopped");
             }

@@ -74,6 +74,9 @@ pub struct FleetArgs {
     /// Step budget per episode.
     #[arg(long, default_value_t = crate::episode::DEFAULT_MAX_STEPS)]
     pub max_steps: usize,
+    /// Nice value of the archive's clustering (0 normal, 19 lowest).
+    #[arg(long, default_value_t = archive_proc::recluster::CLUSTERING_NICE)]
+    pub clustering_nice: i32,
     /// Fault injection: SIGKILL the archive this many seconds after the
     /// robots start (sharing on or off: every archive of the run).
     #[arg(long, value_name = "SECONDS")]
@@ -151,6 +154,8 @@ fn spawn_archive(
                 args.recluster_every.to_string(),
                 "--seed".into(),
                 args.seed.to_string(),
+                "--clustering-nice".into(),
+                args.clustering_nice.to_string(),
             ],
         ]
         .concat(),

@@ -39,6 +39,9 @@ fn fleet(name: &str, extra: &[&str]) -> (PathBuf, PathBuf, usize, String) {
 
 #[test]
 fn two_robots_share_one_archive_that_reclusters_while_they_run() {
+    // The clustering at normal priority: under a parallel test suite a
+    // niced one may wait past the run's end, and this test is about the
+    // mechanism (a new version published and taken), not the priority.
     let (dir, out, seeded, _) = fleet(
         "fleet",
         &[
@@ -48,6 +51,8 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
             "4",
             "--seed",
             "5",
+            "--clustering-nice",
+            "0",
         ],
     );
     // Every episode stored once: the seed's and three of each robot's.

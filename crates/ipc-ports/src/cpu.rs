@@ -57,3 +57,27 @@ pub fn pin(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
 pub fn pin(_pid: u32, _cpus: &[usize]) -> std::io::Result<()> {
     Ok(())
 }
+
+/// Lowers the calling thread's scheduling priority to `nice` (0 normal, 19
+/// lowest). On Linux the nice value is per thread and the threads it starts
+/// afterwards inherit it, so analysis work (the archive's clustering) can
+/// yield to the robots' control loops without slowing the thread that
+/// answers their uploads.
+#[cfg(target_os = "linux")]
+pub fn lower_this_thread(nice: i32) -> std::io::Result<()> {
+    // SAFETY: gettid and setpriority take and return plain integers.
+    unsafe {
+        let tid = libc::gettid();
+        let who = libc::id_t::try_from(tid).map_err(|_| std::io::ErrorKind::InvalidInput)?;
+        if libc::setpriority(libc::PRIO_PROCESS, who, nice) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+/// No priorities off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn lower_this_thread(_nice: i32) -> std::io::Result<()> {
+    Ok(())
+}
