@@ -272,11 +272,8 @@ fn main() -> ExitCode {
         } => {
             let recluster = offline.map(|offline| archive_proc::recluster::ReclusterConfig {
                 offline,
-                systems_dir: systems.unwrap_or_else(|| {
-                    let mut name = db.as_os_str().to_os_string();
-                    name.push(".systems");
-                    PathBuf::from(name)
-                }),
+                systems_dir: systems
+                    .unwrap_or_else(|| archive_proc::recluster::default_systems_dir(&db)),
                 representation: representation.into(),
                 every_interactions: recluster_every,
                 sweeps_first: sweeps,

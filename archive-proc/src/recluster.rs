@@ -128,6 +128,19 @@ pub fn latest_system(dir: &Path) -> Option<(AdaptationSystem, Vec<u8>)> {
     best
 }
 
+/// Where `archive-proc serve` keeps the systems of the archive `db` unless
+/// told otherwise: `DB.systems` beside it.
+pub fn default_systems_dir(db: &Path) -> PathBuf {
+    let mut name = db.as_os_str().to_os_string();
+    name.push(".systems");
+    PathBuf::from(name)
+}
+
+/// The file of system `version` in the systems directory `dir`.
+pub fn system_file(dir: &Path, version: u64) -> PathBuf {
+    dir.join(format!("system-v{version}.sys"))
+}
+
 /// Starts the worker on the archive at `db`.
 pub fn spawn(db: PathBuf, config: ReclusterConfig) -> anyhow::Result<Worker> {
     let inputs = OfflineInputs::load(&config.offline)?;
@@ -226,9 +239,7 @@ fn work(
             // Cut short by shutdown: not a system to hand out.
             _ if stop.load(Ordering::Relaxed) => return Ok(()),
             Ok(outcome) => {
-                let path = config
-                    .systems_dir
-                    .join(format!("system-v{}.sys", outcome.system.version));
+                let path = system_file(&config.systems_dir, outcome.system.version);
                 let saved = artifact::save(&outcome.system, &path)
                     .map_err(anyhow::Error::from)
                     .and_then(|()| Ok(std::fs::read(&path)?));

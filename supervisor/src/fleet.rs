@@ -175,6 +175,11 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
         .map(|n| environment(n))
         .collect::<Result<Vec<_>>>()?;
     anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
+    let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
+    anyhow::ensure!(
+        args.kill_archive_after.is_none_or(seconds_ok) && seconds_ok(args.archive_down),
+        "--kill-archive-after and --archive-down take a finite number of seconds, at least 0"
+    );
     anyhow::ensure!(args.robots > 0, "--robots: at least one");
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -205,9 +210,11 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
         let db = db_of(0);
         std::fs::copy(seed_db, &db)
             .with_context(|| format!("copying {} into the fleet", seed_db.display()))?;
-        let mut systems_dir = db.as_os_str().to_os_string();
-        systems_dir.push(".systems");
-        let system = PathBuf::from(systems_dir).join("system-v1.sys");
+        // A fresh clustering is version 1.
+        let system = archive_proc::recluster::system_file(
+            &archive_proc::recluster::default_systems_dir(&db),
+            1,
+        );
         let options = archive_proc::cluster::ClusterOptions {
             representation,
             gibbs: dpmm::GibbsConfig {
