@@ -98,11 +98,23 @@ fn peak_rss_kib() -> Option<u64> {
         .ok()
 }
 
-/// Runs the benchmark and prints one line per size.
-pub fn run(sizes: &[usize], sweeps: usize, threads: usize) -> Result<()> {
+/// The incremental clustering a fleet's archive runs (`recluster`): the
+/// archive already clustered, a few new episodes, a few sweeps.
+#[derive(Clone, Copy, Debug)]
+pub struct Update {
+    /// New episodes placed.
+    pub new_episodes: usize,
+    /// Sweeps from the last configuration.
+    pub sweeps: usize,
+}
+
+/// Runs the benchmark and prints one line per size: from scratch, then
+/// the incremental update.
+pub fn run(sizes: &[usize], sweeps: usize, threads: usize, update: &Update) -> Result<()> {
     println!(
         "synthetic archives: {ENVIRONMENTS} environments, {SAMPLES} prior samples, {DIMS}-D coordinates, xy (2 outputs), {threads} threads for the table"
     );
+    println!("\nfrom every episode alone, {sweeps} sweeps:");
     println!("episodes | table (s) | sweeps/s | clusters | peak RSS (MiB)");
     for &n in sizes {
         let (data, samples) = synthetic(n, 7)?;
@@ -123,6 +135,39 @@ pub fn run(sizes: &[usize], sweeps: usize, threads: usize) -> Result<()> {
             1.0 / per_sweep,
             run.clusters(),
             peak_rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0)
+        );
+    }
+    println!(
+        "\nincremental (a fleet's re-clustering): the archive clustered by environment, {} new episodes placed, {} sweeps; the table is over every episode, as the archive computes it:",
+        update.new_episodes, update.sweeps
+    );
+    println!(
+        "episodes | table (s) | sweeps (s) | total (s) | episodes clustered per second | clusters"
+    );
+    for &n in sizes {
+        let total = n + update.new_episodes;
+        let (data, samples) = synthetic(total, 7)?;
+        let started = Instant::now();
+        let table = LikelihoodTable::compute(&data, &samples, threads)?;
+        let table_s = started.elapsed().as_secs_f64();
+        let config = GibbsConfig {
+            seed: 1,
+            ..GibbsConfig::default()
+        };
+        // The synthetic episode i comes from environment i % ENVIRONMENTS:
+        // the converged configuration a running archive holds.
+        let start: Vec<Option<usize>> = (0..total)
+            .map(|i| (i < n).then_some(i % ENVIRONMENTS))
+            .collect();
+        let mut sampler = Clustering::new(&table, &data, &samples, config)?;
+        let started = Instant::now();
+        let run = sampler.run_from(&start, update.sweeps)?;
+        let sweeps_s = started.elapsed().as_secs_f64();
+        println!(
+            "{total} | {table_s:.2} | {sweeps_s:.2} | {:.2} | {:.0} | {}",
+            table_s + sweeps_s,
+            total as f64 / (table_s + sweeps_s),
+            run.clusters()
         );
     }
     Ok(())

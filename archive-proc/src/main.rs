@@ -74,6 +74,14 @@ enum Command {
         /// Threads for the likelihood table (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Also time a fleet's incremental clustering at each size: the
+        /// archive already clustered (by environment), this many new
+        /// episodes placed, then the update's sweeps.
+        #[arg(long, default_value_t = 10)]
+        new_episodes: usize,
+        /// Sweeps of the incremental clustering (Fig. 17: 20).
+        #[arg(long, default_value_t = dpmm::gibbs::UPDATE_SWEEPS)]
+        update_sweeps: usize,
     },
     /// Answer the robots' episode uploads (iceoryx2 request-response), each
     /// after the episode is durably stored, until SIGTERM or SIGINT.
@@ -107,7 +115,7 @@ enum Command {
         #[arg(long, default_value_t = dpmm::gibbs::SWEEPS)]
         sweeps: usize,
         /// Incremental sweeps of each later clustering (Fig. 17: 20).
-        #[arg(long, default_value_t = 20)]
+        #[arg(long, default_value_t = dpmm::gibbs::UPDATE_SWEEPS)]
         sweeps_more: usize,
         /// Seed of the clusterings.
         #[arg(long, default_value_t = 1)]
@@ -256,7 +264,17 @@ fn main() -> ExitCode {
             episodes,
             sweeps,
             threads,
-        } => archive_proc::cluster_bench::run(&episodes, sweeps, threads.unwrap_or_else(cores)),
+            new_episodes,
+            update_sweeps,
+        } => archive_proc::cluster_bench::run(
+            &episodes,
+            sweeps,
+            threads.unwrap_or_else(cores),
+            &archive_proc::cluster_bench::Update {
+                new_episodes,
+                sweeps: update_sweeps,
+            },
+        ),
         Command::Serve {
             db,
             repertoire,

@@ -77,6 +77,48 @@ impl Trigger {
     }
 }
 
+/// The interactions a system clustered: what the trigger counts from when
+/// the worker continues from it.
+pub fn clustered_by(system: &AdaptationSystem) -> u64 {
+    system
+        .clusters
+        .iter()
+        .map(|c| u64::from(c.interactions))
+        .sum()
+}
+
+/// Where an archive's clustering stands, read from its files: the newest
+/// saved system and the interactions stored. A supervisor uses it to wait
+/// for the clustering to catch up (`colearn fleet` does at its end).
+#[derive(Clone, Debug)]
+pub struct ClusteringState {
+    /// The newest saved system, if any.
+    pub latest: Option<AdaptationSystem>,
+    /// Interactions in the archive.
+    pub stored: u64,
+}
+
+impl ClusteringState {
+    /// Reads the state of the archive `db` whose systems are in `systems_dir`.
+    pub fn read(db: &Path, systems_dir: &Path) -> anyhow::Result<Self> {
+        let stored = Archive::open_existing(db)?.interaction_count()?;
+        Ok(Self {
+            latest: latest_system(systems_dir).map(|(s, _)| s),
+            stored,
+        })
+    }
+
+    /// Whether the worker, by its rule with threshold `every`, has a
+    /// clustering due (so the newest system is not the last one yet).
+    pub fn due(&self, every: u64) -> bool {
+        Trigger {
+            clustered: self.latest.as_ref().map(clustered_by),
+            every,
+        }
+        .due(self.stored)
+    }
+}
+
 /// A running worker.
 #[derive(Debug)]
 pub struct Worker {
@@ -196,9 +238,7 @@ fn work(
         let _ = tx.send(s.clone());
     }
     let mut trigger = Trigger {
-        clustered: last
-            .as_ref()
-            .map(|(s, _)| s.clusters.iter().map(|c| u64::from(c.interactions)).sum()),
+        clustered: last.as_ref().map(|(s, _)| clustered_by(s)),
         every: config.every_interactions,
     };
     while !stop.load(Ordering::Relaxed) {

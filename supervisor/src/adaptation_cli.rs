@@ -16,8 +16,7 @@ use offline::table1::{TABLE_I, TableIEnvironment, UNSEEN};
 use crate::adaptation::{self, AdaptationExperiment, AdaptationResults, NamedEnvironment};
 use crate::adaptation_figures::{plot_errors, plot_weights, write_csv};
 
-/// Sec. VI-B: Fig. 17 runs "20 more sweeps" after adding the episode.
-pub const UPDATE_SWEEPS: usize = 20;
+pub use dpmm::gibbs::UPDATE_SWEEPS;
 /// The clusters drawn by name in Fig. 15 (the rest are summed).
 const SHOWN_CLUSTERS: usize = 4;
 

@@ -28,6 +28,10 @@ use crate::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
 /// fleet's archive may hold, so the archive tells the fleet's robots apart.
 pub const FIRST_ROBOT: u32 = offline::table1::FIRST_ROBOT + 100;
 
+/// How long a fleet waits, by default, after its robots finish for the
+/// archive's clustering to cover their uploads (seconds).
+pub const FINAL_CLUSTERING_WAIT: f64 = 60.0;
+
 /// Whether the robots share one archive.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Share {
@@ -84,6 +88,17 @@ pub struct FleetArgs {
     /// How long a killed archive stays down before it is started again.
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
     pub archive_down: f64,
+    /// Fault injection in one robot: SIGKILL ROLE (sim, learner or planner)
+    /// of the first robot (id 201) after that many of its robot states, and
+    /// restart it at once or after SECONDS; the other robots run on.
+    /// Repeatable.
+    #[arg(long, value_name = "ROLE@STATES[+SECONDS]")]
+    pub kill_robot_process: Vec<live::Kill>,
+    /// After the robots finish, wait up to this long for the archive's
+    /// clustering to cover what they uploaded (its rule: no clustering due),
+    /// so the report's last system is what the fleet learned.
+    #[arg(long, value_name = "SECONDS", default_value_t = FINAL_CLUSTERING_WAIT)]
+    pub final_clustering_wait: f64,
     /// Seed of the starts, the perturbation and the clusterings.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -108,6 +123,9 @@ pub struct RobotRun {
     /// Per episode (in order), the adaptation-system version behind its
     /// tables (`None`: no system yet, RTE).
     pub versions: Vec<Option<u64>>,
+    /// Its processes the supervisor restarted, as (role, robot states seen
+    /// by then).
+    pub restarts: Vec<(&'static str, usize)>,
 }
 
 /// The Table I environment named `name` (`env1` or `env 1`).
@@ -128,6 +146,31 @@ fn representation_of(model: Model) -> Result<Representation> {
             model.name()
         )
     })
+}
+
+/// Refuses a seed archive that holds another repertoire's episodes than the
+/// robots' (`kept`): its episodes' gait indices would mean other gaits, and
+/// the archive process would refuse to serve it.
+fn refuse_foreign_archive(db: &Path, kept: &dynamics::Repertoire) -> Result<()> {
+    let ours = dynamics::RepertoireId::of(kept);
+    let held = archive_proc::Archive::open_existing(db)
+        .and_then(|a| a.repertoire())
+        .with_context(|| format!("--archive {}", db.display()))?;
+    match held {
+        Some(b) if b.id != ours => anyhow::bail!(
+            "--archive {}: it holds repertoire {}'s episodes, but the robots run repertoire {ours} \
+             (the offline directory's kept repertoire); an archive serves one repertoire",
+            db.display(),
+            b.id
+        ),
+        Some(b) if b.gaits.is_some_and(|g| g as usize != kept.len()) => anyhow::bail!(
+            "--archive {}: it is bound to {} gaits, the robots' repertoire has {}",
+            db.display(),
+            b.gaits.unwrap_or(0),
+            kept.len()
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// The archive process of `namespace` on `db`, re-clustering.
@@ -165,7 +208,7 @@ fn spawn_archive(
 }
 
 /// Runs the fleet one way (`share` on or off) under `dir`.
-fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> {
+fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
     let paths = dynamics::OfflinePaths::in_dir(&args.offline);
     let kept = dynamics::Repertoire::load(&paths.kept)
         .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
@@ -177,10 +220,21 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
     anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
     let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
     anyhow::ensure!(
-        args.kill_archive_after.is_none_or(seconds_ok) && seconds_ok(args.archive_down),
-        "--kill-archive-after and --archive-down take a finite number of seconds, at least 0"
+        args.kill_archive_after.is_none_or(seconds_ok)
+            && seconds_ok(args.archive_down)
+            && seconds_ok(args.final_clustering_wait),
+        "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
     );
     anyhow::ensure!(args.robots > 0, "--robots: at least one");
+    anyhow::ensure!(
+        args.kill_robot_process
+            .iter()
+            .all(|k| k.role != live::Role::Archive),
+        "--kill-robot-process: sim, learner or planner (the fleet's archive: --kill-archive-after)"
+    );
+    if share && let Some(seed_db) = &args.archive {
+        refuse_foreign_archive(seed_db, &kept)?;
+    }
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let tag = if share { "on" } else { "off" };
@@ -261,6 +315,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
         archives.len(),
         dir.display()
     );
+    let mut watch = ArchiveWatch::new(args);
     let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
         let handles: Vec<_> = robots
             .iter()
@@ -287,7 +342,11 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
                     archive: ArchiveChoice::Shared,
                     namespace: namespace_of(robot),
                     timeout: Duration::from_secs(120 + 60 * args.episodes as u64),
-                    kills: Vec::new(),
+                    kills: if robot == FIRST_ROBOT {
+                        args.kill_robot_process.clone()
+                    } else {
+                        Vec::new()
+                    },
                     swaps: Vec::new(),
                     // Several robots share the cores: the OS places them.
                     placement: PlacementChoice::Free.resolve(),
@@ -305,6 +364,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
                         environment: e.name,
                         episodes,
                         versions,
+                        restarts: events.restarts,
                     })
                 })
             })
@@ -313,38 +373,8 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
         // started again (after `--archive-down` if the fleet killed it);
         // meanwhile the robots go on with their last system and their
         // episodes wait in their spools.
-        let mut kill_at = args
-            .kill_archive_after
-            .map(|s| std::time::Instant::now() + Duration::from_secs_f64(s));
-        let mut down_until: Option<std::time::Instant> = None;
         while !handles.iter().all(|h| h.is_finished()) {
-            let now = std::time::Instant::now();
-            if kill_at.is_some_and(|t| now >= t) {
-                kill_at = None;
-                eprintln!(
-                    "fleet: killing the archive (SIGKILL), down for {} s",
-                    args.archive_down
-                );
-                for a in &mut archives {
-                    a.kill();
-                }
-                down_until = Some(now + Duration::from_secs_f64(args.archive_down));
-            }
-            if down_until.is_none_or(|t| now >= t) {
-                down_until = None;
-                for a in &mut archives {
-                    match a.exited() {
-                        Ok(Some(status)) => {
-                            eprintln!("fleet: the archive exited ({status}); restarting it");
-                            if let Err(e) = a.restart() {
-                                tracing::error!("the archive could not restart: {e:#}");
-                            }
-                        }
-                        Ok(None) => {}
-                        Err(e) => tracing::warn!("watching the archive: {e:#}"),
-                    }
-                }
-            }
+            watch.tick(&mut archives, args);
             std::thread::sleep(Duration::from_millis(50));
         }
         handles
@@ -355,10 +385,146 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<Vec<RobotRun>> 
             })
             .collect()
     });
+    // Every robot is done and its episodes stored: the archives' last
+    // clusterings are what the fleet learned. Wait for them (bounded),
+    // still restarting an archive that dies.
+    let dbs: Vec<PathBuf> = if share {
+        vec![db_of(robots[0])]
+    } else {
+        robots.iter().map(|&r| db_of(r)).collect()
+    };
+    let deadline = std::time::Instant::now() + Duration::from_secs_f64(args.final_clustering_wait);
+    let ends = loop {
+        watch.tick(&mut archives, args);
+        let ends = dbs
+            .iter()
+            .map(|db| ArchiveEnd::read(db, args.recluster_every))
+            .collect::<Result<Vec<_>>>()?;
+        if ends.iter().all(|e| e.caught_up) || std::time::Instant::now() >= deadline {
+            break ends;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
     for archive in &mut archives {
         archive.stop();
     }
-    results.into_iter().collect()
+    Ok(WayRun {
+        share,
+        robots: results.into_iter().collect::<Result<_>>()?,
+        archives: ends,
+    })
+}
+
+/// The fleet's watch over its archive processes: the kill it was asked to
+/// inject, and restarting a dead one once its down time is over.
+struct ArchiveWatch {
+    kill_at: Option<std::time::Instant>,
+    down_until: Option<std::time::Instant>,
+}
+
+impl ArchiveWatch {
+    fn new(args: &FleetArgs) -> Self {
+        Self {
+            kill_at: args
+                .kill_archive_after
+                .map(|s| std::time::Instant::now() + Duration::from_secs_f64(s)),
+            down_until: None,
+        }
+    }
+
+    fn tick(&mut self, archives: &mut [Managed], args: &FleetArgs) {
+        let now = std::time::Instant::now();
+        if self.kill_at.is_some_and(|t| now >= t) {
+            self.kill_at = None;
+            eprintln!(
+                "fleet: killing the archive (SIGKILL), down for {} s",
+                args.archive_down
+            );
+            for a in archives.iter_mut() {
+                a.kill();
+            }
+            self.down_until = Some(now + Duration::from_secs_f64(args.archive_down));
+        }
+        if self.down_until.is_some_and(|t| now < t) {
+            return;
+        }
+        self.down_until = None;
+        for a in archives.iter_mut() {
+            match a.exited() {
+                Ok(Some(status)) => {
+                    eprintln!("fleet: the archive exited ({status}); restarting it");
+                    if let Err(e) = a.restart() {
+                        tracing::error!("the archive could not restart: {e:#}");
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => tracing::warn!("watching the archive: {e:#}"),
+            }
+        }
+    }
+}
+
+/// An archive at the end of a fleet run: where its clustering stood.
+#[derive(Clone, Debug)]
+pub struct ArchiveEnd {
+    /// The archive.
+    pub db: PathBuf,
+    /// Its newest system and the interactions stored.
+    pub state: archive_proc::recluster::ClusteringState,
+    /// Whether no clustering was due any more (the worker's rule).
+    pub caught_up: bool,
+}
+
+impl ArchiveEnd {
+    fn read(db: &Path, every: u64) -> Result<Self> {
+        let state = archive_proc::recluster::ClusteringState::read(
+            db,
+            &archive_proc::recluster::default_systems_dir(db),
+        )?;
+        Ok(Self {
+            db: db.to_path_buf(),
+            caught_up: !state.due(every),
+            state,
+        })
+    }
+
+    /// One line for the report.
+    pub fn describe(&self) -> String {
+        let name = self
+            .db
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        match &self.state.latest {
+            Some(s) => format!(
+                "{name}: newest adaptation system v{} ({} episodes, {} clusters) clustered {} of {} stored interactions{}",
+                s.version,
+                s.assignment.len(),
+                s.clusters.len(),
+                archive_proc::recluster::clustered_by(s),
+                self.state.stored,
+                if self.caught_up {
+                    ""
+                } else {
+                    "; a clustering was still due when the fleet stopped"
+                }
+            ),
+            None => format!(
+                "{name}: no adaptation system ({} interactions stored)",
+                self.state.stored
+            ),
+        }
+    }
+}
+
+/// One way of a fleet run (sharing on or off).
+#[derive(Clone, Debug)]
+pub struct WayRun {
+    /// Whether the robots shared one archive.
+    pub share: bool,
+    /// The robots.
+    pub robots: Vec<RobotRun>,
+    /// Its archives at the end (one with sharing, one per robot without).
+    pub archives: Vec<ArchiveEnd>,
 }
 
 /// Steps of an episode for the means: to the exit, or the whole budget.
@@ -372,13 +538,13 @@ fn mean(v: &[f64]) -> f64 {
 
 /// The report: per sharing, environment and episode index, the steps,
 /// collisions and versions; then the first and last thirds.
-pub fn report(runs: &[(bool, Vec<RobotRun>)], budget: usize) -> String {
+pub fn report(runs: &[WayRun], budget: usize) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
         "| sharing | environment | episode | robots | steps to exit (budget {budget} if not reached) | reached | collisions | system versions |\n|---|---|---|---|---|---|---|---|"
     );
-    for (share, robots) in runs {
+    for WayRun { share, robots, .. } in runs {
         let mut names: Vec<&str> = robots.iter().map(|r| r.environment).collect();
         names.sort_unstable();
         names.dedup();
@@ -412,7 +578,7 @@ pub fn report(runs: &[(bool, Vec<RobotRun>)], budget: usize) -> String {
         }
     }
     out.push('\n');
-    for (share, robots) in runs {
+    for WayRun { share, robots, .. } in runs {
         let third = |pick: &dyn Fn(usize, usize) -> bool| {
             let v: Vec<f64> = robots
                 .iter()
@@ -443,13 +609,46 @@ pub fn report(runs: &[(bool, Vec<RobotRun>)], budget: usize) -> String {
     out
 }
 
+/// The gain of sharing, per environment: the mean steps of the robots'
+/// first episodes with sharing and without, and how many fewer with it.
+/// Empty unless `runs` holds both ways.
+pub fn gain(runs: &[WayRun], budget: usize) -> String {
+    let way = |share: bool| runs.iter().find(|w| w.share == share).map(|w| &w.robots);
+    let (Some(on), Some(off)) = (way(true), way(false)) else {
+        return String::new();
+    };
+    let first = |robots: &[RobotRun], name: &str| {
+        let v: Vec<f64> = robots
+            .iter()
+            .filter(|r| r.environment == name)
+            .filter_map(|r| r.episodes.first().map(|e| steps(e, budget) as f64))
+            .collect();
+        (mean(&v), v.len())
+    };
+    let mut names: Vec<&str> = on.iter().map(|r| r.environment).collect();
+    names.sort_unstable();
+    names.dedup();
+    let mut out = String::from(
+        "| environment | robots | first episode's steps, sharing on | sharing off | fewer steps with sharing |\n|---|---|---|---|---|\n",
+    );
+    for name in names {
+        let ((with, n), (alone, _)) = (first(on, name), first(off, name));
+        let _ = writeln!(
+            out,
+            "| {name} | {n} | {with:.1} | {alone:.1} | {:.0}% |",
+            100.0 * (1.0 - with / alone.max(f64::MIN_POSITIVE))
+        );
+    }
+    out
+}
+
 /// One row per robot and episode: sharing, robot, environment, episode (from
 /// 1), steps to the exit (empty if not reached), collisions, and the
 /// adaptation-system version behind it (empty: none yet, RTE).
-pub fn csv(runs: &[(bool, Vec<RobotRun>)]) -> String {
+pub fn csv(runs: &[WayRun]) -> String {
     let mut out =
         String::from("sharing,robot,environment,episode,steps_to_exit,collisions,system_version\n");
-    for (share, robots) in runs {
+    for WayRun { share, robots, .. } in runs {
         for r in robots {
             for (k, e) in r.episodes.iter().enumerate() {
                 let _ = writeln!(
@@ -469,8 +668,18 @@ pub fn csv(runs: &[(bool, Vec<RobotRun>)]) -> String {
     out
 }
 
-/// Runs `colearn fleet`.
-pub fn run(args: &FleetArgs) -> Result<()> {
+/// What a fleet run gives back.
+#[derive(Debug)]
+pub struct FleetOutcome {
+    /// Each way's robots and archives (sharing on, then off).
+    pub runs: Vec<WayRun>,
+    /// The report written to `OUT/fleet.md`.
+    pub report: String,
+}
+
+/// Runs `colearn fleet`: writes its report (`fleet.md`), `fleet.csv` and
+/// `fleet.png` into `args.out`.
+pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let ways: &[bool] = match args.share {
@@ -482,18 +691,37 @@ pub fn run(args: &FleetArgs) -> Result<()> {
     for &share in ways {
         let dir = args.out.join(if share { "share-on" } else { "share-off" });
         let started = std::time::Instant::now();
-        let robots = run_once(args, share, &dir)?;
+        let way = run_once(args, share, &dir)?;
         eprintln!(
             "fleet (sharing {}): done in {:.1} s",
             if share { "on" } else { "off" },
             started.elapsed().as_secs_f64()
         );
-        runs.push((share, robots));
+        runs.push(way);
     }
     let mut text = report(&runs, args.max_steps);
+    let gained = gain(&runs, args.max_steps);
+    if !gained.is_empty() {
+        let _ = write!(text, "\n{gained}");
+    }
+    for way in &runs {
+        let on_off = if way.share { "on" } else { "off" };
+        for a in &way.archives {
+            let _ = writeln!(text, "\nsharing {on_off}: {}", a.describe());
+        }
+        for r in &way.robots {
+            for (role, at) in &r.restarts {
+                let _ = writeln!(
+                    text,
+                    "\nsharing {on_off}: robot {} ({}): the {role} was restarted after {at} robot states",
+                    r.robot, r.environment
+                );
+            }
+        }
+    }
     // The control loops' latencies, every robot's steps together: the
     // archive's clustering must not disturb them.
-    for (share, robots) in &runs {
+    for WayRun { share, robots, .. } in &runs {
         let measures = robots
             .iter()
             .map(|r| crate::latency::measure(&r.dir.join("timings")))
@@ -508,24 +736,18 @@ pub fn run(args: &FleetArgs) -> Result<()> {
     std::fs::write(args.out.join("fleet.md"), &text)?;
     std::fs::write(args.out.join("fleet.csv"), csv(&runs))?;
     plot(&runs, args.max_steps, &args.out.join("fleet.png"))?;
-    println!("{text}");
-    println!(
-        "wrote {}, fleet.csv and {}",
-        args.out.join("fleet.md").display(),
-        args.out.join("fleet.png").display()
-    );
-    Ok(())
+    Ok(FleetOutcome { runs, report: text })
 }
 
 /// Steps to exit against episode index, sharing on and off: the mean over
 /// robots with a band of one standard deviation.
-pub fn plot(runs: &[(bool, Vec<RobotRun>)], budget: usize, out: &Path) -> Result<()> {
+pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
     use plotters::prelude::*;
     let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("{e}");
     figure::init();
     let count = runs
         .iter()
-        .flat_map(|(_, r)| r.iter().map(|r| r.episodes.len()))
+        .flat_map(|w| w.robots.iter().map(|r| r.episodes.len()))
         .max()
         .unwrap_or(1);
     let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
@@ -550,7 +772,7 @@ pub fn plot(runs: &[(bool, Vec<RobotRun>)], budget: usize, out: &Path) -> Result
         .label_style((figure::FONT, 14))
         .draw()
         .map_err(|e| err(&e))?;
-    for (i, (share, robots)) in runs.iter().enumerate() {
+    for (i, WayRun { share, robots, .. }) in runs.iter().enumerate() {
         let stats: Vec<(f64, f64)> = (0..count)
             .map(|k| {
                 let v: Vec<f64> = robots

@@ -2,14 +2,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
-use dynamics::Repertoire;
 use indicatif::{ProgressBar, ProgressStyle};
-use robot::Damage;
-use robot::cli::EnvironmentArgs;
 use sim_proc::cli::EpisodeArgs;
-use supervisor::episode::DEFAULT_MAX_STEPS;
 use supervisor::experiment::{self, MazeExperiment, Model};
 use supervisor::report;
 
@@ -26,21 +22,12 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// A short tour: builds a quick repertoire if there is none (a few
-    /// minutes, once), then runs the live multi-process pipeline in
-    /// Table I's env 2 (leg 1 damaged, friction 0.85, torque 0.92) with RTE,
-    /// swapping the learner mid-run, and says where everything went.
-    Demo {
-        /// Where the repertoire, records, logs and figures go.
-        #[arg(long, default_value = "out/demo")]
-        out: PathBuf,
-        /// Episodes.
-        #[arg(long, default_value_t = 3)]
-        starts: usize,
-        /// Seed of MAP-Elites and of the run.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
+    /// The story in a few minutes: builds the quick artifacts if there are
+    /// none (repertoire, offline chain, Table I's archive; about 4 minutes
+    /// on 2 cores, once), then runs a small fleet of damaged robots through
+    /// the live multi-process pipeline, sharing an archive of other robots'
+    /// episodes and each alone, and prints the gain of sharing.
+    Demo(supervisor::demo::DemoArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -232,7 +219,7 @@ fn main() -> Result<()> {
     };
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     match cli.command {
-        Command::Demo { out, starts, seed } => demo(&out, starts, seed)?,
+        Command::Demo(args) => supervisor::demo::run(&args)?,
         Command::Experiment(ExperimentCommand::Dynamics(args)) => {
             supervisor::adaptation_cli::run(&args)?;
         }
@@ -338,7 +325,14 @@ fn main() -> Result<()> {
         } => swap(role, &namespace, robot, timeout)?,
         Command::Offline(args) => offline::cli::run_chain(&args)?,
         Command::Paper(args) => supervisor::paper::run(&args)?,
-        Command::Fleet(args) => supervisor::fleet::run(&args)?,
+        Command::Fleet(args) => {
+            let outcome = supervisor::fleet::run(&args)?;
+            println!("{}", outcome.report);
+            println!(
+                "wrote {}, fleet.csv and fleet.png",
+                args.out.join("fleet.md").display()
+            );
+        }
         Command::Table1 {
             offline,
             out,
@@ -452,100 +446,6 @@ fn print_uploads(out: &std::path::Path) -> Result<()> {
     println!(
         "archive: {stored} episodes stored ({resent} sent more than once), {rejected} rejected; log {}",
         out.join("archive.log").display()
-    );
-    Ok(())
-}
-
-/// `colearn demo`.
-fn demo(out: &std::path::Path, starts: usize, seed: u64) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let repertoire = out.join("repertoire.rep");
-    if supervisor::artifacts::build_repertoire(
-        &repertoire,
-        map_elites::Preset::Quick,
-        seed,
-        "demo",
-    )? {
-        eprintln!("demo: measuring each gait's deployment baseline...");
-    } else {
-        eprintln!("demo: using the repertoire {}", repertoire.display());
-    }
-    // Measures the baselines of a fresh repertoire, and upgrades one a
-    // previous version of the demo left (a no-op when they are current).
-    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    let settings = offline::OfflineSettings::preset(offline::Preset::Paper, seed, threads);
-    offline::chain::baseline_stage(&repertoire, &repertoire, &settings)?;
-    let rep = Repertoire::load(&repertoire)?;
-    // An archive holds one repertoire's episodes. One an earlier demo filled
-    // with another repertoire (before its baselines were measured, say) is
-    // set aside, not mixed in: the demo's archive is the demo's own.
-    let archive_db = out.join("archive.db");
-    if archive_db.exists() {
-        let held = archive_proc::Archive::open_existing(&archive_db)?.repertoire()?;
-        let id = dynamics::RepertoireId::of(&rep);
-        if let Some(b) = held.filter(|b| b.id != id) {
-            let aside = out.join(format!("archive-{}.db", b.id));
-            for suffix in ["", "-wal", "-shm"] {
-                let from = std::path::PathBuf::from(format!("{}{suffix}", archive_db.display()));
-                if from.exists() {
-                    std::fs::rename(&from, format!("{}{suffix}", aside.display()))
-                        .with_context(|| format!("moving {} aside", from.display()))?;
-                }
-            }
-            eprintln!(
-                "demo: {} held repertoire {}'s episodes; moved to {}",
-                archive_db.display(),
-                b.id,
-                aside.display()
-            );
-        }
-    }
-    let run_dir = out.join("run");
-    eprintln!(
-        "demo: the live pipeline (simulator, learner, planner and archive processes over iceoryx2), {starts} episodes, leg 1 damaged; the learner is swapped after 10 steps"
-    );
-    let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
-        repertoire: repertoire.clone(),
-        gaits: rep.len(),
-        environment: EnvironmentArgs {
-            damage: Damage::Leg(1),
-            friction: 0.85,
-            torque: 0.92,
-            perturbation: robot::environment::DEFAULT_PERTURBATION,
-            seed,
-        },
-        model: Model::Rte,
-        mixture: None,
-        starts,
-        max_steps: DEFAULT_MAX_STEPS,
-        robot: 1,
-        out: run_dir.clone(),
-        archive: supervisor::live::ArchiveChoice::Own(out.join("archive.db")),
-        namespace: ipc_types::DEFAULT_NAMESPACE.into(),
-        timeout: std::time::Duration::from_secs(1800),
-        kills: Vec::new(),
-        swaps: vec![supervisor::live::Swap {
-            role: supervisor::live::Role::Learner,
-            after_states: 10,
-        }],
-        placement: supervisor::live::PlacementChoice::One.resolve(),
-    })?;
-    print_uploads(&run_dir)?;
-    for (role, at) in &events.swaps {
-        println!("swapped the {role} after {at} robot states, no step missed");
-    }
-    let results = vec![report::ModelResults {
-        model: "rte".into(),
-        episodes,
-    }];
-    println!("{}", report::table(&results, &maze::Maze::paper()));
-    supervisor::experiment::write_outputs(&results, &run_dir)?;
-    println!(
-        "repertoire: {}\nrun: {} (trajectories.png, progress.png, steps.csv, uploads.csv; process logs *.log)\narchive: {} (every run's episodes; see `archive-proc stats --db {}`)",
-        repertoire.display(),
-        run_dir.display(),
-        out.join("archive.db").display(),
-        out.join("archive.db").display()
     );
     Ok(())
 }

@@ -19,6 +19,8 @@ use dynamics::Representation;
 use learner_proc::Model;
 
 use crate::adaptation_cli::DynamicsArgs;
+use crate::stages::Stages;
+pub use crate::stages::{StageTime, human};
 use crate::table2::{PlannerChoice, Table2Args};
 
 /// How big a run is.
@@ -155,99 +157,6 @@ impl PaperPaths {
     }
 }
 
-/// One stage's record: its name, and the seconds it took when it last ran.
-#[derive(Clone, Debug)]
-pub struct StageTime {
-    /// The stage.
-    pub name: String,
-    /// Wall seconds of the run that made its outputs.
-    pub seconds: f64,
-    /// Whether this invocation ran it (or found it current).
-    pub ran: bool,
-}
-
-/// The stages' bookkeeping: markers, progress lines, timings.
-struct Stages {
-    markers: PathBuf,
-    total: usize,
-    index: usize,
-    /// A stage ran: every later one must run too.
-    dirty: bool,
-    times: Vec<StageTime>,
-}
-
-impl Stages {
-    fn new(dir: &Path, total: usize) -> Result<Self> {
-        let markers = dir.join("stages");
-        std::fs::create_dir_all(&markers)
-            .with_context(|| format!("creating {}", markers.display()))?;
-        Ok(Self {
-            markers,
-            total,
-            index: 0,
-            dirty: false,
-            times: Vec::new(),
-        })
-    }
-
-    /// Runs stage `name` unless its marker says it ran with `key` and
-    /// `outputs` exist (and no earlier stage ran).
-    fn run(
-        &mut self,
-        name: &str,
-        key: &str,
-        outputs: &[&Path],
-        stage: impl FnOnce() -> Result<()>,
-    ) -> Result<()> {
-        self.index += 1;
-        let tag = format!("paper [{}/{}] {name}", self.index, self.total);
-        let marker = self.markers.join(format!("{name}.done"));
-        let recorded = std::fs::read_to_string(&marker).ok().and_then(|m| {
-            let mut lines = m.lines();
-            (lines.next() == Some(key))
-                .then(|| lines.next().and_then(|s| s.parse::<f64>().ok()))
-                .flatten()
-        });
-        if let Some(seconds) =
-            recorded.filter(|_| !self.dirty && outputs.iter().all(|p| p.exists()))
-        {
-            eprintln!("{tag}: current ({}), skipped", human(seconds));
-            self.times.push(StageTime {
-                name: name.into(),
-                seconds,
-                ran: false,
-            });
-            return Ok(());
-        }
-        self.dirty = true;
-        // A stage stopped half-way must not look finished.
-        let _ = std::fs::remove_file(&marker);
-        eprintln!("{tag}...");
-        let start = Instant::now();
-        stage().with_context(|| format!("stage {name}"))?;
-        let seconds = start.elapsed().as_secs_f64();
-        std::fs::write(&marker, format!("{key}\n{seconds}\n"))
-            .with_context(|| format!("writing {}", marker.display()))?;
-        eprintln!("{tag}: done in {}", human(seconds));
-        self.times.push(StageTime {
-            name: name.into(),
-            seconds,
-            ran: true,
-        });
-        Ok(())
-    }
-}
-
-/// `12.3 s` or `4 min 05 s`.
-pub fn human(seconds: f64) -> String {
-    if seconds < 60.0 {
-        format!("{seconds:.1} s")
-    } else {
-        let s = seconds.round() as u64;
-        format!("{} min {:02} s", s / 60, s % 60)
-    }
-}
-
 /// `figNN.png`, the name every stage gives figure `n` (Fig. 8 is
 /// `fig08.png`).
 fn figure_name(n: u32) -> String {
@@ -264,38 +173,37 @@ fn copy(from: &Path, to: &Path) -> Result<()> {
 const MODELS: [Model; 4] = [Model::DpmmXy, Model::DpmmArc, Model::Rte, Model::None];
 const REPRESENTATIONS: [Representation; 2] = [Representation::Displacement, Representation::Arc];
 
-/// Runs `colearn paper`.
-pub fn run(args: &PaperArgs) -> Result<()> {
-    let started = Instant::now();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("out/paper-{}", args.preset.name())));
-    let paths = PaperPaths::in_dir(&dir, args.repertoire.as_deref());
+/// The stages that build the artifacts every experiment reads, in
+/// `paths`: the repertoire (MAP-Elites, unless `given_repertoire`; Fig. 7),
+/// the offline chain (Fig. 8-11) and Table I's archive. `colearn paper`
+/// and `colearn demo` both start with them.
+pub fn artifact_stages(
+    stages: &mut Stages,
+    paths: &PaperPaths,
+    preset: PaperPreset,
+    given_repertoire: bool,
+    seed: u64,
+    threads: usize,
+) -> Result<()> {
     std::fs::create_dir_all(&paths.figures)
         .with_context(|| format!("creating {}", paths.figures.display()))?;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let seed = args.seed;
-    let preset = args.preset;
-    let mut stages = Stages::new(&dir, 7)?;
-
-    let repertoire_key = match &args.repertoire {
-        Some(p) => format!("given {}", p.display()),
-        None => format!("map-elites {} seed {seed}", preset.name()),
+    let label = stages.label();
+    let repertoire_key = if given_repertoire {
+        format!("given {}", paths.repertoire.display())
+    } else {
+        format!("map-elites {} seed {seed}", preset.name())
     };
     stages.run(
         "repertoire",
         &repertoire_key,
         &[&paths.repertoire, &paths.figure(7)],
         || {
-            if args.repertoire.is_none() {
+            if !given_repertoire {
                 crate::artifacts::build_repertoire(
                     &paths.repertoire,
                     preset.map_elites(),
                     seed,
-                    "paper",
+                    label,
                 )?;
             }
             // Fig. 7 is MAP-Elites' outcome: the baselines come later.
@@ -333,7 +241,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         },
     )?;
 
-    let table1_summary = dir.join("table1.txt");
+    let table1_summary = paths.dir.join("table1.txt");
     stages.run(
         "table1",
         &format!("seed {seed}"),
@@ -348,6 +256,32 @@ pub fn run(args: &PaperArgs) -> Result<()> {
             std::fs::write(&table1_summary, format!("{line}\n"))?;
             Ok(())
         },
+    )?;
+    Ok(())
+}
+
+/// Runs `colearn paper`.
+pub fn run(args: &PaperArgs) -> Result<()> {
+    let started = Instant::now();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("out/paper-{}", args.preset.name())));
+    let paths = PaperPaths::in_dir(&dir, args.repertoire.as_deref());
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let seed = args.seed;
+    let preset = args.preset;
+    let mut stages = Stages::new(&dir, "paper", 7)?;
+
+    artifact_stages(
+        &mut stages,
+        &paths,
+        preset,
+        args.repertoire.is_some(),
+        seed,
+        threads,
     )?;
 
     let systems: Vec<PathBuf> = REPRESENTATIONS.iter().map(|&r| paths.system(r)).collect();
@@ -439,7 +373,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         &paths.figure(12),
     )?;
     let index = dir.join("index.md");
-    stages.index += 1;
+    let tag = stages.begin("index");
     let text = crate::paper_index::write(
         &paths,
         preset,
@@ -449,12 +383,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         started.elapsed(),
     )?;
     std::fs::write(&index, text).with_context(|| format!("writing {}", index.display()))?;
-    eprintln!(
-        "paper [{}/{}] index: {}",
-        stages.index,
-        stages.total,
-        index.display()
-    );
+    eprintln!("{tag}: {}", index.display());
     if let Some(publish) = &args.publish {
         publish_to(&paths, publish)?;
         eprintln!(
@@ -485,77 +414,4 @@ fn publish_to(paths: &PaperPaths, to: &Path) -> Result<()> {
         }
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn temp_dir(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("colearn-paper-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
-    /// Runs the stages `a` then `b` (each writing its output file), and
-    /// returns which of them ran.
-    fn run_two(dir: &Path, key_a: &str, key_b: &str) -> Vec<&'static str> {
-        let mut ran = Vec::new();
-        let mut stages = Stages::new(dir, 2).unwrap();
-        let (out_a, out_b) = (dir.join("a.out"), dir.join("b.out"));
-        stages
-            .run("a", key_a, &[&out_a], || {
-                ran.push("a");
-                Ok(std::fs::write(&out_a, "a")?)
-            })
-            .unwrap();
-        stages
-            .run("b", key_b, &[&out_b], || {
-                ran.push("b");
-                Ok(std::fs::write(&out_b, "b")?)
-            })
-            .unwrap();
-        ran
-    }
-
-    #[test]
-    fn a_rerun_skips_current_stages_and_reruns_after_a_change() {
-        let dir = temp_dir("stages");
-        assert_eq!(run_two(&dir, "seed 1", "x"), ["a", "b"]);
-        assert_eq!(run_two(&dir, "seed 1", "x"), Vec::<&str>::new());
-        // b's options changed: only b runs.
-        assert_eq!(run_two(&dir, "seed 1", "y"), ["b"]);
-        // a's changed: b runs after it even though its key matches.
-        assert_eq!(run_two(&dir, "seed 2", "y"), ["a", "b"]);
-        // An output removed by hand makes its stage (and the rest) run.
-        std::fs::remove_file(dir.join("a.out")).unwrap();
-        assert_eq!(run_two(&dir, "seed 2", "y"), ["a", "b"]);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn a_failed_stage_leaves_no_marker() {
-        let dir = temp_dir("failed");
-        let out = dir.join("a.out");
-        let mut stages = Stages::new(&dir, 1).unwrap();
-        stages
-            .run("a", "k", &[&out], || Ok(std::fs::write(&out, "a")?))
-            .unwrap();
-        // The same stage with new options fails half-way: its old marker
-        // must not make the next run skip it.
-        let mut stages = Stages::new(&dir, 1).unwrap();
-        let failed = stages.run("a", "k2", &[&out], || anyhow::bail!("stopped"));
-        assert!(failed.is_err());
-        let mut ran = false;
-        let mut stages = Stages::new(&dir, 1).unwrap();
-        stages
-            .run("a", "k", &[&out], || {
-                ran = true;
-                Ok(())
-            })
-            .unwrap();
-        assert!(ran, "the stage ran again after a failure");
-        let _ = std::fs::remove_dir_all(&dir);
-    }
 }

@@ -1,7 +1,9 @@
 //! `colearn fleet`: two robots and one archive in one namespace. Every
 //! episode is stored exactly once, the archive re-clusters while they run,
-//! a learner takes the newer adaptation system between episodes, and an
-//! archive killed mid-run loses nothing.
+//! a learner takes the newer adaptation system between episodes, an archive
+//! killed mid-run loses nothing and clusters again after its restart, a
+//! robot's killed process is restarted without disturbing the other robot,
+//! and an archive of another repertoire is refused.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -19,6 +21,15 @@ fn fleet(name: &str, extra: &[&str]) -> (PathBuf, PathBuf, usize, String) {
     let paths = tiny_offline(&dir);
     let (archive, seeded) = two_environments_stored(&paths, &dir.join("seed.db"));
     drop(archive);
+    let (out, result) = run_fleet(&dir, extra);
+    let stderr = String::from_utf8_lossy(&result.stderr).into_owned();
+    assert!(result.status.success(), "colearn fleet failed: {stderr}");
+    (dir, out, seeded.len(), stderr)
+}
+
+/// `colearn fleet` over the offline directory `dir` and its `seed.db`, as
+/// [`fleet`] describes; returns its output folder and how it ended.
+fn run_fleet(dir: &std::path::Path, extra: &[&str]) -> (PathBuf, std::process::Output) {
     let out = dir.join("fleet");
     let result = Command::new(tests::binary("colearn"))
         .args(["fleet", "--offline"])
@@ -32,9 +43,7 @@ fn fleet(name: &str, extra: &[&str]) -> (PathBuf, PathBuf, usize, String) {
         .arg(&out)
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&result.stderr).into_owned();
-    assert!(result.status.success(), "colearn fleet failed: {stderr}");
-    (dir, out, seeded.len(), stderr)
+    (out, result)
 }
 
 #[test]
@@ -94,8 +103,11 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
 }
 
 #[test]
-fn a_fleet_archive_killed_mid_run_loses_nothing() {
-    // SIGKILL after 1 s, down for 2 s, then restarted by the fleet.
+fn a_fleet_archive_killed_mid_run_loses_nothing_and_clusters_again() {
+    // SIGKILL half a second after the robots start (before their first
+    // episode ends: their processes are still starting), down for 2 s,
+    // then restarted by the fleet; a clustering due every 4 interactions,
+    // at normal priority (see the test above).
     let (dir, out, seeded, stderr) = fleet(
         "fleet-kill",
         &[
@@ -104,9 +116,13 @@ fn a_fleet_archive_killed_mid_run_loses_nothing() {
             "--seed",
             "6",
             "--kill-archive-after",
-            "1",
+            "0.5",
             "--archive-down",
             "2",
+            "--recluster-every",
+            "4",
+            "--clustering-nice",
+            "0",
         ],
     );
     assert!(stderr.contains("restarting it"), "no restart: {stderr}");
@@ -115,5 +131,88 @@ fn a_fleet_archive_killed_mid_run_loses_nothing() {
     // episode id, so a resent one counts once).
     let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
     assert_eq!(db.episodes().unwrap().len(), seeded + 6, "{stderr}");
+    // The restarted archive took up the clustering: it republished the
+    // latest system, then made a new one of what it stored since.
+    let log = std::fs::read_to_string(out.join("share-on/archive.log")).unwrap();
+    let restarted = log
+        .rfind("republishing the latest adaptation system")
+        .unwrap_or_else(|| panic!("the restarted archive republished nothing: {log}"));
+    assert!(
+        log[restarted..].contains("adaptation system made"),
+        "no clustering after the restart: {log}"
+    );
+    // And by the end its newest system covers the robots' episodes.
+    let report = std::fs::read_to_string(out.join("fleet.md")).unwrap();
+    let line = report
+        .lines()
+        .find(|l| l.contains("newest adaptation system"))
+        .unwrap_or_else(|| panic!("no archive line: {report}"));
+    assert!(
+        line.contains(&format!("({} episodes", seeded + 6)) && !line.contains("still due"),
+        "{line}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_robot_whose_process_is_killed_goes_on_and_the_other_is_unaffected() {
+    let (dir, out, seeded, stderr) = fleet(
+        "fleet-kill-robot",
+        &[
+            "--envs",
+            "env2,env3",
+            "--seed",
+            "7",
+            "--kill-robot-process",
+            "sim@5",
+        ],
+    );
+    let report = std::fs::read_to_string(out.join("fleet.md")).unwrap();
+    let restarts: Vec<&str> = report
+        .lines()
+        .filter(|l| l.contains("was restarted"))
+        .collect();
+    assert_eq!(restarts.len(), 1, "{report}\n{stderr}");
+    assert!(
+        restarts[0].contains("robot 201") && restarts[0].contains("the simulator"),
+        "{}",
+        restarts[0]
+    );
+    // Both robots ran all their episodes, each stored once.
+    let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
+    let episodes = db.episodes().unwrap();
+    assert_eq!(episodes.len(), seeded + 6, "{stderr}");
+    for robot in [201, 202] {
+        assert_eq!(
+            episodes.iter().filter(|e| e.id.robot() == robot).count(),
+            3,
+            "robot {robot}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_archive_of_another_repertoire_is_refused_before_any_robot_starts() {
+    let dir = tests::temp_dir("fleet-foreign");
+    tiny_offline(&dir);
+    // The seed archive holds episodes of the archive tests' repertoire, not
+    // of the offline directory's kept one.
+    let mut foreign = archive_proc::Archive::open(dir.join("seed.db")).unwrap();
+    foreign
+        .store(&tests::archive_fixtures::episode(7, 0, 5))
+        .unwrap();
+    drop(foreign);
+    let (out, result) = run_fleet(&dir, &[]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "accepted: {stderr}");
+    assert!(
+        stderr.contains("holds repertoire") && stderr.contains("the robots run repertoire"),
+        "{stderr}"
+    );
+    assert!(
+        !out.join("share-on/robot-201").exists(),
+        "a robot started: {stderr}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -33,6 +33,9 @@ use crate::{DpmmError, Result};
 pub const ALPHA: f64 = 1.0;
 /// Sec. V-D: "We then performed 200 Gibbs sweeps".
 pub const SWEEPS: usize = 200;
+/// Sec. VI-B: Fig. 17 runs "20 more sweeps" after adding an episode: the
+/// incremental clustering's sweeps from the last configuration.
+pub const UPDATE_SWEEPS: usize = 20;
 /// Sec. V-D: "the threshold of the data size to apply posterior convergence
 /// is set to 30" (interactions).
 pub const LARGE_THRESHOLD: usize = 30;
