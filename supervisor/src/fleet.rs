@@ -316,6 +316,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
         dir.display()
     );
     let mut watch = ArchiveWatch::new(args);
+    let robots_started = std::time::Instant::now();
     let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
         let handles: Vec<_> = robots
             .iter()
@@ -385,6 +386,10 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
             })
             .collect()
     });
+    eprintln!(
+        "fleet (sharing {tag}): the robots finished in {:.1} s",
+        robots_started.elapsed().as_secs_f64()
+    );
     // Every robot is done and its episodes stored: the archives' last
     // clusterings are what the fleet learned. Wait for them (bounded),
     // still restarting an archive that dies.
