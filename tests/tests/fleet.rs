@@ -33,7 +33,7 @@ fn run_fleet(dir: &std::path::Path, extra: &[&str]) -> (PathBuf, std::process::O
     let out = dir.join("fleet");
     let result = Command::new(tests::binary("colearn"))
         .args(["fleet", "--offline"])
-        .arg(&dir)
+        .arg(dir)
         .arg("--archive")
         .arg(dir.join("seed.db"))
         .args(["--robots", "2", "--episodes", "3", "--share", "on"])
