@@ -17,6 +17,7 @@ pub mod episode;
 pub mod experiment;
 pub mod figures;
 pub mod fleet;
+pub mod fleet_report;
 pub mod latency;
 pub mod live;
 pub mod paper;

@@ -1,0 +1,218 @@
+//! The report of a fleet run (`colearn fleet`, `colearn demo`): per
+//! sharing, environment and episode index the steps to the exit,
+//! collisions and adaptation-system versions; the first and last thirds;
+//! the gain of sharing; the CSV and the figure. It reads what
+//! [`crate::fleet`] ran and runs nothing.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Result;
+use sim_proc::world::EpisodeRecord;
+
+use crate::fleet::{RobotRun, WayRun};
+
+/// Steps of an episode for the means: to the exit, or the whole budget.
+fn steps(e: &EpisodeRecord, budget: usize) -> usize {
+    e.steps_to_exit.unwrap_or(budget)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// The report: per sharing, environment and episode index, the steps,
+/// collisions and versions; then the first and last thirds.
+pub fn report(runs: &[WayRun], budget: usize) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "| sharing | environment | episode | robots | steps to exit (budget {budget} if not reached) | reached | collisions | system versions |\n|---|---|---|---|---|---|---|---|"
+    );
+    for WayRun { share, robots, .. } in runs {
+        let mut names: Vec<&str> = robots.iter().map(|r| r.environment).collect();
+        names.sort_unstable();
+        names.dedup();
+        for name in names {
+            let mine: Vec<&RobotRun> = robots.iter().filter(|r| r.environment == name).collect();
+            let count = mine.iter().map(|r| r.episodes.len()).max().unwrap_or(0);
+            for k in 0..count {
+                let at: Vec<(&EpisodeRecord, Option<u64>)> = mine
+                    .iter()
+                    .filter_map(|r| r.episodes.get(k).map(|e| (e, r.versions[k])))
+                    .collect();
+                let s: Vec<f64> = at.iter().map(|(e, _)| steps(e, budget) as f64).collect();
+                let c: Vec<f64> = at.iter().map(|(e, _)| e.collisions() as f64).collect();
+                let reached = at.iter().filter(|(e, _)| e.steps_to_exit.is_some()).count();
+                let versions: Vec<String> = at
+                    .iter()
+                    .map(|(_, v)| v.map_or("rte".into(), |v| format!("v{v}")))
+                    .collect();
+                let _ = writeln!(
+                    out,
+                    "| {} | {name} | {} | {} | {:.1} | {reached}/{} | {:.1} | {} |",
+                    if *share { "on" } else { "off" },
+                    k + 1,
+                    at.len(),
+                    mean(&s),
+                    at.len(),
+                    mean(&c),
+                    versions.join(" ")
+                );
+            }
+        }
+    }
+    out.push('\n');
+    for WayRun { share, robots, .. } in runs {
+        let third = |pick: &dyn Fn(usize, usize) -> bool| {
+            let v: Vec<f64> = robots
+                .iter()
+                .flat_map(|r| {
+                    let n = r.episodes.len();
+                    r.episodes
+                        .iter()
+                        .enumerate()
+                        .filter(move |(k, _)| pick(*k, n))
+                        .map(|(_, e)| steps(e, budget) as f64)
+                })
+                .collect();
+            mean(&v)
+        };
+        let first = third(&|k, n| k < n.div_ceil(3));
+        let last = third(&|k, n| k >= n - n.div_ceil(3));
+        let firsts: Vec<f64> = robots
+            .iter()
+            .filter_map(|r| r.episodes.first().map(|e| steps(e, budget) as f64))
+            .collect();
+        let _ = writeln!(
+            out,
+            "sharing {}: mean steps, first episode {:.1}, first third {first:.1}, last third {last:.1}",
+            if *share { "on" } else { "off" },
+            mean(&firsts)
+        );
+    }
+    out
+}
+
+/// The gain of sharing, per environment: the mean steps of the robots'
+/// first episodes with sharing and without, and how many fewer with it.
+/// Empty unless `runs` holds both ways.
+pub fn gain(runs: &[WayRun], budget: usize) -> String {
+    let way = |share: bool| runs.iter().find(|w| w.share == share).map(|w| &w.robots);
+    let (Some(on), Some(off)) = (way(true), way(false)) else {
+        return String::new();
+    };
+    let first = |robots: &[RobotRun], name: &str| {
+        let v: Vec<f64> = robots
+            .iter()
+            .filter(|r| r.environment == name)
+            .filter_map(|r| r.episodes.first().map(|e| steps(e, budget) as f64))
+            .collect();
+        (mean(&v), v.len())
+    };
+    let mut names: Vec<&str> = on.iter().map(|r| r.environment).collect();
+    names.sort_unstable();
+    names.dedup();
+    let mut out = String::from(
+        "| environment | robots | first episode's steps, sharing on | sharing off | fewer steps with sharing |\n|---|---|---|---|---|\n",
+    );
+    for name in names {
+        let ((with, n), (alone, _)) = (first(on, name), first(off, name));
+        let _ = writeln!(
+            out,
+            "| {name} | {n} | {with:.1} | {alone:.1} | {:.0}% |",
+            100.0 * (1.0 - with / alone.max(f64::MIN_POSITIVE))
+        );
+    }
+    out
+}
+
+/// One row per robot and episode: sharing, robot, environment, episode (from
+/// 1), steps to the exit (empty if not reached), collisions, and the
+/// adaptation-system version behind it (empty: none yet, RTE).
+pub fn csv(runs: &[WayRun]) -> String {
+    let mut out =
+        String::from("sharing,robot,environment,episode,steps_to_exit,collisions,system_version\n");
+    for WayRun { share, robots, .. } in runs {
+        for r in robots {
+            for (k, e) in r.episodes.iter().enumerate() {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{}",
+                    if *share { "on" } else { "off" },
+                    r.robot,
+                    r.environment,
+                    k + 1,
+                    e.steps_to_exit.map_or(String::new(), |s| s.to_string()),
+                    e.collisions(),
+                    r.versions[k].map_or(String::new(), |v| v.to_string())
+                );
+            }
+        }
+    }
+    out
+}
+
+/// Steps to exit against episode index, sharing on and off: the mean over
+/// robots with a band of one standard deviation.
+pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
+    use plotters::prelude::*;
+    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("{e}");
+    figure::init();
+    let count = runs
+        .iter()
+        .flat_map(|w| w.robots.iter().map(|r| r.episodes.len()))
+        .max()
+        .unwrap_or(1);
+    let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Steps to the exit against episode, sharing the archive or not",
+            (figure::FONT, 20),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(
+            -0.2..(count.max(2) - 1) as f64 + 0.2,
+            0.0..budget as f64 * 1.05,
+        )
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("episode (0 = first)")
+        .y_desc("steps to the exit")
+        .label_style((figure::FONT, 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, WayRun { share, robots, .. }) in runs.iter().enumerate() {
+        let stats: Vec<(f64, f64)> = (0..count)
+            .map(|k| {
+                let v: Vec<f64> = robots
+                    .iter()
+                    .filter_map(|r| r.episodes.get(k).map(|e| steps(e, budget) as f64))
+                    .collect();
+                let m = mean(&v);
+                (m, dynamics::stats::variance(&v).map_or(0.0, f64::sqrt))
+            })
+            .collect();
+        figure::draw_mean_band(
+            &mut chart,
+            &stats,
+            figure::series_color(i),
+            if *share { "sharing on" } else { "sharing off" },
+            Some(0.0),
+        )
+        .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font((figure::FONT, 15))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
