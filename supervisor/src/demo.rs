@@ -82,7 +82,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         archive_down: 0.0,
         kill_robot_process: Vec::new(),
         final_clustering_wait: crate::fleet::FINAL_CLUSTERING_WAIT,
-        seed: args.seed,
+        seeds: vec![args.seed],
         out: fleet_out.clone(),
     })?;
     eprintln!(

@@ -100,9 +100,11 @@ pub struct FleetArgs {
     /// so the report's last system is what the fleet learned.
     #[arg(long, value_name = "SECONDS", default_value_t = FINAL_CLUSTERING_WAIT)]
     pub final_clustering_wait: f64,
-    /// Seed of the starts, the perturbation and the clusterings.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Seeds of the starts, the perturbation and the clusterings,
+    /// comma-separated: the fleet runs once per seed (both ways), and the
+    /// report's means and the figure's spread are over robots and seeds.
+    #[arg(long = "seed", value_delimiter = ',', default_value = "1")]
+    pub seeds: Vec<u64>,
     /// Directory of the report and the figure; each way's robots' records
     /// and logs and its archives go to OUT/share-on and OUT/share-off, which
     /// a new run replaces.
@@ -117,6 +119,8 @@ pub struct RobotRun {
     pub dir: PathBuf,
     /// Its id.
     pub robot: u32,
+    /// The seed of the fleet run it was in.
+    pub seed: u64,
     /// Its environment (Table I's).
     pub environment: &'static str,
     /// Its episodes, in order.
@@ -177,6 +181,7 @@ fn refuse_foreign_archive(db: &Path, kept: &dynamics::Repertoire) -> Result<()> 
 /// The archive process of `namespace` on `db`, re-clustering.
 fn spawn_archive(
     args: &FleetArgs,
+    seed: u64,
     kept: &Path,
     db: &Path,
     namespace: &str,
@@ -197,7 +202,7 @@ fn spawn_archive(
                 "--recluster-every".into(),
                 args.recluster_every.to_string(),
                 "--seed".into(),
-                args.seed.to_string(),
+                seed.to_string(),
                 "--clustering-nice".into(),
                 args.clustering_nice.to_string(),
             ],
@@ -209,7 +214,7 @@ fn spawn_archive(
 }
 
 /// Runs the fleet one way (`share` on or off) under `dir`.
-fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
+fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
     let paths = dynamics::OfflinePaths::in_dir(&args.offline);
     let kept = dynamics::Repertoire::load(&paths.kept)
         .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
@@ -273,7 +278,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
         let options = archive_proc::cluster::ClusterOptions {
             representation,
             gibbs: dpmm::GibbsConfig {
-                seed: args.seed,
+                seed,
                 ..dpmm::GibbsConfig::default()
             },
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -299,6 +304,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
     for &robot in if share { &robots[..1] } else { &robots[..] } {
         archives.push(spawn_archive(
             args,
+            seed,
             &paths.kept,
             &db_of(robot),
             &namespace_of(robot),
@@ -330,7 +336,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
                     // The same starts with sharing on and off.
                     environment: robot::cli::EnvironmentArgs::of(
                         &offline::environments::simulated(&e.nominal),
-                        args.seed * 1000 + u64::from(robot),
+                        seed * 1000 + u64::from(robot),
                     ),
                     model,
                     mixture: Some(MixtureFiles {
@@ -363,6 +369,7 @@ fn run_once(args: &FleetArgs, share: bool, dir: &Path) -> Result<WayRun> {
                     Ok(RobotRun {
                         dir: run.out.clone(),
                         robot,
+                        seed,
                         environment: e.name,
                         episodes,
                         versions,
@@ -496,10 +503,7 @@ impl ArchiveEnd {
 
     /// One line for the report.
     pub fn describe(&self) -> String {
-        let name = self
-            .db
-            .file_name()
-            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let name = self.db.display();
         match &self.state.latest {
             Some(s) => format!(
                 "{name}: newest adaptation system v{} ({} episodes, {} clusters) clustered {} of {} stored interactions{}",
@@ -552,17 +556,33 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
         Share::Off => &[false],
         Share::Both => &[true, false],
     };
-    let mut runs = Vec::new();
-    for &share in ways {
-        let dir = args.out.join(if share { "share-on" } else { "share-off" });
-        let started = std::time::Instant::now();
-        let way = run_once(args, share, &dir)?;
-        eprintln!(
-            "fleet (sharing {}): done in {:.1} s",
-            if share { "on" } else { "off" },
-            started.elapsed().as_secs_f64()
-        );
-        runs.push(way);
+    anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
+    let mut runs: Vec<WayRun> = Vec::new();
+    for &seed in &args.seeds {
+        // One seed: OUT/share-on; several: OUT/seed-S/share-on.
+        let base = if args.seeds.len() == 1 {
+            args.out.clone()
+        } else {
+            args.out.join(format!("seed-{seed}"))
+        };
+        for &share in ways {
+            let dir = base.join(if share { "share-on" } else { "share-off" });
+            let started = std::time::Instant::now();
+            let way = run_once(args, seed, share, &dir)?;
+            eprintln!(
+                "fleet (seed {seed}, sharing {}): done in {:.1} s",
+                if share { "on" } else { "off" },
+                started.elapsed().as_secs_f64()
+            );
+            // The report is over robots and seeds: one entry per way.
+            match runs.iter_mut().find(|w| w.share == share) {
+                Some(w) => {
+                    w.robots.extend(way.robots);
+                    w.archives.extend(way.archives);
+                }
+                None => runs.push(way),
+            }
+        }
     }
     let mut text = report(&runs, args.max_steps);
     let gained = gain(&runs, args.max_steps);
@@ -578,8 +598,8 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
             for (role, at) in &r.restarts {
                 let _ = writeln!(
                     text,
-                    "\nsharing {on_off}: robot {} ({}): the {role} was restarted after {at} robot states",
-                    r.robot, r.environment
+                    "\nsharing {on_off}, seed {}: robot {} ({}): the {role} was restarted after {at} robot states",
+                    r.seed, r.robot, r.environment
                 );
             }
         }

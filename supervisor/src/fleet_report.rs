@@ -128,24 +128,27 @@ pub fn gain(runs: &[WayRun], budget: usize) -> String {
 }
 
 /// One row per robot and episode: sharing, robot, environment, episode (from
-/// 1), steps to the exit (empty if not reached), collisions, and the
-/// adaptation-system version behind it (empty: none yet, RTE).
+/// 1), steps to the exit (empty if not reached), collisions, the
+/// adaptation-system version behind it (empty: none yet, RTE), and the
+/// fleet run's seed.
 pub fn csv(runs: &[WayRun]) -> String {
-    let mut out =
-        String::from("sharing,robot,environment,episode,steps_to_exit,collisions,system_version\n");
+    let mut out = String::from(
+        "sharing,robot,environment,episode,steps_to_exit,collisions,system_version,seed\n",
+    );
     for WayRun { share, robots, .. } in runs {
         for r in robots {
             for (k, e) in r.episodes.iter().enumerate() {
                 let _ = writeln!(
                     out,
-                    "{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{}",
                     if *share { "on" } else { "off" },
                     r.robot,
                     r.environment,
                     k + 1,
                     e.steps_to_exit.map_or(String::new(), |s| s.to_string()),
                     e.collisions(),
-                    r.versions[k].map_or(String::new(), |v| v.to_string())
+                    r.versions[k].map_or(String::new(), |v| v.to_string()),
+                    r.seed
                 );
             }
         }
@@ -181,7 +184,10 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()
-        .x_desc("episode (0 = first)")
+        // One label per episode, numbered from 1 as in the report.
+        .x_labels(count.max(2))
+        .x_label_formatter(&|x| format!("{}", x.round() as i64 + 1))
+        .x_desc("episode")
         .y_desc("steps to the exit")
         .label_style((figure::FONT, 14))
         .draw()

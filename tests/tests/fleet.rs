@@ -79,7 +79,7 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
     let mut versions: HashMap<String, Vec<u64>> = HashMap::new();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 7, "{line}");
+        assert_eq!(f.len(), 8, "{line}");
         let version = f[6]
             .parse()
             .unwrap_or_else(|_| panic!("no version: {line}"));
