@@ -172,10 +172,8 @@ fn send_fixed<T: FixedMessage>(
 
     let mut pacer = Pacer::new(pace);
     let mut sent = Sent::default();
-    let mut refresh = Refresh::new();
     for sequence in 0..spec.messages {
         pacer.wait();
-        refresh.tick(|| publisher.update_connections())?;
         let sample = publisher.loan_uninit()?;
         let mut sample = sample.write_payload(T::sample(bench_header(sequence)));
         let bytes = sample_bytes(sample.header(), sample.user_header(), sample.payload());
@@ -221,10 +219,8 @@ fn send_table(
 
     let mut pacer = Pacer::new(pace);
     let mut sent = Sent::default();
-    let mut refresh = Refresh::new();
     for sequence in 0..spec.messages {
         pacer.wait();
-        refresh.tick(|| publisher.update_connections())?;
         // The learner writes its predictions straight into shared memory.
         let sample = publisher.loan_slice_uninit(gaits as usize)?;
         let mut sample = sample.write_from_fn(|gait| gait_prediction(gait, sequence));
@@ -245,38 +241,6 @@ fn send_table(
         sent.add(bytes);
     }
     Ok(sent)
-}
-
-/// How often a port re-reads the service's connections while it runs.
-const REFRESH_EVERY: Duration = Duration::from_millis(100);
-
-/// A port's periodic `update_connections()`: a port is told of a new
-/// counterpart at its creation and on some sends, and iceoryx2 has missed
-/// that (eclipse-iceoryx/iceoryx2#129, #1641); a whole case lost (0 of 15
-/// prediction tables received, seen twice under a loaded test suite) is
-/// what it looks like. Outside the measured interval: the sender refreshes
-/// before it loans, the receiver only while its queue is empty.
-struct Refresh {
-    last: Instant,
-}
-
-impl Refresh {
-    fn new() -> Self {
-        Self {
-            last: Instant::now(),
-        }
-    }
-
-    fn tick<E>(&mut self, update: impl FnOnce() -> Result<(), E>) -> Result<()>
-    where
-        E: std::error::Error + Send + Sync + 'static,
-    {
-        if self.last.elapsed() >= REFRESH_EVERY {
-            self.last = Instant::now();
-            update().context("updating the port's connections")?;
-        }
-        Ok(())
-    }
 }
 
 /// How the receiver waits when its queue is empty.
@@ -341,7 +305,6 @@ fn receive_fixed<T: FixedMessage>(
         invalid: 0,
     };
     let mut last_arrival = Instant::now();
-    let mut refresh = Refresh::new();
     while (outcome.latencies.len() as u64) < spec.messages {
         match subscriber.receive()? {
             Some(sample) => {
@@ -361,10 +324,7 @@ fn receive_fixed<T: FixedMessage>(
             None if last_arrival.elapsed() > idle_limit(outcome.latencies.len()) => {
                 break;
             }
-            None => {
-                refresh.tick(|| subscriber.update_connections())?;
-                waiter.wait()?;
-            }
+            None => waiter.wait()?,
         }
     }
     Ok(outcome)
@@ -402,7 +362,6 @@ fn receive_table(
     };
     let mut table = TableCopy::default();
     let mut last_arrival = Instant::now();
-    let mut refresh = Refresh::new();
     while (outcome.latencies.len() as u64) < spec.messages {
         match subscriber.receive()? {
             Some(sample) => {
@@ -424,10 +383,7 @@ fn receive_table(
             None if last_arrival.elapsed() > idle_limit(outcome.latencies.len()) => {
                 break;
             }
-            None => {
-                refresh.tick(|| subscriber.update_connections())?;
-                waiter.wait()?;
-            }
+            None => waiter.wait()?,
         }
     }
     Ok(outcome)
