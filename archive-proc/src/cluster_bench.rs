@@ -98,6 +98,17 @@ fn peak_rss_kib() -> Option<u64> {
         .ok()
 }
 
+/// A synthetic archive of `episodes` episodes, its prior samples, its
+/// likelihood table and the seconds the table took.
+type TimedArchive = (Vec<EpisodeData>, Vec<Vec<GpParams>>, LikelihoodTable, f64);
+
+fn archive_with_table(episodes: usize, threads: usize) -> Result<TimedArchive> {
+    let (data, samples) = synthetic(episodes, 7)?;
+    let started = Instant::now();
+    let table = LikelihoodTable::compute(&data, &samples, threads)?;
+    Ok((data, samples, table, started.elapsed().as_secs_f64()))
+}
+
 /// The incremental clustering a fleet's archive runs (`recluster`): the
 /// archive already clustered, a few new episodes, a few sweeps.
 #[derive(Clone, Copy, Debug)]
@@ -117,10 +128,7 @@ pub fn run(sizes: &[usize], sweeps: usize, threads: usize, update: &Update) -> R
     println!("\nfrom every episode alone, {sweeps} sweeps:");
     println!("episodes | table (s) | sweeps/s | clusters | peak RSS (MiB)");
     for &n in sizes {
-        let (data, samples) = synthetic(n, 7)?;
-        let started = Instant::now();
-        let table = LikelihoodTable::compute(&data, &samples, threads)?;
-        let table_s = started.elapsed().as_secs_f64();
+        let (data, samples, table, table_s) = archive_with_table(n, threads)?;
         let config = GibbsConfig {
             sweeps,
             seed: 1,
@@ -146,10 +154,7 @@ pub fn run(sizes: &[usize], sweeps: usize, threads: usize, update: &Update) -> R
     );
     for &n in sizes {
         let total = n + update.new_episodes;
-        let (data, samples) = synthetic(total, 7)?;
-        let started = Instant::now();
-        let table = LikelihoodTable::compute(&data, &samples, threads)?;
-        let table_s = started.elapsed().as_secs_f64();
+        let (data, samples, table, table_s) = archive_with_table(total, threads)?;
         let config = GibbsConfig {
             seed: 1,
             ..GibbsConfig::default()

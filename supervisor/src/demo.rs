@@ -95,13 +95,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     );
     print!("{}", crate::fleet::gain(&outcome.runs, budget));
     println!();
-    for line in outcome
-        .report
-        .lines()
-        .filter(|l| l.starts_with("sharing ") && l.contains("mean steps"))
-    {
-        println!("{line}");
-    }
+    print!("{}", crate::fleet::thirds(&outcome.runs, budget));
     println!(
         "\nrepertoire, offline artifacts, Table I's archive: {} (figures/ holds Fig. 7-11)\nfleet: {} (fleet.md: per episode steps, collisions, adaptation-system versions, control-loop latencies; fleet.png; each robot's records and process logs under share-on/ and share-off/)\ndemo: {}",
         args.out.display(),

@@ -21,7 +21,7 @@ use learner_proc::Model;
 use offline::table1::{TABLE_I, TableIEnvironment};
 use sim_proc::world::EpisodeRecord;
 
-pub use crate::fleet_report::{csv, gain, plot, report};
+pub use crate::fleet_report::{csv, gain, on_off, plot, report, thirds};
 use crate::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
 
 /// The first fleet robot's id: above Table I's robots (from
@@ -181,6 +181,7 @@ fn refuse_foreign_archive(db: &Path, kept: &dynamics::Repertoire) -> Result<()> 
 /// The archive process of `namespace` on `db`, re-clustering.
 fn spawn_archive(
     args: &FleetArgs,
+    representation: Representation,
     seed: u64,
     kept: &Path,
     db: &Path,
@@ -188,7 +189,7 @@ fn spawn_archive(
     log: &Path,
 ) -> Result<Managed> {
     let bin = live::binaries_dir()?;
-    let representation = archive_proc::cluster_report::short_name(representation_of(args.model)?);
+    let representation = archive_proc::cluster_report::short_name(representation);
     Managed::spawn(
         "archive",
         &bin.join("archive-proc"),
@@ -213,39 +214,71 @@ fn spawn_archive(
     )
 }
 
-/// Runs the fleet one way (`share` on or off) under `dir`.
-fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
-    let paths = dynamics::OfflinePaths::in_dir(&args.offline);
-    let kept = dynamics::Repertoire::load(&paths.kept)
-        .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
-    let envs = args
-        .envs
-        .iter()
-        .map(|n| environment(n))
-        .collect::<Result<Vec<_>>>()?;
-    anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
-    let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
-    anyhow::ensure!(
-        args.kill_archive_after.is_none_or(seconds_ok)
-            && seconds_ok(args.archive_down)
-            && seconds_ok(args.final_clustering_wait),
-        "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
-    );
-    anyhow::ensure!(args.robots > 0, "--robots: at least one");
-    anyhow::ensure!(
-        args.kill_robot_process
+/// What every seed and way of a fleet run shares, checked once before any
+/// robot starts.
+struct Plan {
+    paths: dynamics::OfflinePaths,
+    gaits: usize,
+    envs: Vec<&'static TableIEnvironment>,
+    representation: Representation,
+}
+
+impl Plan {
+    /// Checks `args` and reads the kept repertoire: every refusal comes here,
+    /// before the first process starts.
+    fn of(args: &FleetArgs) -> Result<Self> {
+        let paths = dynamics::OfflinePaths::in_dir(&args.offline);
+        let kept = dynamics::Repertoire::load(&paths.kept)
+            .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
+        let envs = args
+            .envs
             .iter()
-            .all(|k| k.role != live::Role::Archive),
-        "--kill-robot-process: sim, learner or planner (the fleet's archive: --kill-archive-after)"
-    );
-    if share && let Some(seed_db) = &args.archive {
-        refuse_foreign_archive(seed_db, &kept)?;
+            .map(|n| environment(n))
+            .collect::<Result<Vec<_>>>()?;
+        anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
+        anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
+        let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
+        anyhow::ensure!(
+            args.kill_archive_after.is_none_or(seconds_ok)
+                && seconds_ok(args.archive_down)
+                && seconds_ok(args.final_clustering_wait),
+            "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
+        );
+        anyhow::ensure!(args.robots > 0, "--robots: at least one");
+        anyhow::ensure!(
+            args.kill_robot_process
+                .iter()
+                .all(|k| k.role != live::Role::Archive),
+            "--kill-robot-process: sim, learner or planner (the fleet's archive: --kill-archive-after)"
+        );
+        // Only sharing reads the seed archive; --share off ignores it.
+        if args.share != Share::Off
+            && let Some(seed_db) = &args.archive
+        {
+            refuse_foreign_archive(seed_db, &kept)?;
+        }
+        Ok(Self {
+            paths,
+            gaits: kept.len(),
+            envs,
+            representation: representation_of(args.model)?,
+        })
     }
+}
+
+/// Runs the fleet one way (`share` on or off) with `seed` under `dir`.
+fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
+    let Plan {
+        paths,
+        gaits,
+        envs,
+        representation,
+    } = plan;
+    let representation = *representation;
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let tag = if share { "on" } else { "off" };
+    let tag = on_off(share);
     let model = args.model;
-    let representation = representation_of(model)?;
     let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
     // One namespace and archive for the fleet, or one each.
     let namespace_of = |robot: u32| {
@@ -304,6 +337,7 @@ fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayR
     for &robot in if share { &robots[..1] } else { &robots[..] } {
         archives.push(spawn_archive(
             args,
+            representation,
             seed,
             &paths.kept,
             &db_of(robot),
@@ -332,7 +366,7 @@ fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayR
                 let e = envs[i % envs.len()];
                 let run = live::LiveRun {
                     repertoire: paths.kept.clone(),
-                    gaits: kept.len(),
+                    gaits: *gaits,
                     // The same starts with sharing on and off.
                     environment: robot::cli::EnvironmentArgs::of(
                         &offline::environments::simulated(&e.nominal),
@@ -383,7 +417,7 @@ fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayR
         // meanwhile the robots go on with their last system and their
         // episodes wait in their spools.
         while !handles.iter().all(|h| h.is_finished()) {
-            watch.tick(&mut archives, args);
+            watch.tick(&mut archives);
             std::thread::sleep(Duration::from_millis(50));
         }
         handles
@@ -408,7 +442,7 @@ fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayR
     };
     let deadline = std::time::Instant::now() + Duration::from_secs_f64(args.final_clustering_wait);
     let ends = loop {
-        watch.tick(&mut archives, args);
+        watch.tick(&mut archives);
         let ends = dbs
             .iter()
             .map(|db| ArchiveEnd::read(db, args.recluster_every))
@@ -432,6 +466,7 @@ fn run_once(args: &FleetArgs, seed: u64, share: bool, dir: &Path) -> Result<WayR
 /// inject, and restarting a dead one once its down time is over.
 struct ArchiveWatch {
     kill_at: Option<std::time::Instant>,
+    down_for: Duration,
     down_until: Option<std::time::Instant>,
 }
 
@@ -441,22 +476,23 @@ impl ArchiveWatch {
             kill_at: args
                 .kill_archive_after
                 .map(|s| std::time::Instant::now() + Duration::from_secs_f64(s)),
+            down_for: Duration::from_secs_f64(args.archive_down),
             down_until: None,
         }
     }
 
-    fn tick(&mut self, archives: &mut [Managed], args: &FleetArgs) {
+    fn tick(&mut self, archives: &mut [Managed]) {
         let now = std::time::Instant::now();
         if self.kill_at.is_some_and(|t| now >= t) {
             self.kill_at = None;
             eprintln!(
                 "fleet: killing the archive (SIGKILL), down for {} s",
-                args.archive_down
+                self.down_for.as_secs_f64()
             );
             for a in archives.iter_mut() {
                 a.kill();
             }
-            self.down_until = Some(now + Duration::from_secs_f64(args.archive_down));
+            self.down_until = Some(now + self.down_for);
         }
         if self.down_until.is_some_and(|t| now < t) {
             return;
@@ -551,12 +587,12 @@ pub struct FleetOutcome {
 pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
+    let plan = Plan::of(args)?;
     let ways: &[bool] = match args.share {
         Share::On => &[true],
         Share::Off => &[false],
         Share::Both => &[true, false],
     };
-    anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
     let mut runs: Vec<WayRun> = Vec::new();
     for &seed in &args.seeds {
         // One seed: OUT/share-on; several: OUT/seed-S/share-on.
@@ -566,12 +602,12 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
             args.out.join(format!("seed-{seed}"))
         };
         for &share in ways {
-            let dir = base.join(if share { "share-on" } else { "share-off" });
+            let dir = base.join(format!("share-{}", on_off(share)));
             let started = std::time::Instant::now();
-            let way = run_once(args, seed, share, &dir)?;
+            let way = run_once(args, &plan, seed, share, &dir)?;
             eprintln!(
                 "fleet (seed {seed}, sharing {}): done in {:.1} s",
-                if share { "on" } else { "off" },
+                on_off(share),
                 started.elapsed().as_secs_f64()
             );
             // The report is over robots and seeds: one entry per way.
@@ -590,15 +626,15 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
         let _ = write!(text, "\n{gained}");
     }
     for way in &runs {
-        let on_off = if way.share { "on" } else { "off" };
+        let way_name = on_off(way.share);
         for a in &way.archives {
-            let _ = writeln!(text, "\nsharing {on_off}: {}", a.describe());
+            let _ = writeln!(text, "\nsharing {way_name}: {}", a.describe());
         }
         for r in &way.robots {
             for (role, at) in &r.restarts {
                 let _ = writeln!(
                     text,
-                    "\nsharing {on_off}, seed {}: robot {} ({}): the {role} was restarted after {at} robot states",
+                    "\nsharing {way_name}, seed {}: robot {} ({}): the {role} was restarted after {at} robot states",
                     r.seed, r.robot, r.environment
                 );
             }
@@ -614,7 +650,7 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
         let _ = writeln!(
             text,
             "\nsharing {}, every robot's control loop:\n```\n{}```",
-            if *share { "on" } else { "off" },
+            on_off(*share),
             crate::latency::table(&crate::latency::merge(measures))
         );
     }

@@ -17,8 +17,23 @@ fn steps(e: &EpisodeRecord, budget: usize) -> usize {
     e.steps_to_exit.unwrap_or(budget)
 }
 
+/// The mean of `v`; 0 where there is nothing to average (no robot had
+/// that episode).
 fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
+    dynamics::stats::mean(v).unwrap_or(0.0)
+}
+
+/// `on` or `off`, as the report and the CSV name a way.
+pub fn on_off(share: bool) -> &'static str {
+    if share { "on" } else { "off" }
+}
+
+/// The robots' environments, sorted, each once.
+fn environments(robots: &[RobotRun]) -> Vec<&'static str> {
+    let mut names: Vec<&'static str> = robots.iter().map(|r| r.environment).collect();
+    names.sort_unstable();
+    names.dedup();
+    names
 }
 
 /// The report: per sharing, environment and episode index, the steps,
@@ -30,10 +45,7 @@ pub fn report(runs: &[WayRun], budget: usize) -> String {
         "| sharing | environment | episode | robots | steps to exit (budget {budget} if not reached) | reached | collisions | system versions |\n|---|---|---|---|---|---|---|---|"
     );
     for WayRun { share, robots, .. } in runs {
-        let mut names: Vec<&str> = robots.iter().map(|r| r.environment).collect();
-        names.sort_unstable();
-        names.dedup();
-        for name in names {
+        for name in environments(robots) {
             let mine: Vec<&RobotRun> = robots.iter().filter(|r| r.environment == name).collect();
             let count = mine.iter().map(|r| r.episodes.len()).max().unwrap_or(0);
             for k in 0..count {
@@ -51,7 +63,7 @@ pub fn report(runs: &[WayRun], budget: usize) -> String {
                 let _ = writeln!(
                     out,
                     "| {} | {name} | {} | {} | {:.1} | {reached}/{} | {:.1} | {} |",
-                    if *share { "on" } else { "off" },
+                    on_off(*share),
                     k + 1,
                     at.len(),
                     mean(&s),
@@ -63,6 +75,14 @@ pub fn report(runs: &[WayRun], budget: usize) -> String {
         }
     }
     out.push('\n');
+    out.push_str(&thirds(runs, budget));
+    out
+}
+
+/// Per way, one line: the mean steps of the robots' first episodes, of the
+/// first third of their episodes and of the last third.
+pub fn thirds(runs: &[WayRun], budget: usize) -> String {
+    let mut out = String::new();
     for WayRun { share, robots, .. } in runs {
         let third = |pick: &dyn Fn(usize, usize) -> bool| {
             let v: Vec<f64> = robots
@@ -87,7 +107,7 @@ pub fn report(runs: &[WayRun], budget: usize) -> String {
         let _ = writeln!(
             out,
             "sharing {}: mean steps, first episode {:.1}, first third {first:.1}, last third {last:.1}",
-            if *share { "on" } else { "off" },
+            on_off(*share),
             mean(&firsts)
         );
     }
@@ -110,17 +130,14 @@ pub fn gain(runs: &[WayRun], budget: usize) -> String {
             .collect();
         (mean(&v), v.len())
     };
-    let mut names: Vec<&str> = on.iter().map(|r| r.environment).collect();
-    names.sort_unstable();
-    names.dedup();
     let mut out = String::from(
         "| environment | robots | first episode's steps, sharing on | sharing off | fewer steps with sharing |\n|---|---|---|---|---|\n",
     );
-    for name in names {
+    for name in environments(on) {
         let ((with, n), (alone, _)) = (first(on, name), first(off, name));
         let _ = writeln!(
             out,
-            "| {name} | {n} | {with:.1} | {alone:.1} | {:.0}% |",
+            "| {name} | {n} | {with:.1} | {alone:.1} | {:.1}% |",
             100.0 * (1.0 - with / alone.max(f64::MIN_POSITIVE))
         );
     }
@@ -141,7 +158,7 @@ pub fn csv(runs: &[WayRun]) -> String {
                 let _ = writeln!(
                     out,
                     "{},{},{},{},{},{},{},{}",
-                    if *share { "on" } else { "off" },
+                    on_off(*share),
                     r.robot,
                     r.environment,
                     k + 1,

@@ -28,9 +28,9 @@ pub struct Stages {
     /// Prefixes the progress lines (`paper`, `demo`).
     label: &'static str,
     /// Stages in all, for the `[i/n]` of the progress lines.
-    pub total: usize,
+    total: usize,
     /// The stages begun so far.
-    pub index: usize,
+    index: usize,
     /// A stage ran: every later one must run too.
     dirty: bool,
     /// Each stage's record, in order.

@@ -40,6 +40,12 @@ pub fn median(values: &[f64]) -> Option<f64> {
     Some(f64::midpoint(below, upper))
 }
 
+/// The arithmetic mean of `values`; `None` for no values. NaN propagates.
+#[must_use]
+pub fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
 /// The population variance of `values` (the mean squared deviation from
 /// their mean); `None` for no values. NaN propagates.
 #[must_use]
@@ -48,13 +54,20 @@ pub fn variance(values: &[f64]) -> Option<f64> {
         return None;
     }
     let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
+    let mean = mean(values)?;
     Some(values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n)
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{median, variance};
+    use super::{mean, median, variance};
+
+    #[test]
+    fn mean_of_nothing_is_none_and_nan_propagates() {
+        assert_eq!(mean(&[]), None);
+        assert_eq!(mean(&[1.0, 2.0, 6.0]), Some(3.0));
+        assert!(mean(&[1.0, f64::NAN]).is_some_and(f64::is_nan));
+    }
 
     #[test]
     fn odd_count_is_the_middle_value() {

@@ -213,8 +213,9 @@ fn arc_errors(m: &Matrices, basis: &ArcBasis) -> Vec<f64> {
         .collect()
 }
 
+/// The mean error; 0 for none (no gait kept).
 fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
+    dynamics::stats::mean(v).unwrap_or(0.0)
 }
 
 /// Gradient descent on Eq. 55's mean squared endpoint distance; returns the
