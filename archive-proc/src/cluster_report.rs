@@ -1,6 +1,7 @@
 //! The report of a clustering: cluster sizes, the cluster x true
 //! environment table, the adjusted Rand index and the misclassified count
-//! against the labels, the log posterior per sweep (CSV and PNG); and Fig.
+//! (the paper's sense, with the stricter unmatched count beside it:
+//! [`dpmm::metrics`]) against the labels, the log posterior per sweep (CSV and PNG); and Fig.
 //! 13, the episodes drawn by cluster.
 
 use std::collections::HashMap;
@@ -87,12 +88,14 @@ pub fn short_name(representation: Representation) -> &'static str {
 pub struct Agreement {
     /// Labelled episodes compared.
     pub labelled: usize,
-    /// Episodes outside the best matching of clusters to environments.
+    /// Episodes in a cluster whose majority environment is another (the
+    /// paper's sense, [`dpmm::metrics::misclassified`]).
     pub misclassified: usize,
     /// Adjusted Rand index.
     pub ari: f64,
-    /// Episodes in a cluster whose majority environment is another.
-    pub impure: usize,
+    /// Episodes outside the best one-to-one matching of clusters to
+    /// environments ([`dpmm::metrics::unmatched`]).
+    pub unmatched: usize,
 }
 
 /// Writes the report into `dir` (`report.txt`, `assignment.csv`,
@@ -166,7 +169,7 @@ pub fn write(
         labelled: truth.len(),
         misclassified: dpmm::metrics::misclassified(&truth, &found),
         ari: dpmm::metrics::adjusted_rand_index(&truth, &found),
-        impure: dpmm::metrics::impure(&truth, &found),
+        unmatched: dpmm::metrics::unmatched(&truth, &found),
     });
     if let Some(a) = &agreement {
         let mut order: Vec<usize> = (0..names.len()).collect();
@@ -190,8 +193,8 @@ pub fn write(
         }
         writeln!(
             text,
-            "\nagainst the labels of {} episodes: misclassified {} (outside the best one-to-one matching of clusters to environments), adjusted Rand index {:.4}, in a cluster of another environment's majority {}",
-            a.labelled, a.misclassified, a.ari, a.impure
+            "\nagainst the labels of {} episodes: misclassified {} (in a cluster of another environment's majority, the paper's sense), adjusted Rand index {:.4}, outside the best one-to-one matching of clusters to environments {}",
+            a.labelled, a.misclassified, a.ari, a.unmatched
         )?;
     }
     std::fs::write(dir.join("report.txt"), &text)?;
