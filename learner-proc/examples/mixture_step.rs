@@ -124,6 +124,7 @@ fn setup(rng: &mut ChaCha8Rng, representation: Representation) -> (Repertoire, M
         priors: 0,
         noise_epsilons: NoiseEpsilons::default(),
         arc_distortion_variance: [0.01, 0.01, 0.1],
+        noise_calibration: [1.0, 1.0],
     };
     (repertoire, MixtureInputs { system, context })
 }

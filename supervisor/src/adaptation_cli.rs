@@ -13,7 +13,9 @@ use dynamics::{AdaptationSystem, Representation};
 use learner_proc::{MixtureContext, MixtureInputs, Model};
 use offline::table1::{TABLE_I, TableIEnvironment, UNSEEN};
 
-use crate::adaptation::{self, AdaptationExperiment, AdaptationResults, NamedEnvironment};
+use crate::adaptation::{
+    self, AdaptationExperiment, AdaptationResults, NamedEnvironment, WeightTraces,
+};
 use crate::adaptation_figures::{plot_errors, plot_weights, write_csv};
 
 pub use dpmm::gibbs::UPDATE_SWEEPS;
@@ -213,15 +215,21 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
         write_errors(&mut summary, &results);
         for system in &updated {
             let model = model_of(system).name();
-            let Some(w) = results.weights.iter().find(|w| w.model == model) else {
-                continue;
-            };
-            let mean = w.mean();
-            if let (Some(step), Some(c)) = (mean.get(5), cluster_of_robot(system, UNSEEN.robot)) {
-                summary.push_str(&format!(
-                    "  {model} (system v{}): weight of the cluster holding the unseen episode at step 5: {:.3}\n",
-                    system.version, step[c]
-                ));
+            let trace = results
+                .weights
+                .iter()
+                .find(|w| w.model == model && w.environment == UNSEEN.name);
+            let own = clusters_of_robot(system, UNSEEN.robot);
+            if let (Some(trace), false) = (trace, own.is_empty()) {
+                write_weight_of(
+                    &mut summary,
+                    trace,
+                    &own,
+                    &format!(
+                        "the cluster holding the unseen episode {own:?} (v{})",
+                        system.version
+                    ),
+                );
             }
         }
     }
@@ -269,45 +277,90 @@ fn write_errors(out: &mut String, results: &AdaptationResults) {
     }
 }
 
-/// The cluster holding most of robot `robot`'s episodes (Table I's robot
-/// ids name the environments).
-fn cluster_of_robot(system: &AdaptationSystem, robot: u32) -> Option<usize> {
-    let mut count: HashMap<u32, usize> = HashMap::new();
+/// The clusters in which robot `robot`'s episodes are the majority
+/// (Table I's robot ids name the environments): an environment split over
+/// several clusters owns them all, as the paper's env 3 owns its two ("they
+/// collectively contribute to most of the posterior weights", Sec. VI-B).
+fn clusters_of_robot(system: &AdaptationSystem, robot: u32) -> Vec<usize> {
+    let mut count: HashMap<u32, HashMap<u32, usize>> = HashMap::new();
     for (id, c) in &system.assignment {
-        if id.robot() == robot && *c != u32::MAX {
-            *count.entry(*c).or_default() += 1;
+        if *c != u32::MAX {
+            *count.entry(*c).or_default().entry(id.robot()).or_default() += 1;
         }
     }
-    count
+    let mut owned: Vec<usize> = count
         .into_iter()
-        .max_by_key(|&(c, n)| (n, std::cmp::Reverse(c)))
+        .filter(|(_, by_robot)| {
+            let mine = by_robot.get(&robot).copied().unwrap_or(0);
+            mine > 0 && by_robot.iter().all(|(&r, &n)| r == robot || n < mine)
+        })
         .map(|(c, _)| c as usize)
+        .collect();
+    owned.sort_unstable();
+    owned
 }
 
-/// The mean weight, at step 5, of each Table I environment's own cluster
-/// (the one holding most of its episodes in `system`, found by their robot
-/// ids: `colearn table1` gives each environment its own), in the mixture of
-/// `system`'s model.
+/// The steps the weight summaries quote.
+const WEIGHT_STEPS: [usize; 3] = [5, 10, 20];
+/// The weight the issue's goal asks of an environment's own clusters by
+/// step 5.
+const OWN_WEIGHT_GOAL: f64 = 0.9;
+
+/// One line: the mean weight of `components` (summed) in `trace` at
+/// [`WEIGHT_STEPS`], and the first step from which it stays above
+/// [`OWN_WEIGHT_GOAL`].
+fn write_weight_of(out: &mut String, trace: &WeightTraces, components: &[usize], what: &str) {
+    let mean: Vec<f64> = trace
+        .mean()
+        .iter()
+        .map(|step| components.iter().filter_map(|&c| step.get(c)).sum())
+        .collect();
+    let at: Vec<String> = WEIGHT_STEPS
+        .iter()
+        .filter_map(|&t| mean.get(t).map(|w| format!("{t} {w:.3}")))
+        .collect();
+    let above = (0..mean.len())
+        .find(|&t| mean[t..].iter().all(|&w| w > OWN_WEIGHT_GOAL))
+        .map_or_else(
+            || format!("never above {OWN_WEIGHT_GOAL}"),
+            |t| format!("above {OWN_WEIGHT_GOAL} from step {t}"),
+        );
+    out.push_str(&format!(
+        "  {:8} {:8} weight of {what} at step {}; {above}\n",
+        trace.environment,
+        trace.model,
+        at.join(", ")
+    ));
+}
+
+/// The mean weight of each Table I environment's own clusters
+/// ([`clusters_of_robot`]) in the mixture of `system`'s model, and in the
+/// unseen environment that of the new situation and of the heaviest
+/// cluster.
 fn write_own_cluster_weights(
     out: &mut String,
     results: &AdaptationResults,
     system: &AdaptationSystem,
 ) {
     let model = model_of(system).name();
-    for e in &TABLE_I {
-        let Some(c) = cluster_of_robot(system, e.robot) else {
-            continue;
-        };
-        if let Some(step) = results
+    let trace_of = |env: &str| {
+        results
             .weights
             .iter()
-            .find(|w| w.environment == e.name && w.model == model)
-            .and_then(|w| w.mean().get(5).cloned())
-        {
-            out.push_str(&format!(
-                "  {:8} {model} weight of its cluster ({c}) at step 5: {:.3}\n",
-                e.name, step[c]
-            ));
+            .find(|w| w.environment == env && w.model == model)
+    };
+    for e in &TABLE_I {
+        let own = clusters_of_robot(system, e.robot);
+        if let (Some(trace), false) = (trace_of(e.name), own.is_empty()) {
+            write_weight_of(out, trace, &own, &format!("its clusters {own:?}"));
+        }
+    }
+    if let Some(trace) = trace_of(UNSEEN.name) {
+        let new = system.clusters.len();
+        write_weight_of(out, trace, &[new], "the new situation");
+        let last = trace.mean().last().cloned().unwrap_or_default();
+        if let Some(c) = (0..new).max_by(|&a, &b| last[a].total_cmp(&last[b])) {
+            write_weight_of(out, trace, &[c], &format!("its heaviest cluster [{c}]"));
         }
     }
 }
@@ -390,4 +443,83 @@ fn update(
         path.display()
     ));
     Ok(outcome.system)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dynamics::{EpisodeId, RepertoireId};
+
+    fn system(assignment: &[(u32, u32)]) -> AdaptationSystem {
+        AdaptationSystem {
+            version: 1,
+            representation: Representation::Arc,
+            alpha: 1.0,
+            kept_repertoire: RepertoireId(1),
+            basis: 0,
+            priors: 0,
+            large_threshold: 30,
+            clusters: Vec::new(),
+            assignment: assignment
+                .iter()
+                .enumerate()
+                .map(|(i, &(robot, c))| (EpisodeId::new(robot, 1, i as u64), c))
+                .collect(),
+            log_posterior: 0.0,
+            sweeps: 0,
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn an_environment_owns_every_cluster_it_is_the_majority_of() {
+        // Table I's arc clustering: env 3 (robot 103) split 3 + 2, one env-4
+        // episode (robot 104) with its three.
+        let s = system(&[
+            (103, 2),
+            (103, 2),
+            (103, 2),
+            (104, 2),
+            (103, 3),
+            (103, 3),
+            (104, 4),
+            (104, 4),
+            (101, 0),
+            (102, 5),
+            (101, 5),
+            (105, u32::MAX),
+        ]);
+        assert_eq!(clusters_of_robot(&s, 103), vec![2, 3]);
+        assert_eq!(clusters_of_robot(&s, 104), vec![4]);
+        // A tie is nobody's majority.
+        assert_eq!(clusters_of_robot(&s, 101), vec![0]);
+        assert_eq!(clusters_of_robot(&s, 102), Vec::<usize>::new());
+        // A dropped cluster's episode owns nothing.
+        assert_eq!(clusters_of_robot(&s, 105), Vec::<usize>::new());
+    }
+
+    #[test]
+    fn the_weight_line_sums_the_clusters_and_finds_where_it_stays_above_the_goal() {
+        // Two repetitions, 21 steps, components (c0, c1, new): c0 + c1
+        // passes 0.9 at step 3, dips at step 4, stays above from step 6.
+        let step = |t: usize| match t {
+            0..=2 => vec![0.2, 0.2, 0.6],
+            4 | 5 => vec![0.4, 0.4, 0.2],
+            _ => vec![0.5, 0.45, 0.05],
+        };
+        let trace = WeightTraces {
+            environment: "env 3".into(),
+            model: "dpmm-arc".into(),
+            weights: vec![(0..21).map(step).collect(); 2],
+        };
+        let mut out = String::new();
+        write_weight_of(&mut out, &trace, &[0, 1], "its clusters [0, 1]");
+        assert!(
+            out.contains("at step 5 0.800, 10 0.950, 20 0.950; above 0.9 from step 6"),
+            "{out}"
+        );
+        out.clear();
+        write_weight_of(&mut out, &trace, &[2], "the new situation");
+        assert!(out.contains("never above 0.9"), "{out}");
+    }
 }

@@ -5,7 +5,23 @@
 //! omega, phi), a GP over the kept repertoire's coordinates X_d with the
 //! cluster's parameters: prior mean X_d w (Eq. 31) for the distortion,
 //! Matern 3/2, noise sigma_n^2 times the interaction's D (Eq. 43, the
-//! clustering's [`dpmm::observation::NoiseScales`]). Every interaction
+//! clustering's [`dpmm::observation::NoiseScales`]).
+//!
+//! sigma_n^2 is the fitted noise, not the clustering's calibrated one (a
+//! project choice; the paper has one noise for both). The system's noise
+//! variances carry the prior's calibration factor (`offline::calibration`,
+//! x12 for displacement and x16 for arc with the paper preset), which keeps
+//! the *clustering* from splitting every environment: there an episode is
+//! weighed against the best of 128 prior samples, a choice that rewards
+//! overconfident noise. The weights here are each component's predictive
+//! likelihood of the interactions as they come, over a handful of
+//! components, and for predicting held-out interactions the fitted noise is
+//! the most likely one (measured in the calibration). With the calibrated
+//! noise, measured on Table I (paper preset, `colearn experiment
+//! dynamics`), every cluster stayed plausible for longer: the weight of env
+//! 3's cluster at step 5 was 0.83, and in the unseen environment the
+//! clusters of other damaged legs kept the weight from the new situation
+//! (0.13 at step 20); with the fitted noise, 0.999 and 0.96. Every interaction
 //! conditions every cluster's GPs on the observed distortion (the O(n^2 +
 //! P n) online GP). The mixture weights (Eq. 53) are each cluster's episode
 //! count times its running marginal likelihood, and the new-situation term
@@ -58,6 +74,10 @@ pub struct MixtureContext {
     /// over the prior environments' interactions: [`ArcRte`]'s signal
     /// variances.
     pub arc_distortion_variance: [f64; 3],
+    /// The factor the priors' noise variances were calibrated by
+    /// (displacement, arc; [`PriorSamples::noise_calibration`]): a
+    /// system's noise variances are divided by it back to the fitted noise.
+    pub noise_calibration: [f64; 2],
 }
 
 impl MixtureContext {
@@ -90,6 +110,7 @@ impl MixtureContext {
             priors: content_id(priors),
             noise_epsilons: priors.noise_epsilons,
             arc_distortion_variance: variance,
+            noise_calibration: priors.noise_calibration,
         })
     }
 
@@ -197,6 +218,13 @@ impl MixtureLearner {
             );
         }
         let representation = system.representation;
+        let calibration = match representation {
+            Representation::Displacement => inputs.context.noise_calibration[0],
+            Representation::Arc => inputs.context.noise_calibration[1],
+        };
+        if !(calibration.is_finite() && calibration > 0.0) {
+            return refuse(format!("noise calibration {calibration} is not positive"));
+        }
         let baselines = repertoire_baselines(repertoire)?;
         let outputs = outputs_of(representation);
         let points = outputs
@@ -228,7 +256,8 @@ impl MixtureLearner {
                             p.length_scales.clone(),
                             p.signal_variance,
                         )?,
-                        noise: NoiseModel::new(p.noise_variance)?,
+                        // The fitted noise (the module's comment says why).
+                        noise: NoiseModel::new(p.noise_variance / calibration)?,
                         jitter: gp::JitterPolicy::default(),
                         means: vec![MeanFunction::linear(p.weights.clone())],
                         capacity,

@@ -102,6 +102,7 @@ fn setup() -> (Repertoire, MixtureInputs) {
             priors: 0,
             noise_epsilons: dynamics::NoiseEpsilons::default(),
             arc_distortion_variance: [0.01, 0.01, 0.01],
+            noise_calibration: [1.0, 1.0],
         },
     };
     (repertoire, inputs)
@@ -333,4 +334,49 @@ fn a_system_clustered_over_other_priors_is_refused() {
     inputs.context.priors = 7;
     let err = MixtureLearner::new(&repertoire, &inputs, 8).unwrap_err();
     assert!(err.to_string().contains("other prior samples"), "{err}");
+}
+
+#[test]
+fn the_clusters_use_the_fitted_noise_not_the_clusterings_calibrated_one() {
+    let (repertoire, fitted) = setup();
+    let mut calibrated = fitted.clone();
+    const FACTOR: f64 = 8.0;
+    for p in calibrated
+        .system
+        .clusters
+        .iter_mut()
+        .flat_map(|c| &mut c.params)
+    {
+        p.noise_variance *= FACTOR;
+    }
+    let mut uncorrected = calibrated.clone();
+    calibrated.context.noise_calibration = [FACTOR, 1.0];
+    let weights_after = |inputs: &MixtureInputs| {
+        let mut m = MixtureLearner::new(&repertoire, inputs, 8).unwrap();
+        for g in [4, 13, 21] {
+            let b = repertoire.gaits()[g].baseline.unwrap().displacement;
+            m.observe(&Interaction::displacement_only(
+                g,
+                [b[0] + 0.4 * coordinate(g), b[1]],
+            ))
+            .unwrap();
+        }
+        m.weights().to_vec()
+    };
+    let want = weights_after(&fitted);
+    let got = weights_after(&calibrated);
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g - w).abs() < 1e-12, "{got:?} vs {want:?}");
+    }
+    // Left calibrated, the noise is 8 times larger and the evidence weaker.
+    uncorrected.context.noise_calibration = [1.0, 1.0];
+    let broad = weights_after(&uncorrected);
+    assert!(
+        broad[0] < want[0] && broad[1] > 1e3 * want[1],
+        "{broad:?} vs {want:?}"
+    );
+    // A calibration that is not a positive number is refused.
+    calibrated.context.noise_calibration = [0.0, 1.0];
+    let err = MixtureLearner::new(&repertoire, &calibrated, 8).unwrap_err();
+    assert!(err.to_string().contains("not positive"), "{err}");
 }
