@@ -5,7 +5,15 @@
 //! omega, phi), a GP over the kept repertoire's coordinates X_d with the
 //! cluster's parameters: prior mean X_d w (Eq. 31) for the distortion,
 //! Matern 3/2, noise sigma_n^2 times the interaction's D (Eq. 43, the
-//! clustering's [`dpmm::observation::NoiseScales`]).
+//! clustering's [`dpmm::observation::NoiseScales`]). Every interaction
+//! conditions every cluster's GPs on the observed distortion (the O(n^2 +
+//! P n) online GP). The mixture weights (Eq. 53) are each cluster's episode
+//! count times its running marginal likelihood, and the new-situation term
+//! alpha times a learner's of the same quantities: RTE's of (dx, dy) (the
+//! clusters' density is of the distortion, the observed displacement less
+//! the gait's baseline, a shift of it), or [`ArcRte`]'s of the arc
+//! distortions. Before any interaction the weights are Eq. 48's prior, n_j
+//! : alpha.
 //!
 //! sigma_n^2 is the fitted noise, not the clustering's calibrated one (a
 //! project choice; the paper has one noise for both). The system's noise
@@ -21,15 +29,7 @@
 //! dynamics`), every cluster stayed plausible for longer: the weight of env
 //! 3's cluster at step 5 was 0.83, and in the unseen environment the
 //! clusters of other damaged legs kept the weight from the new situation
-//! (0.13 at step 20); with the fitted noise, 0.999 and 0.96. Every interaction
-//! conditions every cluster's GPs on the observed distortion (the O(n^2 +
-//! P n) online GP). The mixture weights (Eq. 53) are each cluster's episode
-//! count times its running marginal likelihood, and the new-situation term
-//! alpha times a learner's of the same quantities: RTE's of (dx, dy) (the
-//! clusters' density is of the distortion, the observed displacement less
-//! the gait's baseline, a shift of it), or [`ArcRte`]'s of the arc
-//! distortions. Before any interaction the weights are Eq. 48's prior, n_j
-//! : alpha.
+//! (0.13 at step 20); with the fitted noise, 0.978 and 0.97.
 //!
 //! The prediction is the weighted mean of the components in displacement
 //! space (Eq. 58), its variance the mixture's: an arc component is turned
