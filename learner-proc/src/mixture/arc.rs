@@ -49,8 +49,18 @@ pub(crate) fn arc_prediction(baseline: &Baseline, mean: [f64; 3], variance: [f64
 /// distortion from the gait's baseline arc (so the prior mean is the
 /// baseline arc), over the gaits' simulated displacements as RTE, Matern
 /// 1/2 with RTE's length scale, each with the signal variance of that
-/// parameter's distortions over the prior environments and the noise the
-/// gaits' execution scatter implies, times the interaction's D (Eq. 43).
+/// parameter's distortions over the prior environments and the noise it is
+/// given (`dpmm-arc`: what the gaits' execution scatter implies), times the
+/// interaction's D (Eq. 43).
+///
+/// The evidence rule RTE's length scale and noise were chosen by prefers 32
+/// times that noise here (`learner-proc/examples/arc_rte_evidence.rs`: log
+/// evidence -19,217 against -104,154 on the paper preset's priors). Tried
+/// in `dpmm-arc` (Table I, 100 repetitions), it moved the unseen
+/// environment's weight to the new situation (0.92 at step 20, against 0.21)
+/// but left its error at 1.21 m^2 against rte's 0.82 (0.88 with the scatter
+/// noise), and env 4's own cluster at 0.88 at step 5 (0.93): a broad arc RTE
+/// learns too little to predict. The scatter noise is kept.
 #[derive(Clone, Debug)]
 pub struct ArcRte {
     gps: Vec<OnlineGp>,
@@ -108,10 +118,16 @@ impl ArcRte {
     /// The running log marginal likelihood of the observed arc
     /// distortions, summed over the parameters (Eq. 53's new situation).
     pub fn log_marginal_likelihood(&self) -> f64 {
-        self.gps
-            .iter()
-            .map(OnlineGp::total_log_marginal_likelihood)
+        (0..self.gps.len())
+            .map(|k| self.log_marginal_likelihood_of(k))
             .sum()
+    }
+
+    /// The running log marginal likelihood of arc parameter `k`'s
+    /// distortions (0 v, 1 omega, 2 phi; panics for another k, as indexing
+    /// does).
+    pub fn log_marginal_likelihood_of(&self, k: usize) -> f64 {
+        self.gps[k].total_log_marginal_likelihood()
     }
 
     /// Every gait's prediction (`baselines[i]` is gait i's), through
