@@ -1,8 +1,8 @@
 //! The report of a clustering: cluster sizes, the cluster x true
 //! environment table, the adjusted Rand index and the misclassified count
 //! (the paper's sense, with the stricter unmatched count beside it:
-//! [`dpmm::metrics`]) against the labels, the log posterior per sweep (CSV and PNG); and Fig.
-//! 13, the episodes drawn by cluster.
+//! [`dpmm::metrics`]) against the labels, the log posterior per sweep (CSV
+//! and PNG); and Fig. 13, the episodes drawn by cluster.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;

@@ -48,9 +48,10 @@ pub fn adjusted_rand_index(truth: &[usize], found: &[usize]) -> f64 {
 }
 
 /// Episodes not in the best one-to-one matching of found clusters to true
-/// environments (a split environment's smaller parts count): exact, by dynamic programming over the subsets of
-/// environments (any number of clusters; up to 20 environments, beyond
-/// which the largest cells are matched greedily).
+/// environments (a split environment's smaller parts count): exact, by
+/// dynamic programming over the subsets of environments (any number of
+/// clusters; up to 20 environments, beyond which the largest cells are
+/// matched greedily).
 pub fn unmatched(truth: &[usize], found: &[usize]) -> usize {
     let t = contingency(found, truth);
     let envs = t.first().map_or(0, Vec::len);

@@ -117,10 +117,16 @@ pub struct PriorSamples {
 impl PriorSamples {
     /// The factor `representation`'s noise variances were calibrated by.
     pub fn noise_factor(&self, representation: Representation) -> f64 {
-        match representation {
-            Representation::Displacement => self.noise_calibration[0],
-            Representation::Arc => self.noise_calibration[1],
-        }
+        noise_factor_of(&self.noise_calibration, representation)
+    }
+}
+
+/// `representation`'s factor in a `noise_calibration` pair (displacement,
+/// arc) such as [`PriorSamples::noise_calibration`].
+pub fn noise_factor_of(calibration: &[f64; 2], representation: Representation) -> f64 {
+    match representation {
+        Representation::Displacement => calibration[0],
+        Representation::Arc => calibration[1],
     }
 }
 

@@ -218,10 +218,8 @@ impl MixtureLearner {
             );
         }
         let representation = system.representation;
-        let calibration = match representation {
-            Representation::Displacement => inputs.context.noise_calibration[0],
-            Representation::Arc => inputs.context.noise_calibration[1],
-        };
+        let calibration =
+            dynamics::priors::noise_factor_of(&inputs.context.noise_calibration, representation);
         if !(calibration.is_finite() && calibration > 0.0) {
             return refuse(format!("noise calibration {calibration} is not positive"));
         }
