@@ -12,7 +12,7 @@
 //! learner's own use); the printed log evidence is the sum over
 //! environments, per arc parameter and in all.
 
-use dpmm::observation::{NoiseScales, Observed, distortion, execution_noise_variance};
+use dpmm::observation::{NoiseScales, Observed, distortion};
 use dynamics::{OfflinePaths, PriorSamples, Repertoire};
 use learner_proc::{ArcRte, MixtureContext};
 
@@ -29,8 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let priors: PriorSamples = dynamics::artifact::load(&paths.priors)?;
     let context = MixtureContext::load(dir)?;
     let scales = NoiseScales::new(&baselines, &context.noise_epsilons);
-    let noise =
-        [0, 1, 2].map(|k| execution_noise_variance(&baselines, 2 + k, &priors.noise_epsilons));
+    let noise = ArcRte::scatter_noise(&baselines, &context);
     println!(
         "arc RTE log evidence over {} prior environments; signal variances {:?}, execution noise {:?}",
         priors.samples.len(),

@@ -117,6 +117,15 @@ pub struct AdaptationResults {
     pub weights: Vec<WeightTraces>,
 }
 
+impl AdaptationResults {
+    /// The weights of mixture model `model` in environment `environment`.
+    pub fn weights_of(&self, environment: &str, model: &str) -> Option<&WeightTraces> {
+        self.weights
+            .iter()
+            .find(|w| w.environment == environment && w.model == model)
+    }
+}
+
 /// One repetition: per model its error curve, and its weights per step
 /// (empty for a model that is no mixture).
 type Repetition = (Vec<Vec<f64>>, Vec<Vec<Vec<f64>>>);

@@ -215,10 +215,7 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
         write_errors(&mut summary, &results);
         for system in &updated {
             let model = model_of(system).name();
-            let trace = results
-                .weights
-                .iter()
-                .find(|w| w.model == model && w.environment == UNSEEN.name);
+            let trace = results.weights_of(UNSEEN.name, model);
             let own = clusters_of_robot(system, UNSEEN.robot);
             if let (Some(trace), false) = (trace, own.is_empty()) {
                 write_weight_of(
@@ -343,19 +340,13 @@ fn write_own_cluster_weights(
     system: &AdaptationSystem,
 ) {
     let model = model_of(system).name();
-    let trace_of = |env: &str| {
-        results
-            .weights
-            .iter()
-            .find(|w| w.environment == env && w.model == model)
-    };
     for e in &TABLE_I {
         let own = clusters_of_robot(system, e.robot);
-        if let (Some(trace), false) = (trace_of(e.name), own.is_empty()) {
+        if let (Some(trace), false) = (results.weights_of(e.name, model), own.is_empty()) {
             write_weight_of(out, trace, &own, &format!("its clusters {own:?}"));
         }
     }
-    if let Some(trace) = trace_of(UNSEEN.name) {
+    if let Some(trace) = results.weights_of(UNSEEN.name, model) {
         let new = system.clusters.len();
         write_weight_of(out, trace, &[new], "the new situation");
         let last = trace.mean().last().cloned().unwrap_or_default();

@@ -117,11 +117,7 @@ pub fn plot_weights(
         .iter()
         .flat_map(|m| environments.iter().map(move |e| (*m, *e)));
     for ((model, env), area) in cells.zip(areas) {
-        let Some(trace) = results
-            .weights
-            .iter()
-            .find(|w| w.environment == env && w.model == model)
-        else {
+        let Some(trace) = results.weights_of(env, model) else {
             continue;
         };
         let series = weight_series(trace, shown);

@@ -5,6 +5,9 @@
 use dynamics::{ArcParams, Baseline, EXECUTION_DURATION};
 use gp::{Kernel, KernelKind, MeanFunction, NoiseModel, OnlineConfig, OnlineGp, Points};
 
+use dpmm::observation::execution_noise_variance;
+
+use super::MixtureContext;
 use crate::LearnError;
 use crate::rte::RTE_LENGTH_SCALE;
 
@@ -67,6 +70,21 @@ pub struct ArcRte {
 }
 
 impl ArcRte {
+    /// The noise variance per arc parameter that `dpmm-arc` gives its arc
+    /// RTE: what the execution scatter of the gaits of `baselines` implies
+    /// (as RTE's is the end point's scatter); a hundredth of the signal
+    /// variance when no scatter was measured (a hand-made repertoire).
+    pub fn scatter_noise(baselines: &[Baseline], context: &MixtureContext) -> [f64; 3] {
+        [0, 1, 2].map(|k| {
+            let v = execution_noise_variance(baselines, 2 + k, &context.noise_epsilons);
+            if v > 0.0 && v.is_finite() {
+                v
+            } else {
+                0.01 * context.arc_distortion_variance[k]
+            }
+        })
+    }
+
     /// The arc RTE over gaits of `baselines`, with per-parameter
     /// `signal_variance` and `noise_variance`, for `capacity` interactions.
     pub fn new(

@@ -272,21 +272,7 @@ impl MixtureLearner {
                 NewSituation::Rte(Box::new(RteLearner::new(repertoire, rte)?))
             }
             Representation::Arc => {
-                // The noise the execution scatter implies (as RTE's is the
-                // end point's scatter); a hundredth of the signal variance
-                // when no scatter was measured (a hand-made repertoire).
-                let noise = [0, 1, 2].map(|k| {
-                    let v = observation::execution_noise_variance(
-                        &baselines,
-                        2 + k,
-                        &inputs.context.noise_epsilons,
-                    );
-                    if v > 0.0 && v.is_finite() {
-                        v
-                    } else {
-                        0.01 * inputs.context.arc_distortion_variance[k]
-                    }
-                });
+                let noise = ArcRte::scatter_noise(&baselines, &inputs.context);
                 NewSituation::Arc(ArcRte::new(
                     &baselines,
                     inputs.context.arc_distortion_variance,
