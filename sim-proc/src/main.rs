@@ -98,7 +98,33 @@ enum Command {
         /// The Python with the `mujoco` package (for --compare mujoco).
         #[arg(long, default_value = "python3")]
         python: PathBuf,
+        /// Also time these multibody algorithms on one core, in the same
+        /// run (the vendored rapier's: dense is rapier 0.36.1's, ancestors
+        /// and sparse the patch's stages 1 and 2; vendor/README.md).
+        #[arg(long, value_delimiter = ',', value_name = "dense,ancestors,sparse")]
+        multibody: Vec<Multibody>,
     },
+}
+
+/// A multibody algorithm of the vendored rapier (`--multibody`).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Multibody {
+    /// rapier 0.36.1's dense mass matrix and LU.
+    Dense,
+    /// Stage 1: the same arithmetic over each link's ancestors, no allocation.
+    Ancestors,
+    /// Stage 2: composite rigid body and a tree factorisation.
+    Sparse,
+}
+
+impl From<Multibody> for robot::MultibodyAlgorithm {
+    fn from(m: Multibody) -> Self {
+        match m {
+            Multibody::Dense => Self::Dense,
+            Multibody::Ancestors => Self::DenseAncestors,
+            Multibody::Sparse => Self::SparseTree,
+        }
+    }
 }
 
 /// A simulator to compare with.
@@ -335,9 +361,11 @@ fn main() -> Result<()> {
             repeats,
             compare,
             python,
+            multibody,
         } => {
             let peer = compare.map(|Peer::Mujoco| bench::MujocoPeer::beside_the_crate(python));
-            bench::run(executions, repeats, peer.as_ref())?
+            let algorithms: Vec<_> = multibody.into_iter().map(Into::into).collect();
+            bench::run(executions, repeats, peer.as_ref(), &algorithms)?
         }
     }
     Ok(())

@@ -2,12 +2,16 @@
 //! standing sag, how far random gaits go, how torque scale, friction and
 //! damage slow them, and how much the perturbation spreads one gait.
 //!
-//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [pgs=N,M,...] [model=multibody,jointed]`
+//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [pgs=N,M,...] [model=multibody,jointed] [multibody=dense,ancestors,sparse]`
 //! (defaults: 200 gaits, the calibrated motors and solver settings). With
-//! several substep or PGS iteration counts, the same figures are printed for
-//! each combination, in one run, with the time they took.
+//! several substep or PGS iteration counts or multibody algorithms (the
+//! vendored rapier's: `dense` is rapier 0.36.1's, `ancestors` and `sparse`
+//! the patch's stages 1 and 2), the same figures are printed for each
+//! combination, in one run, with the time they took, and each setting's
+//! endpoints are compared gait by gait with the first setting's.
 
 use dynamics::stats::median;
+use rapier3d::prelude::MultibodyAlgorithm;
 use robot::ant::reset_height;
 use robot::{
     BodyModel, Damage, Environment, ExecutionConfig, Genes, MotorCalibration, execute_with,
@@ -27,6 +31,7 @@ fn main() -> anyhow::Result<()> {
     let mut substeps = vec![robot::simulation::SOLVER_SUBSTEPS];
     let mut pgs = vec![robot::simulation::PGS_ITERATIONS];
     let mut bodies = vec![BodyModel::Multibody];
+    let mut algorithms = vec![robot::simulation::MULTIBODY_ALGORITHM];
     for setting in &settings {
         match setting.split_once('=') {
             Some(("substeps", list)) => {
@@ -45,8 +50,22 @@ fn main() -> anyhow::Result<()> {
                     })
                     .collect::<Result<_, _>>()?
             }
+            Some(("multibody", list)) => {
+                algorithms = list
+                    .split(',')
+                    .map(|m| match m {
+                        "dense" => Ok(MultibodyAlgorithm::Dense),
+                        "ancestors" => Ok(MultibodyAlgorithm::DenseAncestors),
+                        "sparse" => Ok(MultibodyAlgorithm::SparseTree),
+                        other => Err(anyhow::anyhow!(
+                            "multibody {other:?}: dense, ancestors or sparse"
+                        )),
+                    })
+                    .collect::<Result<_, _>>()?
+            }
             _ => anyhow::bail!(
-                "unknown setting {setting:?}: substeps=N,..., pgs=N,... or model=multibody,jointed"
+                "unknown setting {setting:?}: substeps=N,..., pgs=N,..., model=multibody,jointed \
+                 or multibody=dense,ancestors,sparse"
             ),
         }
     }
@@ -61,28 +80,31 @@ fn main() -> anyhow::Result<()> {
     for &body in &bodies {
         for &substeps in &substeps {
             for &pgs_iterations in &pgs {
-                let started = std::time::Instant::now();
-                println!(
-                    "== {body:?}, {substeps} solver substep(s) per step, {pgs_iterations} PGS iteration(s) per substep"
-                );
-                let endpoints = figures(
-                    &ExecutionConfig {
-                        calibration,
-                        solver: robot::SolverSettings {
-                            substeps,
-                            pgs_iterations,
+                for &multibody in &algorithms {
+                    let started = std::time::Instant::now();
+                    println!(
+                        "== {body:?} ({multibody:?}), {substeps} solver substep(s) per step, {pgs_iterations} PGS iteration(s) per substep"
+                    );
+                    let endpoints = figures(
+                        &ExecutionConfig {
+                            calibration,
+                            solver: robot::SolverSettings {
+                                substeps,
+                                pgs_iterations,
+                                multibody,
+                            },
+                            body,
+                            ..ExecutionConfig::default()
                         },
-                        body,
-                        ..ExecutionConfig::default()
-                    },
-                    n,
-                )?;
-                let seconds = started.elapsed().as_secs_f64();
-                match &reference {
-                    None => reference = Some(endpoints),
-                    Some(r) => println!("{}", paired(r, &endpoints)),
+                        n,
+                    )?;
+                    let seconds = started.elapsed().as_secs_f64();
+                    match &reference {
+                        None => reference = Some(endpoints),
+                        Some(r) => println!("{}", paired(r, &endpoints)),
+                    }
+                    println!("   ({seconds:.1} s)");
                 }
-                println!("   ({seconds:.1} s)");
             }
         }
     }

@@ -217,8 +217,13 @@ pub(crate) fn insert_parts(world: &mut PhysicsWorld, friction: f64, shin_flexion
 
 /// Builds the ground (friction `friction`) and the Ant at its reset pose, as
 /// one multibody, with `armature` (kg m^2, normally [`ARMATURE`]) on every
-/// hinge.
-pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandles {
+/// hinge, its mass matrices built by `algorithm`.
+pub fn build(
+    world: &mut PhysicsWorld,
+    friction: f64,
+    armature: f64,
+    algorithm: MultibodyAlgorithm,
+) -> AntHandles {
     let Parts {
         torso,
         torso_collider,
@@ -264,6 +269,7 @@ pub fn build(world: &mut PhysicsWorld, friction: f64, armature: f64) -> AntHandl
     for &dof in &motor_dofs {
         multibody.armature_mut()[dof] = armature as f32;
     }
+    multibody.set_algorithm(algorithm);
     multibody.forward_kinematics(&world.bodies, true);
     multibody.update_rigid_bodies(&mut world.bodies, true);
 

@@ -10,10 +10,12 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use dynamics::stats::median;
 
+use rapier3d::prelude::MultibodyAlgorithm;
+
 use crate::controller::Genes;
 use crate::environment::Environment;
-use crate::execute::{EXECUTION_STEPS, execute};
-use crate::simulation::AntSimulation;
+use crate::execute::{EXECUTION_STEPS, ExecutionConfig, execute_with};
+use crate::simulation::{AntSimulation, SolverSettings};
 
 /// The gaits of one measurement: random genes from consecutive seeds.
 fn gaits(executions: usize, first_seed: u64) -> Vec<Genes> {
@@ -22,13 +24,21 @@ fn gaits(executions: usize, first_seed: u64) -> Vec<Genes> {
         .collect()
 }
 
-/// Runs `executions` random gaits on one thread; returns steps per second.
-fn one_thread(executions: usize, first_seed: u64) -> Result<f64> {
+/// Runs `executions` random gaits on one thread with the multibody built by
+/// `algorithm`; returns steps per second.
+fn one_thread(executions: usize, first_seed: u64, algorithm: MultibodyAlgorithm) -> Result<f64> {
     let env = Environment::default();
     let genes = gaits(executions, first_seed);
+    let config = ExecutionConfig {
+        solver: SolverSettings {
+            multibody: algorithm,
+            ..SolverSettings::default()
+        },
+        ..ExecutionConfig::default()
+    };
     let start = Instant::now();
     for (i, g) in genes.iter().enumerate() {
-        std::hint::black_box(execute(g, &env, i as u64)?);
+        std::hint::black_box(execute_with(&config, g, &env, i as u64, |_| {})?);
     }
     Ok((executions * EXECUTION_STEPS) as f64 / start.elapsed().as_secs_f64())
 }
@@ -104,10 +114,18 @@ impl MujocoPeer {
     }
 }
 
-/// Prints the throughput figures; the last line is `steps/s per core: N`.
-/// With `peer`, MuJoCo's Ant runs the one-core measurement's gaits too, in
-/// the same run, and the ratio is printed.
-pub fn run(executions: usize, repeats: usize, peer: Option<&MujocoPeer>) -> Result<()> {
+/// Prints the throughput figures; the last line is `steps/s per core: N`
+/// (the calibrated settings'). With `peer`, MuJoCo's Ant runs the one-core
+/// measurement's gaits too, in the same run, and the ratio is printed.
+/// `algorithms` are timed on one core too, in turn within each repeat, each
+/// against the calibrated setting (the vendored rapier's patch stages).
+pub fn run(
+    executions: usize,
+    repeats: usize,
+    peer: Option<&MujocoPeer>,
+    algorithms: &[MultibodyAlgorithm],
+) -> Result<()> {
+    let default = crate::simulation::MULTIBODY_ALGORITHM;
     let executions = executions.max(1);
     let repeats = repeats.max(1);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -129,12 +147,17 @@ pub fn run(executions: usize, repeats: usize, peer: Option<&MujocoPeer>) -> Resu
     )
     .expect("repeats >= 1, so there is a sample");
 
-    let single = median(
-        &(0..repeats)
-            .map(|r| one_thread(executions, 1000 * r as u64))
-            .collect::<Result<Vec<_>>>()?,
-    )
-    .expect("repeats >= 1, so there is a sample");
+    // Interleaved, so that a slow moment of a shared machine hits every
+    // algorithm alike.
+    let mut per_algorithm = vec![Vec::new(); algorithms.len()];
+    let mut singles = Vec::new();
+    for r in 0..repeats {
+        singles.push(one_thread(executions, 1000 * r as u64, default)?);
+        for (a, &algorithm) in algorithms.iter().enumerate() {
+            per_algorithm[a].push(one_thread(executions, 1000 * r as u64, algorithm)?);
+        }
+    }
+    let single = median(&singles).expect("repeats >= 1, so there is a sample");
     let all = median(
         &(0..repeats)
             .map(|r| {
@@ -143,7 +166,7 @@ pub fn run(executions: usize, repeats: usize, peer: Option<&MujocoPeer>) -> Resu
                     let handles: Vec<_> = (0..cores)
                         .map(|c| {
                             s.spawn(move || {
-                                one_thread(executions, 1000 * r as u64 + 100 * c as u64)
+                                one_thread(executions, 1000 * r as u64 + 100 * c as u64, default)
                             })
                         })
                         .collect();
@@ -159,9 +182,17 @@ pub fn run(executions: usize, repeats: usize, peer: Option<&MujocoPeer>) -> Resu
     .expect("repeats >= 1, so there is a sample");
     println!("world construction:       {build_us:.1} us per execution (median)");
     println!(
-        "one core:                 {single:.0} steps/s ({:.1} executions/s)",
+        "one core:                 {single:.0} steps/s ({:.1} executions/s), multibody {default:?}",
         single / EXECUTION_STEPS as f64
     );
+    for (algorithm, figures) in algorithms.iter().zip(&per_algorithm) {
+        let m = median(figures).expect("repeats >= 1, so there is a sample");
+        println!(
+            "one core, {:<15} {m:.0} steps/s, {:.2}x the calibrated setting",
+            format!("{algorithm:?}:"),
+            m / single
+        );
+    }
     println!(
         "all {cores} cores:              {all:.0} steps/s ({:.1} executions/s), {:.2}x one core",
         all / EXECUTION_STEPS as f64,

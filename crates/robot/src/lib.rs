@@ -28,6 +28,8 @@ pub mod simulation;
 pub use controller::{GENE_COUNT, Genes, PeriodicController};
 pub use environment::{Damage, Environment};
 pub use execute::{Execution, ExecutionConfig, execute, execute_with};
+/// How the multibody's mass matrices are built (the vendored rapier's patch).
+pub use rapier3d::prelude::MultibodyAlgorithm;
 pub use simulation::{AntSimulation, BodyModel, MotorCalibration, SolverSettings};
 
 /// What can go wrong when asking for a simulation.

@@ -18,6 +18,9 @@ pub const DT: f64 = 0.01;
 pub const SOLVER_SUBSTEPS: usize = 2;
 /// PGS iterations per substep (rapier's default; see [`SolverSettings`]).
 pub const PGS_ITERATIONS: usize = 1;
+/// How the multibody's mass matrices are built and factorised (the vendored
+/// rapier's patch, `vendor/README.md`; see [`SolverSettings`]).
+pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::DenseAncestors;
 /// Proportional gain of the hip motors, action units per radian (Sec. V-A).
 pub const HIP_KP: f64 = 1.43;
 /// Derivative gain of the hip motors, action units per rad/s (Sec. V-A).
@@ -92,12 +95,14 @@ pub fn gains(joint: usize) -> (f64, f64) {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SolverSettings {
     /// Substeps per step (rapier's `num_solver_iterations`). Each rebuilds
-    /// the multibody's mass matrix and its LU, three quarters of a step's
-    /// time.
+    /// the multibody's mass matrices and their factorisations.
     pub substeps: usize,
     /// PGS iterations per substep (rapier's `num_internal_pgs_iterations`):
     /// the constraints solved again without rebuilding the mass matrix.
     pub pgs_iterations: usize,
+    /// How the multibody's mass matrices are assembled and factorised:
+    /// `Dense` is rapier 0.36.1's, the others the vendored patch's stages.
+    pub multibody: MultibodyAlgorithm,
 }
 
 impl Default for SolverSettings {
@@ -105,6 +110,7 @@ impl Default for SolverSettings {
         Self {
             substeps: SOLVER_SUBSTEPS,
             pgs_iterations: PGS_ITERATIONS,
+            multibody: MULTIBODY_ALGORITHM,
         }
     }
 }
@@ -217,6 +223,7 @@ impl AntSimulation {
                 &mut world,
                 environment.friction,
                 calibration.armature,
+                solver.multibody,
             )),
             BodyModel::Jointed => {
                 Body::Jointed(crate::jointed::build(&mut world, environment.friction))
