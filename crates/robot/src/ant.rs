@@ -290,7 +290,12 @@ mod tests {
     #[test]
     fn the_robot_touches_the_ground_and_never_itself() {
         let mut world = PhysicsWorld::new();
-        let ant = build(&mut world, 1.0, ARMATURE);
+        let ant = build(
+            &mut world,
+            1.0,
+            ARMATURE,
+            crate::simulation::MULTIBODY_ALGORITHM,
+        );
         let ground = world.colliders[ant.ground_collider].collision_groups();
         let robot: Vec<InteractionGroups> = world
             .colliders
@@ -311,7 +316,12 @@ mod tests {
     #[test]
     fn the_mass_is_ant_xml_s() {
         let mut world = PhysicsWorld::new();
-        let ant = build(&mut world, 1.0, ARMATURE);
+        let ant = build(
+            &mut world,
+            1.0,
+            ARMATURE,
+            crate::simulation::MULTIBODY_ALGORITHM,
+        );
         let mass: f32 = world
             .bodies
             .iter()
