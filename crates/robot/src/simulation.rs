@@ -20,7 +20,7 @@ pub const SOLVER_SUBSTEPS: usize = 2;
 pub const PGS_ITERATIONS: usize = 1;
 /// How the multibody's mass matrices are built and factorised (the vendored
 /// rapier's patch, `vendor/README.md`; see [`SolverSettings`]).
-pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::DenseAncestors;
+pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::SparseTree;
 /// Proportional gain of the hip motors, action units per radian (Sec. V-A).
 pub const HIP_KP: f64 = 1.43;
 /// Derivative gain of the hip motors, action units per rad/s (Sec. V-A).

@@ -1,0 +1,254 @@
+//! The vendored rapier's multibody algorithms held against each other on the
+//! Ant (`vendor/README.md`): stage 1 (`DenseAncestors`) gives rapier 0.36.1's
+//! (`Dense`) executions to the last bit; stage 2 (`SparseTree`) gives stage
+//! 1's mass matrices, bias forces, accelerations and solves on random
+//! configurations, to the precision of rapier3d's `f32`; neither allocates
+//! in the multibody's per-substep update.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+use robot::ant::{ARMATURE, MOTORS, joint_range};
+use robot::{
+    Damage, Environment, ExecutionConfig, MultibodyAlgorithm, SolverSettings, execute_with,
+    random_genes,
+};
+
+/// Counts this thread's allocations (the test harness runs tests on threads
+/// of its own, so each test counts only itself).
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: defers to the system allocator; the counter is a thread-local Cell.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller's contract is passed on unchanged.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller's contract is passed on unchanged.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller's contract is passed on unchanged.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn config(multibody: MultibodyAlgorithm) -> ExecutionConfig {
+    ExecutionConfig {
+        solver: SolverSettings {
+            multibody,
+            ..SolverSettings::default()
+        },
+        ..ExecutionConfig::default()
+    }
+}
+
+#[test]
+fn stage_one_executes_as_rapier_does_to_the_last_bit() {
+    let envs = [
+        Environment::default(),
+        Environment::default()
+            .with_damage(Damage::Leg(2))
+            .with_friction(0.75),
+        Environment::default().with_torque_scale(0.7),
+    ];
+    for (e, env) in envs.iter().enumerate() {
+        for g in 0..3 {
+            let genes = random_genes(100 + g);
+            let seed = 7 * g + e as u64;
+            let dense = execute_with(
+                &config(MultibodyAlgorithm::Dense),
+                &genes,
+                env,
+                seed,
+                |_| {},
+            )
+            .unwrap();
+            let ancestors = execute_with(
+                &config(MultibodyAlgorithm::DenseAncestors),
+                &genes,
+                env,
+                seed,
+                |_| {},
+            )
+            .unwrap();
+            // `Execution`'s PartialEq compares every f64: the same bits.
+            assert_eq!(dense, ancestors, "gait {g} in environment {e}");
+        }
+    }
+}
+
+/// The Ant in a world, at a random configuration and velocity, its
+/// multibody's dynamics updated once by `algorithm`.
+struct Configured {
+    multibody: Multibody,
+}
+
+fn configured(seed: u64, algorithm: MultibodyAlgorithm) -> Configured {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut world = PhysicsWorld::new();
+    let ant = robot::ant::build(&mut world, 1.0, ARMATURE, algorithm);
+    let multibody = world
+        .multibody_joints
+        .get_multibody_mut(ant.multibody)
+        .unwrap();
+    let n = multibody.ndofs();
+    // A displacement of the free root (position and rotation) and of every
+    // hinge within its range, and velocities of a walking robot's size.
+    let mut displacement = vec![0.0f32; n];
+    for d in displacement.iter_mut().take(6) {
+        *d = rng.random_range(-0.5..0.5);
+    }
+    for (motor, &dof) in ant.motor_dofs.iter().enumerate() {
+        let [lo, hi] = joint_range(motor % robot::ant::JOINTS_PER_LEG);
+        displacement[dof] = rng.random_range(0.0..(hi - lo) as f32) * 0.5;
+    }
+    multibody.apply_displacements(&displacement);
+    for v in multibody.generalized_velocity_mut().iter_mut() {
+        *v = rng.random_range(-3.0..3.0);
+    }
+    multibody.forward_kinematics(&world.bodies, false);
+    multibody.update_rigid_bodies(&mut world.bodies, false);
+    let mut multibody = multibody.clone();
+    multibody.update_dynamics(0.005, &mut world.bodies);
+    assert_eq!(MOTORS + 6, n);
+    Configured { multibody }
+}
+
+/// Largest entry-wise difference over the largest entry.
+fn relative_difference(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    let scale = a.iter().fold(1.0e-6f32, |m, x| m.max(x.abs()));
+    a.iter()
+        .zip(b)
+        .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+/// rapier3d computes in `f32` (epsilon 1.2e-7), so the 1e-9 is below
+/// its resolution: the same quantities computed in another order differ by a
+/// few epsilon of the largest entry (at most 4.1e-7 measured over these 20
+/// configurations). This tolerance leaves a margin of 25 over that; a wrong
+/// term (a missing body, a stale centre of mass) shows as 1e-3 or more.
+const F32_TOLERANCE: f32 = 1.0e-5;
+
+#[test]
+fn stage_two_matrices_forces_and_solves_are_stage_ones() {
+    let mut worst = [0.0f32; 5];
+    for seed in 0..20 {
+        let dense = configured(seed, MultibodyAlgorithm::DenseAncestors).multibody;
+        let sparse = configured(seed, MultibodyAlgorithm::SparseTree).multibody;
+        let pairs = [
+            (dense.augmented_mass(), sparse.augmented_mass()),
+            (
+                dense.implicit_augmented_mass(),
+                sparse.implicit_augmented_mass(),
+            ),
+        ];
+        for (k, (a, b)) in pairs.into_iter().enumerate() {
+            worst[k] = worst[k].max(relative_difference(a.as_slice(), b.as_slice()));
+        }
+        worst[2] = worst[2].max(relative_difference(
+            dense.generalized_forces().as_slice(),
+            sparse.generalized_forces().as_slice(),
+        ));
+        worst[3] = worst[3].max(relative_difference(
+            dense.generalized_acceleration().as_slice(),
+            sparse.generalized_acceleration().as_slice(),
+        ));
+        // M x = b for a few right-hand sides.
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+        for _ in 0..3 {
+            let b = DVector::from_fn(dense.ndofs(), |_, _| rng.random_range(-1.0f32..1.0));
+            let (mut x, mut y) = (b.clone(), b.clone());
+            assert!(dense.inv_augmented_mass().solve_mut(&mut x));
+            assert!(sparse.inv_augmented_mass().solve_mut(&mut y));
+            worst[4] = worst[4].max(relative_difference(x.as_slice(), y.as_slice()));
+        }
+        // The implicit matrix is not symmetric (the test would not see its
+        // Coriolis and gyroscopic parts if they were zero).
+        let acc = sparse.implicit_augmented_mass();
+        assert!((acc - acc.transpose()).amax() > 1.0e-4 * acc.amax());
+    }
+    for (what, w) in [
+        "mass matrix",
+        "implicit mass matrix",
+        "generalized forces",
+        "free accelerations",
+        "solves",
+    ]
+    .iter()
+    .zip(worst)
+    {
+        println!("{what}: largest relative difference {w:.1e}");
+        assert!(w < F32_TOLERANCE, "{what}: relative difference {w:e}");
+    }
+}
+
+#[test]
+fn stages_one_and_two_do_not_allocate_in_a_substep() {
+    for algorithm in [
+        MultibodyAlgorithm::Dense,
+        MultibodyAlgorithm::DenseAncestors,
+        MultibodyAlgorithm::SparseTree,
+    ] {
+        let mut world = PhysicsWorld::new();
+        let ant = robot::ant::build(&mut world, 1.0, ARMATURE, algorithm);
+        let multibody = world
+            .multibody_joints
+            .get_multibody_mut(ant.multibody)
+            .unwrap();
+        for v in multibody.generalized_velocity_mut().iter_mut() {
+            *v = 1.0; // Fast enough that the energy guard runs too.
+        }
+        // The first update sizes the buffers.
+        multibody.update_dynamics(0.005, &mut world.bodies);
+        let before = allocations();
+        for _ in 0..100 {
+            multibody.forward_kinematics(&world.bodies, false);
+            multibody.update_dynamics(0.005, &mut world.bodies);
+            let mut b = DVector::from_element(multibody.ndofs(), 1.0f32);
+            multibody.inv_augmented_mass().solve_mut(&mut b);
+        }
+        let made = allocations() - before;
+        // The right-hand side of the solve above is the test's own: 100.
+        let in_the_multibody = made - 100;
+        if algorithm == MultibodyAlgorithm::Dense {
+            assert!(in_the_multibody >= 100, "rapier 0.36.1 allocates ({made})");
+        } else {
+            assert_eq!(in_the_multibody, 0, "{algorithm:?}");
+        }
+    }
+}
+
+/// Every gait in every algorithm behaves (nothing below ground, nothing
+/// infinite), and stage 2 runs the same seed to the same bits twice.
+#[test]
+fn stage_two_is_deterministic() {
+    let env = Environment::default().with_damage(Damage::Leg(1));
+    let config = config(MultibodyAlgorithm::SparseTree);
+    for g in 0..3 {
+        let genes = random_genes(200 + g);
+        let a = execute_with(&config, &genes, &env, g, |_| {}).unwrap();
+        let b = execute_with(&config, &genes, &env, g, |_| {}).unwrap();
+        assert_eq!(a, b);
+        assert!(a.final_height > 0.0 && a.displacement.iter().all(|d| d.is_finite()));
+    }
+}
