@@ -73,24 +73,14 @@ fn stage_one_executes_as_rapier_does_to_the_last_bit() {
         for g in 0..3 {
             let genes = random_genes(100 + g);
             let seed = 7 * g + e as u64;
-            let dense = execute_with(
-                &config(MultibodyAlgorithm::Dense),
-                &genes,
-                env,
-                seed,
-                |_| {},
-            )
-            .unwrap();
-            let ancestors = execute_with(
-                &config(MultibodyAlgorithm::DenseAncestors),
-                &genes,
-                env,
-                seed,
-                |_| {},
-            )
-            .unwrap();
+            let run =
+                |algorithm| execute_with(&config(algorithm), &genes, env, seed, |_| {}).unwrap();
             // `Execution`'s PartialEq compares every f64: the same bits.
-            assert_eq!(dense, ancestors, "gait {g} in environment {e}");
+            assert_eq!(
+                run(MultibodyAlgorithm::Dense),
+                run(MultibodyAlgorithm::DenseAncestors),
+                "gait {g} in environment {e}"
+            );
         }
     }
 }
@@ -238,17 +228,17 @@ fn stages_one_and_two_do_not_allocate_in_a_substep() {
     }
 }
 
-/// Every gait in every algorithm behaves (nothing below ground, nothing
-/// infinite), and stage 2 runs the same seed to the same bits twice.
+/// Stage 2 runs the same seed to the same bits twice, with a damaged leg,
+/// and its gaits end above ground with finite displacements.
 #[test]
 fn stage_two_is_deterministic() {
     let env = Environment::default().with_damage(Damage::Leg(1));
     let config = config(MultibodyAlgorithm::SparseTree);
     for g in 0..3 {
         let genes = random_genes(200 + g);
-        let a = execute_with(&config, &genes, &env, g, |_| {}).unwrap();
-        let b = execute_with(&config, &genes, &env, g, |_| {}).unwrap();
-        assert_eq!(a, b);
+        let run = || execute_with(&config, &genes, &env, g, |_| {}).unwrap();
+        let a = run();
+        assert_eq!(a, run());
         assert!(a.final_height > 0.0 && a.displacement.iter().all(|d| d.is_finite()));
     }
 }
