@@ -91,10 +91,17 @@ struct Configured {
     multibody: Multibody,
 }
 
-fn configured(seed: u64, algorithm: MultibodyAlgorithm) -> Configured {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+/// The Ant at its reset pose in a world of its own, its multibody built by
+/// `algorithm`.
+fn ant_world(algorithm: MultibodyAlgorithm) -> (PhysicsWorld, robot::ant::AntHandles) {
     let mut world = PhysicsWorld::new();
     let ant = robot::ant::build(&mut world, 1.0, ARMATURE, algorithm);
+    (world, ant)
+}
+
+fn configured(seed: u64, algorithm: MultibodyAlgorithm) -> Configured {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut world, ant) = ant_world(algorithm);
     let multibody = world
         .multibody_joints
         .get_multibody_mut(ant.multibody)
@@ -199,8 +206,7 @@ fn stages_one_and_two_do_not_allocate_in_a_substep() {
         MultibodyAlgorithm::DenseAncestors,
         MultibodyAlgorithm::SparseTree,
     ] {
-        let mut world = PhysicsWorld::new();
-        let ant = robot::ant::build(&mut world, 1.0, ARMATURE, algorithm);
+        let (mut world, ant) = ant_world(algorithm);
         let multibody = world
             .multibody_joints
             .get_multibody_mut(ant.multibody)
