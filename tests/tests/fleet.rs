@@ -51,13 +51,17 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
     // The clustering at normal priority: under a parallel test suite a
     // niced one may wait past the run's end, and this test is about the
     // mechanism (a new version published and taken), not the priority.
+    // Re-clustering after the robots' first episodes (2 uploads) leaves two
+    // episodes' time for a version to be published and taken: after 4 it was
+    // a race with the robots' last episode, lost now and then since the
+    // simulator got faster (issue 25).
     let (dir, out, seeded, _) = fleet(
         "fleet",
         &[
             "--envs",
             "env2,env3",
             "--recluster-every",
-            "4",
+            "2",
             "--seed",
             "5",
             "--clustering-nice",
