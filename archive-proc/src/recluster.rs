@@ -25,7 +25,10 @@ use dynamics::{AdaptationSystem, Representation, artifact};
 use crate::Archive;
 use crate::cluster::{ClusterOptions, OfflineInputs, cluster};
 
-/// How often the worker looks at the archive's interaction count.
+/// How often the worker looks at the archive's interaction count when
+/// nothing wakes it: the serving loop wakes it on every stored episode
+/// ([`Worker::episode_stored`]), so this bounds only the delay after a
+/// store fault or an archive written by another process.
 pub const POLL: Duration = Duration::from_millis(500);
 /// The worker's default nice value (and its likelihood threads'): below
 /// the robots' processes, so on a machine they share a clustering takes the
@@ -125,9 +128,19 @@ pub struct Worker {
     stop: Arc<AtomicBool>,
     handle: Option<JoinHandle<()>>,
     systems: Receiver<(AdaptationSystem, Vec<u8>)>,
+    wake: Sender<()>,
 }
 
 impl Worker {
+    /// Tells the worker an episode was stored, so that a clustering it
+    /// makes due starts now rather than at the next [`POLL`]: with episodes
+    /// shorter than the poll, a robot would otherwise start its next
+    /// episodes before the system their predecessors made due.
+    pub fn episode_stored(&self) {
+        // Full or gone: the worker is awake or stopping either way.
+        let _ = self.wake.try_send(());
+    }
+
     /// The systems made since the last call (the latest last).
     pub fn new_systems(&self) -> Vec<(AdaptationSystem, Vec<u8>)> {
         self.systems.try_iter().collect()
@@ -137,6 +150,7 @@ impl Worker {
 impl Drop for Worker {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        let _ = self.wake.try_send(());
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
@@ -188,6 +202,8 @@ pub fn spawn(db: PathBuf, config: ReclusterConfig) -> anyhow::Result<Worker> {
     let inputs = OfflineInputs::load(&config.offline)?;
     std::fs::create_dir_all(&config.systems_dir)?;
     let (tx, rx): (Sender<_>, Receiver<_>) = crossbeam::channel::unbounded();
+    // One pending wake-up is enough: the worker counts what is stored.
+    let (wake, woken) = crossbeam::channel::bounded(1);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     let handle = std::thread::Builder::new()
@@ -196,7 +212,7 @@ pub fn spawn(db: PathBuf, config: ReclusterConfig) -> anyhow::Result<Worker> {
             if let Err(e) = ipc_ports::cpu::lower_this_thread(config.nice) {
                 tracing::warn!(error = %e, "cannot lower the clustering's priority");
             }
-            if let Err(e) = work(&db, &config, &inputs, &tx, &flag) {
+            if let Err(e) = work(&db, &config, &inputs, &tx, &woken, &flag) {
                 tracing::error!(error = %format!("{e:#}"), "the clustering worker stopped");
             }
         })?;
@@ -204,6 +220,7 @@ pub fn spawn(db: PathBuf, config: ReclusterConfig) -> anyhow::Result<Worker> {
         stop,
         handle: Some(handle),
         systems: rx,
+        wake,
     })
 }
 
@@ -212,6 +229,7 @@ fn work(
     config: &ReclusterConfig,
     inputs: &OfflineInputs,
     tx: &Sender<(AdaptationSystem, Vec<u8>)>,
+    woken: &Receiver<()>,
     stop: &Arc<AtomicBool>,
 ) -> anyhow::Result<()> {
     let archive = Archive::open_existing(db)?;
@@ -252,7 +270,8 @@ fn work(
             }
         };
         if !trigger.due(stored) {
-            std::thread::sleep(POLL);
+            // Woken by a store, or after POLL; stop is checked either way.
+            let _ = woken.recv_timeout(POLL);
             continue;
         }
         let from = last.as_ref().map(|(s, _)| s.clone());

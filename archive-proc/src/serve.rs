@@ -183,6 +183,9 @@ pub fn serve(config: &ServeConfig) -> Result<ServeSummary> {
                 match handled.outcome {
                     UploadOutcome::Stored => {
                         summary.stored += 1;
+                        if let Some((worker, _)) = &worker {
+                            worker.episode_stored();
+                        }
                         tracing::info!(id = %handled.id, robot, attempt, "episode stored");
                     }
                     UploadOutcome::AlreadyStored => {
