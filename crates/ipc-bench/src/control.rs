@@ -175,6 +175,15 @@ impl ControlChannel {
             .context("control channel write failed")
     }
 
+    /// Waits for the receiver's report on the case just sent.
+    pub fn receive_outcome(&mut self) -> Result<CaseOutcome> {
+        match self.receive::<ToSender>()? {
+            ToSender::Done(outcome) => Ok(outcome),
+            ToSender::Failed(why) => bail!("{why}"),
+            ToSender::Ready | ToSender::Scheduled(_) => bail!("receiver out of step"),
+        }
+    }
+
     /// Waits for one message.
     pub fn receive<T: DeserializeOwned>(&mut self) -> Result<T> {
         match self

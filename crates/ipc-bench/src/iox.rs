@@ -23,8 +23,9 @@ use std::time::{Duration, Instant};
 /// The receiver gives up a case after this long without a message.
 pub const IDLE_TIMEOUT: Duration = Duration::from_secs(2);
 /// ... and after this long before the first: a sender starved by a loaded
-/// machine must not make a case look lost (a flake seen with another job
-/// sharing the 2 cores: 0 of 15 tables received).
+/// machine must not make a case look lost. (The "0 of 15 tables" once
+/// blamed on a starved sender was the sender's publisher dropped before the
+/// receiver had mapped its segment: see [`send_case`].)
 pub const FIRST_MESSAGE_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// How long the receiver waits without a message, having received `n`.
@@ -119,14 +120,24 @@ fn sample_bytes<H, U, P: ?Sized>(header: &H, _user_header: &U, payload: &P) -> u
     end - start
 }
 
-/// Starts the receiver on `spec`, waits until it is ready, then sends
-/// `spec.messages` messages `pace` apart. Returns what it sent.
+/// Starts the receiver on `spec`, waits until it is ready, sends
+/// `spec.messages` messages `pace` apart, then waits for the receiver's
+/// outcome with its ports still open. Returns what it sent and what the
+/// receiver saw.
+///
+/// The ports must outlive the receiver's reading: a subscriber maps a
+/// dynamic data segment (the tables' publisher, `PowerOfTwo`) only when it
+/// receives the first sample from it, and the segment is unlinked when the
+/// publisher is dropped. A receiver that had not received yet when the last
+/// table was sent (descheduled for a few milliseconds: 15 tables of 753 gaits
+/// take 1.1 ms to send) could then not map it, and iceoryx2 discards every
+/// sample ("Lost chunk", a warning the receiver does not print).
 pub fn send_case(
     node: &Node<ipc::Service>,
     spec: &CaseSpec,
     pace: Duration,
     control: &mut ControlChannel,
-) -> Result<Sent> {
+) -> Result<(Sent, CaseOutcome)> {
     match spec.kind {
         MessageKind::RobotState => send_fixed::<RobotState>(node, spec, pace, control),
         MessageKind::Interaction => send_fixed::<Interaction>(node, spec, pace, control),
@@ -150,7 +161,7 @@ fn send_fixed<T: FixedMessage>(
     spec: &CaseSpec,
     pace: Duration,
     control: &mut ControlChannel,
-) -> Result<Sent> {
+) -> Result<(Sent, CaseOutcome)> {
     let name = service_name(&names(spec).topic(spec.kind.topic()))?;
     let service = with_bench_capacities(
         node.service_builder(&name).publish_subscribe::<T>(),
@@ -184,7 +195,10 @@ fn send_fixed<T: FixedMessage>(
         }
         sent.add(bytes);
     }
-    Ok(sent)
+    // The publisher and notifier are dropped only once the receiver is done
+    // (see `send_case`).
+    let outcome = control.receive_outcome()?;
+    Ok((sent, outcome))
 }
 
 fn send_table(
@@ -193,7 +207,7 @@ fn send_table(
     gaits: u32,
     pace: Duration,
     control: &mut ControlChannel,
-) -> Result<Sent> {
+) -> Result<(Sent, CaseOutcome)> {
     let name = service_name(&names(spec).topic(spec.kind.topic()))?;
     let service = with_bench_capacities(
         node.service_builder(&name)
@@ -240,7 +254,10 @@ fn send_table(
         }
         sent.add(bytes);
     }
-    Ok(sent)
+    // The publisher and notifier are dropped only once the receiver is done
+    // (see `send_case`).
+    let outcome = control.receive_outcome()?;
+    Ok((sent, outcome))
 }
 
 /// How the receiver waits when its queue is empty.
@@ -292,7 +309,9 @@ fn receive_fixed<T: FixedMessage>(
         .subscriber_builder()
         .buffer_size(bench_queue_depth(spec.kind))
         .create()?;
-    // Map the publisher's memory now, not on the first receive.
+    // Connects to the publisher; its data segment (dynamic, PowerOfTwo) is
+    // mapped only on the first receive, so the sender keeps its publisher
+    // until this receiver is done (see `send_case`).
     subscriber.update_connections()?;
     let waiter = Waiter {
         listener: listener(node, spec)?,
@@ -348,7 +367,9 @@ fn receive_table(
         .subscriber_builder()
         .buffer_size(bench_queue_depth(spec.kind))
         .create()?;
-    // Map the publisher's memory now, not on the first receive.
+    // Connects to the publisher; its data segment (dynamic, PowerOfTwo) is
+    // mapped only on the first receive, so the sender keeps its publisher
+    // until this receiver is done (see `send_case`).
     subscriber.update_connections()?;
     let waiter = Waiter {
         listener: listener(node, spec)?,
@@ -418,6 +439,72 @@ impl TableCopy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cases::Transport;
+
+    /// The cause of the "lost 753-gait table case" (issue 26): a receiver
+    /// that first receives after the sender has sent its last table must
+    /// still get every one. Before the fix the sender dropped its publisher
+    /// on return, the receiver could not map the unlinked segment and
+    /// iceoryx2 discarded every table. The receiver here waits long past
+    /// the 15 tables' millisecond of sending: a starved sender can only make
+    /// the test pass without testing, never fail.
+    #[test]
+    fn a_receiver_that_reads_after_the_last_table_was_sent_gets_every_table() {
+        let (a, b) = std::os::unix::net::UnixStream::pair().unwrap();
+        let mut sender_control = ControlChannel::new(a).unwrap();
+        let mut control = ControlChannel::new(b).unwrap();
+        let spec = CaseSpec {
+            kind: MessageKind::PredictionTable { gaits: 753 },
+            transport: Transport::Iceoryx2,
+            wake: Wake::Polling,
+            messages: 15,
+            namespace: format!("colearn-ipc-bench-late-{}", std::process::id()),
+            socket_path: String::new(),
+        };
+        let sent_spec = spec.clone();
+        let sender = std::thread::spawn(move || {
+            let node = create_node().unwrap();
+            send_case(
+                &node,
+                &sent_spec,
+                Duration::from_micros(75),
+                &mut sender_control,
+            )
+        });
+        let node = create_node().unwrap();
+        let ToReceiver::Start(started) = control.receive::<ToReceiver>().unwrap() else {
+            panic!("no start");
+        };
+        assert_eq!(started.messages, spec.messages);
+        let name = service_name(&names(&spec).topic(spec.kind.topic())).unwrap();
+        let service = with_bench_capacities(
+            node.service_builder(&name)
+                .publish_subscribe::<[GaitPrediction]>()
+                .user_header::<PredictionTableHeader>(),
+            spec.kind,
+        )
+        .open()
+        .unwrap();
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(bench_queue_depth(spec.kind))
+            .create()
+            .unwrap();
+        subscriber.update_connections().unwrap();
+        let _listener = listener(&node, &spec).unwrap();
+        control.send(&ToSender::Ready).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+        let mut received = 0;
+        while let Some(sample) = subscriber.receive().unwrap() {
+            assert_eq!(sample.payload().len(), 753);
+            received += 1;
+        }
+        control
+            .send(&ToSender::Done(CaseOutcome::default()))
+            .unwrap();
+        let (sent, _) = sender.join().unwrap().unwrap();
+        assert_eq!(received, 15, "{received} of 15 tables received ({sent:?})");
+    }
 
     #[test]
     fn a_table_copy_holds_every_entry() {

@@ -67,9 +67,6 @@ pub struct BenchReport {
     pub receiver: ReceiverKind,
     /// What the scheduler granted the sender and the receiver.
     pub scheduling: String,
-    /// Cases run again because every message was lost the first time (see
-    /// `session`), as "KIND over TRANSPORT, WAKE: 0 of N received".
-    pub lost_cases: Vec<String>,
     /// CPUs available to this process.
     pub cpus: usize,
     /// Wall time of the whole run.
@@ -163,9 +160,6 @@ impl fmt::Display for BenchReport {
             self.elapsed.as_secs_f64()
         )?;
         writeln!(f, "scheduling: {}", self.scheduling)?;
-        for lost in &self.lost_cases {
-            writeln!(f, "run again after losing every message: {lost}")?;
-        }
         writeln!(
             f,
             "{:<24} {:<8} | {:^35} | {:^35} | {:>6} {:>6} | recorded iox/base (invalid)",
@@ -254,7 +248,6 @@ mod tests {
             kinds,
             receiver: ReceiverKind::Process,
             scheduling: "default scheduling".to_owned(),
-            lost_cases: Vec::new(),
             cpus: 2,
             elapsed: Duration::from_secs(1),
         };

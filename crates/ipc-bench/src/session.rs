@@ -57,12 +57,11 @@ pub fn run(config: &BenchConfig) -> Result<BenchReport> {
     let result = accept_control(&control_listener, &mut receiver)
         .and_then(|control| run_cases(config, &dir.0, pid, control));
     let finished = finish_receiver(receiver);
-    let (cases, scheduling, lost_cases) = result?;
+    let (cases, scheduling) = result?;
     finished?;
     Ok(BenchReport {
         cases,
         scheduling,
-        lost_cases,
         kinds: config.kinds(),
         receiver: config.receiver,
         cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -140,16 +139,12 @@ fn finish_receiver(receiver: Receiver) -> Result<()> {
     }
 }
 
-/// Runs of a case that lost every message, before it is reported as is
-/// (losses came two in a row once in 14 runs).
-const LOST_CASE_ATTEMPTS: usize = 3;
-
 fn run_cases(
     config: &BenchConfig,
     dir: &Path,
     pid: u32,
     mut control: ControlChannel,
-) -> Result<(Vec<CaseResult>, String, Vec<String>)> {
+) -> Result<(Vec<CaseResult>, String)> {
     let (sender_request, receiver_request) =
         requests(config.pin_cpus, config.raise_priority, config.realtime);
     control.send(&ToReceiver::Schedule(receiver_request))?;
@@ -165,7 +160,6 @@ fn run_cases(
     let node = iox::create_node()?;
     let _slack = crate::pacing::TimerSlack::fine();
     let mut results = Vec::new();
-    let mut lost = Vec::new();
     let mut index = 0;
     for kind in config.kinds() {
         let samples = match kind {
@@ -174,53 +168,31 @@ fn run_cases(
         };
         for wake in [Wake::Polling, Wake::Event] {
             for transport in [Transport::Iceoryx2, Transport::UnixSocketPostcard] {
-                let mut attempt = 0;
-                loop {
-                    index += 1;
-                    attempt += 1;
-                    let spec = CaseSpec {
-                        kind,
-                        transport,
-                        wake,
-                        messages: (config.warmup + samples) as u64,
-                        namespace: format!("colearn-ipc-bench-{pid}-{index}"),
-                        socket_path: dir.join(format!("case-{index}.sock")).display().to_string(),
-                    };
-                    let pace = spec.pace(config.pace);
-                    let sent = match transport {
-                        Transport::Iceoryx2 => iox::send_case(&node, &spec, pace, &mut control),
-                        Transport::UnixSocketPostcard => uds::send_case(&spec, pace, &mut control),
-                    }
-                    .with_context(|| format!("{kind} over {transport}, {wake}"))?;
-                    let outcome = match control.receive::<ToSender>()? {
-                        ToSender::Done(outcome) => outcome,
-                        ToSender::Failed(why) => bail!("{kind} over {transport}, {wake}: {why}"),
-                        ToSender::Ready | ToSender::Scheduled(_) => bail!("receiver out of step"),
-                    };
-                    let result = summarise(&spec, &sent, config.warmup as u64, &outcome)?;
-                    // Every message of an iceoryx2 case lost, though the
-                    // publisher delivered each to a subscriber: seen about
-                    // once in four runs of the quick bench on 2026-12-21,
-                    // always on the first 753-gait table case, polling; not
-                    // seen in the live pipeline's tests (whose tables have
-                    // history and a planner that waits). Not understood:
-                    // the case is run again on a fresh service (up to
-                    // LOST_CASE_ATTEMPTS runs), and the report says so.
-                    if result.received == 0 && result.sent > 0 && attempt < LOST_CASE_ATTEMPTS {
-                        lost.push(format!(
-                            "{kind} over {transport}, {wake}: 0 of {} received",
-                            result.sent
-                        ));
-                        continue;
-                    }
-                    results.push(result);
-                    break;
+                index += 1;
+                let spec = CaseSpec {
+                    kind,
+                    transport,
+                    wake,
+                    messages: (config.warmup + samples) as u64,
+                    namespace: format!("colearn-ipc-bench-{pid}-{index}"),
+                    socket_path: dir.join(format!("case-{index}.sock")).display().to_string(),
+                };
+                let pace = spec.pace(config.pace);
+                // Over iceoryx2 the sender waits for the outcome itself, its
+                // ports still open (see `iox::send_case`); a socket's bytes
+                // outlive the sender's end.
+                let (sent, outcome) = match transport {
+                    Transport::Iceoryx2 => iox::send_case(&node, &spec, pace, &mut control),
+                    Transport::UnixSocketPostcard => uds::send_case(&spec, pace, &mut control)
+                        .and_then(|sent| control.receive_outcome().map(|outcome| (sent, outcome))),
                 }
+                .with_context(|| format!("{kind} over {transport}, {wake}"))?;
+                results.push(summarise(&spec, &sent, config.warmup as u64, &outcome)?);
             }
         }
     }
     control.send(&ToReceiver::Finish)?;
-    Ok((results, scheduling, lost))
+    Ok((results, scheduling))
 }
 
 fn summarise(
