@@ -52,6 +52,7 @@
 //! # }
 //! ```
 
+pub mod cli;
 pub mod cluster;
 pub mod cluster_bench;
 pub mod cluster_report;

@@ -3,6 +3,7 @@
 //! inspect an episode archive.
 
 use anyhow::{Context, Result};
+use archive_proc::cli::Repr;
 use archive_proc::{Archive, ArchiveStats};
 use clap::{Parser, Subcommand};
 use std::io::Write;
@@ -85,46 +86,7 @@ enum Command {
     },
     /// Answer the robots' episode uploads (iceoryx2 request-response), each
     /// after the episode is durably stored, until SIGTERM or SIGINT.
-    Serve {
-        /// The archive (created if missing).
-        #[arg(long, value_name = "FILE")]
-        db: PathBuf,
-        /// Bind the archive to this repertoire: episodes of another
-        /// repertoire, or with gait indices outside it, are refused.
-        #[arg(long, value_name = "FILE.rep")]
-        repertoire: Option<PathBuf>,
-        /// Service namespace (the pipeline's).
-        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
-        namespace: String,
-        /// Re-cluster while serving, with this offline directory's kept
-        /// repertoire, basis and priors, and publish every new adaptation
-        /// system on the adaptation-system service (off the upload path).
-        #[arg(long, value_name = "DIR")]
-        offline: Option<PathBuf>,
-        /// Where the systems are saved (default: DB with `.systems`
-        /// appended); the latest is republished at start.
-        #[arg(long, value_name = "DIR", requires = "offline")]
-        systems: Option<PathBuf>,
-        /// Representation of the systems: xy or arc.
-        #[arg(long, value_enum, default_value_t = Repr::Xy)]
-        representation: Repr,
-        /// New interactions that make a new clustering due.
-        #[arg(long, default_value_t = dpmm::gibbs::LARGE_THRESHOLD as u64)]
-        recluster_every: u64,
-        /// Sweeps of the first clustering.
-        #[arg(long, default_value_t = dpmm::gibbs::SWEEPS)]
-        sweeps: usize,
-        /// Incremental sweeps of each later clustering (Fig. 17: 20).
-        #[arg(long, default_value_t = dpmm::gibbs::UPDATE_SWEEPS)]
-        sweeps_more: usize,
-        /// Seed of the clusterings.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Nice value of the clustering (0 normal, 19 lowest): below the
-        /// robots' control loops, so it takes the CPU they leave.
-        #[arg(long, default_value_t = archive_proc::recluster::CLUSTERING_NICE)]
-        clustering_nice: i32,
-    },
+    Serve(archive_proc::cli::ServeArgs),
 }
 
 /// `archive-proc cluster`.
@@ -170,23 +132,6 @@ struct ClusterArgs {
     /// does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum Repr {
-    /// Displacement-based: dx, dy.
-    Xy,
-    /// Arc-based: v, omega, phi.
-    Arc,
-}
-
-impl From<Repr> for dynamics::Representation {
-    fn from(r: Repr) -> Self {
-        match r {
-            Repr::Xy => Self::Displacement,
-            Repr::Arc => Self::Arc,
-        }
-    }
 }
 
 fn cores() -> usize {
@@ -244,7 +189,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // A server logs every upload; the one-shot commands only problems.
     let default_level = match cli.command {
-        Command::Serve { .. } => "info",
+        Command::Serve(_) => "info",
         _ => "warn",
     };
     ipc_ports::log::init(default_level);
@@ -275,34 +220,9 @@ fn main() -> ExitCode {
                 sweeps: update_sweeps,
             },
         ),
-        Command::Serve {
-            db,
-            repertoire,
-            namespace,
-            offline,
-            systems,
-            representation,
-            recluster_every,
-            sweeps,
-            sweeps_more,
-            seed,
-            clustering_nice,
-        } => {
-            let recluster = offline.map(|offline| archive_proc::recluster::ReclusterConfig {
-                offline,
-                systems_dir: systems
-                    .unwrap_or_else(|| archive_proc::recluster::default_systems_dir(&db)),
-                representation: representation.into(),
-                every_interactions: recluster_every,
-                sweeps_first: sweeps,
-                sweeps_more,
-                seed,
-                // One core for the clustering: the robots' control loops
-                // need the others.
-                threads: 1,
-                nice: clustering_nice,
-            });
-            serve(db, repertoire, &namespace, recluster)
+        Command::Serve(args) => {
+            let recluster = args.recluster();
+            serve(args.db, args.repertoire, &args.namespace, recluster)
         }
     };
     match result {

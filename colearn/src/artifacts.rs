@@ -86,7 +86,7 @@ pub fn table1_archive(dir: &Path, db: &Path, seed: u64, threads: usize) -> Resul
     bar.finish_and_clear();
     let mut archive = archive_proc::Archive::open(db)?;
     archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;
-    let stored = crate::adaptation_cli::store_labelled(&mut archive, &episodes)?;
+    let stored = experiments::adaptation_cli::store_labelled(&mut archive, &episodes)?;
     let interactions: usize = episodes.iter().map(|e| e.episode.interactions.len()).sum();
     Ok(format!(
         "table1: {} episodes ({stored} new), {interactions} interactions -> {}",

@@ -8,16 +8,16 @@
 //! archive) are the stages `colearn paper` starts with
 //! ([`crate::paper::artifact_stages`]): built once, then skipped while
 //! current. This module owns only the demo's choices; the fleet is
-//! [`crate::fleet`]'s.
+//! [`fleet`]'s.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use learner_proc::Model;
 
-use crate::fleet::{FleetArgs, Share};
 use crate::paper::{PaperPaths, PaperPreset};
 use crate::stages::{Stages, human};
+use fleet::{FleetArgs, Share};
 
 /// The options of `colearn demo`.
 #[derive(clap::Args, Debug)]
@@ -67,7 +67,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .sum::<usize>()
     );
     let fleet_started = std::time::Instant::now();
-    let outcome = crate::fleet::run(&FleetArgs {
+    let outcome = fleet::run(&FleetArgs {
         offline: paths.offline.clone(),
         robots: args.robots,
         episodes: args.episodes,
@@ -76,12 +76,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         archive: Some(paths.archive.clone()),
         model: Model::DpmmXy,
         recluster_every: dpmm::gibbs::LARGE_THRESHOLD as u64,
-        max_steps: crate::episode::DEFAULT_MAX_STEPS,
+        max_steps: experiments::episode::DEFAULT_MAX_STEPS,
         clustering_nice: archive_proc::recluster::CLUSTERING_NICE,
         kill_archive_after: None,
         archive_down: 0.0,
         kill_robot_process: Vec::new(),
-        final_clustering_wait: crate::fleet::FINAL_CLUSTERING_WAIT,
+        final_clustering_wait: fleet::FINAL_CLUSTERING_WAIT,
         seeds: vec![args.seed],
         out: fleet_out.clone(),
     })?;
@@ -89,13 +89,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "{tag}: done in {}",
         human(fleet_started.elapsed().as_secs_f64())
     );
-    let budget = crate::episode::DEFAULT_MAX_STEPS;
+    let budget = experiments::episode::DEFAULT_MAX_STEPS;
     println!(
         "The gain of sharing: steps to the exit in each robot's first episode (mean over the robots of an environment)\n"
     );
-    print!("{}", crate::fleet::gain(&outcome.runs, budget));
+    print!("{}", fleet::report::gain(&outcome.runs, budget));
     println!();
-    print!("{}", crate::fleet::thirds(&outcome.runs, budget));
+    print!("{}", fleet::report::thirds(&outcome.runs, budget));
     println!(
         "\nrepertoire, offline artifacts, Table I's archive: {} (figures/ holds Fig. 7-11)\nfleet: {} (fleet.md: per episode steps, collisions, adaptation-system versions, control-loop latencies; fleet.png; each robot's records and process logs under share-on/ and share-off/)\ndemo: {}",
         args.out.display(),

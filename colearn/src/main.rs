@@ -1,13 +1,24 @@
-//! `colearn`: run colearn's experiments.
+//! `colearn`: the user's entry point. It parses a command and hands it to
+//! the crate whose job it is: the live pipeline to `supervisor`, the
+//! in-process experiments to `experiments`, robots sharing an archive to
+//! `fleet`, the offline chain to `offline`. What lives here is what only a
+//! whole command needs: the paper report ([`paper`]) and the demo
+//! ([`demo`]), the artifacts both build ([`artifacts`]) and their resumable
+//! stages ([`stages`]).
+
+mod artifacts;
+mod demo;
+mod paper;
+mod stages;
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use experiments::experiment::{self, MazeExperiment, Model};
+use experiments::report;
 use indicatif::{ProgressBar, ProgressStyle};
 use sim_proc::cli::EpisodeArgs;
-use supervisor::experiment::{self, MazeExperiment, Model};
-use supervisor::report;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -27,7 +38,7 @@ enum Command {
     /// on 2 cores, once), then runs a small fleet of damaged robots through
     /// the live multi-process pipeline, sharing an archive of other robots'
     /// episodes and each alone, and prints the gain of sharing.
-    Demo(supervisor::demo::DemoArgs),
+    Demo(demo::DemoArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -36,12 +47,12 @@ enum Command {
     /// each artifact (repertoire, offline chain, Table I's archive,
     /// clusterings), then runs the experiments. A progress line per stage;
     /// rerun the same command to resume.
-    Paper(supervisor::paper::PaperArgs),
+    Paper(paper::PaperArgs),
     /// Robots that learn together: each its own simulator, learner and
     /// planner processes, one archive for all that stores every upload and
     /// re-clusters while they run; and, with --share off or both, the same
     /// robots each alone. Reports steps to the exit per episode both ways.
-    Fleet(supervisor::fleet::FleetArgs),
+    Fleet(fleet::FleetArgs),
     /// The paper's experiments.
     #[command(subcommand)]
     Experiment(ExperimentCommand),
@@ -175,13 +186,13 @@ enum ExperimentCommand {
     /// each of Table I's environments and the unseen one, repeated; the
     /// error after each step, the mixture's weights; Fig. 14-16, and Fig. 17
     /// with --archive.
-    Dynamics(supervisor::adaptation_cli::DynamicsArgs),
+    Dynamics(experiments::adaptation_cli::DynamicsArgs),
     /// Table II (Sec. VI-C) and Fig. 18: every model through the maze from
     /// the same random starts in each of Table I's environments, in
     /// process on all cores (or, with --live, through the live pipeline);
     /// every measure over the episodes that reached the exit, the ratios to
     /// rte and the paper's figures beside them.
-    Table2(supervisor::table2::Table2Args),
+    Table2(experiments::table2::Table2Args),
 }
 
 #[derive(Subcommand, Debug)]
@@ -219,12 +230,12 @@ fn main() -> Result<()> {
     };
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     match cli.command {
-        Command::Demo(args) => supervisor::demo::run(&args)?,
+        Command::Demo(args) => demo::run(&args)?,
         Command::Experiment(ExperimentCommand::Dynamics(args)) => {
-            supervisor::adaptation_cli::run(&args)?;
+            experiments::adaptation_cli::run(&args)?;
         }
         Command::Experiment(ExperimentCommand::Table2(args)) => {
-            supervisor::table2::run(&args)?;
+            experiments::table2::run(&args)?;
         }
         Command::Bench(BenchCommand::Ipc {
             quick,
@@ -315,7 +326,7 @@ fn main() -> Result<()> {
                 episodes,
             }];
             println!("{}", report::table(&results, &maze::Maze::paper()));
-            supervisor::experiment::write_outputs(&results, &out)?;
+            experiments::experiment::write_outputs(&results, &out)?;
         }
         Command::Swap {
             role,
@@ -324,9 +335,9 @@ fn main() -> Result<()> {
             timeout,
         } => swap(role, &namespace, robot, timeout)?,
         Command::Offline(args) => offline::cli::run_chain(&args)?,
-        Command::Paper(args) => supervisor::paper::run(&args)?,
+        Command::Paper(args) => paper::run(&args)?,
         Command::Fleet(args) => {
-            let outcome = supervisor::fleet::run(&args)?;
+            let outcome = fleet::run(&args)?;
             println!("{}", outcome.report);
             println!(
                 "wrote {}, fleet.csv and fleet.png",
@@ -344,7 +355,7 @@ fn main() -> Result<()> {
             });
             println!(
                 "{}",
-                supervisor::artifacts::table1_archive(&offline, &out, seed, threads)?
+                artifacts::table1_archive(&offline, &out, seed, threads)?
             );
         }
         Command::Maze {
@@ -357,7 +368,7 @@ fn main() -> Result<()> {
         } => {
             let (rep, environment) = e.load()?;
             let mixtures = match offline {
-                Some(dir) => supervisor::adaptation_cli::mixtures_of(&dir, &systems, &model)?,
+                Some(dir) => experiments::adaptation_cli::mixtures_of(&dir, &systems, &model)?,
                 None => Vec::new(),
             };
             let (starts, seed) = (e.starts, e.env.seed);
@@ -388,7 +399,7 @@ fn main() -> Result<()> {
             bar.finish_and_clear();
             println!("{}", report::table(&results, &maze::Maze::paper()));
 
-            supervisor::experiment::write_outputs(&results, &out)?;
+            experiments::experiment::write_outputs(&results, &out)?;
         }
     }
     Ok(())

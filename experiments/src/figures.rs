@@ -260,7 +260,7 @@ fn mean_std_at(curves: &[Vec<f64>], i: usize) -> (f64, f64) {
 /// deviation, and the exit's effective distance.
 pub fn plot_effective_distance(
     maze: &Maze,
-    environments: &[crate::table2::EnvironmentResults],
+    environments: &[crate::report::EnvironmentResults],
     out: &Path,
 ) -> Result<()> {
     let (root, areas) = crate::adaptation_figures::panel_grid(

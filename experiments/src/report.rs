@@ -9,6 +9,17 @@ use maze::Maze;
 
 use crate::episode::EpisodeRecord;
 
+/// One environment's results (Table II's rows of one environment).
+#[derive(Clone, Debug)]
+pub struct EnvironmentResults {
+    /// Its name (`env 1` ...).
+    pub name: String,
+    /// Its index in Table I (0 for env 1), and in Table II's paper figures.
+    pub index: usize,
+    /// Per model, its episodes.
+    pub results: Vec<ModelResults>,
+}
+
 /// Mean and sample standard deviation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeanStd {

@@ -19,6 +19,7 @@ use offline::table1::TABLE_I;
 use sim_proc::world::DEFAULT_MAX_STEPS;
 
 use crate::experiment::{self, MazeExperiment};
+pub use crate::report::EnvironmentResults;
 use crate::report::{MeanStd, ModelResults};
 
 /// Sec. VI-C: "we randomly initialize the robot 100 times".
@@ -132,17 +133,6 @@ impl PlannerChoice {
     }
 }
 
-/// One environment's results.
-#[derive(Clone, Debug)]
-pub struct EnvironmentResults {
-    /// Its name (`env 1` ...).
-    pub name: String,
-    /// Its index in Table I (0 for env 1), and in [`PAPER`].
-    pub index: usize,
-    /// Per model, its episodes.
-    pub results: Vec<ModelResults>,
-}
-
 /// Runs `colearn experiment table2`.
 pub fn run(args: &Table2Args) -> Result<()> {
     let paths = OfflinePaths::in_dir(&args.offline);
@@ -244,19 +234,19 @@ fn live(
             });
             let out = dir.join(format!("live-{}", model.name()));
             eprintln!("{}: {} live ({} starts)", e.name, model.name(), args.starts);
-            let (episodes, _) = crate::live::run(&crate::live::LiveRun {
+            let (episodes, _) = supervisor::live::run(&supervisor::live::LiveRun {
                 repertoire: paths.kept.clone(),
                 gaits: kept.len(),
                 environment,
                 model,
-                mixture: system.map(|s| crate::live::MixtureFiles {
+                mixture: system.map(|s| supervisor::live::MixtureFiles {
                     offline: args.offline.clone(),
                     system: Some(s),
                 }),
                 starts: args.starts,
                 max_steps: args.max_steps,
                 robot: 1,
-                archive: crate::live::ArchiveChoice::Own(out.join("archive.db")),
+                archive: supervisor::live::ArchiveChoice::Own(out.join("archive.db")),
                 namespace: format!(
                     "colearn-table2-{}-{}-{}",
                     std::process::id(),
@@ -267,7 +257,7 @@ fn live(
                 timeout: LIVE_TIMEOUT_BASE + LIVE_TIMEOUT_PER_EPISODE * args.starts as u32,
                 kills: Vec::new(),
                 swaps: Vec::new(),
-                placement: crate::live::PlacementChoice::One.resolve(),
+                placement: supervisor::live::PlacementChoice::One.resolve(),
             })?;
             Ok(ModelResults {
                 model: model.name().to_string(),

@@ -1,10 +1,10 @@
 //! The in-process maze experiment: deterministic for a seed whatever the
 //! thread count, and its bookkeeping (steps, collisions) is consistent.
 
+use experiments::episode::COLLISION_STEPS;
+use experiments::experiment::{self, MazeExperiment, Model};
+use experiments::report;
 use robot::Environment;
-use supervisor::episode::COLLISION_STEPS;
-use supervisor::experiment::{self, MazeExperiment, Model};
-use supervisor::report;
 use tests::tiny_repertoire;
 
 #[test]
@@ -29,7 +29,7 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
     for (a, b) in one.iter().zip(&three) {
         for (x, y) in a.episodes.iter().zip(&b.episodes) {
             assert_eq!(x.start, y.start);
-            let gaits = |e: &supervisor::episode::EpisodeRecord| {
+            let gaits = |e: &experiments::episode::EpisodeRecord| {
                 e.steps
                     .iter()
                     .map(|s| (s.gait, s.observed))

@@ -2,7 +2,7 @@
 //! sharing, environment and episode index the steps to the exit,
 //! collisions and adaptation-system versions; the first and last thirds;
 //! the gain of sharing; the CSV and the figure. It reads what
-//! [`crate::fleet`] ran and runs nothing.
+//! [`crate::run`] ran and runs nothing.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -10,7 +10,7 @@ use std::path::Path;
 use anyhow::Result;
 use sim_proc::world::EpisodeRecord;
 
-use crate::fleet::{RobotRun, WayRun};
+use crate::runs::{RobotRun, WayRun};
 
 /// Steps of an episode for the means: to the exit, or the whole budget.
 fn steps(e: &EpisodeRecord, budget: usize) -> usize {

@@ -1,57 +1,15 @@
 //! `learner-proc`: the online learner of one robot in the live pipeline.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 use clap::Parser;
 use dynamics::Repertoire;
 use ipc_ports::Ports;
 use ipc_types::ServiceNames;
 use learner_proc::Model;
-
-/// Learns the robot's dynamics from its interactions and publishes a
-/// prediction table after every one (spawned by `colearn run`).
-#[derive(Parser, Debug)]
-#[command(name = "learner-proc", version)]
-struct Cli {
-    /// The repertoire file.
-    #[arg(long)]
-    repertoire: PathBuf,
-    /// The model.
-    #[arg(long, value_enum, default_value = "rte")]
-    model: Model,
-    /// Most interactions one episode may have.
-    #[arg(long, default_value_t = 1024)]
-    capacity: usize,
-    /// Robot id.
-    #[arg(long, default_value_t = 1)]
-    robot: u32,
-    /// Service namespace (one per run).
-    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
-    namespace: String,
-    /// A directory to write per-step timestamps to when stopped, for
-    /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
-    #[arg(long)]
-    timings: Option<PathBuf>,
-    /// Poll for the next interaction from shortly before it is due instead
-    /// of sleeping until woken: only for a learner with a CPU it does not
-    /// share with the simulator (`colearn run --cpus poll` decides).
-    #[arg(long)]
-    poll: bool,
-    /// For dpmm-xy and dpmm-arc: the offline directory whose basis and priors the adaptation
-    /// systems use (the repertoire must be its kept repertoire).
-    #[arg(long, value_name = "DIR")]
-    offline: Option<PathBuf>,
-    /// For dpmm-xy and dpmm-arc: the adaptation system to start with. Without
-    /// it the learner is RTE until the archive publishes one; a newer one
-    /// (of the model's representation) on the adaptation-system service is
-    /// taken at the next episode either way.
-    #[arg(long, value_name = "SYSTEM", requires = "offline")]
-    system: Option<PathBuf>,
-}
+use learner_proc::cli::LearnerArgs;
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
+    let cli = LearnerArgs::parse();
     ipc_ports::log::init("info");
     let _span = ipc_ports::log::process_span("learner", cli.robot).entered();
     let repertoire = Repertoire::load(&cli.repertoire)?;

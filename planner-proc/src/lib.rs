@@ -46,6 +46,7 @@
 //! `ipc-ports`).
 
 pub mod arc;
+pub mod cli;
 mod collisions;
 pub mod node;
 mod outcome;

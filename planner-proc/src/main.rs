@@ -4,34 +4,11 @@ use anyhow::Result;
 use clap::Parser;
 use ipc_ports::Ports;
 use ipc_types::ServiceNames;
+use planner_proc::cli::PlannerArgs;
 use planner_proc::{Maze, Planner, PlannerConfig};
 
-/// Chooses the next gait from the latest prediction table and robot state,
-/// and commands it (spawned by `colearn run`).
-#[derive(Parser, Debug)]
-#[command(name = "planner-proc", version)]
-struct Cli {
-    /// Gaits in the repertoire (tables of any other length are refused).
-    #[arg(long)]
-    gaits: usize,
-    /// Robot id.
-    #[arg(long, default_value_t = 1)]
-    robot: u32,
-    /// Service namespace (one per run).
-    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
-    namespace: String,
-    /// A directory to write per-step timestamps to when stopped, for
-    /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
-    #[arg(long)]
-    timings: Option<std::path::PathBuf>,
-    /// Poll for the next prediction table from shortly before it is due
-    /// instead of sleeping until woken (`colearn run --cpus poll` decides).
-    #[arg(long)]
-    poll: bool,
-}
-
 fn main() -> Result<()> {
-    let cli = Cli::parse();
+    let cli = PlannerArgs::parse();
     ipc_ports::log::init("info");
     let _span = ipc_ports::log::process_span("planner", cli.robot).entered();
     anyhow::ensure!(cli.gaits > 0, "--gaits must be at least 1");

@@ -69,7 +69,7 @@ enum Command {
         png: Option<PathBuf>,
     },
     /// Run the robot's world in the live pipeline (spawned by `colearn run`).
-    Serve(ServeArgs),
+    Serve(sim_proc::cli::ServeArgs),
     /// Offline stage 1: measure every gait's deployment baseline (the mean
     /// of K perturbed executions in the default environment); upgrades a
     /// repertoire of format 1.
@@ -172,60 +172,6 @@ struct MapElitesArgs {
     baseline_evaluations: u32,
 }
 
-#[derive(Args, Debug)]
-struct ServeArgs {
-    /// The repertoire, the environment and the episodes (as `colearn maze`).
-    #[command(flatten)]
-    episodes: sim_proc::cli::EpisodeArgs,
-    /// Robot id.
-    #[arg(long, default_value_t = 1)]
-    robot: u32,
-    /// Service namespace (one per run).
-    #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
-    namespace: String,
-    /// Where to write the episode records.
-    #[arg(long)]
-    results: PathBuf,
-    /// The run's journal (every executed step, written before it is
-    /// published): if the file holds this same run, the run resumes at the
-    /// step it was in (a restarted simulator), else it is started. Without
-    /// it a restarted simulator cannot resume.
-    #[arg(long, value_name = "FILE")]
-    journal: Option<PathBuf>,
-    /// A directory to write per-step timestamps to, for latency (sim-PID.csv).
-    #[arg(long)]
-    timings: Option<PathBuf>,
-    /// Where finished episodes wait until the archive has stored them
-    /// (default: `spool` beside --results). Episodes an earlier run left
-    /// there are uploaded first.
-    #[arg(long, value_name = "DIR")]
-    spool: Option<PathBuf>,
-    /// Keep the episodes local: no upload to the archive.
-    #[arg(long)]
-    no_upload: bool,
-    /// Session number of this run's episode ids (default: seconds since
-    /// 1970; moved past any session still waiting in the spool). Two runs
-    /// of a robot uploading to one archive must not share a session.
-    #[arg(long)]
-    session: Option<u32>,
-    /// Seconds to wait after the last episode for the archive to answer the
-    /// uploads still due; what is left stays in the spool.
-    #[arg(long, default_value = "30", value_parser = parse_seconds)]
-    upload_wait: std::time::Duration,
-    /// Write one CSV row per answered upload here.
-    #[arg(long, value_name = "FILE.csv")]
-    upload_log: Option<PathBuf>,
-    /// CPUs for the upload thread, comma-separated (default: where the
-    /// process runs); keep it off the control loop's CPU.
-    #[arg(long, value_delimiter = ',', value_name = "CPU,...")]
-    upload_cpus: Vec<usize>,
-    /// Poll for each command for up to this many microseconds before
-    /// sleeping until woken: only for a simulator on a CPU of its own
-    /// (`colearn run --cpus poll` decides).
-    #[arg(long, value_name = "US")]
-    command_poll_us: Option<u64>,
-}
-
 fn main() -> Result<()> {
     let cli = Cli::parse();
     ipc_ports::log::init("info");
@@ -313,41 +259,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Serve(args) => {
-            // The repertoire is loaded by the serve loop itself.
-            let environment = args.episodes.environment()?;
-            let e = &args.episodes;
-            let plan = sim_proc::world::episode_plan(&maze::Maze::paper(), e.env.seed, e.starts);
-            let config = sim_proc::serve::ServeConfig {
-                repertoire: e.repertoire.clone(),
-                environment,
-                plan,
-                max_steps: e.max_steps,
-                robot_radius: maze::PAPER_ROBOT_RADIUS,
-                journal: args.journal.clone(),
-                names: ipc_types::ServiceNames::new(&args.namespace, args.robot),
-                results: args.results.clone(),
-                startup_timeout: std::time::Duration::from_secs(30),
-                command_timeout: std::time::Duration::from_secs(30),
-                timings: args
-                    .timings
-                    .map(|dir| dir.join(format!("sim-{}.csv", std::process::id()))),
-                upload: (!args.no_upload).then(|| sim_proc::uploads::UploadConfig {
-                    spool: args.spool.clone().unwrap_or_else(|| {
-                        args.results
-                            .parent()
-                            .unwrap_or(std::path::Path::new("."))
-                            .join("spool")
-                    }),
-                    session: args
-                        .session
-                        .unwrap_or_else(sim_proc::uploads::default_session),
-                    resumed: false,
-                    final_wait: args.upload_wait,
-                    log: args.upload_log.clone(),
-                    cpus: args.upload_cpus.clone(),
-                }),
-                command_poll: args.command_poll_us.map(std::time::Duration::from_micros),
-            };
+            let config = args.config()?;
             let _span = ipc_ports::log::process_span("simulator", args.robot).entered();
             let records = sim_proc::serve::serve(&config)?;
             tracing::info!(
@@ -459,11 +371,4 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-/// Seconds (a non-negative, finite number) as a duration.
-fn parse_seconds(s: &str) -> Result<std::time::Duration, String> {
-    let secs: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
-    std::time::Duration::try_from_secs_f64(secs)
-        .map_err(|_| format!("{s:?}: seconds must be finite and not negative"))
 }

@@ -1,27 +1,11 @@
-//! The `colearn` supervisor: the user's entry point. It runs the experiments
-//! of the paper, and spawns, watches, restarts and swaps the processes of the
-//! live pipeline ([`live`]).
+//! colearn's supervisor: spawns one robot's processes (simulator, learner,
+//! planner and, unless shared, the archive), watches them, restarts one that
+//! dies and swaps one on request ([`live`]), and measures the latency of the
+//! control loop they form ([`latency`]).
 //!
-//! For the in-process maze experiment (`colearn maze`) it links the process
-//! crates' libraries directly: each process crate is a library with a thin
-//! `main`, so the same logic runs here without IPC. It must not reimplement
-//! any of that logic: planning is `planner-proc`'s, learning `learner-proc`'s,
-//! physics `sim-proc`'s.
+//! It knows the processes by their command lines and their iceoryx2
+//! services, not by their logic; it must not know the experiments, the
+//! fleet or the paper, which are built on it.
 
-pub mod adaptation;
-pub mod adaptation_cli;
-pub mod adaptation_figures;
-pub mod artifacts;
-pub mod demo;
-pub mod episode;
-pub mod experiment;
-pub mod figures;
-pub mod fleet;
-pub mod fleet_report;
 pub mod latency;
 pub mod live;
-pub mod paper;
-pub mod paper_index;
-pub mod report;
-pub mod stages;
-pub mod table2;

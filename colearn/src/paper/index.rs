@@ -9,7 +9,8 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use dynamics::Representation;
 
-use crate::paper::{PaperPaths, PaperPreset, StageTime, human};
+use super::preset::{PaperPaths, PaperPreset};
+use crate::stages::{StageTime, human};
 
 /// A stage's text file, or a note that it is missing.
 fn quoted(path: &Path) -> String {
@@ -71,7 +72,7 @@ fn table2_headline(out: &mut String, csv: &Path) -> Result<()> {
     );
     let _ = writeln!(out, "|---|---|---|---|---|");
     for (k, env) in offline::table1::TABLE_I.iter().enumerate() {
-        let paper = crate::table2::PAPER[k];
+        let paper = experiments::table2::PAPER[k];
         let steps = "steps to reach the exit";
         let collisions = "collisions";
         let ratio = |model: &str, column: usize| match (

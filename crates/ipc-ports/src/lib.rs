@@ -8,12 +8,14 @@
 //! processes do with the messages.
 //!
 //! - [`upload`]: episode upload by request-response, robot and archive side.
+//! - [`argv`]: a process's command line from its typed arguments.
 //! - [`control`]: swap requests to a running supervisor.
 //! - [`cpu`]: pinning processes and threads to CPUs.
 //! - [`spin`]: polling, for a bounded while, for a message that is due.
 //! - [`Error`]: what can go wrong, typed (a service of another
 //!   configuration, no pipeline running, a transport failure, ...).
 
+pub mod argv;
 pub mod control;
 pub mod cpu;
 mod error;

@@ -30,7 +30,7 @@ mod supervision;
 
 pub use actions::{Kill, Role, Swap};
 pub use placement::{Placement, PlacementChoice};
-pub(crate) use process::Managed;
+pub use process::Managed;
 pub use process::binaries_dir;
 pub use supervision::{Action, Limits, RunEvents, Supervision};
 
@@ -38,14 +38,18 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use archive_proc::cli::ServeArgs as ArchiveArgs;
 use ipc_ports::Ports;
 use ipc_ports::control::{PendingSwap, SwapServer};
 use ipc_ports::spin::PollPolicy;
 use ipc_types::{Health, MessageHeader, RobotState, ServiceNames, SwapOutcome, SwapReply, Topic};
+use learner_proc::cli::LearnerArgs;
+use planner_proc::cli::PlannerArgs;
 use robot::cli::EnvironmentArgs;
+use sim_proc::cli::{EpisodeArgs, ServeArgs as SimulatorArgs};
 use sim_proc::world::{EpisodeRecord, load_records};
 
-use crate::experiment::Model;
+use learner_proc::Model;
 
 /// How often the supervisor looks at its processes.
 const WATCH_PERIOD: Duration = Duration::from_millis(20);
@@ -200,18 +204,9 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     let _ = std::fs::remove_file(&journal);
     let uploads = live.out.join("uploads.csv");
     let _ = std::fs::remove_file(&uploads);
-    let repertoire = live.repertoire.display().to_string();
     let timings = live.out.join("timings");
     let _ = std::fs::remove_dir_all(&timings);
     std::fs::create_dir_all(&timings).with_context(|| format!("creating {}", timings.display()))?;
-    let common = [
-        "--namespace".to_string(),
-        namespace.clone(),
-        "--robot".to_string(),
-        live.robot.to_string(),
-        "--timings".to_string(),
-        timings.display().to_string(),
-    ];
     for role in ["learner", "planner", "sim", "archive"] {
         let _ = std::fs::remove_file(live.out.join(format!("{role}.log")));
     }
@@ -236,97 +231,72 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         ArchiveChoice::Own(db) => Some(Managed::spawn(
             "archive",
             &bin.join("archive-proc"),
-            &archive_serve_args(db, &live.repertoire, &namespace),
+            &archive_serve_args(db, &live.repertoire, &namespace).to_args(),
             &live.out.join("archive.log"),
             analysis_cpus,
         )?),
         ArchiveChoice::Shared => None,
     };
     // The learner and the planner poll for their messages, or are woken.
-    let poll_flag: Vec<String> = if live.placement.polls() {
-        vec!["--poll".into()]
-    } else {
-        Vec::new()
+    let learner_args = LearnerArgs {
+        repertoire: live.repertoire.clone(),
+        model: live.model,
+        capacity: live.max_steps,
+        robot: live.robot,
+        namespace: namespace.clone(),
+        timings: Some(timings.clone()),
+        poll: live.placement.polls(),
+        offline: live.mixture.as_ref().map(|m| m.offline.clone()),
+        system: live.mixture.as_ref().and_then(|m| m.system.clone()),
     };
     let learner = Managed::spawn(
         "learner",
         &bin.join("learner-proc"),
-        &[
-            vec![
-                "--repertoire".into(),
-                repertoire.clone(),
-                "--model".into(),
-                live.model.name().into(),
-                "--capacity".into(),
-                live.max_steps.to_string(),
-            ],
-            mixture_args(live.mixture.as_ref()),
-            poll_flag.clone(),
-            common.to_vec(),
-        ]
-        .concat(),
+        &learner_args.to_args(),
         &live.out.join("learner.log"),
         live.placement.learner(),
     )?;
+    let planner_args = PlannerArgs {
+        gaits: live.gaits,
+        robot: live.robot,
+        namespace: namespace.clone(),
+        timings: Some(timings.clone()),
+        poll: live.placement.polls(),
+    };
     let planner = Managed::spawn(
         "planner",
         &bin.join("planner-proc"),
-        &[
-            vec!["--gaits".into(), live.gaits.to_string()],
-            poll_flag,
-            common.to_vec(),
-        ]
-        .concat(),
+        &planner_args.to_args(),
         &live.out.join("planner.log"),
         live.placement.planner(),
     )?;
+    let simulator_args = SimulatorArgs {
+        episodes: EpisodeArgs {
+            repertoire: live.repertoire.clone(),
+            env: live.environment,
+            starts: live.starts,
+            max_steps: live.max_steps,
+        },
+        robot: live.robot,
+        namespace: namespace.clone(),
+        results: results.clone(),
+        journal: Some(journal),
+        timings: Some(timings),
+        spool: Some(live.out.join("spool")),
+        no_upload: false,
+        session: None,
+        upload_wait: UPLOAD_WAIT,
+        upload_log: Some(uploads),
+        upload_cpus: analysis_cpus.to_vec(),
+        command_poll_us: live
+            .placement
+            .polls()
+            .then(|| PollPolicy::default().budget.as_micros() as u64),
+    };
     let simulator = Managed::spawn(
         "simulator",
         &bin.join("sim-proc"),
-        &[
-            vec![
-                "serve".into(),
-                "--repertoire".into(),
-                repertoire,
-                "--starts".into(),
-                live.starts.to_string(),
-                "--max-steps".into(),
-                live.max_steps.to_string(),
-                "--results".into(),
-                results.display().to_string(),
-                "--journal".into(),
-                journal.display().to_string(),
-                "--spool".into(),
-                live.out.join("spool").display().to_string(),
-                "--upload-log".into(),
-                uploads.display().to_string(),
-                "--upload-wait".into(),
-                UPLOAD_WAIT.as_secs_f64().to_string(),
-            ],
-            live.environment.to_flags(),
-            if live.placement.polls() {
-                vec![
-                    "--command-poll-us".into(),
-                    PollPolicy::default().budget.as_micros().to_string(),
-                ]
-            } else {
-                Vec::new()
-            },
-            if analysis_cpus.is_empty() {
-                Vec::new()
-            } else {
-                vec![
-                    "--upload-cpus".into(),
-                    analysis_cpus
-                        .iter()
-                        .map(usize::to_string)
-                        .collect::<Vec<_>>()
-                        .join(","),
-                ]
-            },
-            common.to_vec(),
-        ]
-        .concat(),
+        &simulator_args.to_args(),
         &live.out.join("sim.log"),
         live.placement.simulator(),
     )?;
@@ -555,27 +525,10 @@ pub fn upload_summary(out: &Path) -> Result<(usize, usize, usize)> {
 }
 
 /// `archive-proc serve`'s arguments: the archive `db` bound to
-/// `repertoire`, serving `namespace`.
-pub(crate) fn archive_serve_args(db: &Path, repertoire: &Path, namespace: &str) -> Vec<String> {
-    vec![
-        "serve".into(),
-        "--db".into(),
-        db.display().to_string(),
-        "--repertoire".into(),
-        repertoire.display().to_string(),
-        "--namespace".into(),
-        namespace.into(),
-    ]
-}
-
-/// The learner's arguments for a mixture's files.
-fn mixture_args(mixture: Option<&MixtureFiles>) -> Vec<String> {
-    let Some(m) = mixture else {
-        return Vec::new();
-    };
-    let mut args = vec!["--offline".into(), m.offline.display().to_string()];
-    if let Some(s) = &m.system {
-        args.extend(["--system".into(), s.display().to_string()]);
+/// `repertoire`, serving `namespace`, not re-clustering.
+pub fn archive_serve_args(db: &Path, repertoire: &Path, namespace: &str) -> ArchiveArgs {
+    ArchiveArgs {
+        repertoire: Some(repertoire.to_path_buf()),
+        ..ArchiveArgs::storing(db.to_path_buf(), namespace)
     }
-    args
 }

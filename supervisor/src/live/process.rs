@@ -27,8 +27,10 @@ pub fn binaries_dir() -> Result<PathBuf> {
 }
 
 /// A child process the supervisor owns; it is stopped when dropped.
-pub(crate) struct Managed {
-    pub(crate) role: &'static str,
+#[derive(Debug)]
+pub struct Managed {
+    /// Its role, for the log (`simulator`, `archive`, ...).
+    pub role: &'static str,
     binary: PathBuf,
     args: Vec<String>,
     log: PathBuf,
@@ -39,7 +41,7 @@ pub(crate) struct Managed {
 impl Managed {
     /// Starts `binary` with `args`, its stderr appended to `log`, on `cpus`
     /// (empty: anywhere).
-    pub(crate) fn spawn(
+    pub fn spawn(
         role: &'static str,
         binary: &Path,
         args: &[String],
@@ -115,37 +117,37 @@ impl Managed {
     }
 
     /// A second instance of the same process, beside this one.
-    pub(crate) fn spawn_twin(&self) -> Result<Self> {
+    pub fn spawn_twin(&self) -> Result<Self> {
         Self::spawn(self.role, &self.binary, &self.args, &self.log, &self.cpus)
     }
 
     /// Starts the process again after it died.
-    pub(crate) fn restart(&mut self) -> Result<()> {
+    pub fn restart(&mut self) -> Result<()> {
         let _ = self.child.wait();
         self.child = Self::start(self.role, &self.binary, &self.args, &self.log, &self.cpus)?;
         Ok(())
     }
 
-    pub(crate) fn pid(&self) -> u32 {
+    pub fn pid(&self) -> u32 {
         self.child.id()
     }
 
     /// Its log file.
-    pub(crate) fn log(&self) -> &Path {
+    pub fn log(&self) -> &Path {
         &self.log
     }
 
     /// SIGKILL, as a crash would.
-    pub(crate) fn kill(&mut self) {
+    pub fn kill(&mut self) {
         let _ = self.child.kill();
     }
 
-    pub(crate) fn exited(&mut self) -> Result<Option<ExitStatus>> {
+    pub fn exited(&mut self) -> Result<Option<ExitStatus>> {
         Ok(self.child.try_wait()?)
     }
 
     /// SIGTERM, then SIGKILL after [`STOP_GRACE`].
-    pub(crate) fn stop(&mut self) {
+    pub fn stop(&mut self) {
         if let Ok(Some(_)) = self.child.try_wait() {
             return;
         }

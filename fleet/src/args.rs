@@ -1,0 +1,94 @@
+//! The options of `colearn fleet`.
+
+use std::path::PathBuf;
+
+use learner_proc::Model;
+use supervisor::live;
+
+/// The first fleet robot's id: above Table I's robots (from
+/// [`offline::table1::FIRST_ROBOT`], one per environment), whose episodes a
+/// fleet's archive may hold, so the archive tells the fleet's robots apart.
+pub const FIRST_ROBOT: u32 = offline::table1::FIRST_ROBOT + 100;
+
+/// How long a fleet waits, by default, after its robots finish for the
+/// archive's clustering to cover their uploads (seconds).
+pub const FINAL_CLUSTERING_WAIT: f64 = 60.0;
+
+/// Whether the robots share one archive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Share {
+    /// One archive for the fleet.
+    On,
+    /// An archive per robot.
+    Off,
+    /// Both, one after the other, with the same seeds.
+    Both,
+}
+
+/// The options of `colearn fleet`.
+#[derive(clap::Args, Debug)]
+pub struct FleetArgs {
+    /// The offline directory (kept repertoire, basis, priors) every robot
+    /// and the archive use.
+    #[arg(long, value_name = "DIR")]
+    pub offline: PathBuf,
+    /// Robots.
+    #[arg(long, default_value_t = 4)]
+    pub robots: usize,
+    /// Maze episodes per robot.
+    #[arg(long, default_value_t = 6)]
+    pub episodes: usize,
+    /// The robots' environments, Table I's by name (env1 ... env4), given
+    /// to robots in turn (several robots may share one).
+    #[arg(long, value_delimiter = ',', default_value = "env1,env2,env3,env4")]
+    pub envs: Vec<String>,
+    /// Sharing on, off, or both.
+    #[arg(long, value_enum, default_value = "both")]
+    pub share: Share,
+    /// With sharing on, the archive starts as a copy of this one (e.g.
+    /// `colearn table1`'s): other robots' experience. Without it the fleet
+    /// starts from nothing: RTE until the first clustering.
+    #[arg(long, value_name = "DB")]
+    pub archive: Option<PathBuf>,
+    /// The robots' learner: dpmm-xy or dpmm-arc (the archive clusters in
+    /// its representation).
+    #[arg(long, value_enum, default_value = "dpmm-xy")]
+    pub model: Model,
+    /// New interactions that make a new clustering due.
+    #[arg(long, default_value_t = dpmm::gibbs::LARGE_THRESHOLD as u64)]
+    pub recluster_every: u64,
+    /// Step budget per episode.
+    #[arg(long, default_value_t = sim_proc::world::DEFAULT_MAX_STEPS)]
+    pub max_steps: usize,
+    /// Nice value of the archive's clustering (0 normal, 19 lowest).
+    #[arg(long, default_value_t = archive_proc::recluster::CLUSTERING_NICE)]
+    pub clustering_nice: i32,
+    /// Fault injection: SIGKILL the archive this many seconds after the
+    /// robots start (sharing on or off: every archive of the run).
+    #[arg(long, value_name = "SECONDS")]
+    pub kill_archive_after: Option<f64>,
+    /// How long a killed archive stays down before it is started again.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    pub archive_down: f64,
+    /// Fault injection in one robot: SIGKILL ROLE (sim, learner or planner)
+    /// of the first robot (id 201) after that many of its robot states, and
+    /// restart it at once or after SECONDS; the other robots run on.
+    /// Repeatable.
+    #[arg(long, value_name = "ROLE@STATES[+SECONDS]")]
+    pub kill_robot_process: Vec<live::Kill>,
+    /// After the robots finish, wait up to this long for the archive's
+    /// clustering to cover what they uploaded (its rule: no clustering due),
+    /// so the report's last system is what the fleet learned.
+    #[arg(long, value_name = "SECONDS", default_value_t = FINAL_CLUSTERING_WAIT)]
+    pub final_clustering_wait: f64,
+    /// Seeds of the starts, the perturbation and the clusterings,
+    /// comma-separated: the fleet runs once per seed (both ways), and the
+    /// report's means and the figure's spread are over robots and seeds.
+    #[arg(long = "seed", value_delimiter = ',', default_value = "1")]
+    pub seeds: Vec<u64>,
+    /// Directory of the report and the figure; each way's robots' records
+    /// and logs and its archives go to OUT/share-on and OUT/share-off, which
+    /// a new run replaces.
+    #[arg(long, default_value = "out/fleet")]
+    pub out: PathBuf,
+}

@@ -1,0 +1,466 @@
+//! Running a fleet: the archives, one live pipeline per robot, the fault
+//! injection, the final clustering wait and the report's files.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use dynamics::Representation;
+use learner_proc::Model;
+use offline::table1::{TABLE_I, TableIEnvironment};
+use supervisor::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
+
+use crate::args::{FIRST_ROBOT, FleetArgs, Share};
+use crate::report::{csv, gain, on_off, plot, report};
+use crate::runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};
+
+/// The Table I environment named `name` (`env1` or `env 1`).
+fn environment(name: &str) -> Result<&'static TableIEnvironment> {
+    let wanted = name.replace(' ', "");
+    TABLE_I
+        .iter()
+        .find(|e| e.name.replace(' ', "") == wanted)
+        .with_context(|| format!("--envs: {name:?} is not one of Table I's env1 ... env4"))
+}
+
+/// The representation of a mixture model; other models have no place in a
+/// fleet that learns together.
+fn representation_of(model: Model) -> Result<Representation> {
+    model.representation().with_context(|| {
+        format!(
+            "--model {}: a fleet's robots learn from the archive, so dpmm-xy or dpmm-arc",
+            model.name()
+        )
+    })
+}
+
+/// Refuses a seed archive that holds another repertoire's episodes than the
+/// robots' (`kept`): its episodes' gait indices would mean other gaits, and
+/// the archive process would refuse to serve it.
+fn refuse_foreign_archive(db: &Path, kept: &dynamics::Repertoire) -> Result<()> {
+    let ours = dynamics::RepertoireId::of(kept);
+    let held = archive_proc::Archive::open_existing(db)
+        .and_then(|a| a.repertoire())
+        .with_context(|| format!("--archive {}", db.display()))?;
+    match held {
+        Some(b) if b.id != ours => anyhow::bail!(
+            "--archive {}: it holds repertoire {}'s episodes, but the robots run repertoire {ours} \
+             (the offline directory's kept repertoire); an archive serves one repertoire",
+            db.display(),
+            b.id
+        ),
+        Some(b) if b.gaits.is_some_and(|g| g as usize != kept.len()) => anyhow::bail!(
+            "--archive {}: it is bound to {} gaits, the robots' repertoire has {}",
+            db.display(),
+            b.gaits.unwrap_or(0),
+            kept.len()
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// The archive process of `namespace` on `db`, re-clustering.
+fn spawn_archive(
+    args: &FleetArgs,
+    representation: Representation,
+    seed: u64,
+    kept: &Path,
+    db: &Path,
+    namespace: &str,
+    log: &Path,
+) -> Result<Managed> {
+    let bin = live::binaries_dir()?;
+    let archive = archive_proc::cli::ServeArgs {
+        offline: Some(args.offline.clone()),
+        representation: representation.into(),
+        recluster_every: args.recluster_every,
+        seed,
+        clustering_nice: args.clustering_nice,
+        ..live::archive_serve_args(db, kept, namespace)
+    };
+    Managed::spawn(
+        "archive",
+        &bin.join("archive-proc"),
+        &archive.to_args(),
+        log,
+        &[],
+    )
+}
+
+/// What every seed and way of a fleet run shares, checked once before any
+/// robot starts.
+struct Plan {
+    paths: dynamics::OfflinePaths,
+    gaits: usize,
+    envs: Vec<&'static TableIEnvironment>,
+    representation: Representation,
+}
+
+impl Plan {
+    /// Checks `args` and reads the kept repertoire: every refusal comes here,
+    /// before the first process starts.
+    fn of(args: &FleetArgs) -> Result<Self> {
+        let paths = dynamics::OfflinePaths::in_dir(&args.offline);
+        let kept = dynamics::Repertoire::load(&paths.kept)
+            .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
+        let envs = args
+            .envs
+            .iter()
+            .map(|n| environment(n))
+            .collect::<Result<Vec<_>>>()?;
+        anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
+        anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
+        let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
+        anyhow::ensure!(
+            args.kill_archive_after.is_none_or(seconds_ok)
+                && seconds_ok(args.archive_down)
+                && seconds_ok(args.final_clustering_wait),
+            "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
+        );
+        anyhow::ensure!(args.robots > 0, "--robots: at least one");
+        anyhow::ensure!(
+            args.kill_robot_process
+                .iter()
+                .all(|k| k.role != live::Role::Archive),
+            "--kill-robot-process: sim, learner or planner (the fleet's archive: --kill-archive-after)"
+        );
+        // Only sharing reads the seed archive; --share off ignores it.
+        if args.share != Share::Off
+            && let Some(seed_db) = &args.archive
+        {
+            refuse_foreign_archive(seed_db, &kept)?;
+        }
+        Ok(Self {
+            paths,
+            gaits: kept.len(),
+            envs,
+            representation: representation_of(args.model)?,
+        })
+    }
+}
+
+/// Runs the fleet one way (`share` on or off) with `seed` under `dir`.
+fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
+    let Plan {
+        paths,
+        gaits,
+        envs,
+        representation,
+    } = plan;
+    let representation = *representation;
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let tag = on_off(share);
+    let model = args.model;
+    let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
+    // One namespace and archive for the fleet, or one each.
+    let namespace_of = |robot: u32| {
+        if share {
+            format!("colearn-fleet-{}-on", std::process::id())
+        } else {
+            format!("colearn-fleet-{}-off-{robot}", std::process::id())
+        }
+    };
+    let db_of = |robot: u32| {
+        if share {
+            dir.join("archive.db")
+        } else {
+            dir.join(format!("archive-{robot}.db"))
+        }
+    };
+    // With a seed archive, its clustering is the system every learner
+    // starts with; saved where the archive's worker looks, it is also the
+    // one the archive republishes and continues from.
+    let mut first_system = None;
+    if share && let Some(seed_db) = &args.archive {
+        let db = db_of(0);
+        std::fs::copy(seed_db, &db)
+            .with_context(|| format!("copying {} into the fleet", seed_db.display()))?;
+        // A fresh clustering is version 1.
+        let system = archive_proc::recluster::system_file(
+            &archive_proc::recluster::default_systems_dir(&db),
+            1,
+        );
+        let options = archive_proc::cluster::ClusterOptions {
+            representation,
+            gibbs: dpmm::GibbsConfig {
+                seed,
+                ..dpmm::GibbsConfig::default()
+            },
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            export_likelihoods: None,
+            from: None,
+            cancel: None,
+        };
+        let text = archive_proc::cluster_report::cluster_archive(
+            &db,
+            &args.offline,
+            &options,
+            &system,
+            &dir.join("seed-clustering"),
+        )?;
+        eprintln!(
+            "fleet: the seed archive {}: {}",
+            seed_db.display(),
+            text.trim_end().lines().last().unwrap_or("")
+        );
+        first_system = Some(system);
+    }
+    let mut archives = Vec::new();
+    for &robot in if share { &robots[..1] } else { &robots[..] } {
+        archives.push(spawn_archive(
+            args,
+            representation,
+            seed,
+            &paths.kept,
+            &db_of(robot),
+            &namespace_of(robot),
+            &dir.join(if share {
+                "archive.log".to_string()
+            } else {
+                format!("archive-{robot}.log")
+            }),
+        )?);
+    }
+    eprintln!(
+        "fleet (sharing {tag}): {} robots x {} episodes, {} archive(s); logs in {}",
+        robots.len(),
+        args.episodes,
+        archives.len(),
+        dir.display()
+    );
+    let mut watch = ArchiveWatch::new(args);
+    let robots_started = std::time::Instant::now();
+    let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
+        let handles: Vec<_> = robots
+            .iter()
+            .enumerate()
+            .map(|(i, &robot)| {
+                let e = envs[i % envs.len()];
+                let run = live::LiveRun {
+                    repertoire: paths.kept.clone(),
+                    gaits: *gaits,
+                    // The same starts with sharing on and off.
+                    environment: robot::cli::EnvironmentArgs::of(
+                        &offline::environments::simulated(&e.nominal),
+                        seed * 1000 + u64::from(robot),
+                    ),
+                    model,
+                    mixture: Some(MixtureFiles {
+                        offline: args.offline.clone(),
+                        system: first_system.clone(),
+                    }),
+                    starts: args.episodes,
+                    max_steps: args.max_steps,
+                    robot,
+                    out: dir.join(format!("robot-{robot}")),
+                    archive: ArchiveChoice::Shared,
+                    namespace: namespace_of(robot),
+                    timeout: Duration::from_secs(120 + 60 * args.episodes as u64),
+                    kills: if robot == FIRST_ROBOT {
+                        args.kill_robot_process.clone()
+                    } else {
+                        Vec::new()
+                    },
+                    swaps: Vec::new(),
+                    // Several robots share the cores: the OS places them.
+                    placement: PlacementChoice::Free.resolve(),
+                };
+                s.spawn(move || -> Result<RobotRun> {
+                    let (episodes, events) =
+                        live::run(&run).with_context(|| format!("robot {robot} ({})", e.name))?;
+                    // Message headers number a robot's episodes from 0.
+                    let versions = (0..episodes.len() as u64)
+                        .map(|k| events.system_versions.get(&k).copied())
+                        .collect();
+                    Ok(RobotRun {
+                        dir: run.out.clone(),
+                        robot,
+                        seed,
+                        environment: e.name,
+                        episodes,
+                        versions,
+                        restarts: events.restarts,
+                    })
+                })
+            })
+            .collect();
+        // The archive's watch while the robots run: a dead archive is
+        // started again (after `--archive-down` if the fleet killed it);
+        // meanwhile the robots go on with their last system and their
+        // episodes wait in their spools.
+        while !handles.iter().all(|h| h.is_finished()) {
+            watch.tick(&mut archives);
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a robot's thread panicked")))
+            })
+            .collect()
+    });
+    eprintln!(
+        "fleet (sharing {tag}): the robots finished in {:.1} s",
+        robots_started.elapsed().as_secs_f64()
+    );
+    // Every robot is done and its episodes stored: the archives' last
+    // clusterings are what the fleet learned. Wait for them (bounded),
+    // still restarting an archive that dies.
+    let dbs: Vec<PathBuf> = if share {
+        vec![db_of(robots[0])]
+    } else {
+        robots.iter().map(|&r| db_of(r)).collect()
+    };
+    let deadline = std::time::Instant::now() + Duration::from_secs_f64(args.final_clustering_wait);
+    let ends = loop {
+        watch.tick(&mut archives);
+        let ends = dbs
+            .iter()
+            .map(|db| ArchiveEnd::read(db, args.recluster_every))
+            .collect::<Result<Vec<_>>>()?;
+        if ends.iter().all(|e| e.caught_up) || std::time::Instant::now() >= deadline {
+            break ends;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    for archive in &mut archives {
+        archive.stop();
+    }
+    Ok(WayRun {
+        share,
+        robots: results.into_iter().collect::<Result<_>>()?,
+        archives: ends,
+    })
+}
+
+/// The fleet's watch over its archive processes: the kill it was asked to
+/// inject, and restarting a dead one once its down time is over.
+struct ArchiveWatch {
+    kill_at: Option<std::time::Instant>,
+    down_for: Duration,
+    down_until: Option<std::time::Instant>,
+}
+
+impl ArchiveWatch {
+    fn new(args: &FleetArgs) -> Self {
+        Self {
+            kill_at: args
+                .kill_archive_after
+                .map(|s| std::time::Instant::now() + Duration::from_secs_f64(s)),
+            down_for: Duration::from_secs_f64(args.archive_down),
+            down_until: None,
+        }
+    }
+
+    fn tick(&mut self, archives: &mut [Managed]) {
+        let now = std::time::Instant::now();
+        if self.kill_at.is_some_and(|t| now >= t) {
+            self.kill_at = None;
+            eprintln!(
+                "fleet: killing the archive (SIGKILL), down for {} s",
+                self.down_for.as_secs_f64()
+            );
+            for a in archives.iter_mut() {
+                a.kill();
+            }
+            self.down_until = Some(now + self.down_for);
+        }
+        if self.down_until.is_some_and(|t| now < t) {
+            return;
+        }
+        self.down_until = None;
+        for a in archives.iter_mut() {
+            match a.exited() {
+                Ok(Some(status)) => {
+                    eprintln!("fleet: the archive exited ({status}); restarting it");
+                    if let Err(e) = a.restart() {
+                        tracing::error!("the archive could not restart: {e:#}");
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => tracing::warn!("watching the archive: {e:#}"),
+            }
+        }
+    }
+}
+
+/// Runs `colearn fleet`: writes its report (`fleet.md`), `fleet.csv` and
+/// `fleet.png` into `args.out`.
+pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let plan = Plan::of(args)?;
+    let ways: &[bool] = match args.share {
+        Share::On => &[true],
+        Share::Off => &[false],
+        Share::Both => &[true, false],
+    };
+    let mut runs: Vec<WayRun> = Vec::new();
+    for &seed in &args.seeds {
+        // One seed: OUT/share-on; several: OUT/seed-S/share-on.
+        let base = if args.seeds.len() == 1 {
+            args.out.clone()
+        } else {
+            args.out.join(format!("seed-{seed}"))
+        };
+        for &share in ways {
+            let dir = base.join(format!("share-{}", on_off(share)));
+            let started = std::time::Instant::now();
+            let way = run_once(args, &plan, seed, share, &dir)?;
+            eprintln!(
+                "fleet (seed {seed}, sharing {}): done in {:.1} s",
+                on_off(share),
+                started.elapsed().as_secs_f64()
+            );
+            // The report is over robots and seeds: one entry per way.
+            match runs.iter_mut().find(|w| w.share == share) {
+                Some(w) => {
+                    w.robots.extend(way.robots);
+                    w.archives.extend(way.archives);
+                }
+                None => runs.push(way),
+            }
+        }
+    }
+    let mut text = report(&runs, args.max_steps);
+    let gained = gain(&runs, args.max_steps);
+    if !gained.is_empty() {
+        let _ = write!(text, "\n{gained}");
+    }
+    for way in &runs {
+        let way_name = on_off(way.share);
+        for a in &way.archives {
+            let _ = writeln!(text, "\nsharing {way_name}: {}", a.describe());
+        }
+        for r in &way.robots {
+            for (role, at) in &r.restarts {
+                let _ = writeln!(
+                    text,
+                    "\nsharing {way_name}, seed {}: robot {} ({}): the {role} was restarted after {at} robot states",
+                    r.seed, r.robot, r.environment
+                );
+            }
+        }
+    }
+    // The control loops' latencies, every robot's steps together: the
+    // archive's clustering must not disturb them.
+    for WayRun { share, robots, .. } in &runs {
+        let measures = robots
+            .iter()
+            .map(|r| supervisor::latency::measure(&r.dir.join("timings")))
+            .collect::<Result<Vec<_>>>()?;
+        let _ = writeln!(
+            text,
+            "\nsharing {}, every robot's control loop:\n```\n{}```",
+            on_off(*share),
+            supervisor::latency::table(&supervisor::latency::merge(measures))
+        );
+    }
+    std::fs::write(args.out.join("fleet.md"), &text)?;
+    std::fs::write(args.out.join("fleet.csv"), csv(&runs))?;
+    plot(&runs, args.max_steps, &args.out.join("fleet.png"))?;
+    Ok(FleetOutcome { runs, report: text })
+}
