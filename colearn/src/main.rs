@@ -4,12 +4,17 @@
 //! `fleet`, the offline chain to `offline`. What lives here is what only a
 //! whole command needs: the paper report ([`paper`]) and the demo
 //! ([`demo`]), the artifacts both build ([`artifacts`]) and their resumable
-//! stages ([`stages`]).
+//! stages ([`stages`]); and the robot's tools ([`tools`]: execute, plot,
+//! MAP-Elites, one offline stage, the simulator's bench), which were
+//! `sim-proc`'s.
 
 mod artifacts;
 mod demo;
+mod gait_plot;
 mod paper;
+mod sim_bench;
 mod stages;
+mod tools;
 
 use std::path::PathBuf;
 
@@ -177,6 +182,10 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// The robot's tools: execute, plot, map-elites, repertoire, and one
+    /// offline stage at a time (baseline, distortions, basis, priors).
+    #[command(flatten)]
+    Tool(tools::Tool),
 }
 
 #[derive(Subcommand, Debug)]
@@ -197,6 +206,9 @@ enum ExperimentCommand {
 
 #[derive(Subcommand, Debug)]
 enum BenchCommand {
+    /// Simulation throughput on one core and on all cores, optionally
+    /// beside MuJoCo's own Ant on the same gaits in the same run.
+    Sim(tools::SimBenchArgs),
     /// One hop of every message type, and prediction tables of 753 and 10,000
     /// gaits, over iceoryx2 and over a Unix-socket + postcard baseline in the
     /// same run; receiver polling and woken by an event. The receiver runs in
@@ -230,6 +242,8 @@ fn main() -> Result<()> {
     };
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     match cli.command {
+        Command::Tool(tool) => tools::run(tool)?,
+        Command::Bench(BenchCommand::Sim(args)) => tools::bench_sim(args)?,
         Command::Demo(args) => demo::run(&args)?,
         Command::Experiment(ExperimentCommand::Dynamics(args)) => {
             experiments::adaptation_cli::run(&args)?;

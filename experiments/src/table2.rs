@@ -219,8 +219,10 @@ fn live(
     dir: &std::path::Path,
 ) -> Result<Vec<ModelResults>> {
     let paths = OfflinePaths::in_dir(&args.offline);
-    let environment =
-        robot::cli::EnvironmentArgs::of(&offline::environments::simulated(&e.nominal), args.seed);
+    let environment = sim_proc::cli::EnvironmentArgs::of(
+        &offline::environments::simulated(&e.nominal),
+        args.seed,
+    );
     args.models
         .iter()
         .map(|&model| {

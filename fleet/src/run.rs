@@ -242,7 +242,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
                     repertoire: paths.kept.clone(),
                     gaits: *gaits,
                     // The same starts with sharing on and off.
-                    environment: robot::cli::EnvironmentArgs::of(
+                    environment: sim_proc::cli::EnvironmentArgs::of(
                         &offline::environments::simulated(&e.nominal),
                         seed * 1000 + u64::from(robot),
                     ),

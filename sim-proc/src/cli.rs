@@ -7,14 +7,14 @@ use std::path::PathBuf;
 
 use ipc_ports::argv::Argv;
 
-use robot::cli::EnvironmentArgs;
+pub use crate::environment_args::EnvironmentArgs;
 
 use crate::world::DEFAULT_MAX_STEPS;
 
 /// The repertoire, the environment and the episodes of a run.
 #[derive(clap::Args, Clone, Debug, PartialEq)]
 pub struct EpisodeArgs {
-    /// The repertoire (from `sim-proc map-elites`).
+    /// The repertoire (from `colearn map-elites`).
     #[arg(long)]
     pub repertoire: PathBuf,
     /// The environment; the seed drives the starts and the perturbation.

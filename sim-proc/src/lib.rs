@@ -11,6 +11,7 @@
 //! or planning: it only executes the gaits it is commanded.
 
 pub mod cli;
+mod environment_args;
 pub mod journal;
 pub mod node;
 pub mod serve;

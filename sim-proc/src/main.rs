@@ -1,20 +1,21 @@
-//! `sim-proc`: run, plot and benchmark the simulated Ant.
+//! `sim-proc`: the simulator process of one robot in the live pipeline
+//! (`sim-proc serve`, spawned by the supervisor).
+//!
+//! Its tooling subcommands (execute, plot, map-elites, repertoire,
+//! baseline, distortions, basis, priors, bench) moved to `colearn`; for one
+//! release the old spellings are forwarded to the `colearn` binary beside
+//! this one, with a warning, so that scripts keep working.
 
-use std::path::PathBuf;
+use std::process::ExitCode;
 
-use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
-use dynamics::Repertoire;
-use indicatif::{ProgressBar, ProgressStyle};
-use map_elites::{self, MapElitesConfig, Preset, RunOptions};
-use robot::cli::EnvironmentArgs;
-use robot::{Genes, bench, execute, plot};
+use anyhow::Result;
+use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
 #[command(
     name = "sim-proc",
     version,
-    about = "The Ant robot in rapier3d: execute gaits, plot them, benchmark the simulator"
+    about = "The simulator process: the robot's world in the live pipeline (spawned by `colearn run`)"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -23,352 +24,71 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Execute one gait for 4 s and print its outcome.
-    Execute {
-        /// 24 comma-separated genes in [0, 1] (leg-major: hip a,p,d then knee a,p,d).
-        #[arg(long, value_delimiter = ',', conflicts_with_all = ["random", "hold"])]
-        genes: Option<Vec<f64>>,
-        /// Use random genes drawn from this seed instead.
-        #[arg(long)]
-        random: Option<u64>,
-        /// Hold every joint at mid-range (amplitude 0).
-        #[arg(long)]
-        hold: bool,
-        #[command(flatten)]
-        env: EnvironmentArgs,
-        /// Print the trajectory samples too.
-        #[arg(long)]
-        trajectory: bool,
-    },
-    /// Draw the top-view trajectories of a few gaits as a PNG.
-    Plot {
-        /// How many random gaits to draw.
-        #[arg(long, default_value_t = 6)]
-        gaits: usize,
-        /// Seed of the random gaits.
-        #[arg(long, default_value_t = 7)]
-        gait_seed: u64,
-        /// Output PNG.
-        #[arg(long, default_value = "ant.png")]
-        out: PathBuf,
-        #[command(flatten)]
-        env: EnvironmentArgs,
-    },
-    /// Build a gait repertoire by MAP-Elites (Algorithm 1 with Algorithm 3's crossover).
-    #[command(name = "map-elites")]
-    MapElites(MapElitesArgs),
-    /// Summarise a repertoire file, or export it as CSV or as a PNG like Fig. 7.
-    Repertoire {
-        /// The repertoire file.
-        file: PathBuf,
-        /// Write one CSV row per gait here.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Draw the cells coloured by fitness here.
-        #[arg(long)]
-        png: Option<PathBuf>,
-    },
     /// Run the robot's world in the live pipeline (spawned by `colearn run`).
     Serve(sim_proc::cli::ServeArgs),
-    /// Offline stage 1: measure every gait's deployment baseline (the mean
-    /// of K perturbed executions in the default environment); upgrades a
-    /// repertoire of format 1.
-    Baseline(offline::cli::BaselineArgs),
-    /// Offline stage 2: every gait in the basis environments (5 damage
-    /// states x random friction and torque); resumable.
-    Distortions(offline::cli::DistortionsArgs),
-    /// Offline stage 3: the distortion basis (SVD, arc refinement, elbow),
-    /// the error filter, the kept repertoire and the gaits' coordinates.
-    Basis(offline::cli::BasisArgs),
-    /// Offline stage 4: the prior samples (GP fits in random environments)
-    /// and their held-out test.
-    Priors(offline::cli::PriorsArgs),
-    /// Measure simulation throughput on one core and on all cores.
-    Bench {
-        /// Executions (4 s each) per measurement on each thread.
-        #[arg(long, default_value_t = 20)]
-        executions: usize,
-        /// Repetitions; the median is reported.
-        #[arg(long, default_value_t = 5)]
-        repeats: usize,
-        /// Also run MuJoCo's own Ant (crates/robot/bench/ant.xml) on the
-        /// same gaits in the same run and print the ratio.
-        #[arg(long, value_name = "mujoco")]
-        compare: Option<Peer>,
-        /// The Python with the `mujoco` package (for --compare mujoco).
-        #[arg(long, default_value = "python3")]
-        python: PathBuf,
-        /// Also time these multibody algorithms on one core, in the same
-        /// run (the vendored rapier's: dense is rapier 0.36.1's, ancestors
-        /// and sparse the patch's stages 1 and 2; vendor/README.md).
-        #[arg(long, value_delimiter = ',', value_name = "dense,ancestors,sparse")]
-        multibody: Vec<Multibody>,
-    },
 }
 
-/// A multibody algorithm of the vendored rapier (`--multibody`).
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum Multibody {
-    /// rapier 0.36.1's dense mass matrix and LU.
-    Dense,
-    /// Stage 1: the same arithmetic over each link's ancestors, no allocation.
-    Ancestors,
-    /// Stage 2: composite rigid body and a tree factorisation.
-    Sparse,
-}
+/// The subcommands that moved to `colearn`, and their new spelling there.
+const MOVED: [(&str, &[&str]); 9] = [
+    ("execute", &["execute"]),
+    ("plot", &["plot"]),
+    ("map-elites", &["map-elites"]),
+    ("repertoire", &["repertoire"]),
+    ("baseline", &["baseline"]),
+    ("distortions", &["distortions"]),
+    ("basis", &["basis"]),
+    ("priors", &["priors"]),
+    ("bench", &["bench", "sim"]),
+];
 
-impl From<Multibody> for robot::MultibodyAlgorithm {
-    fn from(m: Multibody) -> Self {
-        match m {
-            Multibody::Dense => Self::Dense,
-            Multibody::Ancestors => Self::DenseAncestors,
-            Multibody::Sparse => Self::SparseTree,
+fn main() -> ExitCode {
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if let Some(moved) = args
+        .get(1)
+        .and_then(|a| a.to_str())
+        .and_then(|a| MOVED.iter().find(|(old, _)| *old == a))
+    {
+        return forward(moved, &args[2..]);
+    }
+    match serve(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim-proc: {e:#}");
+            ExitCode::FAILURE
         }
     }
 }
 
-/// A simulator to compare with.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum Peer {
-    /// MuJoCo, through its Python package.
-    Mujoco,
-}
-
-#[derive(Args, Debug)]
-struct MapElitesArgs {
-    /// quick: a useful repertoire in minutes; paper: 4000 iterations of 128 (hours).
-    #[arg(long, value_enum, default_value = "quick")]
-    preset: Preset,
-    /// Where to write the repertoire.
-    #[arg(long)]
-    out: PathBuf,
-    /// Continue from the checkpoint beside OUT if there is one.
-    #[arg(long)]
-    resume: bool,
-    /// Seed of the run.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Override the preset's iterations.
-    #[arg(long)]
-    iterations: Option<usize>,
-    /// Override the preset's initial random population.
-    #[arg(long)]
-    initial: Option<usize>,
-    /// Override the offspring per iteration (paper: 128).
-    #[arg(long)]
-    offspring: Option<usize>,
-    /// Override the parents per iteration (paper: 8).
-    #[arg(long)]
-    parents: Option<usize>,
-    /// Evaluation threads (default: all cores). The result does not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Write a checkpoint every N iterations (0: never).
-    #[arg(long, default_value_t = 10)]
-    checkpoint_every: usize,
-    /// Perturbed executions per gait of the deployment baseline measured
-    /// when the run completes (issue 12: 8).
-    #[arg(long, default_value_t = dynamics::BASELINE_EVALUATIONS)]
-    baseline_evaluations: u32,
-}
-
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn serve(cli: Cli) -> Result<()> {
     ipc_ports::log::init("info");
-    match cli.command {
-        Command::Execute {
-            genes,
-            random,
-            hold,
-            env,
-            trajectory,
-        } => {
-            let genes = match (genes, random, hold) {
-                (Some(values), _, _) => Genes::from_slice(&values)?,
-                (None, Some(seed), _) => robot::random_genes(seed),
-                (None, None, true) => Genes::hold(),
-                (None, None, false) => anyhow::bail!("give --genes, --random SEED or --hold"),
-            };
-            let environment = env.environment()?;
-            let e = execute(&genes, &environment, env.seed)?;
-            println!("environment   {environment}");
-            println!(
-                "genes         {}",
-                genes
-                    .values()
-                    .iter()
-                    .map(|g| format!("{g:.4}"))
-                    .collect::<Vec<_>>()
-                    .join(",")
-            );
-            println!(
-                "displacement  dx {:.4} dy {:.4} (|d| {:.4})",
-                e.displacement[0],
-                e.displacement[1],
-                e.displacement[0].hypot(e.displacement[1])
-            );
-            println!("yaw change    {:.2} deg", e.yaw_change.to_degrees());
-            println!("lifespan      {} / {} steps", e.lifespan, e.steps);
-            println!("electrical    {:.3}", e.electrical_cost);
-            if trajectory {
-                for p in &e.trajectory {
-                    println!("  t {:.2} x {:.4} y {:.4}", p.t, p.x, p.y);
-                }
-            }
-        }
-        Command::Plot {
-            gaits,
-            gait_seed,
-            out,
-            env,
-        } => {
-            let environment = env.environment()?;
-            let genes: Vec<Genes> = (0..gaits)
-                .map(|i| robot::random_genes(gait_seed.wrapping_add(i as u64)))
-                .collect();
-            plot::plot_gaits(&genes, &environment, env.seed, &out)
-                .with_context(|| format!("plotting to {}", out.display()))?;
-            println!("wrote {}", out.display());
-        }
-        Command::MapElites(args) => map_elites(args)?,
-        Command::Baseline(args) => offline::cli::baseline(&args)?,
-        Command::Distortions(args) => offline::cli::distortions(&args)?,
-        Command::Basis(args) => offline::cli::basis(&args)?,
-        Command::Priors(args) => offline::cli::priors(&args)?,
-        Command::Repertoire { file, csv, png } => {
-            // A fresh MAP-Elites repertoire has no baselines yet; summing it
-            // up and drawing it need none.
-            let repertoire = Repertoire::load_unmeasured(&file)?;
-            println!("{}", repertoire.summary());
-            if let Some(csv) = csv {
-                repertoire
-                    .save_csv(&csv)
-                    .with_context(|| format!("writing {}", csv.display()))?;
-                println!("wrote {}", csv.display());
-            }
-            if let Some(png) = png {
-                let title = format!(
-                    "{} gaits in {} of {} cells",
-                    repertoire.len(),
-                    repertoire.filled_cells(),
-                    repertoire.grid().cell_count()
-                );
-                map_elites::repertoire_plot::plot_repertoire(&repertoire, &title, &png)
-                    .with_context(|| format!("plotting to {}", png.display()))?;
-                println!("wrote {}", png.display());
-            }
-        }
-        Command::Serve(args) => {
-            let config = args.config()?;
-            let _span = ipc_ports::log::process_span("simulator", args.robot).entered();
-            let records = sim_proc::serve::serve(&config)?;
-            tracing::info!(
-                "{} episodes done, records in {}",
-                records.len(),
-                config.results.display()
-            );
-        }
-        Command::Bench {
-            executions,
-            repeats,
-            compare,
-            python,
-            multibody,
-        } => {
-            let peer = compare.map(|Peer::Mujoco| bench::MujocoPeer::beside_the_crate(python));
-            let algorithms: Vec<_> = multibody.into_iter().map(Into::into).collect();
-            bench::run(executions, repeats, peer.as_ref(), &algorithms)?
-        }
-    }
+    let Command::Serve(args) = cli.command;
+    let config = args.config()?;
+    let _span = ipc_ports::log::process_span("simulator", args.robot).entered();
+    let records = sim_proc::serve::serve(&config)?;
+    tracing::info!(
+        "{} episodes done, records in {}",
+        records.len(),
+        config.results.display()
+    );
     Ok(())
 }
 
-fn map_elites(args: MapElitesArgs) -> Result<()> {
-    let mut config = MapElitesConfig::preset(args.preset, args.seed);
-    if let Some(n) = args.iterations {
-        config.iterations = n;
-    }
-    if let Some(n) = args.initial {
-        config.initial_population = n;
-    }
-    if let Some(n) = args.offspring {
-        config.offspring = n;
-    }
-    if let Some(n) = args.parents {
-        config.parents = n;
-    }
-    let checkpoint = map_elites::default_checkpoint_path(&args.out);
-    let mut options = RunOptions {
-        checkpoint_every: args.checkpoint_every,
-        checkpoint: Some(checkpoint.clone()),
-        resume: args.resume,
-        ..RunOptions::default()
-    };
-    if let Some(t) = args.threads {
-        options.threads = t;
-    }
-    if args.resume && checkpoint.exists() {
-        eprintln!("resuming from {}", checkpoint.display());
-    } else if args.resume {
-        eprintln!("no checkpoint at {}: starting afresh", checkpoint.display());
-    }
+/// Runs `colearn NEW...` (beside this executable) with the rest of the
+/// arguments, in place of this process.
+fn forward((old, new): &(&str, &[&str]), rest: &[std::ffi::OsString]) -> ExitCode {
+    use std::os::unix::process::CommandExt as _;
+    let colearn = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(|d| d.join("colearn")))
+        .unwrap_or_else(|| "colearn".into());
     eprintln!(
-        "MAP-Elites: {} initial + {} iterations x {} offspring from {} parents, seed {}, {} threads",
-        config.initial_population,
-        config.iterations,
-        config.offspring,
-        config.parents,
-        config.seed,
-        options.threads
+        "sim-proc {old} is now `colearn {}`; forwarding (the old spelling goes in the next release)",
+        new.join(" ")
     );
-    let bar = ProgressBar::new(config.iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] it {pos}/{len} {msg} (eta {eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    let started = std::time::Instant::now();
-    let outcome = map_elites::run(&config, &options, |p| {
-        bar.set_position(p.iteration as u64);
-        bar.set_message(format!(
-            "cells {} QD {:.0} evals {} ({:.1}/s)",
-            p.filled, p.qd_score, p.evaluations, p.evaluations_per_second
-        ));
-    })?;
-    bar.finish();
-    let elapsed = started.elapsed().as_secs_f64();
-    outcome
-        .repertoire
-        .save(&args.out)
-        .with_context(|| format!("writing {}", args.out.display()))?;
-    if outcome.complete && checkpoint.exists() {
-        // The run is done; its checkpoint would only confuse a later --resume.
-        std::fs::remove_file(&checkpoint)
-            .with_context(|| format!("removing {}", checkpoint.display()))?;
-    }
-    if outcome.complete {
-        // Every model reads the deployment baseline, not the noise-free
-        // MAP-Elites draw: measure it before anyone uses the repertoire.
-        let mut settings =
-            offline::OfflineSettings::preset(offline::Preset::Paper, args.seed, options.threads);
-        settings.baseline_evaluations = args.baseline_evaluations;
-        offline::chain::baseline_stage(&args.out, &args.out, &settings)?;
-    } else {
-        eprintln!(
-            "the run stopped early: {} has no baselines yet (`{}`)",
-            args.out.display(),
-            dynamics::UPGRADE_COMMAND
-        );
-    }
-    println!("{}", outcome.repertoire.summary());
-    println!(
-        "{} iterations, {} evaluations ({} failed) in {elapsed:.1} s; wrote {}",
-        outcome.iterations_done,
-        outcome.evaluations,
-        outcome.failed_evaluations,
-        args.out.display()
-    );
-    Ok(())
+    let error = std::process::Command::new(&colearn)
+        .args(*new)
+        .args(rest)
+        .exec();
+    eprintln!("sim-proc: cannot run {}: {error}", colearn.display());
+    ExitCode::FAILURE
 }

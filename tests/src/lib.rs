@@ -16,7 +16,7 @@ pub mod offline_fixtures;
 
 /// The packages whose binaries the tests spawn.
 const PROCESS_PACKAGES: [&str; 5] = [
-    "supervisor",
+    "colearn",
     "sim-proc",
     "learner-proc",
     "planner-proc",

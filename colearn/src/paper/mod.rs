@@ -40,7 +40,7 @@ pub struct PaperArgs {
     #[arg(long, value_name = "DIR")]
     pub publish: Option<PathBuf>,
     /// Use this repertoire instead of building one by MAP-Elites (e.g. a
-    /// paper-preset run made earlier with `sim-proc map-elites`).
+    /// paper-preset run made earlier with `colearn map-elites`).
     #[arg(long, value_name = "FILE.rep")]
     pub repertoire: Option<PathBuf>,
     /// Seed of every stage.

@@ -214,7 +214,7 @@ pub enum RepertoireError {
     },
     /// A gait has no deployment baseline yet.
     #[error(
-        "gait {index} has no deployment baseline; measure it with `sim-proc baseline --repertoire FILE --out FILE`"
+        "gait {index} has no deployment baseline; measure it with `colearn baseline --repertoire FILE --out FILE`"
     )]
     MissingBaseline {
         /// Index of the gait.
@@ -440,7 +440,7 @@ impl Artifact for Repertoire {
 
 /// The command that turns an older or unmeasured repertoire into one every
 /// model can use.
-pub const UPGRADE_COMMAND: &str = "sim-proc baseline --repertoire FILE --out FILE";
+pub const UPGRADE_COMMAND: &str = "colearn baseline --repertoire FILE --out FILE";
 
 impl Repertoire {
     /// Saves the repertoire as an artifact file (atomically).
@@ -466,7 +466,7 @@ impl Repertoire {
     }
 
     /// Loads a repertoire whose gaits may lack baselines, reading format 1
-    /// too (its gaits then have none): what `sim-proc baseline` upgrades.
+    /// too (its gaits then have none): what `colearn baseline` upgrades.
     pub fn load_unmeasured(path: impl AsRef<Path>) -> Result<Self, ArtifactError> {
         let path = path.as_ref();
         match artifact::load::<Self>(path) {

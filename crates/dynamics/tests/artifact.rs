@@ -330,7 +330,7 @@ fn a_format_1_repertoire_is_refused_with_the_upgrade_command_and_read_for_upgrad
     let path = scratch("format1").join("repertoire.clrn");
     fs::write(&path, &bytes).unwrap();
     let error = Repertoire::load(&path).unwrap_err();
-    assert!(error.to_string().contains("sim-proc baseline"), "{error}");
+    assert!(error.to_string().contains("colearn baseline"), "{error}");
     assert_names_file(&error, &path);
     let old = Repertoire::load_unmeasured(&path).unwrap();
     assert_eq!(old.len(), good.len());

@@ -116,7 +116,7 @@ fn a_killed_run_resumes_to_the_same_repertoire() {
         uninterrupted.repertoire
     );
     let refused = Repertoire::load(&file).unwrap_err().to_string();
-    assert!(refused.contains("sim-proc baseline"), "{refused}");
+    assert!(refused.contains("colearn baseline"), "{refused}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

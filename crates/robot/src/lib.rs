@@ -16,13 +16,10 @@
 //! See `README.md` beside this crate for the figures that calibrate it.
 
 pub mod ant;
-pub mod bench;
-pub mod cli;
 pub mod controller;
 pub mod environment;
 pub mod execute;
 pub mod jointed;
-pub mod plot;
 pub mod simulation;
 
 pub use controller::{GENE_COUNT, Genes, PeriodicController};

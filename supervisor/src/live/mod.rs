@@ -45,7 +45,7 @@ use ipc_ports::spin::PollPolicy;
 use ipc_types::{Health, MessageHeader, RobotState, ServiceNames, SwapOutcome, SwapReply, Topic};
 use learner_proc::cli::LearnerArgs;
 use planner_proc::cli::PlannerArgs;
-use robot::cli::EnvironmentArgs;
+use sim_proc::cli::EnvironmentArgs;
 use sim_proc::cli::{EpisodeArgs, ServeArgs as SimulatorArgs};
 use sim_proc::world::{EpisodeRecord, load_records};
 

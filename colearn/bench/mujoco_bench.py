@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""MuJoCo's side of `sim-proc bench --compare mujoco`.
+"""MuJoCo's side of `colearn bench sim --compare mujoco`.
 
 Reads one JSON object on stdin:
 

@@ -1,4 +1,4 @@
-//! `sim-proc bench`: simulation throughput on one core and on all cores, and
+//! `colearn bench sim`: simulation throughput on one core and on all cores, and
 //! optionally MuJoCo's own Ant on the same gaits in the same run
 //! (`bench/mujoco_bench.py`, `bench/ant.xml` beside this crate).
 
@@ -10,17 +10,17 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use dynamics::stats::median;
 
-use rapier3d::prelude::MultibodyAlgorithm;
+use robot::MultibodyAlgorithm;
 
-use crate::controller::Genes;
-use crate::environment::Environment;
-use crate::execute::{EXECUTION_STEPS, ExecutionConfig, execute_with};
-use crate::simulation::{AntSimulation, SolverSettings};
+use robot::Environment;
+use robot::Genes;
+use robot::execute::{EXECUTION_STEPS, ExecutionConfig, execute_with};
+use robot::simulation::{AntSimulation, SolverSettings};
 
 /// The gaits of one measurement: random genes from consecutive seeds.
 fn gaits(executions: usize, first_seed: u64) -> Vec<Genes> {
     (0..executions)
-        .map(|i| crate::random_genes(first_seed + i as u64))
+        .map(|i| robot::random_genes(first_seed + i as u64))
         .collect()
 }
 
@@ -75,8 +75,8 @@ impl MujocoPeer {
             "genes": genes.iter().map(|g| g.values().to_vec()).collect::<Vec<_>>(),
             "steps": EXECUTION_STEPS,
             "repeats": repeats,
-            "torque_per_action": crate::simulation::TORQUE_PER_ACTION,
-            "friction": crate::environment::DEFAULT_FRICTION,
+            "torque_per_action": robot::simulation::TORQUE_PER_ACTION,
+            "friction": robot::environment::DEFAULT_FRICTION,
         });
         let mut child = Command::new(&self.python)
             .arg(&self.script)
@@ -125,7 +125,7 @@ pub fn run(
     peer: Option<&MujocoPeer>,
     algorithms: &[MultibodyAlgorithm],
 ) -> Result<()> {
-    let default = crate::simulation::MULTIBODY_ALGORITHM;
+    let default = robot::simulation::MULTIBODY_ALGORITHM;
     let executions = executions.max(1);
     let repeats = repeats.max(1);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -138,7 +138,7 @@ pub fn run(
     let build_us = median(
         &(0..repeats.max(5) * 20)
             .map(|i| {
-                let g = crate::random_genes(i as u64);
+                let g = robot::random_genes(i as u64);
                 let t = Instant::now();
                 std::hint::black_box(AntSimulation::new(&g, &env, 0)?);
                 Ok(t.elapsed().as_secs_f64() * 1e6)

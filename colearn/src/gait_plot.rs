@@ -5,9 +5,9 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
-use crate::controller::Genes;
-use crate::environment::Environment;
-use crate::execute::{Execution, execute};
+use robot::Environment;
+use robot::Genes;
+use robot::{Execution, execute};
 
 /// Executes every gait in `environment` and draws their trajectories from the
 /// common start pose (x forward, y left), one colour per gait.

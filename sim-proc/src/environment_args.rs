@@ -1,8 +1,8 @@
 //! The environment options every command that runs the robot takes, with one
-//! set of flag names: `sim-proc execute|plot|serve` and `colearn maze|run`.
+//! set of flag names: `sim-proc serve` and `colearn execute|plot|maze|run`.
 
-use crate::SimError;
-use crate::environment::{
+use robot::SimError;
+use robot::environment::{
     DEFAULT_FRICTION, DEFAULT_PERTURBATION, DEFAULT_TORQUE_SCALE, Damage, Environment,
 };
 
