@@ -9,7 +9,9 @@ use anyhow::{Context, Result};
 use dynamics::Representation;
 use learner_proc::Model;
 use offline::table1::{TABLE_I, TableIEnvironment};
-use supervisor::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
+use supervisor::live::{
+    self, Action, ArchiveChoice, Limits, Managed, MixtureFiles, PlacementChoice, Role, Supervision,
+};
 
 use crate::args::{FIRST_ROBOT, FleetArgs, Share};
 use crate::report::{csv, gain, on_off, plot, report};
@@ -188,7 +190,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
                 seed,
                 ..dpmm::GibbsConfig::default()
             },
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            threads: parallel::default_threads(),
             export_likelihoods: None,
             from: None,
             cancel: None,
@@ -230,7 +232,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         archives.len(),
         dir.display()
     );
-    let mut watch = ArchiveWatch::new(args);
+    let mut watch = ArchiveWatch::new(args.kill_archive_after, args.archive_down, archives.len());
     let robots_started = std::time::Instant::now();
     let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
         let handles: Vec<_> = robots
@@ -268,6 +270,8 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
                     placement: PlacementChoice::Free.resolve(),
                 };
                 s.spawn(move || -> Result<RobotRun> {
+                    // This robot's supervision logs under its own name.
+                    let _span = ipc_ports::log::process_span("supervisor", robot).entered();
                     let (episodes, events) =
                         live::run(&run).with_context(|| format!("robot {robot} ({})", e.name))?;
                     // Message headers number a robot's episodes from 0.
@@ -321,7 +325,10 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
             .iter()
             .map(|db| ArchiveEnd::read(db, args.recluster_every))
             .collect::<Result<Vec<_>>>()?;
-        if ends.iter().all(|e| e.caught_up) || std::time::Instant::now() >= deadline {
+        if ends.iter().all(|e| e.caught_up)
+            || std::time::Instant::now() >= deadline
+            || watch.given_up.is_some()
+        {
             break ends;
         }
         std::thread::sleep(Duration::from_millis(100));
@@ -329,6 +336,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     for archive in &mut archives {
         archive.stop();
     }
+    watch.check()?;
     Ok(WayRun {
         share,
         robots: results.into_iter().collect::<Result<_>>()?,
@@ -337,21 +345,38 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
 }
 
 /// The fleet's watch over its archive processes: the kill it was asked to
-/// inject, and restarting a dead one once its down time is over.
+/// inject, and restarting a dead one once its down time is over. Whether a
+/// dead archive is restarted or given up is [`Supervision`]'s rule, one per
+/// archive, with the same restart limit as a robot's processes: a
+/// crash-looping archive is given up after [`live::MAX_RESTARTS`], and the
+/// fleet fails once its robots are done (their episodes wait in their
+/// spools).
 struct ArchiveWatch {
     kill_at: Option<std::time::Instant>,
     down_for: Duration,
     down_until: Option<std::time::Instant>,
+    /// Per archive, its supervision.
+    supervision: Vec<Supervision>,
+    /// Why an archive was given up, with its log.
+    given_up: Option<String>,
 }
 
 impl ArchiveWatch {
-    fn new(args: &FleetArgs) -> Self {
+    /// A watch over `archives` archives, killing them `kill_after` seconds
+    /// from now (if given) and holding them down for `down` seconds.
+    fn new(kill_after: Option<f64>, down: f64, archives: usize) -> Self {
+        let limits = Limits {
+            max_restarts: live::MAX_RESTARTS,
+            swap_timeout: live::SWAP_TIMEOUT,
+        };
         Self {
-            kill_at: args
-                .kill_archive_after
-                .map(|s| std::time::Instant::now() + Duration::from_secs_f64(s)),
-            down_for: Duration::from_secs_f64(args.archive_down),
+            kill_at: kill_after.map(|s| std::time::Instant::now() + Duration::from_secs_f64(s)),
+            down_for: Duration::from_secs_f64(down),
             down_until: None,
+            supervision: (0..archives)
+                .map(|_| Supervision::new(limits, Vec::new(), Vec::new()))
+                .collect(),
+            given_up: None,
         }
     }
 
@@ -359,8 +384,8 @@ impl ArchiveWatch {
         let now = std::time::Instant::now();
         if self.kill_at.is_some_and(|t| now >= t) {
             self.kill_at = None;
-            eprintln!(
-                "fleet: killing the archive (SIGKILL), down for {} s",
+            tracing::info!(
+                "killing the archive (SIGKILL), down for {} s",
                 self.down_for.as_secs_f64()
             );
             for a in archives.iter_mut() {
@@ -368,21 +393,40 @@ impl ArchiveWatch {
             }
             self.down_until = Some(now + self.down_for);
         }
-        if self.down_until.is_some_and(|t| now < t) {
+        if self.down_until.is_some_and(|t| now < t) || self.given_up.is_some() {
             return;
         }
         self.down_until = None;
-        for a in archives.iter_mut() {
-            match a.exited() {
-                Ok(Some(status)) => {
-                    eprintln!("fleet: the archive exited ({status}); restarting it");
+        for (a, supervision) in archives.iter_mut().zip(&mut self.supervision) {
+            let status = match a.exited() {
+                Ok(Some(status)) => status,
+                Ok(None) => continue,
+                Err(e) => {
+                    tracing::warn!("watching the archive: {e:#}");
+                    continue;
+                }
+            };
+            match supervision.on_exit(Role::Archive, status.success(), &status.to_string(), now) {
+                Some(Action::Restart { .. }) => {
+                    tracing::warn!("the archive exited ({status}); restarting it");
                     if let Err(e) = a.restart() {
                         tracing::error!("the archive could not restart: {e:#}");
                     }
                 }
-                Ok(None) => {}
-                Err(e) => tracing::warn!("watching the archive: {e:#}"),
+                Some(Action::Fail { why, .. }) => {
+                    tracing::error!("{why}; given up, see {}", a.log().display());
+                    self.given_up = Some(format!("{why}; see {}", a.log().display()));
+                }
+                _ => {}
             }
+        }
+    }
+
+    /// An error if an archive was given up.
+    fn check(&self) -> Result<()> {
+        match &self.given_up {
+            Some(why) => anyhow::bail!("the fleet's archive was given up: {why}"),
+            None => Ok(()),
         }
     }
 }
@@ -463,4 +507,45 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
     std::fs::write(args.out.join("fleet.csv"), csv(&runs))?;
     plot(&runs, args.max_steps, &args.out.join("fleet.png"))?;
     Ok(FleetOutcome { runs, report: text })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_crash_looping_archive_is_given_up_after_the_restart_limit() {
+        let dir = std::env::temp_dir().join(format!("colearn-fleet-watch-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // An "archive" that exits at once with a failure, every time.
+        let mut archives = vec![
+            Managed::spawn(
+                "archive",
+                Path::new("/bin/false"),
+                &[],
+                &dir.join("archive.log"),
+                &[],
+            )
+            .unwrap(),
+        ];
+        let mut watch = ArchiveWatch::new(None, 0.0, 1);
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        while watch.given_up.is_none() && std::time::Instant::now() < deadline {
+            watch.tick(&mut archives);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let why = watch.check().unwrap_err().to_string();
+        assert!(
+            why.contains(&format!(
+                "died (exit status: 1) {} times",
+                live::MAX_RESTARTS
+            )),
+            "{why}"
+        );
+        // Given up: not restarted again.
+        let pid = archives[0].pid();
+        watch.tick(&mut archives);
+        assert_eq!(archives[0].pid(), pid);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
