@@ -24,12 +24,9 @@ impl From<Repr> for dynamics::Representation {
 }
 
 impl Repr {
-    /// Its name on the command line.
+    /// Its name on the command line (the representation's short name).
     pub fn name(self) -> &'static str {
-        match self {
-            Repr::Xy => "xy",
-            Repr::Arc => "arc",
-        }
+        dynamics::Representation::from(self).short_name()
     }
 }
 

@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow};
-use dynamics::{EnvironmentLabel, EpisodeId, Representation};
+use dynamics::{EnvironmentLabel, EpisodeId};
 use plotters::prelude::*;
 
 use crate::Archive;
@@ -41,7 +41,7 @@ pub fn cluster_archive(
     writeln!(
         text,
         "cluster: {} {} episodes, {} clusters, misclassified {m}, ARI {ari}",
-        short_name(options.representation),
+        options.representation.short_name(),
         outcome.episodes.len(),
         outcome.system.clusters.len()
     )?;
@@ -65,7 +65,7 @@ pub fn fig13_of(db: &Path, offline: &Path, systems: &[PathBuf], out: &Path) -> R
         panels.push((
             format!(
                 "{} clustering: {} clusters (colour); environments (marker)",
-                short_name(system.representation),
+                system.representation.short_name(),
                 system.clusters.len()
             ),
             mine,
@@ -73,14 +73,6 @@ pub fn fig13_of(db: &Path, offline: &Path, systems: &[PathBuf], out: &Path) -> R
         ));
     }
     fig13(&inputs, &panels, &archive.labels()?, out)
-}
-
-/// The short name of a representation in reports (`xy` or `arc`).
-pub fn short_name(representation: Representation) -> &'static str {
-    match representation {
-        Representation::Displacement => "xy",
-        Representation::Arc => "arc",
-    }
 }
 
 /// Agreement with the labels.
@@ -114,7 +106,7 @@ pub fn write(
         text,
         "adaptation system v{} ({}): {} episodes, {} clusters, log posterior {:.3} (best of {} sweeps)",
         sys.version,
-        short_name(sys.representation),
+        sys.representation.short_name(),
         outcome.episodes.len(),
         sys.clusters.len(),
         run.log_posterior,

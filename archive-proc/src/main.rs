@@ -134,10 +134,6 @@ struct ClusterArgs {
     threads: Option<usize>,
 }
 
-fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
-}
-
 fn cluster(args: &ClusterArgs) -> Result<()> {
     let from = match &args.from {
         Some(p) => Some(dynamics::artifact::load::<dynamics::AdaptationSystem>(p)?),
@@ -151,7 +147,7 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
             large_threshold: args.large_threshold,
             seed: args.seed,
         },
-        threads: args.threads.unwrap_or_else(cores),
+        threads: args.threads.unwrap_or_else(parallel::default_threads),
         export_likelihoods: args.export_likelihoods.clone(),
         from,
         cancel: None,
@@ -214,7 +210,7 @@ fn main() -> ExitCode {
         } => archive_proc::cluster_bench::run(
             &episodes,
             sweeps,
-            threads.unwrap_or_else(cores),
+            threads.unwrap_or_else(parallel::default_threads),
             &archive_proc::cluster_bench::Update {
                 new_episodes,
                 sweeps: update_sweeps,

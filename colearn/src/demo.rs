@@ -44,7 +44,7 @@ pub struct DemoArgs {
 /// Runs `colearn demo`.
 pub fn run(args: &DemoArgs) -> Result<()> {
     let started = std::time::Instant::now();
-    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let threads = parallel::default_threads();
     let paths = PaperPaths::in_dir(&args.out, None);
     let mut stages = Stages::new(&args.out, "demo", 4)?;
     crate::paper::artifact_stages(

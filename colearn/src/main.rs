@@ -364,9 +364,7 @@ fn main() -> Result<()> {
             seed,
             threads,
         } => {
-            let threads = threads.unwrap_or_else(|| {
-                std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
-            });
+            let threads = threads.unwrap_or_else(parallel::default_threads);
             println!(
                 "{}",
                 artifacts::table1_archive(&offline, &out, seed, threads)?
@@ -392,8 +390,7 @@ fn main() -> Result<()> {
                 starts,
                 max_steps: e.max_steps,
                 seed,
-                threads: threads
-                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                threads: threads.unwrap_or_else(parallel::default_threads),
                 mixtures,
                 rte: learner_proc::RteConfig::default(),
                 planner: planner_proc::PlannerConfig::default(),

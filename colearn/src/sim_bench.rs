@@ -128,7 +128,7 @@ pub fn run(
     let default = robot::simulation::MULTIBODY_ALGORITHM;
     let executions = executions.max(1);
     let repeats = repeats.max(1);
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = parallel::default_threads();
     println!(
         "Ant, {EXECUTION_STEPS}-step executions of random gaits; {executions} executions per thread, median of {repeats}"
     );

@@ -93,7 +93,7 @@ fn load_systems(paths: &[PathBuf], models: &[Model]) -> Result<Vec<AdaptationSys
         let Some(representation) = model.representation() else {
             continue;
         };
-        let name = archive_proc::cluster_report::short_name(representation);
+        let name = representation.short_name();
         anyhow::ensure!(
             systems.iter().any(|s| s.representation == representation),
             "{} needs an {name} adaptation system: add --system FILE (archive-proc cluster --representation {name}) or leave it out of --models",
@@ -145,9 +145,7 @@ fn model_of(system: &AdaptationSystem) -> Model {
 pub fn run(args: &DynamicsArgs) -> Result<()> {
     let inputs = OfflineInputs::load(&args.offline)?;
     let systems = load_systems(&args.systems, &args.models)?;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = args.threads.unwrap_or_else(parallel::default_threads);
     let mut environments: Vec<NamedEnvironment> = TABLE_I.iter().map(named).collect();
     environments.push(named(&UNSEEN));
     let experiment = AdaptationExperiment {

@@ -139,9 +139,7 @@ pub fn run(args: &Table2Args) -> Result<()> {
     let kept = Repertoire::load(&paths.kept)
         .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
     let mixtures = crate::adaptation_cli::mixtures_of(&args.offline, &args.systems, &args.models)?;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = args.threads.unwrap_or_else(parallel::default_threads);
     let maze = Maze::paper();
     let default = learner_proc::RteConfig::default();
     anyhow::ensure!(

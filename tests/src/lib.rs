@@ -137,7 +137,7 @@ pub fn tiny_repertoire() -> dynamics::Repertoire {
         Err(e) => panic!("building the tiny repertoire: {e}"),
     };
     // Two perturbed executions per gait: a baseline, cheaply.
-    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let threads = parallel::default_threads();
     match offline::baseline::measure(&repertoire, 2, 5, threads, &|_| {}) {
         Ok(b) => repertoire
             .set_baselines(b)

@@ -155,9 +155,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("out/paper-{}", args.preset.name())));
     let paths = PaperPaths::in_dir(&dir, args.repertoire.as_deref());
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = args.threads.unwrap_or_else(parallel::default_threads);
     let seed = args.seed;
     let preset = args.preset;
     let mut stages = Stages::new(&dir, "paper", 7)?;

@@ -81,18 +81,14 @@ impl PaperPaths {
 
     /// The adaptation system of `representation`.
     pub fn system(&self, representation: Representation) -> PathBuf {
-        self.systems.join(format!(
-            "{}.sys",
-            archive_proc::cluster_report::short_name(representation)
-        ))
+        self.systems
+            .join(format!("{}.sys", representation.short_name()))
     }
 
     /// The report folder of the system of `representation`.
     pub fn report(&self, representation: Representation) -> PathBuf {
-        self.systems.join(format!(
-            "{}.report",
-            archive_proc::cluster_report::short_name(representation)
-        ))
+        self.systems
+            .join(format!("{}.report", representation.short_name()))
     }
 
     /// Figure `n`'s file in the figures folder.

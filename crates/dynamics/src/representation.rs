@@ -112,6 +112,15 @@ impl Representation {
     /// Both representations.
     pub const ALL: [Self; 2] = [Self::Displacement, Self::Arc];
 
+    /// Its short name in reports, file names and command lines (`xy` or
+    /// `arc`).
+    pub const fn short_name(self) -> &'static str {
+        match self {
+            Self::Displacement => "xy",
+            Self::Arc => "arc",
+        }
+    }
+
     /// Number of components.
     pub const fn dimension(self) -> usize {
         match self {

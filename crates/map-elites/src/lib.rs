@@ -135,7 +135,7 @@ pub struct RunOptions {
 impl Default for RunOptions {
     fn default() -> Self {
         Self {
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            threads: parallel::default_threads(),
             checkpoint_every: 10,
             checkpoint: None,
             resume: false,

@@ -27,9 +27,7 @@ pub struct CommonArgs {
 impl CommonArgs {
     /// The settings these arguments name.
     pub fn settings(&self) -> OfflineSettings {
-        let threads = self.threads.unwrap_or_else(|| {
-            std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
-        });
+        let threads = self.threads.unwrap_or_else(parallel::default_threads);
         OfflineSettings::preset(self.preset, self.seed, threads)
     }
 }

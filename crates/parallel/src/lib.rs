@@ -12,6 +12,13 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+/// The default thread count of every command that runs jobs: all the cores
+/// this process may use (1 if that cannot be told). Results never depend on
+/// it ([`map_ordered`]).
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+}
+
 /// `job(state, index, item)` for every item of `items`, on at most `threads`
 /// threads (at least one), each with its own `state` from `init`. Returns
 /// the results in the order of `items`, or an error once every worker has
