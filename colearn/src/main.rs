@@ -20,10 +20,6 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use experiments::experiment::{self, MazeExperiment, Model};
-use experiments::report;
-use indicatif::{ProgressBar, ProgressStyle};
-use sim_proc::cli::EpisodeArgs;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -63,57 +59,7 @@ enum Command {
     Experiment(ExperimentCommand),
     /// The maze experiment as the live multi-process pipeline over iceoryx2
     /// (simulator, learner and planner processes); same options and table as `maze`.
-    Run {
-        #[command(flatten)]
-        episodes: EpisodeArgs,
-        /// The learner's model.
-        #[arg(long, value_enum, default_value = "rte")]
-        model: Model,
-        /// For dpmm-xy and dpmm-arc: the offline directory whose basis and priors the adaptation
-        /// systems use (the repertoire must be its kept repertoire).
-        #[arg(long, value_name = "DIR")]
-        offline: Option<PathBuf>,
-        /// For dpmm-xy and dpmm-arc: the adaptation system (of its representation) the learner starts with (a
-        /// newer one the archive publishes is taken at the next episode).
-        #[arg(long, value_name = "SYSTEM", requires = "offline")]
-        system: Option<PathBuf>,
-        /// Directory for the records, logs, CSV files and figures.
-        #[arg(long, default_value = "out/run")]
-        out: PathBuf,
-        /// Fail the run after this many seconds.
-        #[arg(long, default_value_t = 3600)]
-        timeout: u64,
-        /// The episode archive the robot uploads to (default: OUT/archive.db).
-        /// It is kept across runs: each run adds its episodes.
-        #[arg(long, value_name = "FILE")]
-        archive: Option<PathBuf>,
-        /// The iceoryx2 namespace of the pipeline (one run per namespace;
-        /// `colearn swap` finds the run by it).
-        #[arg(long, default_value = ipc_types::DEFAULT_NAMESPACE)]
-        namespace: String,
-        /// The robot's id: its services' names and its episodes' ids.
-        #[arg(long, default_value_t = 1)]
-        robot: u32,
-        /// Fault injection: SIGKILL ROLE (sim, learner, planner or archive)
-        /// after that many robot states, and restart it at once or after
-        /// SECONDS; it catches up (the simulator resumes from its journal)
-        /// and nothing is lost. Repeatable.
-        #[arg(long, value_name = "ROLE@STATES[+SECONDS]")]
-        kill: Vec<supervisor::live::Kill>,
-        /// Swap ROLE (learner or planner) for a fresh process after that many
-        /// robot states, without missing a step. Repeatable.
-        #[arg(long, value_name = "ROLE@STATES")]
-        swap: Vec<supervisor::live::Swap>,
-        /// one: the simulator, learner and planner share one CPU, woken by
-        /// events, so every hop is a context switch rather than the wake-up
-        /// of an idle CPU; poll: the simulator and planner on one CPU and the
-        /// learner on another, each polling for the message it is due
-        /// (lower median, but a worse tail on a shared VM and more CPU
-        /// time); none: the OS places every process. With one and poll the
-        /// archive and the supervisor keep off the learner's CPU.
-        #[arg(long, default_value = "one", value_name = "one|poll|none")]
-        cpus: supervisor::live::PlacementChoice,
-    },
+    Run(experiments::maze_cli::RunArgs),
     /// Swap a process of a running pipeline (started by `colearn run` or
     /// `colearn demo`) for a fresh one: the new one starts beside the old,
     /// catches up, and only then is the old one stopped, so no control step
@@ -133,28 +79,7 @@ enum Command {
         timeout: u64,
     },
     /// Navigate the U-maze (Fig. 12) from random starts and report Table II.
-    Maze {
-        #[command(flatten)]
-        episodes: EpisodeArgs,
-        /// Models to compare, comma-separated (each over the same starts).
-        #[arg(long, value_enum, value_delimiter = ',', default_value = "rte")]
-        model: Vec<Model>,
-        /// Directory for the CSV files and figures.
-        #[arg(long, default_value = "out/maze")]
-        out: PathBuf,
-        /// Threads running episodes (default: all cores); results do not depend on it.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// An adaptation system of the mixture models (from `archive-proc
-        /// cluster`), one per representation: `--system XY.sys --system
-        /// ARC.sys` for dpmm-xy and dpmm-arc; with it, --offline.
-        #[arg(long = "system", value_name = "SYSTEM", requires = "offline")]
-        systems: Vec<PathBuf>,
-        /// The offline directory the systems belong to (basis, priors); the
-        /// repertoire must be its kept repertoire (DIR/kept.rep).
-        #[arg(long, value_name = "DIR", requires = "systems")]
-        offline: Option<PathBuf>,
-    },
+    Maze(experiments::maze_cli::MazeArgs),
     /// The whole offline chain (Sec. IV-A to IV-D): deployment baselines,
     /// distortions in the basis environments, the basis and its error
     /// filter, the gaits' coordinates, the prior samples with their held-out
@@ -237,7 +162,7 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     ipc_ports::log::init("info");
     let robot = match &cli.command {
-        Command::Run { robot, .. } => *robot,
+        Command::Run(args) => args.robot,
         _ => 1,
     };
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
@@ -274,74 +199,7 @@ fn main() -> Result<()> {
             let report = ipc_bench::run(&config)?;
             print!("{report}");
         }
-        Command::Run {
-            episodes: e,
-            model,
-            offline,
-            system,
-            out,
-            timeout,
-            archive,
-            namespace,
-            robot,
-            kill,
-            swap,
-            cpus,
-        } => {
-            let (rep, environment) = e.load()?;
-            // Refused before any process starts (the simulator would refuse it too).
-            sim_proc::serve::check_step_budget(e.max_steps)?;
-
-            let placement = cpus.resolve();
-            tracing::info!("{placement}");
-            tracing::info!(
-                "{} gaits, environment {environment}, {} starts, model {}, seed {}; processes log to {}",
-                rep.len(),
-                e.starts,
-                model.name(),
-                e.env.seed,
-                out.display()
-            );
-            let (episodes, events) = supervisor::live::run(&supervisor::live::LiveRun {
-                repertoire: e.repertoire.clone(),
-                gaits: rep.len(),
-                environment: e.env,
-                model,
-                mixture: offline.map(|offline| supervisor::live::MixtureFiles { offline, system }),
-                starts: e.starts,
-                max_steps: e.max_steps,
-                robot,
-                out: out.clone(),
-                archive: supervisor::live::ArchiveChoice::Own(
-                    archive.unwrap_or_else(|| out.join("archive.db")),
-                ),
-                namespace,
-                timeout: std::time::Duration::from_secs(timeout),
-                kills: kill,
-                swaps: swap,
-                placement,
-            })?;
-            for (role, at) in &events.restarts {
-                println!("restarted the {role} after {at} robot states");
-            }
-            print_uploads(&out)?;
-            let latency = supervisor::latency::measure(&out.join("timings"))?;
-            print!("{}", supervisor::latency::table(&latency));
-            supervisor::latency::write_csv(&latency, &out.join("latency.csv"))?;
-            println!("wrote {}", out.join("latency.csv").display());
-            for (role, at) in &events.swaps {
-                println!("swapped the {role}; the old one stopped after {at} robot states");
-            }
-            for (role, why) in &events.failed_swaps {
-                println!("swap of the {role} given up: {why}");
-            }
-            let results = vec![report::ModelResults {
-                model: model.name().to_string(),
-                episodes,
-            }];
-            println!("{}", report::table(&results, &maze::Maze::paper()));
-            experiments::experiment::write_outputs(&results, &out)?;
-        }
+        Command::Run(args) => experiments::maze_cli::run_live(&args)?,
         Command::Swap {
             role,
             namespace,
@@ -370,48 +228,7 @@ fn main() -> Result<()> {
                 artifacts::table1_archive(&offline, &out, seed, threads)?
             );
         }
-        Command::Maze {
-            episodes: e,
-            model,
-            out,
-            threads,
-            systems,
-            offline,
-        } => {
-            let (rep, environment) = e.load()?;
-            let mixtures = match offline {
-                Some(dir) => experiments::adaptation_cli::mixtures_of(&dir, &systems, &model)?,
-                None => Vec::new(),
-            };
-            let (starts, seed) = (e.starts, e.env.seed);
-            let experiment = MazeExperiment {
-                environment,
-                models: model,
-                starts,
-                max_steps: e.max_steps,
-                seed,
-                threads: threads.unwrap_or_else(parallel::default_threads),
-                mixtures,
-                rte: learner_proc::RteConfig::default(),
-                planner: planner_proc::PlannerConfig::default(),
-            };
-            eprintln!(
-                "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",
-                rep.len(),
-                experiment.models.len()
-            );
-            let bar = ProgressBar::new((starts * experiment.models.len()) as u64);
-            bar.set_style(
-                ProgressStyle::with_template("{elapsed_precise} [{bar:30}] episodes {pos}/{len}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
-            );
-            let results = experiment::run(&experiment, &rep, &|| bar.inc(1))?;
-            bar.finish_and_clear();
-            println!("{}", report::table(&results, &maze::Maze::paper()));
-
-            experiments::experiment::write_outputs(&results, &out)?;
-        }
+        Command::Maze(args) => experiments::maze_cli::run_maze(&args)?,
     }
     Ok(())
 }
@@ -460,14 +277,4 @@ fn swap(role: supervisor::live::Role, namespace: &str, robot: u32, timeout: u64)
         Some(SwapOutcome::RunEnded) => anyhow::bail!("the run ended before the swap completed"),
         None => anyhow::bail!("the supervisor sent an unknown outcome {}", reply.outcome),
     }
-}
-
-/// Prints how the run's episode uploads went.
-fn print_uploads(out: &std::path::Path) -> Result<()> {
-    let (stored, resent, rejected) = supervisor::live::upload_summary(out)?;
-    println!(
-        "archive: {stored} episodes stored ({resent} sent more than once), {rejected} rejected; log {}",
-        out.join("archive.log").display()
-    );
-    Ok(())
 }

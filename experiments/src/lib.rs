@@ -1,4 +1,5 @@
-//! colearn's in-process experiments: the maze (`colearn maze`, [`experiment`]),
+//! colearn's in-process experiments: the maze (`colearn maze`, [`experiment`];
+//! with `colearn run` through the live pipeline, [`maze_cli`]),
 //! how fast each learner adapts (`colearn experiment dynamics`,
 //! [`adaptation`]) and Table II (`colearn experiment table2`, [`table2`]),
 //! with their reports and figures.
@@ -15,5 +16,6 @@ pub mod adaptation_figures;
 pub mod episode;
 pub mod experiment;
 pub mod figures;
+pub mod maze_cli;
 pub mod report;
 pub mod table2;

@@ -185,45 +185,51 @@ fn answer(
     let _ = request.send_copy(reply);
 }
 
-/// Runs the episodes over the live pipeline and returns their records and
-/// what happened to the processes.
-pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
-    if matches!(live.archive, ArchiveChoice::Shared)
-        && live.kills.iter().any(|k| k.role == Role::Archive)
-    {
-        bail!("a shared archive is not this run's to kill: kill it where it was started");
-    }
-    let bin = binaries_dir()?;
-    std::fs::create_dir_all(&live.out)
-        .with_context(|| format!("creating {}", live.out.display()))?;
-    let namespace = live.namespace.clone();
-    let results = live.out.join("records.bin");
-    let _ = std::fs::remove_file(&results);
-    // A new run: a journal left by an earlier one is not resumed.
-    let journal = live.out.join("journal.bin");
-    let _ = std::fs::remove_file(&journal);
-    let uploads = live.out.join("uploads.csv");
-    let _ = std::fs::remove_file(&uploads);
-    let timings = live.out.join("timings");
-    let _ = std::fs::remove_dir_all(&timings);
-    std::fs::create_dir_all(&timings).with_context(|| format!("creating {}", timings.display()))?;
-    for role in ["learner", "planner", "sim", "archive"] {
-        let _ = std::fs::remove_file(live.out.join(format!("{role}.log")));
-    }
-    // The supervisor watches progress and heartbeats like any subscriber,
-    // and takes `colearn swap` requests.
-    let ports = Ports::new(ServiceNames::new(&namespace, live.robot))?;
-    let control = SwapServer::new(&ports)?;
-    let analysis_cpus = live.placement.analysis();
-    if let Err(e) = ipc_ports::cpu::pin(0, analysis_cpus) {
-        tracing::warn!("cannot pin the supervisor to CPU {analysis_cpus:?} ({e})");
-    }
-    let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
-    let health = ports.subscriber::<Health>(Topic::Health)?;
-    // The mixture's weights carry the version of the system behind each
-    // table (a learner without a mixture publishes none).
-    let weights = ports.weights_subscriber()?;
+/// A run's files in its output directory.
+struct RunFiles {
+    /// The simulator's episode records.
+    results: PathBuf,
+    /// The simulator's journal.
+    journal: PathBuf,
+    /// The simulator's upload log.
+    uploads: PathBuf,
+    /// The processes' per-step timestamps.
+    timings: PathBuf,
+}
 
+impl RunFiles {
+    /// The files of a new run in `out`: what an earlier run left there
+    /// (records, a journal that must not be resumed, logs, timings) is
+    /// removed.
+    fn fresh(out: &Path) -> Result<Self> {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        let files = Self {
+            results: out.join("records.bin"),
+            journal: out.join("journal.bin"),
+            uploads: out.join("uploads.csv"),
+            timings: out.join("timings"),
+        };
+        for file in [&files.results, &files.journal, &files.uploads] {
+            let _ = std::fs::remove_file(file);
+        }
+        let _ = std::fs::remove_dir_all(&files.timings);
+        std::fs::create_dir_all(&files.timings)
+            .with_context(|| format!("creating {}", files.timings.display()))?;
+        for role in ["learner", "planner", "sim", "archive"] {
+            let _ = std::fs::remove_file(out.join(format!("{role}.log")));
+        }
+        Ok(files)
+    }
+}
+
+/// Starts the run's processes from their typed command lines: the archive
+/// (unless shared) and the receivers first, the simulator last.
+fn spawn_processes(
+    live: &LiveRun,
+    bin: &Path,
+    files: &RunFiles,
+    analysis_cpus: &[usize],
+) -> Result<Processes> {
     // The run's own archive stores, it does not re-cluster: its first
     // systems would be of this run's few episodes, numbered from 1 like the
     // system the learner starts with (see docs/architecture.md).
@@ -231,7 +237,7 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         ArchiveChoice::Own(db) => Some(Managed::spawn(
             "archive",
             &bin.join("archive-proc"),
-            &archive_serve_args(db, &live.repertoire, &namespace).to_args(),
+            &archive_serve_args(db, &live.repertoire, &live.namespace).to_args(),
             &live.out.join("archive.log"),
             analysis_cpus,
         )?),
@@ -243,8 +249,8 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         model: live.model,
         capacity: live.max_steps,
         robot: live.robot,
-        namespace: namespace.clone(),
-        timings: Some(timings.clone()),
+        namespace: live.namespace.clone(),
+        timings: Some(files.timings.clone()),
         poll: live.placement.polls(),
         offline: live.mixture.as_ref().map(|m| m.offline.clone()),
         system: live.mixture.as_ref().and_then(|m| m.system.clone()),
@@ -259,8 +265,8 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     let planner_args = PlannerArgs {
         gaits: live.gaits,
         robot: live.robot,
-        namespace: namespace.clone(),
-        timings: Some(timings.clone()),
+        namespace: live.namespace.clone(),
+        timings: Some(files.timings.clone()),
         poll: live.placement.polls(),
     };
     let planner = Managed::spawn(
@@ -278,15 +284,15 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
             max_steps: live.max_steps,
         },
         robot: live.robot,
-        namespace: namespace.clone(),
-        results: results.clone(),
-        journal: Some(journal),
-        timings: Some(timings),
+        namespace: live.namespace.clone(),
+        results: files.results.clone(),
+        journal: Some(files.journal.clone()),
+        timings: Some(files.timings.clone()),
         spool: Some(live.out.join("spool")),
         no_upload: false,
         session: None,
         upload_wait: UPLOAD_WAIT,
-        upload_log: Some(uploads),
+        upload_log: Some(files.uploads.clone()),
         upload_cpus: analysis_cpus.to_vec(),
         command_poll_us: live
             .placement
@@ -300,14 +306,142 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
         &live.out.join("sim.log"),
         live.placement.simulator(),
     )?;
-    let mut processes = Processes {
+    Ok(Processes {
         simulator,
         learner,
         planner,
         archive,
         successor: None,
         reply_to: None,
-    };
+    })
+}
+
+/// Carries out one of [`Supervision`]'s actions; `true` when the run is
+/// over.
+fn carry_out(
+    action: Action,
+    processes: &mut Processes,
+    supervision: &mut Supervision,
+    robot: u32,
+) -> Result<bool> {
+    match action {
+        Action::Kill { role, down_for } => {
+            tracing::info!(
+                "killing the {} (SIGKILL) after {} states{}",
+                role.name(),
+                supervision.states_seen(),
+                if down_for.is_zero() {
+                    String::new()
+                } else {
+                    format!(", down for {down_for:?}")
+                }
+            );
+            if let Some(p) = processes.get_mut(role) {
+                p.kill();
+            }
+        }
+        Action::StartSwap { role } => {
+            tracing::info!(
+                "swapping the {}{} after {} states",
+                role.name(),
+                if supervision.swap_asked() {
+                    " (asked by colearn swap)"
+                } else {
+                    ""
+                },
+                supervision.states_seen()
+            );
+            let twin = processes
+                .get_mut(role)
+                .context("no process of that role to swap")
+                .and_then(|p| p.spawn_twin());
+            match twin {
+                Ok(new) => {
+                    supervision.swap_started(new.pid());
+                    processes.successor = Some((role, new));
+                }
+                Err(e) => {
+                    let why = format!("the new process could not start: {e:#}");
+                    if let Some(Action::AbandonSwap { role, why }) =
+                        supervision.swap_not_started(why)
+                    {
+                        abandon_swap(processes, role, &why, robot, supervision.at());
+                    }
+                }
+            }
+        }
+        Action::CompleteSwap { role } => {
+            let Some((_, new)) = processes.successor.take() else {
+                return Ok(false);
+            };
+            let new_pid = new.pid();
+            let Some(slot) = processes.get_mut(role) else {
+                return Ok(false);
+            };
+            let mut old = std::mem::replace(slot, new);
+            let old_pid = old.pid();
+            old.stop();
+            tracing::info!("the new {} caught up; the old one is stopped", role.name());
+            processes.answer(
+                robot,
+                role,
+                SwapOutcome::Done,
+                (old_pid, new_pid),
+                supervision.at(),
+            );
+        }
+        Action::AbandonSwap { role, why } => {
+            abandon_swap(processes, role, &why, robot, supervision.at());
+        }
+        Action::Answer { .. } => {} // answered where the request was taken
+        Action::Restart { role } => {
+            let Some(p) = processes.get_mut(role) else {
+                return Ok(false);
+            };
+            // A swap completed in this same round may have put a
+            // live successor in the dead process's place.
+            if p.exited()?.is_some() {
+                tracing::warn!("the {} died; restarting it", role.name());
+                p.restart()?;
+            }
+        }
+        Action::Fail { role, why } => match processes.get_mut(role) {
+            Some(p) => bail!("{why}; see {}", p.log().display()),
+            None => bail!("{why}"),
+        },
+        Action::Finish => return Ok(true),
+    }
+    Ok(false)
+}
+
+/// Runs the episodes over the live pipeline and returns their records and
+/// what happened to the processes.
+pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
+    if matches!(live.archive, ArchiveChoice::Shared)
+        && live.kills.iter().any(|k| k.role == Role::Archive)
+    {
+        bail!("a shared archive is not this run's to kill: kill it where it was started");
+    }
+    let bin = binaries_dir()?;
+    std::fs::create_dir_all(&live.out)
+        .with_context(|| format!("creating {}", live.out.display()))?;
+    let files = RunFiles::fresh(&live.out)?;
+    let namespace = live.namespace.clone();
+    // The supervisor watches progress and heartbeats like any subscriber,
+    // and takes `colearn swap` requests.
+    let ports = Ports::new(ServiceNames::new(&namespace, live.robot))?;
+    let control = SwapServer::new(&ports)?;
+    let analysis_cpus = live.placement.analysis();
+    if let Err(e) = ipc_ports::cpu::pin(0, analysis_cpus) {
+        tracing::warn!("cannot pin the supervisor to CPU {analysis_cpus:?} ({e})");
+    }
+    let states = ports.subscriber::<RobotState>(Topic::RobotState)?;
+    let health = ports.subscriber::<Health>(Topic::Health)?;
+    // The mixture's weights carry the version of the system behind each
+    // table (a learner without a mixture publishes none).
+    let weights = ports.weights_subscriber()?;
+
+    let mut processes = spawn_processes(live, &bin, &files, analysis_cpus)?;
 
     let start = Instant::now();
     let mut supervision = Supervision::new(
@@ -364,98 +498,8 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
             }
         }
         for action in actions.drain(..) {
-            match action {
-                Action::Kill { role, down_for } => {
-                    tracing::info!(
-                        "killing the {} (SIGKILL) after {} states{}",
-                        role.name(),
-                        supervision.states_seen(),
-                        if down_for.is_zero() {
-                            String::new()
-                        } else {
-                            format!(", down for {down_for:?}")
-                        }
-                    );
-                    if let Some(p) = processes.get_mut(role) {
-                        p.kill();
-                    }
-                }
-                Action::StartSwap { role } => {
-                    tracing::info!(
-                        "swapping the {}{} after {} states",
-                        role.name(),
-                        if supervision.swap_asked() {
-                            " (asked by colearn swap)"
-                        } else {
-                            ""
-                        },
-                        supervision.states_seen()
-                    );
-                    let twin = processes
-                        .get_mut(role)
-                        .context("no process of that role to swap")
-                        .and_then(|p| p.spawn_twin());
-                    match twin {
-                        Ok(new) => {
-                            supervision.swap_started(new.pid());
-                            processes.successor = Some((role, new));
-                        }
-                        Err(e) => {
-                            let why = format!("the new process could not start: {e:#}");
-                            if let Some(Action::AbandonSwap { role, why }) =
-                                supervision.swap_not_started(why)
-                            {
-                                abandon_swap(
-                                    &mut processes,
-                                    role,
-                                    &why,
-                                    live.robot,
-                                    supervision.at(),
-                                );
-                            }
-                        }
-                    }
-                }
-                Action::CompleteSwap { role } => {
-                    let Some((_, new)) = processes.successor.take() else {
-                        continue;
-                    };
-                    let new_pid = new.pid();
-                    let Some(slot) = processes.get_mut(role) else {
-                        continue;
-                    };
-                    let mut old = std::mem::replace(slot, new);
-                    let old_pid = old.pid();
-                    old.stop();
-                    tracing::info!("the new {} caught up; the old one is stopped", role.name());
-                    processes.answer(
-                        live.robot,
-                        role,
-                        SwapOutcome::Done,
-                        (old_pid, new_pid),
-                        supervision.at(),
-                    );
-                }
-                Action::AbandonSwap { role, why } => {
-                    abandon_swap(&mut processes, role, &why, live.robot, supervision.at());
-                }
-                Action::Answer { .. } => {} // answered where the request was taken
-                Action::Restart { role } => {
-                    let Some(p) = processes.get_mut(role) else {
-                        continue;
-                    };
-                    // A swap completed in this same round may have put a
-                    // live successor in the dead process's place.
-                    if p.exited()?.is_some() {
-                        tracing::warn!("the {} died; restarting it", role.name());
-                        p.restart()?;
-                    }
-                }
-                Action::Fail { role, why } => match processes.get_mut(role) {
-                    Some(p) => bail!("{why}; see {}", p.log().display()),
-                    None => bail!("{why}"),
-                },
-                Action::Finish => break 'watch,
+            if carry_out(action, &mut processes, &mut supervision, live.robot)? {
+                break 'watch;
             }
         }
         if start.elapsed() > live.timeout {
@@ -482,8 +526,8 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     if let Some(archive) = &mut processes.archive {
         archive.stop();
     }
-    let records =
-        load_records(&results).with_context(|| format!("reading {}", results.display()))?;
+    let records = load_records(&files.results)
+        .with_context(|| format!("reading {}", files.results.display()))?;
     Ok((records, supervision.events().clone()))
 }
 
