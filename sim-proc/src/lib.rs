@@ -12,6 +12,7 @@
 
 pub mod cli;
 mod environment_args;
+pub mod intake;
 pub mod journal;
 pub mod node;
 pub mod serve;

@@ -347,20 +347,21 @@ fn interaction_of(robot: u32, episode: u64, step: u32, record: &StepRecord) -> I
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod fixtures {
+    //! A tiny run for the tests of the node and of the command intake.
     use super::*;
     use ipc_types::Command;
 
-    const ROBOT: u32 = 1;
-    const MAX_STEPS: usize = 5;
+    pub(crate) const ROBOT: u32 = 1;
+    pub(crate) const MAX_STEPS: usize = 5;
 
     /// One tiny repertoire for every test here (building it is the slow part).
-    fn repertoire() -> Repertoire {
+    pub(crate) fn repertoire() -> Repertoire {
         static REPERTOIRE: std::sync::OnceLock<Repertoire> = std::sync::OnceLock::new();
         REPERTOIRE.get_or_init(::tests::tiny_repertoire).clone()
     }
 
-    fn plan(repertoire: &Repertoire) -> (RunPlan, Repertoire) {
+    pub(crate) fn plan(repertoire: &Repertoire) -> (RunPlan, Repertoire) {
         let maze = Maze::paper();
         let episodes = crate::world::episode_plan(&maze, 3, 2);
         (
@@ -376,13 +377,19 @@ mod tests {
         )
     }
 
-    fn command(at: Position, gait: u32) -> Command {
+    pub(crate) fn command(at: Position, gait: u32) -> Command {
         Command {
             header: MessageHeader::new(ROBOT, at.episode, at.step, 0),
             gait,
             reserved: 0,
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::*;
+    use super::*;
 
     /// Drives `node` to the end of the run with a fixed choice of gait per
     /// step, returning every journal entry and published interaction.

@@ -23,8 +23,9 @@ use ipc_types::{
 use maze::Maze;
 use robot::Environment;
 
+use crate::intake::{CommandIntake, Received, Taken};
 use crate::journal::{Journal, JournalEntry, JournalHeader};
-use crate::node::{CommandRefused, Position, RunPlan, SimNode};
+use crate::node::{Position, RunPlan, SimNode};
 use crate::uploads::{UploadConfig, UploadWorker, unix_ms};
 use crate::world::EpisodeRecord;
 
@@ -258,8 +259,9 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let mut waiting_since = Instant::now();
     // A command is due: the state (or interaction) just went out.
     let mut command_due = true;
-    // A command waiting for its step's table: (command, received, since).
-    let mut held: Option<(Command, u64, Instant)> = None;
+    // The command rules: one step per wake-up, a command held for its
+    // table (crate::intake).
+    let mut intake = CommandIntake::new(TABLE_WAIT);
     // SIGTERM or SIGINT (the supervisor stopping the run, or dying): finish
     // with what has been done, records, journal and spool intact.
     let mut stopped = false;
@@ -296,45 +298,19 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
                 Err(e) => tracing::warn!("ignoring a prediction table: {e}"),
             }
         }
-        let mut executed = None;
-        let mut next_command = held.take();
-        loop {
-            let (command, received, since) = match next_command.take() {
-                Some(waiting) => waiting,
-                None => match commands.receive()? {
-                    Some(sample) => (*sample.payload(), monotonic_now_ns(), Instant::now()),
-                    None => break,
-                },
-            };
-            if executed.is_some() {
-                continue; // one step per wake-up: the rest is for later steps
-            }
-            // The step's table gives the record its prediction. It always
-            // comes before the command, except to a simulator that just
-            // resumed: both then come from the services' history, in either
-            // order. The command waits for the table, a bounded while.
-            if node.awaits_table(&command) && since.elapsed() < TABLE_WAIT {
-                held = Some((command, received, since));
-                continue;
-            }
-            match node.on_command(&command) {
-                Ok(e) => {
-                    if let (Some(sent), true) = (interaction_sent.take(), at.step > 0) {
-                        timings.record(at.episode, at.step - 1, sent, received);
-                    }
-                    executed = Some(e);
-                }
-                Err(CommandRefused::Invalid(ValidationError::Stale { .. })) => {}
-                Err(CommandRefused::World(e)) => {
-                    return Err(e).context(format!(
-                        "executing the command of episode {} step {}",
-                        at.episode, at.step
-                    ));
-                }
-                Err(e) => tracing::warn!("ignoring a command: {e}"),
-            }
+        let taken = intake.take(&mut node, Instant::now(), || {
+            Ok(commands.receive()?.map(|sample| Received {
+                command: *sample.payload(),
+                received_ns: monotonic_now_ns(),
+                since: Instant::now(),
+            }))
+        })?;
+        if let Some(t) = &taken
+            && let (Some(sent), true) = (interaction_sent.take(), at.step > 0)
+        {
+            timings.record(at.episode, at.step - 1, sent, t.received_ns);
         }
-        let Some(done) = executed else {
+        let Some(Taken { done, .. }) = taken else {
             if waiting_since.elapsed() > config.command_timeout {
                 bail!(
                     "no command for episode {} step {} in {:?}: is the planner running?",
