@@ -4,11 +4,12 @@
 //! [`dpmm::metrics`]) against the labels, the log posterior per sweep (CSV
 //! and PNG); and Fig. 13, the episodes drawn by cluster.
 
+use figure::Drawn as _;
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use dynamics::{EnvironmentLabel, EpisodeId};
 use plotters::prelude::*;
 
@@ -211,28 +212,28 @@ fn plot_trace(trace: &[f64], out: &Path) -> Result<()> {
         });
     let pad = ((hi - lo) * 0.05).max(1.0);
     let root = BitMapBackend::new(out, (900, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption("log posterior (Eq. 16) per Gibbs sweep", (figure::FONT, 20))
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(80)
         .build_cartesian_2d(1.0..trace.len().max(2) as f64, (lo - pad)..(hi + pad))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("sweep")
         .y_desc("log posterior")
         .label_style((figure::FONT, 14))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .draw_series(LineSeries::new(
             trace.iter().enumerate().map(|(k, &v)| ((k + 1) as f64, v)),
             figure::series_color(0).stroke_width(2),
         ))
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -253,7 +254,7 @@ pub fn fig13(
     names.sort();
     names.dedup();
     let root = BitMapBackend::new(out, (700 * panels.len().max(1) as u32, 720)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let areas = root.split_evenly((1, panels.len().max(1)));
     for ((title, episodes, assignment), area) in panels.iter().zip(&areas) {
         let points: Vec<(f64, f64, usize, usize)> = episodes
@@ -280,14 +281,14 @@ pub fn fig13(
             .x_label_area_size(40)
             .y_label_area_size(50)
             .build_cartesian_2d(-extent..extent, -extent..extent)
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
         chart
             .configure_mesh()
             .x_desc("distortion dx (m)")
             .y_desc("distortion dy (m)")
             .label_style((figure::FONT, 13))
             .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
         for (env, name) in names.iter().enumerate() {
             let style = |c: usize| figure::series_color(c).filled();
             let mine: Vec<_> = points.iter().filter(|p| p.3 == env).collect();
@@ -311,7 +312,7 @@ pub fn fig13(
                         .map(|p| EmptyElement::at((p.0, p.1)) + Cross::new((0, 0), 5, style(p.2))),
                 ),
             }
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
             drawn
                 .label(label)
                 .legend(|(x, y)| Circle::new((x, y), 4, BLACK.filled()));
@@ -322,8 +323,8 @@ pub fn fig13(
             .border_style(BLACK)
             .label_font((figure::FONT, 13))
             .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
     }
-    root.present().map_err(|e| anyhow!("{e}"))?;
+    root.present().drawn()?;
     Ok(())
 }

@@ -1,8 +1,9 @@
 //! Top-view trajectories of a few gaits, as a PNG.
 
+use figure::Drawn as _;
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use plotters::prelude::*;
 
 use robot::Environment;
@@ -28,7 +29,7 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
         .fold(0.5_f64, |m, p| m.max(p.x.abs()).max(p.y.abs()))
         * 1.1;
     let root = BitMapBackend::new(out, (900, 900)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!("Ant trajectories over 4 s ({title})"),
@@ -38,7 +39,7 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
         .x_label_area_size(45)
         .y_label_area_size(55)
         .build_cartesian_2d(-extent..extent, -extent..extent)
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("x (forward at start)")
@@ -46,13 +47,13 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
         .label_style((figure::FONT, 15))
         .max_light_lines(2)
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     for (i, e) in executions.iter().enumerate() {
         let color = figure::series_color(i);
         let points: Vec<(f64, f64)> = e.trajectory.iter().map(|p| (p.x, p.y)).collect();
         chart
             .draw_series(LineSeries::new(points.clone(), color.stroke_width(3)))
-            .map_err(|e| anyhow!("{e}"))?
+            .drawn()?
             .label(format!(
                 "gait {i}: d = ({:.2}, {:.2}), yaw {:+.0} deg",
                 e.displacement[0],
@@ -65,7 +66,7 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
         if let Some(&(x, y)) = points.last() {
             chart
                 .draw_series(std::iter::once(Circle::new((x, y), 6, color.filled())))
-                .map_err(|e| anyhow!("{e}"))?;
+                .drawn()?;
         }
     }
     chart
@@ -74,7 +75,7 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
             8,
             BLACK.stroke_width(2),
         )))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_series_labels()
         .label_font((figure::FONT, 15))
@@ -82,7 +83,7 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
         .border_style(BLACK)
         .position(SeriesLabelPosition::UpperLeft)
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }

@@ -1,10 +1,11 @@
 //! The adaptation experiment's CSV files and figures: the prediction error
 //! against steps (Fig. 14, 16, 17) and the mixture weights (Fig. 15).
 
+use figure::Drawn as _;
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use plotters::prelude::*;
 
 use crate::adaptation::{AdaptationResults, ErrorCurves, WeightTraces};
@@ -80,11 +81,11 @@ pub fn plot_errors(
                 &c.model,
                 Some(0.0),
             )
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
         }
         draw_legend(&mut chart)?;
     }
-    root.present().map_err(|e| anyhow!("{e}"))?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -108,10 +109,10 @@ pub fn plot_weights(
     let (cols, rows) = (environments.len().max(1), models.len().max(1));
     let root =
         BitMapBackend::new(out, (560 * cols as u32, 420 * rows as u32 + 40)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let root = root
         .titled("Mixture weights against steps", (figure::FONT, 22))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     let areas = root.split_evenly((rows, cols));
     let cells = models
         .iter()
@@ -131,7 +132,7 @@ pub fn plot_weights(
                     values.iter().enumerate().map(|(t, v)| (t as f64, *v)),
                     colour.stroke_width(2),
                 ))
-                .map_err(|e| anyhow!("{e}"))?
+                .drawn()?
                 .label(name)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
@@ -139,7 +140,7 @@ pub fn plot_weights(
         }
         draw_legend(&mut chart)?;
     }
-    root.present().map_err(|e| anyhow!("{e}"))?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -160,10 +161,8 @@ pub(crate) fn panel_grid<'a>(
     let rows = panels.div_ceil(cols);
     let root =
         BitMapBackend::new(out, (560 * cols as u32, height * rows as u32 + 40)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let inner = root
-        .titled(title, (figure::FONT, 22))
-        .map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
+    let inner = root.titled(title, (figure::FONT, 22)).drawn()?;
     let areas = inner.split_evenly((rows, cols));
     Ok((root, areas))
 }
@@ -208,14 +207,14 @@ pub(crate) fn steps_panel<'a, 'b>(
         .x_label_area_size(35)
         .y_label_area_size(50)
         .build_cartesian_2d(0.0..right, 0.0..top)
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
         .label_style((figure::FONT, 13))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     Ok(chart)
 }
 
@@ -233,7 +232,7 @@ fn draw_legend<'a, DB: DrawingBackend + 'a>(
         .border_style(BLACK.mix(0.3))
         .label_font((figure::FONT, 13))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     Ok(())
 }
 

@@ -2,9 +2,10 @@
 //! distance against steps (every episode of one environment, and Fig. 18's
 //! mean and spread per environment).
 
+use figure::Drawn as _;
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use maze::Maze;
 use plotters::prelude::*;
 
@@ -34,27 +35,27 @@ pub fn plot_first_episodes(
     let px = 1200u32;
     let py = ((f64::from(px) - 80.0) * h / w) as u32 + 110;
     let root = BitMapBackend::new(out, (px, py)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (figure::FONT, 22))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(45)
         .build_cartesian_2d(lo[0] - pad..hi[0] + pad, lo[1] - pad..hi[1] + pad)
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .disable_mesh()
         .label_style((figure::FONT, 14))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     for wall in maze.walls() {
         chart
             .draw_series(LineSeries::new(
                 [(wall.a.x, wall.a.y), (wall.b.x, wall.b.y)],
                 BLACK.stroke_width(3),
             ))
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
     }
     let exit = maze.exit();
     chart
@@ -62,20 +63,20 @@ pub fn plot_first_episodes(
             [(exit.a.x, exit.a.y), (exit.b.x, exit.b.y)],
             GREEN.stroke_width(3),
         ))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .draw_series(LineSeries::new(
             maze.path().points().iter().map(|p| (p.x, p.y)),
             BLACK.mix(0.25).stroke_width(1),
         ))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     let start = maze.start_area();
     chart
         .draw_series(std::iter::once(Rectangle::new(
             [(start.min.x, start.min.y), (start.max.x, start.max.y)],
             BLUE.mix(0.6).stroke_width(1),
         )))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
 
     for (m, r) in results.iter().enumerate() {
         let Some(episode) = r.episodes.first() else {
@@ -93,7 +94,7 @@ pub fn plot_first_episodes(
                         4,
                         colour.mix(0.35).stroke_width(2),
                     ))
-                    .map_err(|e| anyhow!("{e}"))?;
+                    .drawn()?;
                 if let Some(end) = step.path.last() {
                     chart
                         .draw_series(std::iter::once(Cross::new(
@@ -101,12 +102,12 @@ pub fn plot_first_episodes(
                             5,
                             RED.stroke_width(2),
                         )))
-                        .map_err(|e| anyhow!("{e}"))?;
+                        .drawn()?;
                 }
             } else {
                 chart
                     .draw_series(LineSeries::new(points, colour.stroke_width(2)))
-                    .map_err(|e| anyhow!("{e}"))?;
+                    .drawn()?;
                 at = step.pose.position();
                 chart
                     .draw_series(std::iter::once(Circle::new(
@@ -114,7 +115,7 @@ pub fn plot_first_episodes(
                         3,
                         colour.filled(),
                     )))
-                    .map_err(|e| anyhow!("{e}"))?;
+                    .drawn()?;
             }
         }
         let label = format!(
@@ -134,7 +135,7 @@ pub fn plot_first_episodes(
                 5,
                 colour.filled(),
             )))
-            .map_err(|e| anyhow!("{e}"))?
+            .drawn()?
             .label(label)
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
@@ -152,9 +153,9 @@ pub fn plot_first_episodes(
                 (f64::from(py) * 0.32) as i32,
             ))
             .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
     }
-    root.present().map_err(|e| anyhow!("{e}"))?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -170,14 +171,14 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
         .max(1);
     let exit = maze.exit_distance();
     let root = BitMapBackend::new(out, (1000, 650)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption("Progress through the maze", (figure::FONT, 22))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..max_steps as f64, 0.0..exit * 1.05)
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("steps (a collision costs two)")
@@ -185,13 +186,13 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
         .label_style((figure::FONT, 15))
         .max_light_lines(1)
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .draw_series(LineSeries::new(
             [(0.0, exit), (max_steps as f64, exit)],
             GREEN.stroke_width(2),
         ))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     for (m, r) in results.iter().enumerate() {
         let colour = figure::series_color(m);
         let curves = progress_curves(maze, r);
@@ -201,14 +202,14 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
                     c.iter().enumerate().map(|(i, &d)| (i as f64, d)),
                     colour.mix(0.25).stroke_width(1),
                 ))
-                .map_err(|e| anyhow!("{e}"))?;
+                .drawn()?;
         }
         let mean: Vec<(f64, f64)> = (0..=max_steps)
             .map(|i| (i as f64, mean_std_at(&curves, i).0))
             .collect();
         chart
             .draw_series(LineSeries::new(mean, colour.stroke_width(3)))
-            .map_err(|e| anyhow!("{e}"))?
+            .drawn()?
             .label(format!("{} (mean of {})", r.model, curves.len()))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
@@ -221,8 +222,8 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
         .border_style(BLACK)
         .position(SeriesLabelPosition::LowerRight)
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -291,12 +292,12 @@ pub fn plot_effective_distance(
                 [(0.0, exit), (max_steps as f64, exit)],
                 BLACK.mix(0.4).stroke_width(1),
             ))
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
         for (m, r) in env.results.iter().enumerate() {
             let curves = progress_curves(maze, r);
             let stats: Vec<(f64, f64)> = (0..=max_steps).map(|i| mean_std_at(&curves, i)).collect();
             figure::draw_mean_band(&mut chart, &stats, figure::series_color(m), &r.model, None)
-                .map_err(|e| anyhow!("{e}"))?;
+                .drawn()?;
         }
         chart
             .configure_series_labels()
@@ -305,8 +306,8 @@ pub fn plot_effective_distance(
             .border_style(BLACK.mix(0.3))
             .position(SeriesLabelPosition::LowerRight)
             .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
     }
-    root.present().map_err(|e| anyhow!("{e}"))?;
+    root.present().drawn()?;
     Ok(())
 }

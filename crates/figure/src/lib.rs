@@ -26,6 +26,32 @@ pub fn init() {
     });
 }
 
+/// A figure could not be drawn: plotters' error as text (its error types
+/// are generic over the drawing backend, so every figure maps them alike).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlotError(pub String);
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for PlotError {}
+
+/// `.drawn()?` on any plotters result: its error as a [`PlotError`], which
+/// `?` turns into the caller's error type (`anyhow`, ...).
+pub trait Drawn<T> {
+    /// The result, its error as text.
+    fn drawn(self) -> Result<T, PlotError>;
+}
+
+impl<T, E: std::fmt::Display> Drawn<T> for Result<T, E> {
+    fn drawn(self) -> Result<T, PlotError> {
+        self.map_err(|e| PlotError(e.to_string()))
+    }
+}
+
 /// A qualitative palette (Tableau 10) for series that must be told apart.
 pub const SERIES: [RGBColor; 10] = [
     RGBColor(31, 119, 180),

@@ -1,9 +1,10 @@
 //! The repertoire as the paper's Fig. 7: each filled cell of the grid
 //! coloured by its elite's fitness.
 
+use figure::Drawn as _;
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use dynamics::Repertoire;
 use plotters::prelude::*;
 
@@ -22,7 +23,7 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
     let colour = |f: f64| ViridisRGB::get_color_normalized(f, lo, lo + span);
 
     let root = BitMapBackend::new(out, (1000, 860)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let (main, bar) = root.split_horizontally(860);
     let mut chart = ChartBuilder::on(&main)
         .caption(title, (figure::FONT, 22))
@@ -30,7 +31,7 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
         .x_label_area_size(45)
         .y_label_area_size(55)
         .build_cartesian_2d(grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("final x displacement (forward)")
@@ -38,7 +39,7 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
         .label_style((figure::FONT, 15))
         .max_light_lines(1)
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .draw_series(repertoire.gaits().iter().map(|g| {
             let [cx, cy] = grid.cell_centre(g.cell);
@@ -47,7 +48,7 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
                 colour(g.fitness).filled(),
             )
         }))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
 
     // Colour bar.
     let mut bar_chart = ChartBuilder::on(&bar)
@@ -57,14 +58,14 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
         .y_label_area_size(70)
         .caption("fitness", (figure::FONT, 16))
         .build_cartesian_2d(0.0..1.0, lo..lo + span)
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     bar_chart
         .configure_mesh()
         .disable_x_mesh()
         .disable_x_axis()
         .label_style((figure::FONT, 13))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     let steps = 100;
     bar_chart
         .draw_series((0..steps).map(|i| {
@@ -72,7 +73,7 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
             let b = lo + span * (i + 1) as f64 / steps as f64;
             Rectangle::new([(0.0, a), (1.0, b)], colour(a).filled())
         }))
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }

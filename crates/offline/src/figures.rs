@@ -1,8 +1,9 @@
 //! Fig. 8-11 of the paper from the offline artifacts.
 
+use figure::Drawn as _;
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use dynamics::{DistortionBasis, Repertoire, RepresentationBasis, fit_arc};
 use plotters::prelude::*;
 
@@ -78,7 +79,7 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
         .fold(0.5_f64, |m, &(x, y)| m.max(x.abs()).max(y.abs()))
         * 1.1;
     let root = BitMapBackend::new(out, (900, 860)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             "Fig. 8: six gaits in the default environment, arc fits dashed",
@@ -88,14 +89,14 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
         .x_label_area_size(45)
         .y_label_area_size(55)
         .build_cartesian_2d(-extent..extent, -extent..extent)
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("x (m, forward)")
         .y_desc("y (m, left)")
         .label_style((figure::FONT, 15))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     for (k, (g, actual, fitted)) in paths.iter().enumerate() {
         let colour = figure::series_color(k);
         chart
@@ -103,7 +104,7 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
                 actual.iter().copied(),
                 colour.stroke_width(2),
             ))
-            .map_err(|e| anyhow!("{e}"))?
+            .drawn()?
             .label(format!("gait {g}"))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
@@ -113,7 +114,7 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
                 4,
                 colour.stroke_width(2),
             ))
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
     }
     chart
         .configure_series_labels()
@@ -121,8 +122,8 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
         .border_style(BLACK)
         .label_font((figure::FONT, 14))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -147,21 +148,21 @@ fn curves(
         .fold(0.0_f64, f64::max)
         * 1.1;
     let root = BitMapBackend::new(out, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (figure::FONT, 20))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(65)
         .build_cartesian_2d(0.5..max_s as f64 + 0.5, 0.0..top.max(1e-9))
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("basis size s")
         .y_desc("mean squared endpoint error (m^2)")
         .label_style((figure::FONT, 15))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     for (k, (name, b)) in series.iter().enumerate() {
         let colour = figure::series_color(k);
         let points: Vec<(f64, f64)> = curve(b)
@@ -172,16 +173,16 @@ fn curves(
         let s = chosen(b);
         chart
             .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
-            .map_err(|e| anyhow!("{e}"))?
+            .drawn()?
             .label(format!("{name} (elbow s = {s})"))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
         chart
             .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
-            .map_err(|e| anyhow!("{e}"))?;
+            .drawn()?;
         if let Some(&p) = points.get(s - 1) {
             chart
                 .draw_series(std::iter::once(Circle::new(p, 9, colour.stroke_width(2))))
-                .map_err(|e| anyhow!("{e}"))?;
+                .drawn()?;
         }
     }
     chart
@@ -190,8 +191,8 @@ fn curves(
         .border_style(BLACK)
         .label_font((figure::FONT, 15))
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }
 
@@ -210,7 +211,7 @@ fn fig11(measured: &Repertoire, basis: &DistortionBasis, out: &Path) -> Result<(
         });
     let span = if hi > lo { hi - lo } else { 1.0 };
     let root = BitMapBackend::new(out, (860, 860)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
@@ -224,7 +225,7 @@ fn fig11(measured: &Repertoire, basis: &DistortionBasis, out: &Path) -> Result<(
         .x_label_area_size(45)
         .y_label_area_size(55)
         .build_cartesian_2d(grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .configure_mesh()
         .x_desc("final x displacement (forward)")
@@ -232,7 +233,7 @@ fn fig11(measured: &Repertoire, basis: &DistortionBasis, out: &Path) -> Result<(
         .label_style((figure::FONT, 15))
         .max_light_lines(1)
         .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
     chart
         .draw_series(measured.gaits().iter().enumerate().map(|(i, g)| {
             let [cx, cy] = grid.cell_centre(g.cell);
@@ -246,7 +247,7 @@ fn fig11(measured: &Repertoire, basis: &DistortionBasis, out: &Path) -> Result<(
                 colour,
             )
         }))
-        .map_err(|e| anyhow!("{e}"))?;
-    root.present().map_err(|e| anyhow!("{e}"))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
 }
