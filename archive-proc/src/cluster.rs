@@ -35,6 +35,15 @@ pub struct OfflineInputs {
 }
 
 impl OfflineInputs {
+    /// What a system made from these inputs belongs to.
+    pub fn system_inputs(&self) -> dynamics::SystemInputs {
+        dynamics::SystemInputs {
+            kept_repertoire: RepertoireId::of(&self.kept),
+            basis: content_id(&self.basis),
+            priors: content_id(&self.priors),
+        }
+    }
+
     /// Loads them from an offline directory.
     pub fn load(dir: &Path) -> anyhow::Result<Self> {
         let p = OfflinePaths::in_dir(dir);
@@ -201,11 +210,14 @@ pub fn cluster(
         None => (sampler.run()?, 1, 0),
         Some(previous) => {
             anyhow::ensure!(
-                previous.representation == repr
-                    && previous.kept_repertoire == kept_id
-                    && previous.priors == content_id(&inputs.priors),
-                "the starting system belongs to another representation, repertoire or priors"
+                previous.representation == repr,
+                "the starting system is of the {} representation, not {}",
+                previous.representation.short_name(),
+                repr.short_name()
             );
+            previous
+                .check_inputs(&inputs.system_inputs())
+                .map_err(|e| anyhow::anyhow!("the starting system: {e}"))?;
             let start: Vec<Option<usize>> = episodes
                 .iter()
                 .map(|e| {

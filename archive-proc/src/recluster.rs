@@ -237,9 +237,7 @@ fn work(
     // representation) is neither republished nor continued from.
     let mut last = latest_system(&config.systems_dir).filter(|(s, _)| {
         let fits = s.representation == config.representation
-            && s.kept_repertoire == dynamics::RepertoireId::of(&inputs.kept)
-            && s.basis == dynamics::content_id(&inputs.basis)
-            && s.priors == dynamics::content_id(&inputs.priors);
+            && s.check_inputs(&inputs.system_inputs()).is_ok();
         if !fits {
             tracing::warn!(
                 version = s.version,

@@ -6,7 +6,6 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use dynamics::Repertoire;
-use indicatif::{ProgressBar, ProgressStyle};
 use map_elites::{MapElitesConfig, Preset, RunOptions};
 
 /// Builds the MAP-Elites repertoire of `preset` and `seed` at `path`, unless
@@ -24,12 +23,7 @@ pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Re
         "{who}: building a {preset:?} repertoire ({} + {} x {} evaluations of 4 s gaits; resumable)...",
         config.initial_population, config.iterations, config.offspring
     );
-    let bar = ProgressBar::new(config.iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] it {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let bar = progress::Progress::new("map-elites", "it", config.iterations as u64);
     let checkpoint = map_elites::default_checkpoint_path(path);
     let options = RunOptions {
         checkpoint: Some(checkpoint.clone()),
@@ -43,7 +37,7 @@ pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Re
             p.filled, p.evaluations_per_second
         ));
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     outcome.repertoire.save(path)?;
     // The repertoire is saved; its checkpoint is no longer needed.
     let _ = std::fs::remove_file(checkpoint);
@@ -83,7 +77,7 @@ pub fn table1_archive(dir: &Path, db: &Path, seed: u64, threads: usize) -> Resul
     let bar = offline::chain::bar("table1", (total * 13) as u64);
     let episodes =
         offline::table1::generate(&kept, &envs, seed, threads, &|d| bar.set_position(d as u64))?;
-    bar.finish_and_clear();
+    bar.finish();
     let mut archive = archive_proc::Archive::open(db)?;
     archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;
     let stored = experiments::adaptation_cli::store_labelled(&mut archive, &episodes)?;

@@ -61,7 +61,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "{tag}: {} robots x {} episodes through the live pipeline (each robot its own simulator, learner and planner processes over iceoryx2), dpmm-xy learners; first sharing one archive seeded with Table I's {} episodes of other robots, then each robot alone...",
         args.robots,
         args.episodes,
-        offline::table1::TABLE_I
+        dynamics::table1::TABLE_I
             .iter()
             .map(|e| e.episodes)
             .sum::<usize>()
@@ -93,9 +93,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     println!(
         "The gain of sharing: steps to the exit in each robot's first episode (mean over the robots of an environment)\n"
     );
-    print!("{}", fleet::report::gain(&outcome.runs, budget));
+    print!(
+        "{}",
+        fleet::report::gain_table(&fleet::report::gain(&outcome.runs, budget))
+    );
     println!();
-    print!("{}", fleet::report::thirds(&outcome.runs, budget));
+    print!(
+        "{}",
+        fleet::report::thirds_text(&fleet::report::thirds(&outcome.runs, budget))
+    );
     println!(
         "\nrepertoire, offline artifacts, Table I's archive: {} (figures/ holds Fig. 7-11)\nfleet: {} (fleet.md: per episode steps, collisions, adaptation-system versions, control-loop latencies; fleet.png; each robot's records and process logs under share-on/ and share-off/)\ndemo: {}",
         args.out.display(),

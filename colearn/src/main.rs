@@ -30,6 +30,11 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Show the log (INFO and up) on the terminal; without it only warnings
+    /// and errors join the command's own lines (RUST_LOG overrides both).
+    /// The spawned processes always log to their log files.
+    #[arg(short, long, global = true)]
+    verbose: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -160,7 +165,7 @@ enum BenchCommand {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    ipc_ports::log::init("info");
+    ipc_ports::log::init(if cli.verbose { "info" } else { "warn" });
     let robot = match &cli.command {
         Command::Run(args) => args.robot,
         _ => 1,

@@ -9,7 +9,6 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use dynamics::Repertoire;
-use indicatif::{ProgressBar, ProgressStyle};
 use map_elites::{self, MapElitesConfig, Preset, RunOptions};
 use robot::Genes;
 use sim_proc::cli::EnvironmentArgs;
@@ -292,14 +291,7 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         config.seed,
         options.threads
     );
-    let bar = ProgressBar::new(config.iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] it {pos}/{len} {msg} (eta {eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = progress::Progress::new("map-elites", "it", config.iterations as u64);
     let started = std::time::Instant::now();
     let outcome = map_elites::run(&config, &options, |p| {
         bar.set_position(p.iteration as u64);

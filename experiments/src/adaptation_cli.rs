@@ -9,9 +9,9 @@ use anyhow::{Context, Result};
 use archive_proc::Archive;
 use archive_proc::cluster::{ClusterOptions, OfflineInputs};
 use dpmm::gibbs::GibbsConfig;
+use dynamics::table1::{TABLE_I, TableIEnvironment, UNSEEN};
 use dynamics::{AdaptationSystem, Representation};
 use learner_proc::{MixtureContext, MixtureInputs, Model};
-use offline::table1::{TABLE_I, TableIEnvironment, UNSEEN};
 
 use crate::adaptation::{
     self, AdaptationExperiment, AdaptationResults, NamedEnvironment, WeightTraces,
@@ -249,7 +249,7 @@ fn measure(
     let results = adaptation::run(experiment, &inputs.kept, &mixtures, &|done, _| {
         bar.set_position(done as u64);
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     Ok(results)
 }
 

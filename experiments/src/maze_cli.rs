@@ -6,7 +6,6 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use indicatif::{ProgressBar, ProgressStyle};
 use sim_proc::cli::EpisodeArgs;
 use supervisor::live;
 
@@ -124,14 +123,13 @@ pub fn run_maze(args: &MazeArgs) -> Result<()> {
         rep.len(),
         experiment.models.len()
     );
-    let bar = ProgressBar::new((starts * experiment.models.len()) as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] episodes {pos}/{len}")
-            .expect("valid template")
-            .progress_chars("=> "),
+    let bar = progress::Progress::new(
+        "maze",
+        "episodes",
+        (starts * experiment.models.len()) as u64,
     );
     let results = experiment::run(&experiment, &rep, &|| bar.inc(1))?;
-    bar.finish_and_clear();
+    bar.finish();
     println!("{}", report::table(&results, &maze::Maze::paper()));
 
     experiment::write_outputs(&results, &out)?;

@@ -12,10 +12,10 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use dynamics::table1::TABLE_I;
 use dynamics::{OfflinePaths, Repertoire};
 use learner_proc::Model;
 use maze::Maze;
-use offline::table1::TABLE_I;
 use sim_proc::world::DEFAULT_MAX_STEPS;
 
 use crate::experiment::{self, MazeExperiment};
@@ -163,7 +163,7 @@ pub fn run(args: &Table2Args) -> Result<()> {
     for &k in &args.environments {
         let e = &TABLE_I[k - 1];
         let experiment = MazeExperiment {
-            environment: offline::environments::simulated(&e.nominal),
+            environment: robot::Environment::of_label(&e.nominal),
             models: args.models.clone(),
             starts: args.starts,
             max_steps: args.max_steps,
@@ -183,7 +183,7 @@ pub fn run(args: &Table2Args) -> Result<()> {
         } else {
             let bar = offline::chain::bar(e.name, (args.models.len() * args.starts) as u64);
             let results = experiment::run(&experiment, &kept, &|| bar.inc(1))?;
-            bar.finish_and_clear();
+            bar.finish();
             results
         };
         experiment::write_outputs(&results, &dir)?;
@@ -211,16 +211,14 @@ pub fn run(args: &Table2Args) -> Result<()> {
 /// `colearn run` each (its records, logs and archive under `dir/live-MODEL`).
 fn live(
     args: &Table2Args,
-    e: &offline::table1::TableIEnvironment,
+    e: &dynamics::table1::TableIEnvironment,
     kept: &Repertoire,
     mixtures: &[learner_proc::MixtureInputs],
     dir: &std::path::Path,
 ) -> Result<Vec<ModelResults>> {
     let paths = OfflinePaths::in_dir(&args.offline);
-    let environment = sim_proc::cli::EnvironmentArgs::of(
-        &offline::environments::simulated(&e.nominal),
-        args.seed,
-    );
+    let environment =
+        sim_proc::cli::EnvironmentArgs::of(&robot::Environment::of_label(&e.nominal), args.seed);
     args.models
         .iter()
         .map(|&model| {
@@ -283,7 +281,7 @@ fn fig19(
     out: &std::path::Path,
 ) -> Result<()> {
     let env = &TABLE_I[1];
-    let environment = offline::environments::simulated(&env.nominal);
+    let environment = robot::Environment::of_label(&env.nominal);
     let planner = planner_proc::Planner::new(maze.clone(), args.planner.config())?;
     let centre = maze.start_area().centre();
     let start = maze::Pose::new(centre.x, centre.y, 0.0);

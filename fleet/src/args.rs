@@ -6,9 +6,9 @@ use learner_proc::Model;
 use supervisor::live;
 
 /// The first fleet robot's id: above Table I's robots (from
-/// [`offline::table1::FIRST_ROBOT`], one per environment), whose episodes a
+/// [`dynamics::table1::FIRST_ROBOT`], one per environment), whose episodes a
 /// fleet's archive may hold, so the archive tells the fleet's robots apart.
-pub const FIRST_ROBOT: u32 = offline::table1::FIRST_ROBOT + 100;
+pub const FIRST_ROBOT: u32 = dynamics::table1::FIRST_ROBOT + 100;
 
 /// How long a fleet waits, by default, after its robots finish for the
 /// archive's clustering to cover their uploads (seconds).

@@ -4,6 +4,7 @@
 //! the gain of sharing; the CSV and the figure. It reads what
 //! [`crate::run`] ran and runs nothing.
 
+use figure::Drawn as _;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -75,52 +76,100 @@ pub fn report(runs: &[WayRun], budget: usize) -> String {
         }
     }
     out.push('\n');
-    out.push_str(&thirds(runs, budget));
+    out.push_str(&thirds_text(&thirds(runs, budget)));
     out
 }
 
-/// Per way, one line: the mean steps of the robots' first episodes, of the
-/// first third of their episodes and of the last third.
-pub fn thirds(runs: &[WayRun], budget: usize) -> String {
-    let mut out = String::new();
-    for WayRun { share, robots, .. } in runs {
-        let third = |pick: &dyn Fn(usize, usize) -> bool| {
-            let v: Vec<f64> = robots
+/// One way's (sharing on or off) mean steps to the exit: of the robots'
+/// first episodes, of the first third of their episodes and of the last.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Thirds {
+    /// Whether the robots shared one archive.
+    pub share: bool,
+    /// Mean over the robots of their first episode's steps.
+    pub first_episode: f64,
+    /// Mean over the first third of every robot's episodes.
+    pub first_third: f64,
+    /// Mean over the last third.
+    pub last_third: f64,
+}
+
+/// Per way, its [`Thirds`]; an episode that did not reach the exit counts
+/// the whole `budget`.
+pub fn thirds(runs: &[WayRun], budget: usize) -> Vec<Thirds> {
+    runs.iter()
+        .map(|WayRun { share, robots, .. }| {
+            let third = |pick: &dyn Fn(usize, usize) -> bool| {
+                let v: Vec<f64> = robots
+                    .iter()
+                    .flat_map(|r| {
+                        let n = r.episodes.len();
+                        r.episodes
+                            .iter()
+                            .enumerate()
+                            .filter(move |(k, _)| pick(*k, n))
+                            .map(|(_, e)| steps(e, budget) as f64)
+                    })
+                    .collect();
+                mean(&v)
+            };
+            let firsts: Vec<f64> = robots
                 .iter()
-                .flat_map(|r| {
-                    let n = r.episodes.len();
-                    r.episodes
-                        .iter()
-                        .enumerate()
-                        .filter(move |(k, _)| pick(*k, n))
-                        .map(|(_, e)| steps(e, budget) as f64)
-                })
+                .filter_map(|r| r.episodes.first().map(|e| steps(e, budget) as f64))
                 .collect();
-            mean(&v)
-        };
-        let first = third(&|k, n| k < n.div_ceil(3));
-        let last = third(&|k, n| k >= n - n.div_ceil(3));
-        let firsts: Vec<f64> = robots
-            .iter()
-            .filter_map(|r| r.episodes.first().map(|e| steps(e, budget) as f64))
-            .collect();
+            Thirds {
+                share: *share,
+                first_episode: mean(&firsts),
+                first_third: third(&|k, n| k < n.div_ceil(3)),
+                last_third: third(&|k, n| k >= n - n.div_ceil(3)),
+            }
+        })
+        .collect()
+}
+
+/// One line per way.
+pub fn thirds_text(thirds: &[Thirds]) -> String {
+    let mut out = String::new();
+    for t in thirds {
         let _ = writeln!(
             out,
-            "sharing {}: mean steps, first episode {:.1}, first third {first:.1}, last third {last:.1}",
-            on_off(*share),
-            mean(&firsts)
+            "sharing {}: mean steps, first episode {:.1}, first third {:.1}, last third {:.1}",
+            on_off(t.share),
+            t.first_episode,
+            t.first_third,
+            t.last_third
         );
     }
     out
 }
 
-/// The gain of sharing, per environment: the mean steps of the robots'
-/// first episodes with sharing and without, and how many fewer with it.
-/// Empty unless `runs` holds both ways.
-pub fn gain(runs: &[WayRun], budget: usize) -> String {
+/// The gain of sharing in one environment: the mean steps of its robots'
+/// first episodes with sharing and without.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gain {
+    /// The environment (Table I's name).
+    pub environment: &'static str,
+    /// Its robots (of the sharing way).
+    pub robots: usize,
+    /// Mean steps of their first episodes with sharing.
+    pub with_sharing: f64,
+    /// ... and alone.
+    pub alone: f64,
+}
+
+impl Gain {
+    /// How many fewer steps with sharing, in percent of alone's.
+    pub fn fewer_percent(&self) -> f64 {
+        100.0 * (1.0 - self.with_sharing / self.alone.max(f64::MIN_POSITIVE))
+    }
+}
+
+/// Per environment, the [`Gain`] of sharing; empty unless `runs` holds both
+/// ways.
+pub fn gain(runs: &[WayRun], budget: usize) -> Vec<Gain> {
     let way = |share: bool| runs.iter().find(|w| w.share == share).map(|w| &w.robots);
     let (Some(on), Some(off)) = (way(true), way(false)) else {
-        return String::new();
+        return Vec::new();
     };
     let first = |robots: &[RobotRun], name: &str| {
         let v: Vec<f64> = robots
@@ -130,15 +179,37 @@ pub fn gain(runs: &[WayRun], budget: usize) -> String {
             .collect();
         (mean(&v), v.len())
     };
+    environments(on)
+        .into_iter()
+        .map(|name| {
+            let ((with_sharing, robots), (alone, _)) = (first(on, name), first(off, name));
+            Gain {
+                environment: name,
+                robots,
+                with_sharing,
+                alone,
+            }
+        })
+        .collect()
+}
+
+/// The gains as a markdown table; empty when there are none.
+pub fn gain_table(gains: &[Gain]) -> String {
+    if gains.is_empty() {
+        return String::new();
+    }
     let mut out = String::from(
         "| environment | robots | first episode's steps, sharing on | sharing off | fewer steps with sharing |\n|---|---|---|---|---|\n",
     );
-    for name in environments(on) {
-        let ((with, n), (alone, _)) = (first(on, name), first(off, name));
+    for g in gains {
         let _ = writeln!(
             out,
-            "| {name} | {n} | {with:.1} | {alone:.1} | {:.1}% |",
-            100.0 * (1.0 - with / alone.max(f64::MIN_POSITIVE))
+            "| {} | {} | {:.1} | {:.1} | {:.1}% |",
+            g.environment,
+            g.robots,
+            g.with_sharing,
+            g.alone,
+            g.fewer_percent()
         );
     }
     out
@@ -177,7 +248,6 @@ pub fn csv(runs: &[WayRun]) -> String {
 /// robots with a band of one standard deviation.
 pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
     use plotters::prelude::*;
-    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("{e}");
     figure::init();
     let count = runs
         .iter()
@@ -185,7 +255,7 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
         .max()
         .unwrap_or(1);
     let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
+    root.fill(&WHITE).drawn()?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             "Steps to the exit against episode, sharing the archive or not",
@@ -198,7 +268,7 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
             -0.2..(count.max(2) - 1) as f64 + 0.2,
             0.0..budget as f64 * 1.05,
         )
-        .map_err(|e| err(&e))?;
+        .drawn()?;
     chart
         .configure_mesh()
         // One label per episode, numbered from 1 as in the report.
@@ -208,7 +278,7 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
         .y_desc("steps to the exit")
         .label_style((figure::FONT, 14))
         .draw()
-        .map_err(|e| err(&e))?;
+        .drawn()?;
     for (i, WayRun { share, robots, .. }) in runs.iter().enumerate() {
         let stats: Vec<(f64, f64)> = (0..count)
             .map(|k| {
@@ -227,7 +297,7 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
             if *share { "sharing on" } else { "sharing off" },
             Some(0.0),
         )
-        .map_err(|e| err(&e))?;
+        .drawn()?;
     }
     chart
         .configure_series_labels()
@@ -235,7 +305,94 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
+        .drawn()?;
+    root.present().drawn()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim_proc::world::EpisodeRecord;
+
+    fn robot(environment: &'static str, steps: &[Option<usize>]) -> RobotRun {
+        RobotRun {
+            dir: "out".into(),
+            robot: 201,
+            seed: 1,
+            environment,
+            episodes: steps
+                .iter()
+                .map(|&s| EpisodeRecord {
+                    start: maze::Pose {
+                        x: 0.0,
+                        y: 0.0,
+                        theta: 0.0,
+                    },
+                    steps: Vec::new(),
+                    steps_to_exit: s,
+                })
+                .collect(),
+            versions: vec![None; steps.len()],
+            restarts: Vec::new(),
+        }
+    }
+
+    fn way(share: bool, robots: Vec<RobotRun>) -> WayRun {
+        WayRun {
+            share,
+            robots,
+            archives: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_gain_compares_first_episodes_per_environment_and_a_miss_counts_the_budget() {
+        let runs = [
+            way(
+                true,
+                vec![
+                    robot("env 2", &[Some(20), Some(10)]),
+                    robot("env 2", &[Some(30), Some(9)]),
+                ],
+            ),
+            way(
+                false,
+                vec![
+                    robot("env 2", &[None, Some(40)]),
+                    robot("env 2", &[Some(50), Some(30)]),
+                ],
+            ),
+        ];
+        let gains = gain(&runs, 100);
+        assert_eq!(gains.len(), 1);
+        let g = &gains[0];
+        assert_eq!((g.environment, g.robots), ("env 2", 2));
+        assert_eq!(g.with_sharing, 25.0);
+        assert_eq!(g.alone, 75.0); // the miss counts 100
+        assert!((g.fewer_percent() - 100.0 * (1.0 - 25.0 / 75.0)).abs() < 1e-12);
+        assert!(gain(&runs[..1], 100).is_empty(), "one way has no gain");
+    }
+
+    #[test]
+    fn the_thirds_split_each_robots_episodes() {
+        // Six episodes: the first third is episodes 1-2, the last 5-6.
+        let runs = [way(
+            true,
+            vec![robot(
+                "env 3",
+                &[Some(60), Some(40), Some(30), Some(20), Some(12), Some(8)],
+            )],
+        )];
+        let t = thirds(&runs, 100);
+        assert_eq!(
+            t,
+            [Thirds {
+                share: true,
+                first_episode: 60.0,
+                first_third: 50.0,
+                last_third: 10.0,
+            }]
+        );
+    }
 }

@@ -7,14 +7,14 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use dynamics::Representation;
+use dynamics::table1::{TABLE_I, TableIEnvironment};
 use learner_proc::Model;
-use offline::table1::{TABLE_I, TableIEnvironment};
 use supervisor::live::{
     self, Action, ArchiveChoice, Limits, Managed, MixtureFiles, PlacementChoice, Role, Supervision,
 };
 
 use crate::args::{FIRST_ROBOT, FleetArgs, Share};
-use crate::report::{csv, gain, on_off, plot, report};
+use crate::report::{csv, gain, gain_table, on_off, plot, report};
 use crate::runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};
 
 /// The Table I environment named `name` (`env1` or `env 1`).
@@ -142,6 +142,49 @@ impl Plan {
     }
 }
 
+/// Copies the seed archive `seed_db` to `db` and clusters it: the system
+/// every learner starts with, saved where the archive's worker looks (so it
+/// is also the one the archive republishes and continues from). Returns its
+/// file.
+fn cluster_seed_archive(
+    args: &FleetArgs,
+    seed_db: &Path,
+    db: &Path,
+    representation: Representation,
+    seed: u64,
+    dir: &Path,
+) -> Result<PathBuf> {
+    std::fs::copy(seed_db, db)
+        .with_context(|| format!("copying {} into the fleet", seed_db.display()))?;
+    // A fresh clustering is version 1.
+    let system =
+        archive_proc::recluster::system_file(&archive_proc::recluster::default_systems_dir(db), 1);
+    let options = archive_proc::cluster::ClusterOptions {
+        representation,
+        gibbs: dpmm::GibbsConfig {
+            seed,
+            ..dpmm::GibbsConfig::default()
+        },
+        threads: parallel::default_threads(),
+        export_likelihoods: None,
+        from: None,
+        cancel: None,
+    };
+    let text = archive_proc::cluster_report::cluster_archive(
+        db,
+        &args.offline,
+        &options,
+        &system,
+        &dir.join("seed-clustering"),
+    )?;
+    eprintln!(
+        "fleet: the seed archive {}: {}",
+        seed_db.display(),
+        text.trim_end().lines().last().unwrap_or("")
+    );
+    Ok(system)
+}
+
 /// Runs the fleet one way (`share` on or off) with `seed` under `dir`.
 fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
     let Plan {
@@ -176,38 +219,14 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     // one the archive republishes and continues from.
     let mut first_system = None;
     if share && let Some(seed_db) = &args.archive {
-        let db = db_of(0);
-        std::fs::copy(seed_db, &db)
-            .with_context(|| format!("copying {} into the fleet", seed_db.display()))?;
-        // A fresh clustering is version 1.
-        let system = archive_proc::recluster::system_file(
-            &archive_proc::recluster::default_systems_dir(&db),
-            1,
-        );
-        let options = archive_proc::cluster::ClusterOptions {
+        first_system = Some(cluster_seed_archive(
+            args,
+            seed_db,
+            &db_of(0),
             representation,
-            gibbs: dpmm::GibbsConfig {
-                seed,
-                ..dpmm::GibbsConfig::default()
-            },
-            threads: parallel::default_threads(),
-            export_likelihoods: None,
-            from: None,
-            cancel: None,
-        };
-        let text = archive_proc::cluster_report::cluster_archive(
-            &db,
-            &args.offline,
-            &options,
-            &system,
-            &dir.join("seed-clustering"),
-        )?;
-        eprintln!(
-            "fleet: the seed archive {}: {}",
-            seed_db.display(),
-            text.trim_end().lines().last().unwrap_or("")
-        );
-        first_system = Some(system);
+            seed,
+            dir,
+        )?);
     }
     let mut archives = Vec::new();
     for &robot in if share { &robots[..1] } else { &robots[..] } {
@@ -245,7 +264,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
                     gaits: *gaits,
                     // The same starts with sharing on and off.
                     environment: sim_proc::cli::EnvironmentArgs::of(
-                        &offline::environments::simulated(&e.nominal),
+                        &robot::Environment::of_label(&e.nominal),
                         seed * 1000 + u64::from(robot),
                     ),
                     model,
@@ -318,21 +337,13 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     } else {
         robots.iter().map(|&r| db_of(r)).collect()
     };
-    let deadline = std::time::Instant::now() + Duration::from_secs_f64(args.final_clustering_wait);
-    let ends = loop {
-        watch.tick(&mut archives);
-        let ends = dbs
-            .iter()
-            .map(|db| ArchiveEnd::read(db, args.recluster_every))
-            .collect::<Result<Vec<_>>>()?;
-        if ends.iter().all(|e| e.caught_up)
-            || std::time::Instant::now() >= deadline
-            || watch.given_up.is_some()
-        {
-            break ends;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
+    let ends = wait_for_clustering(
+        &mut watch,
+        &mut archives,
+        &dbs,
+        args.recluster_every,
+        Duration::from_secs_f64(args.final_clustering_wait),
+    )?;
     for archive in &mut archives {
         archive.stop();
     }
@@ -342,6 +353,33 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         robots: results.into_iter().collect::<Result<_>>()?,
         archives: ends,
     })
+}
+
+/// Waits, up to `wait`, for the archives' clusterings to cover what is
+/// stored (their rule with threshold `every`: no clustering due), still
+/// restarting an archive that dies; returns where each stood.
+fn wait_for_clustering(
+    watch: &mut ArchiveWatch,
+    archives: &mut [Managed],
+    dbs: &[PathBuf],
+    every: u64,
+    wait: Duration,
+) -> Result<Vec<ArchiveEnd>> {
+    let deadline = std::time::Instant::now() + wait;
+    loop {
+        watch.tick(archives);
+        let ends = dbs
+            .iter()
+            .map(|db| ArchiveEnd::read(db, every))
+            .collect::<Result<Vec<_>>>()?;
+        if ends.iter().all(|e| e.caught_up)
+            || std::time::Instant::now() >= deadline
+            || watch.given_up.is_some()
+        {
+            return Ok(ends);
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 /// The fleet's watch over its archive processes: the kill it was asked to
@@ -470,7 +508,7 @@ pub fn run(args: &FleetArgs) -> Result<FleetOutcome> {
         }
     }
     let mut text = report(&runs, args.max_steps);
-    let gained = gain(&runs, args.max_steps);
+    let gained = gain_table(&gain(&runs, args.max_steps));
     if !gained.is_empty() {
         let _ = write!(text, "\n{gained}");
     }

@@ -71,7 +71,7 @@ fn table2_headline(out: &mut String, csv: &Path) -> Result<()> {
         "| environment | steps dpmm-xy / rte (paper) | steps dpmm-arc / rte (paper) | collisions dpmm-xy, dpmm-arc, rte (paper) | reached dpmm-xy, dpmm-arc, rte, none |"
     );
     let _ = writeln!(out, "|---|---|---|---|---|");
-    for (k, env) in offline::table1::TABLE_I.iter().enumerate() {
+    for (k, env) in dynamics::table1::TABLE_I.iter().enumerate() {
         let paper = experiments::table2::PAPER[k];
         let steps = "steps to reach the exit";
         let collisions = "collisions";
@@ -199,7 +199,7 @@ pub fn write(
         out,
         "| environment | damaged leg | friction | torque | episodes |\n|---|---|---|---|---|"
     );
-    for e in &offline::table1::TABLE_I {
+    for e in &dynamics::table1::TABLE_I {
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} |",

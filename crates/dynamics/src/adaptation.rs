@@ -58,6 +58,61 @@ pub struct AdaptationSystem {
     pub seed: u64,
 }
 
+/// The offline inputs a system is made from, by content: the kept
+/// repertoire, the basis and the prior samples. A system belongs to the
+/// inputs it was clustered over and to no others.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SystemInputs {
+    /// The kept repertoire's id.
+    pub kept_repertoire: RepertoireId,
+    /// The basis's content id.
+    pub basis: u64,
+    /// The prior samples' content id.
+    pub priors: u64,
+}
+
+/// Why a system does not belong to some offline inputs.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum InputsMismatch {
+    /// Another kept repertoire.
+    #[error("the adaptation system belongs to repertoire {system}, not {given}")]
+    Repertoire {
+        /// The system's.
+        system: RepertoireId,
+        /// The one given.
+        given: RepertoireId,
+    },
+    /// Another basis.
+    #[error("the adaptation system was made with another basis")]
+    Basis,
+    /// Other prior samples.
+    #[error(
+        "the adaptation system was clustered over other prior samples (cluster it again over this offline directory's)"
+    )]
+    Priors,
+}
+
+impl AdaptationSystem {
+    /// Whether this system belongs to `inputs`: the one check the archive
+    /// (continuing from a system, republishing a saved one) and the
+    /// learners (taking one) make.
+    pub fn check_inputs(&self, inputs: &SystemInputs) -> Result<(), InputsMismatch> {
+        if self.kept_repertoire != inputs.kept_repertoire {
+            return Err(InputsMismatch::Repertoire {
+                system: self.kept_repertoire,
+                given: inputs.kept_repertoire,
+            });
+        }
+        if self.basis != inputs.basis {
+            return Err(InputsMismatch::Basis);
+        }
+        if self.priors != inputs.priors {
+            return Err(InputsMismatch::Priors);
+        }
+        Ok(())
+    }
+}
+
 impl Artifact for AdaptationSystem {
     const KIND: ArtifactKind = ArtifactKind::AdaptationSystem;
     /// Version 2: the fields of [`AdaptationSystem`] in order, the noise
@@ -97,5 +152,45 @@ impl Artifact for AdaptationSystem {
             return Err(format!("episode {id} is in cluster {c} of {n}"));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_system_belongs_only_to_the_inputs_it_was_made_from() {
+        let inputs = SystemInputs {
+            kept_repertoire: RepertoireId(7),
+            basis: 11,
+            priors: 13,
+        };
+        let system = AdaptationSystem {
+            version: 1,
+            representation: Representation::Displacement,
+            alpha: 1.0,
+            kept_repertoire: inputs.kept_repertoire,
+            basis: inputs.basis,
+            priors: inputs.priors,
+            large_threshold: 30,
+            clusters: Vec::new(),
+            assignment: Vec::new(),
+            log_posterior: 0.0,
+            sweeps: 0,
+            seed: 1,
+        };
+        assert_eq!(system.check_inputs(&inputs), Ok(()));
+        let other = |f: fn(&mut SystemInputs)| {
+            let mut i = inputs;
+            f(&mut i);
+            system.check_inputs(&i).unwrap_err()
+        };
+        assert!(matches!(
+            other(|i| i.kept_repertoire = RepertoireId(8)),
+            InputsMismatch::Repertoire { .. }
+        ));
+        assert_eq!(other(|i| i.basis = 12), InputsMismatch::Basis);
+        assert_eq!(other(|i| i.priors = 14), InputsMismatch::Priors);
     }
 }

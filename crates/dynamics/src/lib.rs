@@ -43,9 +43,10 @@ pub mod repertoire;
 pub mod representation;
 pub mod stats;
 pub mod summary;
+pub mod table1;
 pub mod trajectory;
 
-pub use adaptation::{AdaptationSystem, ClusterModel};
+pub use adaptation::{AdaptationSystem, ClusterModel, InputsMismatch, SystemInputs};
 pub use arc::{ArcParams, ArcRelativeNoise, EXECUTION_DURATION, NoiseEpsilons, wrap_angle};
 pub use arc_fit::{ArcFit, ArcFitError, ArcFitResult, ArcShape, fit_arc, kasa_centre};
 pub use artifact::{Artifact, ArtifactError, ArtifactHeader, ArtifactKind, content_id};

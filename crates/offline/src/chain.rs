@@ -12,7 +12,7 @@ pub use dynamics::OfflinePaths as StagePaths;
 use dynamics::{
     DistortionBasis, DistortionData, PriorSamples, Repertoire, RepertoireId, artifact, content_id,
 };
-use indicatif::{ProgressBar, ProgressStyle};
+use progress::Progress;
 
 use crate::basis::{self, BasisSettings};
 use crate::error::{OfflineError, Result};
@@ -117,17 +117,10 @@ impl std::fmt::Display for OfflineSummary {
     }
 }
 
-/// A progress bar of `len` steps, labelled `stage`.
-pub fn bar(stage: &str, len: u64) -> ProgressBar {
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{{elapsed_precise}} {stage:<12} [{{bar:30}}] {{pos}}/{{len}} {{msg}} (eta {{eta}})"
-        ))
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    bar
+/// The progress of `len` steps of `stage`: a bar on a terminal, a line at
+/// least every 30 s otherwise.
+pub fn bar(stage: &str, len: u64) -> Progress {
+    Progress::new(stage, "", len)
 }
 
 /// Runs `work`, printing one line when the stage starts (or is skipped) and
@@ -167,7 +160,7 @@ pub fn baseline_stage(input: &Path, out: &Path, s: &OfflineSettings) -> Result<R
             s.threads,
             &|done| bar.set_position(done as u64),
         )?;
-        bar.finish_and_clear();
+        bar.finish();
         repertoire.set_baselines(baselines)?;
         repertoire.save(out)?;
         Ok(repertoire)
@@ -197,7 +190,7 @@ pub fn distortions_stage(
                 envs.len()
             ));
         })?;
-        bar.finish_and_clear();
+        bar.finish();
         Ok(data)
     })
 }
@@ -264,7 +257,7 @@ pub fn priors_stage(
         let data = priors::collect(kept, &envs, &draws, 0, s.seed, s.threads, &|d| {
             bar.set_position(d as u64)
         })?;
-        bar.finish_and_clear();
+        bar.finish();
         let eps = priors::noise_epsilons(kept)?;
         let baselines = priors::baselines(kept)?;
         let bar = self::bar("fits", envs.len() as u64);
@@ -290,7 +283,7 @@ pub fn priors_stage(
                 Ok::<_, OfflineError>(sample)
             },
         )?;
-        bar.finish_and_clear();
+        bar.finish();
         let mut samples = samples;
         let mut noise_calibration = [1.0; 2];
         for (k, repr) in [
@@ -365,7 +358,7 @@ pub fn heldout_stage(
             s.threads,
             &|d| bar.set_position(d as u64),
         )?;
-        bar.finish_and_clear();
+        bar.finish();
         let mut text = format!(
             "{header}\ndamaged_leg,friction,torque_scale,gaits,baseline_rmse,displacement_rmse,arc_rmse\n"
         );

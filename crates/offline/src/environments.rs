@@ -45,9 +45,5 @@ fn random_label(damage: Damage, rng: &mut ChaCha8Rng) -> EnvironmentLabel {
 /// The simulated environment of `label`, with the deployment's
 /// perturbation (every offline execution is a deployment-like one).
 pub fn simulated(label: &EnvironmentLabel) -> Environment {
-    let damage = label.damaged_leg.map_or(Damage::Intact, Damage::Leg);
-    Environment::default()
-        .with_damage(damage)
-        .with_friction(label.friction)
-        .with_torque_scale(label.torque_scale)
+    Environment::of_label(label)
 }

@@ -111,6 +111,17 @@ impl Default for Environment {
 }
 
 impl Environment {
+    /// The simulated environment of a labelled one (Table I's, the basis
+    /// environments'): its damage, friction and torque, with the default
+    /// perturbation of a deployment.
+    pub fn of_label(label: &dynamics::EnvironmentLabel) -> Self {
+        let damage = label.damaged_leg.map_or(Damage::Intact, Damage::Leg);
+        Self::default()
+            .with_damage(damage)
+            .with_friction(label.friction)
+            .with_torque_scale(label.torque_scale)
+    }
+
     /// This environment with another ground friction.
     pub fn with_friction(mut self, friction: f64) -> Self {
         self.friction = friction;

@@ -201,21 +201,13 @@ impl MixtureLearner {
         let capacity = rte.capacity;
         let system = &inputs.system;
         let refuse = |why: String| Err(LearnError::Repertoire(why));
-        if system.kept_repertoire != RepertoireId::of(repertoire) {
-            return refuse(format!(
-                "the adaptation system belongs to repertoire {}, not {}",
-                system.kept_repertoire,
-                RepertoireId::of(repertoire)
-            ));
-        }
-        if system.basis != content_id(&inputs.context.basis) {
-            return refuse("the adaptation system was made with another basis".into());
-        }
-        if system.priors != inputs.context.priors {
-            return refuse(
-                "the adaptation system was clustered over other prior samples (cluster it again over this offline directory's)"
-                    .into(),
-            );
+        let belongs = system.check_inputs(&dynamics::SystemInputs {
+            kept_repertoire: RepertoireId::of(repertoire),
+            basis: content_id(&inputs.context.basis),
+            priors: inputs.context.priors,
+        });
+        if let Err(mismatch) = belongs {
+            return refuse(mismatch.to_string());
         }
         let representation = system.representation;
         let calibration =
