@@ -231,7 +231,12 @@ fn live(
                     .map(|i| args.systems[i].clone())
             });
             let out = dir.join(format!("live-{}", model.name()));
-            eprintln!("{}: {} live ({} starts)", e.name, model.name(), args.starts);
+            progress::line(&format!(
+                "{}: {} live ({} starts)",
+                e.name,
+                model.name(),
+                args.starts
+            ));
             let (episodes, _) = supervisor::live::run(&supervisor::live::LiveRun {
                 repertoire: paths.kept.clone(),
                 gaits: kept.len(),

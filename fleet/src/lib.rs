@@ -18,6 +18,7 @@ mod args;
 pub mod report;
 mod run;
 mod runs;
+mod watch;
 
 pub use args::{FINAL_CLUSTERING_WAIT, FIRST_ROBOT, FleetArgs, Share};
 pub use run::run;

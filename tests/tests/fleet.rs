@@ -37,7 +37,11 @@ fn run_fleet(dir: &std::path::Path, extra: &[&str]) -> (PathBuf, std::process::O
         .arg("--archive")
         .arg(dir.join("seed.db"))
         .args(["--robots", "2", "--episodes", "3", "--share", "on"])
-        .args(["--max-steps", "8"])
+        .args(if extra.contains(&"--max-steps") {
+            &[][..]
+        } else {
+            &["--max-steps", "8"][..]
+        })
         .args(extra)
         .arg("--out")
         .arg(&out)
@@ -108,10 +112,16 @@ fn two_robots_share_one_archive_that_reclusters_while_they_run() {
 
 #[test]
 fn a_fleet_archive_killed_mid_run_loses_nothing_and_clusters_again() {
-    // SIGKILL half a second after the robots start (before their first
-    // episode ends: their processes are still starting), down for 2 s,
-    // then restarted by the fleet; a clustering due every 4 interactions,
-    // at normal priority (see the test above).
+    // SIGKILL 1.5 s after the robots start (while they run their first
+    // episodes: 30-step episodes, so that the run lasts past the kill on an
+    // idle machine too), down for 2 s, then restarted by the fleet; a
+    // clustering due every 4 interactions, at normal priority (see the test
+    // above).
+    // Not sooner: an archive still starting under a loaded machine can be
+    // killed while it creates an iceoryx2 service, which iceoryx2 0.10 then
+    // reports as hanging in creation to every later process for good
+    // (iceoryx2 issue 1584); the fleet gives such an archive up after its
+    // restart limit, and this test is about a kill mid-run.
     let (dir, out, seeded, stderr) = fleet(
         "fleet-kill",
         &[
@@ -120,7 +130,9 @@ fn a_fleet_archive_killed_mid_run_loses_nothing_and_clusters_again() {
             "--seed",
             "6",
             "--kill-archive-after",
-            "0.5",
+            "1.5",
+            "--max-steps",
+            "30",
             "--archive-down",
             "2",
             "--recluster-every",

@@ -127,13 +127,16 @@ pub fn bar(stage: &str, len: u64) -> Progress {
 /// one with its wall time when it ends.
 fn stage<T>(name: &str, current: Option<T>, work: impl FnOnce() -> Result<T>) -> Result<T> {
     if let Some(value) = current {
-        eprintln!("{name}: current, skipped");
+        progress::line(&format!("{name}: current, skipped"));
         return Ok(value);
     }
-    eprintln!("{name}: running");
+    progress::line(&format!("{name}: running"));
     let started = Instant::now();
     let value = work()?;
-    eprintln!("{name}: done in {:.1} s", started.elapsed().as_secs_f64());
+    progress::line(&format!(
+        "{name}: done in {:.1} s",
+        started.elapsed().as_secs_f64()
+    ));
     Ok(value)
 }
 
@@ -214,10 +217,10 @@ pub fn basis_stage(
     stage("basis", current, || {
         let (basis, kept) = basis::compute(measured, data, &s.basis)?;
         if let [first, last] = basis.arc.refinement_loss[..] {
-            eprintln!(
+            progress::line(&format!(
                 "basis: arc refinement (Eq. 55, {} iterations at s = {}): mean loss {first:.5} -> {last:.5} m^2",
                 s.basis.refine_iterations, basis.arc.size
-            );
+            ));
         }
         artifact::save(&basis, out)?;
         kept.save(kept_out)?;
@@ -296,18 +299,18 @@ pub fn priors_stage(
             let c = crate::calibration::calibrate(
                 basis, &baselines, &samples, repr, &eps, s.seed, s.threads,
             )?;
-            eprintln!(
+            progress::line(&format!(
                 "priors: {repr:?} noise calibration: validation score {:?} at x{:?}",
                 c.scores,
                 crate::calibration::FACTORS
-            );
+            ));
             crate::calibration::apply(&mut samples, repr, c.factor);
             noise_calibration[k] = c.factor;
         }
-        eprintln!(
+        progress::line(&format!(
             "priors: noise variances calibrated x{} (displacement), x{} (arc)",
             noise_calibration[0], noise_calibration[1]
-        );
+        ));
         let priors = PriorSamples {
             basis: basis_id,
             kept_repertoire: basis.kept_repertoire,
@@ -428,10 +431,10 @@ pub fn run(repertoire: &Path, dir: &Path, s: &OfflineSettings) -> Result<Offline
             .map_err(|e| OfflineError::Invalid(format!("figures: {e:#}")))
     })?;
     let (xy, arc) = heldout_ratios(&heldout);
-    eprintln!(
+    progress::line(&format!(
         "held-out: median RMSE / baseline RMSE over {} environments: displacement {xy:.3}, arc {arc:.3}",
         heldout.len()
-    );
+    ));
     Ok(OfflineSummary {
         s_xy: basis.displacement.size,
         s_arc: basis.arc.size,

@@ -16,6 +16,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// the stage reports progress).
 pub const LINE_EVERY: Duration = Duration::from_secs(30);
 
+/// One line of a command's story (a stage begun, skipped or done): the one
+/// place library code writes for its reader, to stderr beside the progress
+/// lines, so that stdout stays the command's result.
+pub fn line(text: &str) {
+    eprintln!("{text}");
+}
+
 /// A long stage's progress.
 #[derive(Debug)]
 pub struct Progress {
