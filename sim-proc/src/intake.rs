@@ -145,6 +145,14 @@ mod tests {
         intake.take(node, now, || Ok(queue.next())).unwrap()
     }
 
+    /// The step record a taken command journaled.
+    fn step_record(taken: Taken) -> crate::world::StepRecord {
+        let crate::journal::JournalEntry::Step { record, .. } = taken.done.journal else {
+            panic!("a step is journaled as a step");
+        };
+        record
+    }
+
     fn table_of(node: &mut SimNode, at: Position) {
         let entries: Vec<GaitPrediction> = (0..node.gait_count())
             .map(|i| GaitPrediction {
@@ -211,9 +219,7 @@ mod tests {
         // The table arrives within the wait: the held command goes first.
         table_of(&mut node, at);
         let taken = wake(&mut intake, &mut node, arrived + WAIT / 2, Vec::new()).unwrap();
-        let crate::journal::JournalEntry::Step { record, .. } = taken.done.journal else {
-            panic!("a step is journaled as a step");
-        };
+        let record = step_record(taken);
         assert_eq!(record.predicted, [4.0, 0.25]);
     }
 
@@ -233,9 +239,7 @@ mod tests {
             .is_none()
         );
         let taken = wake(&mut intake, &mut node, arrived + WAIT, Vec::new()).unwrap();
-        let crate::journal::JournalEntry::Step { record, .. } = taken.done.journal else {
-            panic!("a step is journaled as a step");
-        };
+        let record = step_record(taken);
         assert!(record.predicted.iter().all(|p| p.is_nan()), "no prediction");
     }
 }

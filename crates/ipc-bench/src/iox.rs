@@ -10,6 +10,7 @@ use anyhow::{Context, Result, bail};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::Builder as PublishSubscribeBuilder;
@@ -349,11 +350,11 @@ fn receive_fixed<T: FixedMessage>(
     Ok(outcome)
 }
 
-fn receive_table(
+/// The receiver's subscriber to `spec`'s prediction tables, connected.
+fn table_subscriber(
     node: &Node<ipc::Service>,
     spec: &CaseSpec,
-    control: &mut ControlChannel,
-) -> Result<CaseOutcome> {
+) -> Result<Subscriber<ipc::Service, [GaitPrediction], PredictionTableHeader>> {
     let name = service_name(&names(spec).topic(spec.kind.topic()))?;
     let service = with_bench_capacities(
         node.service_builder(&name)
@@ -371,6 +372,15 @@ fn receive_table(
     // mapped only on the first receive, so the sender keeps its publisher
     // until this receiver is done (see `send_case`).
     subscriber.update_connections()?;
+    Ok(subscriber)
+}
+
+fn receive_table(
+    node: &Node<ipc::Service>,
+    spec: &CaseSpec,
+    control: &mut ControlChannel,
+) -> Result<CaseOutcome> {
+    let subscriber = table_subscriber(node, spec)?;
     let waiter = Waiter {
         listener: listener(node, spec)?,
     };
@@ -476,21 +486,7 @@ mod tests {
             panic!("no start");
         };
         assert_eq!(started.messages, spec.messages);
-        let name = service_name(&names(&spec).topic(spec.kind.topic())).unwrap();
-        let service = with_bench_capacities(
-            node.service_builder(&name)
-                .publish_subscribe::<[GaitPrediction]>()
-                .user_header::<PredictionTableHeader>(),
-            spec.kind,
-        )
-        .open()
-        .unwrap();
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(bench_queue_depth(spec.kind))
-            .create()
-            .unwrap();
-        subscriber.update_connections().unwrap();
+        let subscriber = table_subscriber(&node, &spec).unwrap();
         let _listener = listener(&node, &spec).unwrap();
         control.send(&ToSender::Ready).unwrap();
         std::thread::sleep(Duration::from_millis(500));
