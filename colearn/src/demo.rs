@@ -16,8 +16,8 @@ use anyhow::Result;
 use learner_proc::Model;
 
 use crate::paper::{PaperPaths, PaperPreset};
-use crate::stages::{Stages, human};
 use fleet::{FleetArgs, Share};
+use progress::{Stages, human};
 
 /// The options of `colearn demo`.
 #[derive(clap::Args, Debug)]
@@ -46,7 +46,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let threads = parallel::default_threads();
     let paths = PaperPaths::in_dir(&args.out, None);
-    let mut stages = Stages::new(&args.out, "demo", 4)?;
+    let mut stages = Stages::new(&args.out, "demo", crate::paper::ARTIFACT_STAGES + 1)?;
     crate::paper::artifact_stages(
         &mut stages,
         &paths,
@@ -57,7 +57,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     )?;
     let fleet_out = args.out.join("fleet");
     let tag = stages.begin("fleet");
-    eprintln!(
+    progress::line(&format!(
         "{tag}: {} robots x {} episodes through the live pipeline (each robot its own simulator, learner and planner processes over iceoryx2), dpmm-xy learners; first sharing one archive seeded with Table I's {} episodes of other robots, then each robot alone...",
         args.robots,
         args.episodes,
@@ -65,7 +65,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .iter()
             .map(|e| e.episodes)
             .sum::<usize>()
-    );
+    ));
     let fleet_started = std::time::Instant::now();
     let outcome = fleet::run(&FleetArgs {
         offline: paths.offline.clone(),
@@ -85,10 +85,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         seeds: vec![args.seed],
         out: fleet_out.clone(),
     })?;
-    eprintln!(
+    progress::line(&format!(
         "{tag}: done in {}",
         human(fleet_started.elapsed().as_secs_f64())
-    );
+    ));
     let budget = experiments::episode::DEFAULT_MAX_STEPS;
     println!(
         "The gain of sharing: steps to the exit in each robot's first episode (mean over the robots of an environment)\n"

@@ -13,7 +13,6 @@ mod demo;
 mod gait_plot;
 mod paper;
 mod sim_bench;
-mod stages;
 mod tools;
 
 use std::path::PathBuf;

@@ -317,7 +317,12 @@ fn map_elites(args: MapElitesArgs) -> Result<()> {
         let mut settings =
             offline::OfflineSettings::preset(offline::Preset::Paper, args.seed, options.threads);
         settings.baseline_evaluations = args.baseline_evaluations;
-        offline::chain::baseline_stage(&args.out, &args.out, &settings)?;
+        offline::chain::baseline_stage(
+            &mut progress::Stages::unrecorded("map-elites", 1),
+            &args.out,
+            &args.out,
+            &settings,
+        )?;
     } else {
         eprintln!(
             "the run stopped early: {} has no baselines yet (`{}`)",

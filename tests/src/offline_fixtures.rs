@@ -22,9 +22,11 @@ pub fn tiny_offline(dir: &std::path::Path) -> OfflinePaths {
     s.prior_environments = 6;
     s.prior_interactions = 16;
     let measured = dynamics::Repertoire::load(&p.repertoire).unwrap();
-    let data = chain::distortions_stage(&measured, &p.distortions, &s).unwrap();
-    let (basis, kept) = chain::basis_stage(&measured, &data, &p.basis, &p.kept, &s).unwrap();
-    chain::priors_stage(&kept, &basis, &p.priors, &s).unwrap();
+    let mut stages = progress::Stages::unrecorded("tiny offline", 3);
+    let data = chain::distortions_stage(&mut stages, &measured, &p.distortions, &s).unwrap();
+    let (basis, kept) =
+        chain::basis_stage(&mut stages, &measured, &data, &p.basis, &p.kept, &s).unwrap();
+    chain::priors_stage(&mut stages, &kept, &basis, &p.priors, &s).unwrap();
     p
 }
 

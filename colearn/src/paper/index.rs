@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use dynamics::Representation;
 
 use super::preset::{PaperPaths, PaperPreset};
-use crate::stages::{StageTime, human};
+use progress::{StageTime, human};
 
 /// A stage's text file, or a note that it is missing.
 fn quoted(path: &Path) -> String {
@@ -137,7 +137,7 @@ pub fn write(
             String::new()
         }
     );
-    let total: f64 = times.iter().map(|t| t.seconds).sum();
+    let total = progress::total_seconds(times);
     let _ = writeln!(out, "## Stages\n");
     let _ = writeln!(
         out,
@@ -148,7 +148,7 @@ pub fn write(
             out,
             "| {} | {} | {} |",
             t.name,
-            human(t.seconds),
+            t.seconds.map_or_else(|| "not recorded".to_owned(), human),
             if t.ran { "ran" } else { "current, reused" }
         );
     }

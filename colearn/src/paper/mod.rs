@@ -4,12 +4,14 @@
 //! the dynamics experiment, Table II) into one folder, then writes its
 //! `index.md` ([`index`]) with the paper's numbers beside ours.
 //!
-//! Resumable: each finished stage leaves a marker in `OUT/stages/` holding
-//! what it was run with and how long it took; a rerun skips a stage whose
-//! marker matches and whose outputs exist, and reruns everything after a
-//! stage that ran. MAP-Elites and the offline chain also resume inside a
-//! stage (their own checkpoints). This module owns only the order and the
-//! bookkeeping: every stage is another module's function.
+//! Resumable (`progress::stages`): the offline chain's stages are skipped
+//! when their artifacts record the inputs they would be made from now; the
+//! others leave a marker in `OUT/stages/` holding what they were run with,
+//! and a rerun skips one whose marker matches and whose outputs exist,
+//! unless an earlier stage ran. Every stage's marker keeps how long it
+//! took. MAP-Elites and the distortion stage also resume inside a stage
+//! (their own checkpoints). This module owns only the order: every stage is
+//! another module's function.
 
 mod index;
 mod preset;
@@ -21,11 +23,11 @@ use anyhow::{Context, Result};
 use dynamics::Representation;
 use learner_proc::Model;
 
-use crate::stages::{Stages, human};
 use experiments::adaptation_cli::DynamicsArgs;
 use experiments::table2::{PlannerChoice, Table2Args};
 pub use preset::{PaperPaths, PaperPreset};
 use preset::{copy, figure_name};
+use progress::{Stages, human};
 /// The options of `colearn paper`.
 #[derive(clap::Args, Debug)]
 pub struct PaperArgs {
@@ -59,6 +61,9 @@ pub struct PaperArgs {
 
 const MODELS: [Model; 4] = [Model::DpmmXy, Model::DpmmArc, Model::Rte, Model::None];
 const REPRESENTATIONS: [Representation; 2] = [Representation::Displacement, Representation::Arc];
+
+/// How many stages [`artifact_stages`] takes.
+pub const ARTIFACT_STAGES: usize = 2 + offline::chain::STAGES;
 
 /// The stages that build the artifacts every experiment reads, in
 /// `paths`: the repertoire (MAP-Elites, unless `given_repertoire`; Fig. 7),
@@ -108,25 +113,21 @@ pub fn artifact_stages(
         },
     )?;
 
-    let offline_summary = paths.offline.join("summary.txt");
-    stages.run(
-        "offline",
-        &format!("{} seed {seed}", preset.name()),
-        &[&offline_summary],
-        || {
-            let settings = offline::OfflineSettings::preset(preset.offline(), seed, threads);
-            let summary = offline::chain::run(&paths.repertoire, &paths.offline, &settings)?;
-            paths.take_figures(&dynamics::OfflinePaths::in_dir(&paths.offline).figures, 8..=11)?;
-            let (xy, arc) = offline::chain::heldout_ratios(&summary.heldout);
-            std::fs::write(
-                &offline_summary,
-                format!(
-                    "{summary}\nheld-out median RMSE over the baseline's: xy {xy:.3}, arc {arc:.3}\n"
-                ),
-            )?;
-            Ok(())
-        },
+    // The offline chain's stages are content-checked: each is skipped when
+    // its artifact records the inputs it would be made from now.
+    let settings = offline::OfflineSettings::preset(preset.offline(), seed, threads);
+    let summary = offline::chain::run(stages, &paths.repertoire, &paths.offline, &settings)?;
+    paths.take_figures(
+        &dynamics::OfflinePaths::in_dir(&paths.offline).figures,
+        8..=11,
     )?;
+    let (xy, arc) = offline::chain::heldout_ratios(&summary.heldout);
+    let offline_summary = paths.offline.join("summary.txt");
+    std::fs::write(
+        &offline_summary,
+        format!("{summary}\nheld-out median RMSE over the baseline's: xy {xy:.3}, arc {arc:.3}\n"),
+    )
+    .with_context(|| format!("writing {}", offline_summary.display()))?;
 
     let table1_summary = paths.dir.join("table1.txt");
     stages.run(
@@ -158,7 +159,9 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     let threads = args.threads.unwrap_or_else(parallel::default_threads);
     let seed = args.seed;
     let preset = args.preset;
-    let mut stages = Stages::new(&dir, "paper", 7)?;
+    // The artifacts, the two clusterings, the dynamics experiment, Table II
+    // and the index.
+    let mut stages = Stages::new(&dir, "paper", ARTIFACT_STAGES + 4)?;
 
     artifact_stages(
         &mut stages,
@@ -268,19 +271,19 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         started.elapsed(),
     )?;
     std::fs::write(&index, text).with_context(|| format!("writing {}", index.display()))?;
-    eprintln!("{tag}: {}", index.display());
+    progress::line(&format!("{tag}: {}", index.display()));
     if let Some(publish) = &args.publish {
         publish_to(&paths, publish)?;
-        eprintln!(
+        progress::line(&format!(
             "paper: published index.md and figures/ to {}",
             publish.display()
-        );
+        ));
     }
     println!(
         "paper: {} preset in {} ({} of stage time) -> {}",
         preset.name(),
         human(started.elapsed().as_secs_f64()),
-        human(stages.times.iter().map(|t| t.seconds).sum()),
+        human(progress::total_seconds(&stages.times)),
         index.display()
     );
     Ok(())

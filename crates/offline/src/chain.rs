@@ -1,18 +1,19 @@
-//! The offline stages as one chain over a directory of artifacts. Each
-//! stage is skipped when its output is current: it exists, loads, and
-//! records the ids of the inputs it would be made from now (and the same
-//! settings). A stopped chain redoes only the stage it stopped in, and the
-//! distortion stage, the longest, resumes at the environment it stopped in
-//! (its data is saved after every one).
+//! The offline stages as one chain over a directory of artifacts, each a
+//! content-checked stage of the caller's [`Stages`] (the workspace's one
+//! resume mechanism, `progress::stages`): a stage is skipped when its
+//! output is current, i.e. it exists, loads, and records the ids of the
+//! inputs it would be made from now (and the same settings). A stopped
+//! chain redoes only the stage it stopped in, and the distortion stage, the
+//! longest, resumes at the environment it stopped in (its data is saved
+//! after every one).
 
 use std::path::Path;
-use std::time::Instant;
 
 pub use dynamics::OfflinePaths as StagePaths;
 use dynamics::{
     DistortionBasis, DistortionData, PriorSamples, Repertoire, RepertoireId, artifact, content_id,
 };
-use progress::Progress;
+use progress::{Progress, Stages};
 
 use crate::basis::{self, BasisSettings};
 use crate::error::{OfflineError, Result};
@@ -123,26 +124,14 @@ pub fn bar(stage: &str, len: u64) -> Progress {
     Progress::new(stage, "", len)
 }
 
-/// Runs `work`, printing one line when the stage starts (or is skipped) and
-/// one with its wall time when it ends.
-fn stage<T>(name: &str, current: Option<T>, work: impl FnOnce() -> Result<T>) -> Result<T> {
-    if let Some(value) = current {
-        progress::line(&format!("{name}: current, skipped"));
-        return Ok(value);
-    }
-    progress::line(&format!("{name}: running"));
-    let started = Instant::now();
-    let value = work()?;
-    progress::line(&format!(
-        "{name}: done in {:.1} s",
-        started.elapsed().as_secs_f64()
-    ));
-    Ok(value)
-}
-
 /// Stage 1: `input` with every gait's baseline measured, at `out`. Current
 /// when `out` holds the same gaits measured with as many executions.
-pub fn baseline_stage(input: &Path, out: &Path, s: &OfflineSettings) -> Result<Repertoire> {
+pub fn baseline_stage(
+    stages: &mut Stages,
+    input: &Path,
+    out: &Path,
+    s: &OfflineSettings,
+) -> Result<Repertoire> {
     let source = Repertoire::load_unmeasured(input)?;
     let current = Repertoire::load(out).ok().filter(|r| {
         r.len() == source.len()
@@ -152,7 +141,7 @@ pub fn baseline_stage(input: &Path, out: &Path, s: &OfflineSettings) -> Result<R
                         .is_some_and(|x| x.evaluations == s.baseline_evaluations)
             })
     });
-    stage("baseline", current, || {
+    stages.run_checked("baseline", current, || {
         let mut repertoire = source.clone();
         let total = repertoire.len() * s.baseline_evaluations as usize;
         let bar = bar("baseline", total as u64);
@@ -173,6 +162,7 @@ pub fn baseline_stage(input: &Path, out: &Path, s: &OfflineSettings) -> Result<R
 /// Stage 2: the measured repertoire's outcomes in the basis environments,
 /// at `out` (resumed if partial).
 pub fn distortions_stage(
+    stages: &mut Stages,
     measured: &Repertoire,
     out: &Path,
     s: &OfflineSettings,
@@ -182,7 +172,7 @@ pub fn distortions_stage(
     let current = artifact::load::<DistortionData>(out).ok().filter(|d| {
         d.is_complete() && d.repertoire == id && d.seed == s.seed && d.environments == envs
     });
-    stage("distortions", current, || {
+    stages.run_checked("distortions", current, || {
         let bar = bar("distortions", (envs.len() * measured.len()) as u64);
         let n = measured.len();
         let data = distortions::evaluate(measured, &envs, s.seed, s.threads, out, &|e, g| {
@@ -200,6 +190,7 @@ pub fn distortions_stage(
 
 /// Stage 3: the basis and the kept repertoire, at `out` and `kept_out`.
 pub fn basis_stage(
+    stages: &mut Stages,
     measured: &Repertoire,
     data: &DistortionData,
     out: &Path,
@@ -214,7 +205,7 @@ pub fn basis_stage(
             && b.kept_repertoire == RepertoireId::of(&kept))
         .then_some((b, kept))
     });
-    stage("basis", current, || {
+    stages.run_checked("basis", current, || {
         let (basis, kept) = basis::compute(measured, data, &s.basis)?;
         if let [first, last] = basis.arc.refinement_loss[..] {
             progress::line(&format!(
@@ -230,6 +221,7 @@ pub fn basis_stage(
 
 /// Stage 4: the prior samples, at `out`.
 pub fn priors_stage(
+    stages: &mut Stages,
     kept: &Repertoire,
     basis: &DistortionBasis,
     out: &Path,
@@ -251,7 +243,7 @@ pub fn priors_stage(
                 .iter()
                 .all(|x| x.interactions.len() == s.prior_interactions.min(kept.len()))
     });
-    stage("priors", current, || {
+    stages.run_checked("priors", current, || {
         let envs = environments::prior_environments(s.prior_environments, s.seed);
         let draws = priors::draw_gaits(envs.len(), s.prior_interactions, kept.len(), s.seed);
         let total: usize = draws.iter().map(Vec::len).sum();
@@ -329,6 +321,7 @@ pub fn priors_stage(
 /// names the priors it tested and the settings, so a current table is
 /// reused).
 pub fn heldout_stage(
+    stages: &mut Stages,
     kept: &Repertoire,
     basis: &DistortionBasis,
     priors: &PriorSamples,
@@ -347,7 +340,7 @@ pub fn heldout_stage(
         .ok()
         .filter(|t| t.lines().next() == Some(header.as_str()))
         .and_then(|t| parse_heldout(&t));
-    stage("held-out", current, || {
+    stages.run_checked("held-out", current, || {
         let n = s.heldout_environments.min(priors.samples.len()) * s.heldout_gaits;
         let bar = bar("held-out", n as u64);
         let results = heldout::evaluate(
@@ -416,17 +409,30 @@ pub fn heldout_ratios(results: &[HeldOut]) -> (f64, f64) {
     (ratio(&|r| r.displacement_rmse), ratio(&|r| r.arc_rmse))
 }
 
-/// The whole chain from `repertoire` into `dir`, then the figures.
-pub fn run(repertoire: &Path, dir: &Path, s: &OfflineSettings) -> Result<OfflineSummary> {
+/// The stages [`run`] takes, for the `[i/n]` of a caller's [`Stages`].
+pub const STAGES: usize = 6;
+
+/// The whole chain from `repertoire` into `dir`, then the figures, as
+/// [`STAGES`] of `stages`.
+pub fn run(
+    stages: &mut Stages,
+    repertoire: &Path,
+    dir: &Path,
+    s: &OfflineSettings,
+) -> Result<OfflineSummary> {
     std::fs::create_dir_all(dir)
         .map_err(|e| OfflineError::Invalid(format!("creating {}: {e}", dir.display())))?;
     let p = StagePaths::in_dir(dir);
-    let measured = baseline_stage(repertoire, &p.repertoire, s)?;
-    let data = distortions_stage(&measured, &p.distortions, s)?;
-    let (basis, kept) = basis_stage(&measured, &data, &p.basis, &p.kept, s)?;
-    let priors = priors_stage(&kept, &basis, &p.priors, s)?;
-    let heldout = heldout_stage(&kept, &basis, &priors, &p.heldout, s)?;
-    stage("figures", None, || {
+    let measured = baseline_stage(stages, repertoire, &p.repertoire, s)?;
+    let data = distortions_stage(stages, &measured, &p.distortions, s)?;
+    let (basis, kept) = basis_stage(stages, &measured, &data, &p.basis, &p.kept, s)?;
+    let priors = priors_stage(stages, &kept, &basis, &p.priors, s)?;
+    let heldout = heldout_stage(stages, &kept, &basis, &priors, &p.heldout, s)?;
+    // Drawn from the artifacts above alone: current while they exist and no
+    // stage before them ran.
+    let figures = crate::figures::FILES.map(|f| p.figures.join(f));
+    let current = (!stages.any_ran() && figures.iter().all(|f| f.exists())).then_some(());
+    stages.run_checked("offline-figures", current, || {
         crate::figures::all(&measured, &basis, &p.figures, s.seed)
             .map_err(|e| OfflineError::Invalid(format!("figures: {e:#}")))
     })?;

@@ -1,5 +1,6 @@
-//! The command-line arguments of the offline stages, shared by `sim-proc`
-//! (one subcommand per stage) and `colearn offline` (the whole chain).
+//! The command-line arguments of the offline stages: `colearn baseline`,
+//! `distortions`, `basis` and `priors` (one stage each) and `colearn
+//! offline` (the whole chain).
 
 use std::path::PathBuf;
 
@@ -7,7 +8,15 @@ use anyhow::{Context, Result};
 use clap::Args;
 use dynamics::{DistortionBasis, DistortionData, Repertoire, artifact};
 
+use progress::Stages;
+
 use crate::chain::{self, OfflineSettings, Preset};
+
+/// A stage run on its own: skipped when its output is current, recording
+/// nothing else.
+fn alone() -> Stages {
+    Stages::unrecorded("offline", 1)
+}
 
 /// Settings every stage takes.
 #[derive(Args, Debug, Clone)]
@@ -119,7 +128,7 @@ pub fn baseline(args: &BaselineArgs) -> Result<()> {
     if let Some(k) = args.evaluations {
         s.baseline_evaluations = k;
     }
-    let r = chain::baseline_stage(&args.repertoire, &args.out, &s)?;
+    let r = chain::baseline_stage(&mut alone(), &args.repertoire, &args.out, &s)?;
     println!(
         "{} gaits measured ({} executions each) -> {}",
         r.len(),
@@ -132,7 +141,7 @@ pub fn baseline(args: &BaselineArgs) -> Result<()> {
 /// Runs `distortions`.
 pub fn distortions(args: &DistortionsArgs) -> Result<()> {
     let r = Repertoire::load(&args.repertoire)?;
-    let d = chain::distortions_stage(&r, &args.out, &args.common.settings())?;
+    let d = chain::distortions_stage(&mut alone(), &r, &args.out, &args.common.settings())?;
     println!(
         "{} gaits x {} environments -> {}",
         d.gaits,
@@ -146,7 +155,14 @@ pub fn distortions(args: &DistortionsArgs) -> Result<()> {
 pub fn basis(args: &BasisArgs) -> Result<()> {
     let r = Repertoire::load(&args.repertoire)?;
     let d: DistortionData = artifact::load(&args.distortions)?;
-    let (b, kept) = chain::basis_stage(&r, &d, &args.out, &args.kept_out, &args.common.settings())?;
+    let (b, kept) = chain::basis_stage(
+        &mut alone(),
+        &r,
+        &d,
+        &args.out,
+        &args.kept_out,
+        &args.common.settings(),
+    )?;
     println!(
         "s_xy={} s_arc={} kept={}/{} -> {}, {}",
         b.displacement.size,
@@ -164,12 +180,13 @@ pub fn priors(args: &PriorsArgs) -> Result<()> {
     let s = args.common.settings();
     let kept = Repertoire::load(&args.kept)?;
     let b: DistortionBasis = artifact::load(&args.basis)?;
-    let p = chain::priors_stage(&kept, &b, &args.out, &s)?;
+    let mut stages = Stages::unrecorded("offline", 2);
+    let p = chain::priors_stage(&mut stages, &kept, &b, &args.out, &s)?;
     let heldout_out = args
         .heldout_out
         .clone()
         .unwrap_or_else(|| args.out.with_extension("heldout.csv"));
-    let h = chain::heldout_stage(&kept, &b, &p, &heldout_out, &s)?;
+    let h = chain::heldout_stage(&mut stages, &kept, &b, &p, &heldout_out, &s)?;
     let (xy, arc) = chain::heldout_ratios(&h);
     println!(
         "{} prior samples -> {}; held-out median RMSE ratio to the baseline: displacement {xy:.3}, arc {arc:.3} ({})",
@@ -182,8 +199,14 @@ pub fn priors(args: &PriorsArgs) -> Result<()> {
 
 /// Runs the chain; prints its summary line last.
 pub fn run_chain(args: &ChainArgs) -> Result<()> {
-    let summary = chain::run(&args.repertoire, &args.out, &args.common.settings())
-        .with_context(|| format!("offline chain into {}", args.out.display()))?;
+    let mut stages = Stages::new(&args.out, "offline", chain::STAGES)?;
+    let summary = chain::run(
+        &mut stages,
+        &args.repertoire,
+        &args.out,
+        &args.common.settings(),
+    )
+    .with_context(|| format!("offline chain into {}", args.out.display()))?;
     println!("{summary}");
     Ok(())
 }

@@ -14,10 +14,13 @@ use crate::seeds::{Stage, derive};
 /// Gaits drawn in Fig. 8 (Sec. V-C: "6 elementary policies").
 pub const FIG8_GAITS: usize = 6;
 
-/// Draws Fig. 8 to 11 into `dir` as `fig08.png` ... `fig11.png`.
+/// The files [`all`] draws in its folder.
+pub const FILES: [&str; 4] = ["fig08.png", "fig09.png", "fig10.png", "fig11.png"];
+
+/// Draws Fig. 8 to 11 into `dir` as [`FILES`].
 pub fn all(measured: &Repertoire, basis: &DistortionBasis, dir: &Path, seed: u64) -> Result<()> {
     std::fs::create_dir_all(dir)?;
-    fig08(measured, &dir.join("fig08.png"), seed)?;
+    fig08(measured, &dir.join(FILES[0]), seed)?;
     curves(
         basis,
         |b| &b.error_all,
@@ -26,7 +29,7 @@ pub fn all(measured: &Repertoire, basis: &DistortionBasis, dir: &Path, seed: u64
             "Fig. 9: endpoint error against basis size ({} gaits)",
             basis.gaits
         ),
-        &dir.join("fig09.png"),
+        &dir.join(FILES[1]),
     )?;
     curves(
         basis,
@@ -37,9 +40,9 @@ pub fn all(measured: &Repertoire, basis: &DistortionBasis, dir: &Path, seed: u64
             basis.kept.len(),
             basis.gaits
         ),
-        &dir.join("fig10.png"),
+        &dir.join(FILES[2]),
     )?;
-    fig11(measured, basis, &dir.join("fig11.png"))
+    fig11(measured, basis, &dir.join(FILES[3]))
 }
 
 /// Six gaits spread over the repertoire by distance travelled (the 1/7 to

@@ -4,13 +4,17 @@
 //! when it ends, since a bar is invisible there and a run would otherwise
 //! say nothing for minutes.
 //!
-//! It knows nothing of what the stage does.
+//! It knows nothing of what the stage does. [`stages`] is the bookkeeping
+//! of a command made of stages: which are current, which must run.
 
 use std::io::IsTerminal;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressStyle};
+
+pub mod stages;
+pub use stages::{StageTime, Stages, human, total_seconds};
 
 /// The longest silence between two progress lines off a terminal (while
 /// the stage reports progress).
