@@ -15,7 +15,7 @@ mod paper;
 mod sim_bench;
 mod tools;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -31,7 +31,9 @@ struct Cli {
     command: Command,
     /// Show the log (INFO and up) on the terminal; without it only warnings
     /// and errors join the command's own lines (RUST_LOG overrides both).
-    /// The spawned processes always log to their log files.
+    /// A command with an output folder (demo, paper, fleet, run, maze,
+    /// experiment) also writes its log at INFO to `OUT/colearn.log`; the
+    /// spawned processes always log to their own log files.
     #[arg(short, long, global = true)]
     verbose: bool,
 }
@@ -162,9 +164,39 @@ enum BenchCommand {
     },
 }
 
+/// The log file of a command with an output folder, in that folder.
+const LOG_FILE: &str = "colearn.log";
+
+impl Command {
+    /// The folder the command writes its results to, if it has one: its
+    /// log goes there too.
+    fn run_dir(&self) -> Option<PathBuf> {
+        match self {
+            Command::Demo(a) => Some(a.out.clone()),
+            Command::Paper(a) => Some(a.dir()),
+            Command::Fleet(a) => Some(a.out.clone()),
+            Command::Run(a) => Some(a.out.clone()),
+            Command::Maze(a) => Some(a.out.clone()),
+            Command::Experiment(ExperimentCommand::Dynamics(a)) => Some(a.out.clone()),
+            Command::Experiment(ExperimentCommand::Table2(a)) => Some(a.out.clone()),
+            Command::Offline(a) => Some(a.out.clone()),
+            _ => None,
+        }
+    }
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    ipc_ports::log::init(if cli.verbose { "info" } else { "warn" });
+    let log_file = cli.command.run_dir().map(|dir| dir.join(LOG_FILE));
+    if let Err(e) = ipc_ports::log::init_with_file(
+        if cli.verbose { "info" } else { "warn" },
+        log_file.as_deref(),
+    ) {
+        tracing::warn!(
+            "could not open the log file {}: {e}; the log goes to the terminal only",
+            log_file.as_deref().unwrap_or(Path::new("")).display()
+        );
+    }
     let robot = match &cli.command {
         Command::Run(args) => args.robot,
         _ => 1,

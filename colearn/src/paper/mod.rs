@@ -59,6 +59,15 @@ pub struct PaperArgs {
     pub starts: usize,
 }
 
+impl PaperArgs {
+    /// The run's folder: `--out`, or `out/paper-PRESET`.
+    pub fn dir(&self) -> PathBuf {
+        self.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("out/paper-{}", self.preset.name())))
+    }
+}
+
 const MODELS: [Model; 4] = [Model::DpmmXy, Model::DpmmArc, Model::Rte, Model::None];
 const REPRESENTATIONS: [Representation; 2] = [Representation::Displacement, Representation::Arc];
 
@@ -151,10 +160,7 @@ pub fn artifact_stages(
 /// Runs `colearn paper`.
 pub fn run(args: &PaperArgs) -> Result<()> {
     let started = Instant::now();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("out/paper-{}", args.preset.name())));
+    let dir = args.dir();
     let paths = PaperPaths::in_dir(&dir, args.repertoire.as_deref());
     let threads = args.threads.unwrap_or_else(parallel::default_threads);
     let seed = args.seed;
