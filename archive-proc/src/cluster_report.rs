@@ -213,20 +213,20 @@ fn plot_trace(trace: &[f64], out: &Path) -> Result<()> {
     let pad = ((hi - lo) * 0.05).max(1.0);
     let root = BitMapBackend::new(out, (900, 500)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("log posterior (Eq. 16) per Gibbs sweep", (figure::FONT, 20))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(80)
-        .build_cartesian_2d(1.0..trace.len().max(2) as f64, (lo - pad)..(hi + pad))
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("sweep")
-        .y_desc("log posterior")
-        .label_style((figure::FONT, 14))
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: "log posterior (Eq. 16) per Gibbs sweep",
+        x_label_area: 40,
+        y_label_area: 80,
+        label_size: 14,
+        x_desc: "sweep",
+        y_desc: "log posterior",
+        ..figure::Frame::default()
+    }
+    .chart(
+        &root,
+        1.0..trace.len().max(2) as f64,
+        (lo - pad)..(hi + pad),
+    )?;
     chart
         .draw_series(LineSeries::new(
             trace.iter().enumerate().map(|(k, &v)| ((k + 1) as f64, v)),
@@ -275,20 +275,17 @@ pub fn fig13(
             .iter()
             .fold(0.5_f64, |m, p| m.max(p.0.abs()).max(p.1.abs()))
             * 1.05;
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, (figure::FONT, 18))
-            .margin(15)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(-extent..extent, -extent..extent)
-            .drawn()?;
-        chart
-            .configure_mesh()
-            .x_desc("distortion dx (m)")
-            .y_desc("distortion dy (m)")
-            .label_style((figure::FONT, 13))
-            .draw()
-            .drawn()?;
+        let mut chart = figure::Frame {
+            caption: title,
+            caption_size: 18,
+            x_label_area: 40,
+            y_label_area: 50,
+            label_size: 13,
+            x_desc: "distortion dx (m)",
+            y_desc: "distortion dy (m)",
+            ..figure::Frame::default()
+        }
+        .chart(area, -extent..extent, -extent..extent)?;
         for (env, name) in names.iter().enumerate() {
             let style = |c: usize| figure::series_color(c).filled();
             let mine: Vec<_> = points.iter().filter(|p| p.3 == env).collect();
@@ -317,13 +314,11 @@ pub fn fig13(
                 .label(label)
                 .legend(|(x, y)| Circle::new((x, y), 4, BLACK.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font((figure::FONT, 13))
-            .draw()
-            .drawn()?;
+        figure::Legend {
+            font_size: 13,
+            ..figure::Legend::default()
+        }
+        .draw(&mut chart)?;
     }
     root.present().drawn()?;
     Ok(())

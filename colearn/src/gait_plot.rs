@@ -30,24 +30,15 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
         * 1.1;
     let root = BitMapBackend::new(out, (900, 900)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("Ant trajectories over 4 s ({title})"),
-            (figure::FONT, 22),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(-extent..extent, -extent..extent)
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("x (forward at start)")
-        .y_desc("y (left at start)")
-        .label_style((figure::FONT, 15))
-        .max_light_lines(2)
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: &format!("Ant trajectories over 4 s ({title})"),
+        caption_size: 22,
+        x_desc: "x (forward at start)",
+        y_desc: "y (left at start)",
+        light_lines: Some(2),
+        ..figure::Frame::default()
+    }
+    .chart(&root, -extent..extent, -extent..extent)?;
     for (i, e) in executions.iter().enumerate() {
         let color = figure::series_color(i);
         let points: Vec<(f64, f64)> = e.trajectory.iter().map(|p| (p.x, p.y)).collect();
@@ -76,14 +67,12 @@ pub fn plot_executions(executions: &[Execution], title: &str, out: &Path) -> Res
             BLACK.stroke_width(2),
         )))
         .drawn()?;
-    chart
-        .configure_series_labels()
-        .label_font((figure::FONT, 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .drawn()?;
+    figure::Legend {
+        background: 0.85,
+        position: SeriesLabelPosition::UpperLeft,
+        ..figure::Legend::default()
+    }
+    .draw(&mut chart)?;
     root.present().drawn()?;
     Ok(())
 }

@@ -194,45 +194,33 @@ pub(crate) fn steps_panel<'a, 'b>(
     top: f64,
     x_desc: &str,
     y_desc: &str,
-) -> Result<
-    ChartContext<
-        'a,
-        BitMapBackend<'b>,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-> {
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, (figure::FONT, 18))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0.0..right, 0.0..top)
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .label_style((figure::FONT, 13))
-        .draw()
-        .drawn()?;
+) -> Result<ChartContext<'a, BitMapBackend<'b>, figure::Axes>> {
+    let chart = figure::Frame {
+        caption,
+        caption_size: 18,
+        margin: 10,
+        x_label_area: 35,
+        y_label_area: 50,
+        label_size: 13,
+        x_desc,
+        y_desc,
+        ..figure::Frame::default()
+    }
+    .chart(area, 0.0..right, 0.0..top)?;
     Ok(chart)
 }
 
 /// The series labels of a panel.
 fn draw_legend<'a, DB: DrawingBackend + 'a>(
-    chart: &mut ChartContext<
-        'a,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut ChartContext<'a, DB, figure::Axes>,
 ) -> Result<()> {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font((figure::FONT, 13))
-        .draw()
-        .drawn()?;
+    figure::Legend {
+        font_size: 13,
+        background: 0.85,
+        border: 0.3,
+        ..figure::Legend::default()
+    }
+    .draw(chart)?;
     Ok(())
 }
 

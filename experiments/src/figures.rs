@@ -36,19 +36,17 @@ pub fn plot_first_episodes(
     let py = ((f64::from(px) - 80.0) * h / w) as u32 + 110;
     let root = BitMapBackend::new(out, (px, py)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (figure::FONT, 22))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(lo[0] - pad..hi[0] + pad, lo[1] - pad..hi[1] + pad)
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .label_style((figure::FONT, 14))
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: title,
+        caption_size: 22,
+        margin: 10,
+        x_label_area: 35,
+        y_label_area: 45,
+        label_size: 14,
+        mesh: false,
+        ..figure::Frame::default()
+    }
+    .chart(&root, lo[0] - pad..hi[0] + pad, lo[1] - pad..hi[1] + pad)?;
     for wall in maze.walls() {
         chart
             .draw_series(LineSeries::new(
@@ -143,17 +141,15 @@ pub fn plot_first_episodes(
     }
     // The maze alone (Fig. 12) has no legend.
     if !results.is_empty() {
-        chart
-            .configure_series_labels()
-            .label_font((figure::FONT, 15))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::Coordinate(
+        figure::Legend {
+            background: 0.9,
+            position: SeriesLabelPosition::Coordinate(
                 (f64::from(px) * 0.22) as i32,
                 (f64::from(py) * 0.32) as i32,
-            ))
-            .draw()
-            .drawn()?;
+            ),
+            ..figure::Legend::default()
+        }
+        .draw(&mut chart)?;
     }
     root.present().drawn()?;
     Ok(())
@@ -172,21 +168,15 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
     let exit = maze.exit_distance();
     let root = BitMapBackend::new(out, (1000, 650)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Progress through the maze", (figure::FONT, 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(0.0..max_steps as f64, 0.0..exit * 1.05)
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("steps (a collision costs two)")
-        .y_desc("effective distance")
-        .label_style((figure::FONT, 15))
-        .max_light_lines(1)
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: "Progress through the maze",
+        caption_size: 22,
+        x_desc: "steps (a collision costs two)",
+        y_desc: "effective distance",
+        light_lines: Some(1),
+        ..figure::Frame::default()
+    }
+    .chart(&root, 0.0..max_steps as f64, 0.0..exit * 1.05)?;
     chart
         .draw_series(LineSeries::new(
             [(0.0, exit), (max_steps as f64, exit)],
@@ -215,14 +205,12 @@ pub fn plot_progress(maze: &Maze, results: &[ModelResults], out: &Path) -> Resul
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
             });
     }
-    chart
-        .configure_series_labels()
-        .label_font((figure::FONT, 15))
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .drawn()?;
+    figure::Legend {
+        background: 0.9,
+        position: SeriesLabelPosition::LowerRight,
+        ..figure::Legend::default()
+    }
+    .draw(&mut chart)?;
     root.present().drawn()?;
     Ok(())
 }
@@ -299,14 +287,13 @@ pub fn plot_effective_distance(
             figure::draw_mean_band(&mut chart, &stats, figure::series_color(m), &r.model, None)
                 .drawn()?;
         }
-        chart
-            .configure_series_labels()
-            .label_font((figure::FONT, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .drawn()?;
+        figure::Legend {
+            font_size: 13,
+            background: 0.85,
+            border: 0.3,
+            position: SeriesLabelPosition::LowerRight,
+        }
+        .draw(&mut chart)?;
     }
     root.present().drawn()?;
     Ok(())

@@ -256,29 +256,21 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
         .unwrap_or(1);
     let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Steps to the exit against episode, sharing the archive or not",
-            (figure::FONT, 20),
-        )
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(55)
-        .build_cartesian_2d(
-            -0.2..(count.max(2) - 1) as f64 + 0.2,
-            0.0..budget as f64 * 1.05,
-        )
-        .drawn()?;
-    chart
-        .configure_mesh()
-        // One label per episode, numbered from 1 as in the report.
-        .x_labels(count.max(2))
-        .x_label_formatter(&|x| format!("{}", x.round() as i64 + 1))
-        .x_desc("episode")
-        .y_desc("steps to the exit")
-        .label_style((figure::FONT, 14))
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: "Steps to the exit against episode, sharing the archive or not",
+        x_label_area: 40,
+        label_size: 14,
+        x_desc: "episode",
+        y_desc: "steps to the exit",
+        x_labels: Some(count.max(2)),
+        x_label_formatter: Some(&|x| format!("{}", x.round() as i64 + 1)),
+        ..figure::Frame::default()
+    }
+    .chart(
+        &root,
+        -0.2..(count.max(2) - 1) as f64 + 0.2,
+        0.0..budget as f64 * 1.05,
+    )?;
     for (i, WayRun { share, robots, .. }) in runs.iter().enumerate() {
         let stats: Vec<(f64, f64)> = (0..count)
             .map(|k| {
@@ -299,13 +291,11 @@ pub fn plot(runs: &[WayRun], budget: usize, out: &Path) -> Result<()> {
         )
         .drawn()?;
     }
-    chart
-        .configure_series_labels()
-        .label_font((figure::FONT, 15))
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .draw()
-        .drawn()?;
+    figure::Legend {
+        background: 0.9,
+        ..figure::Legend::default()
+    }
+    .draw(&mut chart)?;
     root.present().drawn()?;
     Ok(())
 }

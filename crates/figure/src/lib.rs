@@ -9,6 +9,9 @@
 
 use std::sync::Once;
 
+mod frame;
+pub use frame::{Frame, Legend};
+
 use plotters::style::{FontStyle, RGBColor, register_font};
 
 /// The font family name figures use in `("sans-serif", size)` text styles.

@@ -25,21 +25,15 @@ pub fn plot_repertoire(repertoire: &Repertoire, title: &str, out: &Path) -> Resu
     let root = BitMapBackend::new(out, (1000, 860)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
     let (main, bar) = root.split_horizontally(860);
-    let mut chart = ChartBuilder::on(&main)
-        .caption(title, (figure::FONT, 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("final x displacement (forward)")
-        .y_desc("final y displacement (left)")
-        .label_style((figure::FONT, 15))
-        .max_light_lines(1)
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: title,
+        caption_size: 22,
+        x_desc: "final x displacement (forward)",
+        y_desc: "final y displacement (left)",
+        light_lines: Some(1),
+        ..figure::Frame::default()
+    }
+    .chart(&main, grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])?;
     chart
         .draw_series(repertoire.gaits().iter().map(|g| {
             let [cx, cy] = grid.cell_centre(g.cell);

@@ -429,10 +429,10 @@ pub fn run(
     let priors = priors_stage(stages, &kept, &basis, &p.priors, s)?;
     let heldout = heldout_stage(stages, &kept, &basis, &priors, &p.heldout, s)?;
     // Drawn from the artifacts above alone: current while they exist and no
-    // stage before them ran.
+    // stage before them ran. No stage reads them.
     let figures = crate::figures::FILES.map(|f| p.figures.join(f));
     let current = (!stages.any_ran() && figures.iter().all(|f| f.exists())).then_some(());
-    stages.run_checked("offline-figures", current, || {
+    stages.run_leaf("offline-figures", current, || {
         crate::figures::all(&measured, &basis, &p.figures, s.seed)
             .map_err(|e| OfflineError::Invalid(format!("figures: {e:#}")))
     })?;

@@ -83,23 +83,13 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
         * 1.1;
     let root = BitMapBackend::new(out, (900, 860)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Fig. 8: six gaits in the default environment, arc fits dashed",
-            (figure::FONT, 20),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(-extent..extent, -extent..extent)
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m, forward)")
-        .y_desc("y (m, left)")
-        .label_style((figure::FONT, 15))
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: "Fig. 8: six gaits in the default environment, arc fits dashed",
+        x_desc: "x (m, forward)",
+        y_desc: "y (m, left)",
+        ..figure::Frame::default()
+    }
+    .chart(&root, -extent..extent, -extent..extent)?;
     for (k, (g, actual, fitted)) in paths.iter().enumerate() {
         let colour = figure::series_color(k);
         chart
@@ -119,13 +109,11 @@ fn fig08(measured: &Repertoire, out: &Path, seed: u64) -> Result<()> {
             ))
             .drawn()?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((figure::FONT, 14))
-        .draw()
-        .drawn()?;
+    figure::Legend {
+        font_size: 14,
+        ..figure::Legend::default()
+    }
+    .draw(&mut chart)?;
     root.present().drawn()?;
     Ok(())
 }
@@ -152,20 +140,14 @@ fn curves(
         * 1.1;
     let root = BitMapBackend::new(out, (900, 600)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (figure::FONT, 20))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(65)
-        .build_cartesian_2d(0.5..max_s as f64 + 0.5, 0.0..top.max(1e-9))
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("basis size s")
-        .y_desc("mean squared endpoint error (m^2)")
-        .label_style((figure::FONT, 15))
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: title,
+        y_label_area: 65,
+        x_desc: "basis size s",
+        y_desc: "mean squared endpoint error (m^2)",
+        ..figure::Frame::default()
+    }
+    .chart(&root, 0.5..max_s as f64 + 0.5, 0.0..top.max(1e-9))?;
     for (k, (name, b)) in series.iter().enumerate() {
         let colour = figure::series_color(k);
         let points: Vec<(f64, f64)> = curve(b)
@@ -188,13 +170,7 @@ fn curves(
                 .drawn()?;
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((figure::FONT, 15))
-        .draw()
-        .drawn()?;
+    figure::Legend::default().draw(&mut chart)?;
     root.present().drawn()?;
     Ok(())
 }
@@ -215,28 +191,18 @@ fn fig11(measured: &Repertoire, basis: &DistortionBasis, out: &Path) -> Result<(
     let span = if hi > lo { hi - lo } else { 1.0 };
     let root = BitMapBackend::new(out, (860, 860)).into_drawing_area();
     root.fill(&WHITE).drawn()?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "Fig. 11: kept repertoire ({} of {} gaits; dropped in grey)",
-                kept.len(),
-                measured.len()
-            ),
-            (figure::FONT, 20),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])
-        .drawn()?;
-    chart
-        .configure_mesh()
-        .x_desc("final x displacement (forward)")
-        .y_desc("final y displacement (left)")
-        .label_style((figure::FONT, 15))
-        .max_light_lines(1)
-        .draw()
-        .drawn()?;
+    let mut chart = figure::Frame {
+        caption: &format!(
+            "Fig. 11: kept repertoire ({} of {} gaits; dropped in grey)",
+            kept.len(),
+            measured.len()
+        ),
+        x_desc: "final x displacement (forward)",
+        y_desc: "final y displacement (left)",
+        light_lines: Some(1),
+        ..figure::Frame::default()
+    }
+    .chart(&root, grid.min[0]..grid.max[0], grid.min[1]..grid.max[1])?;
     chart
         .draw_series(measured.gaits().iter().enumerate().map(|(i, g)| {
             let [cx, cy] = grid.cell_centre(g.cell);

@@ -138,6 +138,20 @@ impl Stages {
         self.execute(&tag, name, CHECKED, stage)
     }
 
+    /// As [`Stages::run_checked`], for a stage whose outputs no later stage
+    /// reads (figures): running it does not make the later stages run.
+    pub fn run_leaf<T, E>(
+        &mut self,
+        name: &str,
+        current: Option<T>,
+        stage: impl FnOnce() -> Result<T, E>,
+    ) -> Result<T, E> {
+        let dirty = self.dirty;
+        let value = self.run_checked(name, current, stage);
+        self.dirty = dirty;
+        value
+    }
+
     fn skipped(&mut self, tag: &str, name: &str, seconds: Option<f64>) {
         match seconds {
             Some(s) => line(&format!("{tag}: current ({}), skipped", human(s))),
@@ -323,6 +337,32 @@ mod tests {
         // Its check fails: it runs, and so must b although b's key matches.
         let (_, ran, _) = run(None);
         assert_eq!(ran, ["a", "b"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_leaf_stage_that_runs_leaves_the_later_stages_current() {
+        let dir = temp_dir("leaf");
+        let out = dir.join("b.out");
+        let run = || {
+            let mut ran = Vec::new();
+            let mut stages = Stages::new(&dir, "test", 2).unwrap();
+            stages
+                .run_leaf("figure", None::<()>, || -> Result<()> {
+                    ran.push("figure");
+                    Ok(())
+                })
+                .unwrap();
+            stages
+                .run("b", "k", &[&out], || {
+                    ran.push("b");
+                    Ok(std::fs::write(&out, "b")?)
+                })
+                .unwrap();
+            ran
+        };
+        assert_eq!(run(), ["figure", "b"]);
+        assert_eq!(run(), ["figure"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
