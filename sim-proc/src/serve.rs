@@ -13,7 +13,8 @@ use anyhow::{Context, Result, bail};
 use dynamics::{Repertoire, RepertoireId};
 use ipc_ports::spin::spin_until;
 use ipc_ports::{
-    INTERACTION_HISTORY, Inbox, Ports, TimingLog, WAKE_TIMEOUT, connect_late_joiners, hand_over,
+    FixedPublisher, FixedSubscriber, INTERACTION_HISTORY, Inbox, InboxListener, Ports,
+    TableSubscriber, TimingLog, WAKE_TIMEOUT, Waker, connect_late_joiners, hand_over,
     sleep_until_woken,
 };
 use ipc_types::{
@@ -175,15 +176,14 @@ pub fn check_step_budget(max_steps: usize) -> Result<()> {
     Ok(())
 }
 
-/// Runs the episodes; returns their records (also written to `results`).
-pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
-    check_step_budget(config.max_steps)?;
-    let repertoire = Repertoire::load(&config.repertoire)?;
-    let repertoire_id = RepertoireId::of(&repertoire);
-    let robot = config.names.robot_id();
-    // A resumed run keeps its session; a new one takes the configured one,
-    // moved past any still in the spool by the uploads, and only then is
-    // it journaled.
+/// The uploads of the run, if it has any, and its session: a resumed run
+/// keeps the session of its journal; a new one takes the configured one,
+/// moved past any still in the spool by the uploads, and only then is it
+/// journaled.
+fn open_uploads(
+    config: &ServeConfig,
+    repertoire: RepertoireId,
+) -> Result<(Option<UploadWorker>, Option<u32>)> {
     let resumed_session = match &config.journal {
         Some(path) => Journal::read_header(path)?.map(|h| h.session),
         None => None,
@@ -196,43 +196,56 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         u
     });
     let uploads = match upload {
-        Some(u) => Some(UploadWorker::start(config.names.clone(), u, repertoire_id)?),
+        Some(u) => Some(UploadWorker::start(config.names.clone(), u, repertoire)?),
         None => None,
     };
     let session = uploads
         .as_ref()
         .map(UploadWorker::session)
         .or(resumed_session);
-    let Start {
-        mut node,
-        mut journal,
-        to_upload,
-        republish,
-    } = start(config, repertoire, session)?;
-    let ports = Ports::new(config.names.clone())?;
-    let states = ports.publisher::<RobotState>(Topic::RobotState)?;
-    let interactions = ports.publisher::<Interaction>(Topic::Interaction)?;
-    let commands = ports.subscriber::<Command>(Topic::Command)?;
-    let tables = ports.table_subscriber()?;
-    let wake_learner = ports.waker(Inbox::Learner)?;
-    let wake_planner = ports.waker(Inbox::Planner)?;
-    let inbox = ports.inbox(Inbox::Simulator)?;
-    if let Some(u) = &uploads {
-        for (index, record, stamp) in to_upload {
-            u.finish_episode(index, record, stamp)?;
-        }
+    Ok((uploads, session))
+}
+
+/// The simulator's ports, and the sequence numbers of what it publishes.
+struct SimPorts {
+    ports: Ports,
+    robot: u32,
+    sequence: u64,
+    states: FixedPublisher<RobotState>,
+    interactions: FixedPublisher<Interaction>,
+    commands: FixedSubscriber<Command>,
+    tables: TableSubscriber,
+    wake_learner: Waker,
+    wake_planner: Waker,
+    inbox: InboxListener,
+}
+
+impl SimPorts {
+    fn open(names: &ServiceNames) -> Result<Self> {
+        let ports = Ports::new(names.clone())?;
+        Ok(Self {
+            robot: names.robot_id(),
+            sequence: 0,
+            states: ports.publisher::<RobotState>(Topic::RobotState)?,
+            interactions: ports.publisher::<Interaction>(Topic::Interaction)?,
+            commands: ports.subscriber::<Command>(Topic::Command)?,
+            tables: ports.table_subscriber()?,
+            wake_learner: ports.waker(Inbox::Learner)?,
+            wake_planner: ports.waker(Inbox::Planner)?,
+            inbox: ports.inbox(Inbox::Simulator)?,
+            ports,
+        })
     }
-    // The learner and the planner both listen to states and interactions.
-    ports.wait_for_subscribers::<RobotState>(Topic::RobotState, 2, config.startup_timeout)?;
-    ports.wait_for_subscribers::<Interaction>(Topic::Interaction, 2, config.startup_timeout)?;
-    let mut sequence = 0u64;
-    let mut next_sequence = || {
-        sequence += 1;
-        sequence - 1
-    };
-    let send_state = |sequence: u64, at: Position| -> Result<()> {
-        let mut m = states.loan_uninit()?.write_payload(RobotState {
-            header: MessageHeader::new(robot, at.episode, at.step, sequence),
+
+    fn next_sequence(&mut self) -> u64 {
+        self.sequence += 1;
+        self.sequence - 1
+    }
+
+    fn send_state(&mut self, at: Position) -> Result<()> {
+        let header = MessageHeader::new(self.robot, at.episode, at.step, self.next_sequence());
+        let mut m = self.states.loan_uninit()?.write_payload(RobotState {
+            header,
             x: at.pose.x,
             y: at.pose.y,
             theta: at.pose.theta,
@@ -240,15 +253,76 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         m.payload_mut().header.stamp_now();
         m.send()?;
         Ok(())
-    };
-    let send_interaction = |sequence: u64, mut i: Interaction| -> Result<u64> {
-        i.header.sequence = sequence;
-        let mut m = interactions.loan_uninit()?.write_payload(i);
+    }
+
+    /// Sends `i`; returns when it went out (ns, the header's stamp).
+    fn send_interaction(&mut self, mut i: Interaction) -> Result<u64> {
+        i.header.sequence = self.next_sequence();
+        let mut m = self.interactions.loan_uninit()?.write_payload(i);
         m.payload_mut().header.stamp_now();
         let sent = m.payload().header.timestamp_ns;
         m.send()?;
         Ok(sent)
-    };
+    }
+
+    /// Hands every prediction table that came to `node`.
+    fn take_tables(&self, node: &mut SimNode) -> Result<()> {
+        while let Some(sample) = self.tables.receive()? {
+            match node.on_table(sample.user_header(), sample.payload()) {
+                Ok(_) | Err(ValidationError::Stale { .. }) => {}
+                Err(e) => tracing::warn!("ignoring a prediction table: {e}"),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A finished episode: journaled as finished, then handed to the uploads.
+fn episode_finished(
+    journal: Option<&mut Journal>,
+    uploads: Option<&UploadWorker>,
+    episode: u64,
+    record: EpisodeRecord,
+) -> Result<()> {
+    let stamp = unix_ms();
+    if let Some(j) = journal {
+        j.append(&JournalEntry::Finished {
+            episode,
+            recorded_at_ms: stamp,
+        })?;
+        j.sync()?;
+    }
+    // An upload fault must not stop the robot: the episode is still in the
+    // records, and the fault is reported when the run ends.
+    if let Some(u) = uploads
+        && let Err(e) = u.finish_episode(episode, record, stamp)
+    {
+        tracing::error!("episode {episode} not handed to the upload thread: {e:#}");
+    }
+    Ok(())
+}
+
+/// Runs the episodes; returns their records (also written to `results`).
+pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
+    check_step_budget(config.max_steps)?;
+    let repertoire = Repertoire::load(&config.repertoire)?;
+    let (uploads, session) = open_uploads(config, RepertoireId::of(&repertoire))?;
+    let Start {
+        mut node,
+        mut journal,
+        to_upload,
+        republish,
+    } = start(config, repertoire, session)?;
+    let mut io = SimPorts::open(&config.names)?;
+    if let Some(u) = &uploads {
+        for (index, record, stamp) in to_upload {
+            u.finish_episode(index, record, stamp)?;
+        }
+    }
+    // The learner and the planner both listen to states and interactions.
+    let ports = &io.ports;
+    ports.wait_for_subscribers::<RobotState>(Topic::RobotState, 2, config.startup_timeout)?;
+    ports.wait_for_subscribers::<Interaction>(Topic::Interaction, 2, config.startup_timeout)?;
 
     let mut timings = TimingLog::default();
     // The current state must go out: an episode's start, or a resumed run.
@@ -267,39 +341,34 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
     let mut stopped = false;
     while let Some(at) = node.position() {
         if announce {
-            send_state(next_sequence(), at)?;
+            io.send_state(at)?;
             if let Some(i) = republish.take() {
                 // The previous process may have died between journaling
                 // this step and publishing it; a duplicate is stale.
-                send_interaction(next_sequence(), i)?;
+                io.send_interaction(i)?;
             }
-            wake_learner.notify()?;
-            wake_planner.notify()?;
+            io.wake_learner.notify()?;
+            io.wake_planner.notify()?;
             announce = false;
             waiting_since = Instant::now();
             command_due = true;
         }
         let polled = match config.command_poll {
-            Some(budget) if command_due => spin_until(budget, || Ok(commands.has_samples()?))?,
+            Some(budget) if command_due => spin_until(budget, || Ok(io.commands.has_samples()?))?,
             _ => false,
         };
         command_due = false;
-        if !polled && !sleep_until_woken(&inbox, WAKE_TIMEOUT)? {
-            connect_late_joiners(&[&states, &interactions])?;
+        if !polled && !sleep_until_woken(&io.inbox, WAKE_TIMEOUT)? {
+            connect_late_joiners(&[&io.states, &io.interactions])?;
         }
-        if ports.stop_requested() {
+        if io.ports.stop_requested() {
             tracing::info!("asked to stop at episode {} step {}", at.episode, at.step);
             stopped = true;
             break;
         }
-        while let Some(sample) = tables.receive()? {
-            match node.on_table(sample.user_header(), sample.payload()) {
-                Ok(_) | Err(ValidationError::Stale { .. }) => {}
-                Err(e) => tracing::warn!("ignoring a prediction table: {e}"),
-            }
-        }
+        io.take_tables(&mut node)?;
         let taken = intake.take(&mut node, Instant::now(), || {
-            Ok(commands.receive()?.map(|sample| Received {
+            Ok(io.commands.receive()?.map(|sample| Received {
                 command: *sample.payload(),
                 received_ns: monotonic_now_ns(),
                 since: Instant::now(),
@@ -330,35 +399,18 @@ pub fn serve(config: &ServeConfig) -> Result<Vec<EpisodeRecord>> {
         // table for the next step follows the interaction, and the planner,
         // woken by that table, must find the state there.
         match node.position() {
-            Some(next) if next.episode == at.episode => send_state(next_sequence(), next)?,
+            Some(next) if next.episode == at.episode => io.send_state(next)?,
             _ => announce = true, // a new episode (or the end) is announced next
         }
-        interaction_sent = Some(send_interaction(next_sequence(), done.interaction)?);
+        interaction_sent = Some(io.send_interaction(done.interaction)?);
         // Only the learner is woken: the planner waits for its table, so
         // waking it here would be one context switch more per step on the
         // loop's critical path.
-        hand_over(&wake_learner)?;
+        hand_over(&io.wake_learner)?;
         waiting_since = Instant::now();
         command_due = true;
         if let Some(record) = done.finished {
-            let stamp = unix_ms();
-            if let Some(j) = &mut journal {
-                j.append(&JournalEntry::Finished {
-                    episode: at.episode,
-                    recorded_at_ms: stamp,
-                })?;
-                j.sync()?;
-            }
-            // An upload fault must not stop the robot: the episode is still
-            // in the records, and the fault is reported when the run ends.
-            if let Some(u) = &uploads
-                && let Err(e) = u.finish_episode(at.episode, record, stamp)
-            {
-                tracing::error!(
-                    "episode {} not handed to the upload thread: {e:#}",
-                    at.episode
-                );
-            }
+            episode_finished(journal.as_mut(), uploads.as_ref(), at.episode, record)?;
         }
     }
     let records = node.records().to_vec();

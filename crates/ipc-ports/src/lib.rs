@@ -73,6 +73,10 @@ pub type WeightsSubscriber = Subscriber<Service, [f64], ipc_types::MixtureWeight
 pub type SystemPublisher = Publisher<Service, [u8], ipc_types::AdaptationSystemHeader>;
 /// A learner's adaptation-system subscriber.
 pub type SystemSubscriber = Subscriber<Service, [u8], ipc_types::AdaptationSystemHeader>;
+/// What wakes a process: a notifier of its inbox ([`Ports::waker`]).
+pub type Waker = Notifier<Service>;
+/// A process's inbox, where it sleeps until woken ([`Ports::inbox`]).
+pub type InboxListener = Listener<Service>;
 
 /// Interactions the interaction service keeps for late joiners: a restarted
 /// or newly started learner or planner replays the current episode from them
@@ -387,7 +391,7 @@ impl Ports {
     }
 
     /// The notifier that wakes `inbox`'s process.
-    pub fn waker(&self, inbox: Inbox) -> Result<Notifier<Service>> {
+    pub fn waker(&self, inbox: Inbox) -> Result<Waker> {
         self.wake_service(inbox)?
             .notifier_builder()
             .create()
@@ -395,7 +399,7 @@ impl Ports {
     }
 
     /// This process's wake-up listener.
-    pub fn inbox(&self, inbox: Inbox) -> Result<Listener<Service>> {
+    pub fn inbox(&self, inbox: Inbox) -> Result<InboxListener> {
         self.wake_service(inbox)?
             .listener_builder()
             .create()
