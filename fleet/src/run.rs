@@ -185,35 +185,114 @@ fn cluster_seed_archive(
     Ok(system)
 }
 
-/// Runs the fleet one way (`share` on or off) with `seed` under `dir`.
-fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
-    let Plan {
-        paths,
-        gaits,
-        envs,
-        representation,
-    } = plan;
-    let representation = *representation;
-    let _ = std::fs::remove_dir_all(dir);
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let tag = on_off(share);
-    let model = args.model;
-    let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
-    // One namespace and archive for the fleet, or one each.
-    let namespace_of = |robot: u32| {
-        if share {
+/// Where one way of the fleet lives: one namespace and archive for the
+/// fleet when it shares, one each when not.
+struct WayFiles<'a> {
+    dir: &'a Path,
+    share: bool,
+}
+
+impl WayFiles<'_> {
+    fn namespace(&self, robot: u32) -> String {
+        if self.share {
             format!("colearn-fleet-{}-on", std::process::id())
         } else {
             format!("colearn-fleet-{}-off-{robot}", std::process::id())
         }
-    };
-    let db_of = |robot: u32| {
-        if share {
-            dir.join("archive.db")
+    }
+
+    fn db(&self, robot: u32) -> PathBuf {
+        if self.share {
+            self.dir.join("archive.db")
         } else {
-            dir.join(format!("archive-{robot}.db"))
+            self.dir.join(format!("archive-{robot}.db"))
         }
-    };
+    }
+
+    fn archive_log(&self, robot: u32) -> PathBuf {
+        if self.share {
+            self.dir.join("archive.log")
+        } else {
+            self.dir.join(format!("archive-{robot}.log"))
+        }
+    }
+
+    /// The robots whose archives run: the first for all, or each its own.
+    fn archive_owners<'r>(&self, robots: &'r [u32]) -> &'r [u32] {
+        if self.share { &robots[..1] } else { robots }
+    }
+}
+
+/// Robot `robot`'s live run in environment `e`, starting with `system`.
+fn robot_run(
+    args: &FleetArgs,
+    plan: &Plan,
+    files: &WayFiles<'_>,
+    seed: u64,
+    robot: u32,
+    e: &TableIEnvironment,
+    system: Option<PathBuf>,
+) -> live::LiveRun {
+    live::LiveRun {
+        repertoire: plan.paths.kept.clone(),
+        gaits: plan.gaits,
+        // The same starts with sharing on and off.
+        environment: sim_proc::cli::EnvironmentArgs::of(
+            &robot::Environment::of_label(&e.nominal),
+            seed * 1000 + u64::from(robot),
+        ),
+        model: args.model,
+        mixture: Some(MixtureFiles {
+            offline: args.offline.clone(),
+            system,
+        }),
+        starts: args.episodes,
+        max_steps: args.max_steps,
+        robot,
+        out: files.dir.join(format!("robot-{robot}")),
+        archive: ArchiveChoice::Shared,
+        namespace: files.namespace(robot),
+        timeout: Duration::from_secs(120 + 60 * args.episodes as u64),
+        kills: if robot == FIRST_ROBOT {
+            args.kill_robot_process.clone()
+        } else {
+            Vec::new()
+        },
+        swaps: Vec::new(),
+        // Several robots share the cores: the OS places them.
+        placement: PlacementChoice::Free.resolve(),
+    }
+}
+
+/// Runs one robot's pipeline to its end (on its own thread, under its own
+/// log span).
+fn run_robot(run: &live::LiveRun, seed: u64, e: &TableIEnvironment) -> Result<RobotRun> {
+    let robot = run.robot;
+    let _span = ipc_ports::log::process_span("supervisor", robot).entered();
+    let (episodes, events) =
+        live::run(run).with_context(|| format!("robot {robot} ({})", e.name))?;
+    // Message headers number a robot's episodes from 0.
+    let versions = (0..episodes.len() as u64)
+        .map(|k| events.system_versions.get(&k).copied())
+        .collect();
+    Ok(RobotRun {
+        dir: run.out.clone(),
+        robot,
+        seed,
+        environment: e.name,
+        episodes,
+        versions,
+        restarts: events.restarts,
+    })
+}
+
+/// Runs the fleet one way (`share` on or off) with `seed` under `dir`.
+fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let files = WayFiles { dir, share };
+    let tag = on_off(share);
+    let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
     // With a seed archive, its clustering is the system every learner
     // starts with; saved where the archive's worker looks, it is also the
     // one the archive republishes and continues from.
@@ -222,26 +301,22 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         first_system = Some(cluster_seed_archive(
             args,
             seed_db,
-            &db_of(0),
-            representation,
+            &files.db(0),
+            plan.representation,
             seed,
             dir,
         )?);
     }
     let mut archives = Vec::new();
-    for &robot in if share { &robots[..1] } else { &robots[..] } {
+    for &robot in files.archive_owners(&robots) {
         archives.push(spawn_archive(
             args,
-            representation,
+            plan.representation,
             seed,
-            &paths.kept,
-            &db_of(robot),
-            &namespace_of(robot),
-            &dir.join(if share {
-                "archive.log".to_string()
-            } else {
-                format!("archive-{robot}.log")
-            }),
+            &plan.paths.kept,
+            &files.db(robot),
+            &files.namespace(robot),
+            &files.archive_log(robot),
         )?);
     }
     progress::line(&format!(
@@ -258,55 +333,9 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
             .iter()
             .enumerate()
             .map(|(i, &robot)| {
-                let e = envs[i % envs.len()];
-                let run = live::LiveRun {
-                    repertoire: paths.kept.clone(),
-                    gaits: *gaits,
-                    // The same starts with sharing on and off.
-                    environment: sim_proc::cli::EnvironmentArgs::of(
-                        &robot::Environment::of_label(&e.nominal),
-                        seed * 1000 + u64::from(robot),
-                    ),
-                    model,
-                    mixture: Some(MixtureFiles {
-                        offline: args.offline.clone(),
-                        system: first_system.clone(),
-                    }),
-                    starts: args.episodes,
-                    max_steps: args.max_steps,
-                    robot,
-                    out: dir.join(format!("robot-{robot}")),
-                    archive: ArchiveChoice::Shared,
-                    namespace: namespace_of(robot),
-                    timeout: Duration::from_secs(120 + 60 * args.episodes as u64),
-                    kills: if robot == FIRST_ROBOT {
-                        args.kill_robot_process.clone()
-                    } else {
-                        Vec::new()
-                    },
-                    swaps: Vec::new(),
-                    // Several robots share the cores: the OS places them.
-                    placement: PlacementChoice::Free.resolve(),
-                };
-                s.spawn(move || -> Result<RobotRun> {
-                    // This robot's supervision logs under its own name.
-                    let _span = ipc_ports::log::process_span("supervisor", robot).entered();
-                    let (episodes, events) =
-                        live::run(&run).with_context(|| format!("robot {robot} ({})", e.name))?;
-                    // Message headers number a robot's episodes from 0.
-                    let versions = (0..episodes.len() as u64)
-                        .map(|k| events.system_versions.get(&k).copied())
-                        .collect();
-                    Ok(RobotRun {
-                        dir: run.out.clone(),
-                        robot,
-                        seed,
-                        environment: e.name,
-                        episodes,
-                        versions,
-                        restarts: events.restarts,
-                    })
-                })
+                let e = plan.envs[i % plan.envs.len()];
+                let run = robot_run(args, plan, &files, seed, robot, e, first_system.clone());
+                s.spawn(move || run_robot(&run, seed, e))
             })
             .collect();
         // The archive's watch while the robots run: a dead archive is
@@ -332,11 +361,11 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     // Every robot is done and its episodes stored: the archives' last
     // clusterings are what the fleet learned. Wait for them (bounded),
     // still restarting an archive that dies.
-    let dbs: Vec<PathBuf> = if share {
-        vec![db_of(robots[0])]
-    } else {
-        robots.iter().map(|&r| db_of(r)).collect()
-    };
+    let dbs: Vec<PathBuf> = files
+        .archive_owners(&robots)
+        .iter()
+        .map(|&r| files.db(r))
+        .collect();
     let ends = wait_for_clustering(
         &mut watch,
         &mut archives,
