@@ -54,11 +54,18 @@ pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Re
     Ok(true)
 }
 
-/// `colearn table1`: Table I's labelled episodes (Sec. V-D) over the kept
-/// repertoire of the offline directory `dir`, stored in the archive `db`
-/// (created or added to; storing is idempotent by episode id, so a rerun
-/// with the same seed adds nothing). Returns the summary line.
-pub fn table1_archive(dir: &Path, db: &Path, seed: u64, threads: usize) -> Result<String> {
+/// `colearn table1`: the labelled episodes of `scenario`'s environments
+/// (Table I's, Sec. V-D, by default) over the kept repertoire of the
+/// offline directory `dir`, stored in the archive `db` (created or added
+/// to; storing is idempotent by episode id, so a rerun with the same seed
+/// adds nothing). Returns the summary line.
+pub fn table1_archive(
+    dir: &Path,
+    db: &Path,
+    scenario: &dynamics::Scenario,
+    seed: u64,
+    threads: usize,
+) -> Result<String> {
     let paths = dynamics::OfflinePaths::in_dir(dir);
     let kept = Repertoire::load(&paths.kept).with_context(|| {
         format!(
@@ -67,16 +74,22 @@ pub fn table1_archive(dir: &Path, db: &Path, seed: u64, threads: usize) -> Resul
             dir.display()
         )
     })?;
-    let envs = offline::table1::TABLE_I;
-    let total: usize = envs.iter().map(|e| e.episodes).sum();
-    eprintln!(
-        "table1: {total} episodes of 6-20 interactions from {} environments",
-        envs.len()
-    );
-    // 13 interactions per episode on average (uniform on 6..20).
-    let bar = offline::chain::bar("table1", (total * 13) as u64);
+    let envs = &scenario.environments;
+    let total = scenario.episodes();
+    progress::line(&format!(
+        "table1: {total} episodes from {} environments of {} ({})",
+        envs.len(),
+        experiments::adaptation_cli::title_of(scenario),
+        scenario.names()
+    ));
+    // 13 interactions per episode on average when uniform on 6..20.
+    let interactions: usize = envs
+        .iter()
+        .map(|e| e.episodes * e.length.unwrap_or(13))
+        .sum();
+    let bar = offline::chain::bar("table1", interactions as u64);
     let episodes =
-        offline::table1::generate(&kept, &envs, seed, threads, &|d| bar.set_position(d as u64))?;
+        offline::table1::generate(&kept, envs, seed, threads, &|d| bar.set_position(d as u64))?;
     bar.finish();
     let mut archive = archive_proc::Archive::open(db)?;
     archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;

@@ -52,6 +52,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         &paths,
         PaperPreset::Quick,
         false,
+        &dynamics::Scenario::table1(),
         args.seed,
         threads,
     )?;
@@ -82,6 +83,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         archive_down: 0.0,
         kill_robot_process: Vec::new(),
         final_clustering_wait: fleet::FINAL_CLUSTERING_WAIT,
+        scenario: None,
         seeds: vec![args.seed],
         out: fleet_out.clone(),
     })?;

@@ -17,7 +17,7 @@ mod tools;
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
@@ -93,10 +93,11 @@ enum Command {
     /// skipped; a stopped run resumes. The last line reads
     /// `offline: s_xy=S s_arc=S kept=K/N priors=L`.
     Offline(offline::cli::ChainArgs),
-    /// The paper's clustering data (Sec. V-D, Table I): 50 episodes from
-    /// four environments, each interaction a random gait of the kept
-    /// repertoire, stored in an archive through the store robots upload to,
-    /// each labelled with its true environment (for evaluation only).
+    /// The paper's clustering data (Sec. V-D, Table I), or a scenario's:
+    /// 50 episodes from four environments (or the scenario's), each
+    /// interaction a random gait of the kept repertoire, stored in an
+    /// archive through the store robots upload to, each labelled with its
+    /// true environment (for evaluation only).
     Table1 {
         /// The offline directory (from `colearn offline`): its kept
         /// repertoire is the one the episodes use.
@@ -112,11 +113,47 @@ enum Command {
         /// Threads (default: all cores). The result does not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// The environments and their episode counts (a scenario file,
+        /// `colearn scenario draw`; default Table I's).
+        #[arg(long, value_name = "FILE.toml")]
+        scenario: Option<PathBuf>,
     },
+    /// Scenarios: sets of environments with their episode counts and an
+    /// unseen one, as TOML files that `table1`, `experiment dynamics`,
+    /// `experiment table2`, `fleet` and `paper` take with --scenario
+    /// (Table I's is the default).
+    #[command(subcommand)]
+    Scenario(ScenarioCommand),
     /// The robot's tools: execute, plot, map-elites, repertoire, and one
     /// offline stage at a time (baseline, distortions, basis, priors).
     #[command(flatten)]
     Tool(tools::Tool),
+}
+
+#[derive(Subcommand, Debug)]
+enum ScenarioCommand {
+    /// Draw a random scenario: N environments of distinct damage states
+    /// (intact among them or not), friction and torque from U(0.7, 1),
+    /// episode counts Table I's 20, 10, 5 and 15 in random order, and an
+    /// unseen environment whose damage none of them has.
+    Draw {
+        /// Seed of the draw.
+        #[arg(long)]
+        seed: u64,
+        /// Environments (1 to 4: five damage states, one left for the
+        /// unseen environment).
+        #[arg(long, default_value_t = 4)]
+        environments: usize,
+        /// The file to write (`-` for standard output).
+        #[arg(long, value_name = "FILE.toml")]
+        out: PathBuf,
+    },
+    /// Check a scenario file and print it as the commands read it (without
+    /// a file: Table I's).
+    Show {
+        /// The scenario file.
+        file: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -204,6 +241,34 @@ fn main() -> Result<()> {
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     match cli.command {
         Command::Tool(tool) => tools::run(tool)?,
+        Command::Scenario(ScenarioCommand::Draw {
+            seed,
+            environments,
+            out,
+        }) => {
+            let scenario =
+                dynamics::Scenario::draw(seed, environments).map_err(anyhow::Error::msg)?;
+            let text = scenario.to_toml();
+            if out.as_os_str() == "-" {
+                print!("{text}");
+            } else {
+                std::fs::write(&out, &text)
+                    .with_context(|| format!("writing {}", out.display()))?;
+                println!(
+                    "{}: {} ({} episodes), unseen {}",
+                    out.display(),
+                    scenario.names(),
+                    scenario.episodes(),
+                    scenario.unseen.as_ref().map_or("none", |u| u.name.as_ref())
+                );
+            }
+        }
+        Command::Scenario(ScenarioCommand::Show { file }) => {
+            print!(
+                "{}",
+                dynamics::Scenario::load_or_table1(file.as_deref())?.to_toml()
+            );
+        }
         Command::Bench(BenchCommand::Sim(args)) => tools::bench_sim(args)?,
         Command::Demo(args) => demo::run(&args)?,
         Command::Experiment(ExperimentCommand::Dynamics(args)) => {
@@ -257,11 +322,13 @@ fn main() -> Result<()> {
             out,
             seed,
             threads,
+            scenario,
         } => {
+            let scenario = dynamics::Scenario::load_or_table1(scenario.as_deref())?;
             let threads = threads.unwrap_or_else(parallel::default_threads);
             println!(
                 "{}",
-                artifacts::table1_archive(&offline, &out, seed, threads)?
+                artifacts::table1_archive(&offline, &out, &scenario, seed, threads)?
             );
         }
         Command::Maze(args) => experiments::maze_cli::run_maze(&args)?,

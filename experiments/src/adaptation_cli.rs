@@ -9,8 +9,8 @@ use anyhow::{Context, Result};
 use archive_proc::Archive;
 use archive_proc::cluster::{ClusterOptions, OfflineInputs};
 use dpmm::gibbs::GibbsConfig;
-use dynamics::table1::{TABLE_I, TableIEnvironment, UNSEEN};
-use dynamics::{AdaptationSystem, Representation};
+use dynamics::table1::ScenarioEnvironment;
+use dynamics::{AdaptationSystem, Representation, Scenario};
 use learner_proc::{MixtureContext, MixtureInputs, Model};
 
 use crate::adaptation::{
@@ -62,9 +62,25 @@ pub struct DynamicsArgs {
     /// Directory of the CSV files and fig14.png ... fig17.png.
     #[arg(long, default_value = "out/dynamics")]
     pub out: PathBuf,
+    /// The environments (a scenario file, `colearn scenario`; default
+    /// Table I's with Sec. VI-B's unseen one). The systems and the archive
+    /// should be of the same scenario.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
 }
 
-fn named(e: &TableIEnvironment) -> NamedEnvironment {
+/// What the dynamics experiment measured.
+#[derive(Debug)]
+pub struct DynamicsOutcome {
+    /// Every environment of the scenario and its unseen one.
+    pub results: AdaptationResults,
+    /// The systems the mixtures used.
+    pub systems: Vec<AdaptationSystem>,
+    /// The summary printed and written to `summary.txt`.
+    pub summary: String,
+}
+
+fn named(e: &ScenarioEnvironment) -> NamedEnvironment {
     NamedEnvironment {
         name: e.name.to_string(),
         key: u64::from(e.robot),
@@ -143,11 +159,27 @@ fn model_of(system: &AdaptationSystem) -> Model {
 
 /// Runs `colearn experiment dynamics`.
 pub fn run(args: &DynamicsArgs) -> Result<()> {
+    let scenario = Scenario::load_or_table1(args.scenario.as_deref())?;
+    let outcome = run_in(args, &scenario)?;
+    print!("{}", outcome.summary);
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The environment Fig. 15 draws beside the unseen one: the one with the
+/// fewest episodes (Table I's env 3, the paper's choice).
+fn fig15_environment(scenario: &Scenario) -> Option<&ScenarioEnvironment> {
+    scenario.environments.iter().min_by_key(|e| e.episodes)
+}
+
+/// The dynamics experiment in `scenario`'s environments (and its unseen
+/// one, if any), its files in `args.out`; `args.scenario` is not read.
+pub fn run_in(args: &DynamicsArgs, scenario: &Scenario) -> Result<DynamicsOutcome> {
     let inputs = OfflineInputs::load(&args.offline)?;
     let systems = load_systems(&args.systems, &args.models)?;
     let threads = args.threads.unwrap_or_else(parallel::default_threads);
-    let mut environments: Vec<NamedEnvironment> = TABLE_I.iter().map(named).collect();
-    environments.push(named(&UNSEEN));
+    let mut environments: Vec<NamedEnvironment> = scenario.environments.iter().map(named).collect();
+    environments.extend(scenario.unseen.iter().map(named));
     let experiment = AdaptationExperiment {
         environments,
         models: args.models.clone(),
@@ -160,28 +192,43 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
     let results = measure(&experiment, &inputs, &systems, "adaptation")?;
     write_csv(&results, &args.out)?;
     let fig = |n: u32| args.out.join(format!("fig{n}.png"));
-    let table_i: Vec<&str> = TABLE_I.iter().map(|e| e.name).collect();
+    let names: Vec<&str> = scenario
+        .environments
+        .iter()
+        .map(|e| e.name.as_ref())
+        .collect();
     plot_errors(
         &results,
-        &table_i,
-        "Prediction error against steps in Table I's environments (Fig. 14)",
+        &names,
+        &format!(
+            "Prediction error against steps in {}'s environments (Fig. 14)",
+            title_of(scenario)
+        ),
         &fig(14),
     )?;
-    plot_weights(&results, &["env 3", UNSEEN.name], SHOWN_CLUSTERS, &fig(15))?;
-    plot_errors(
-        &results,
-        &[UNSEEN.name],
-        "Prediction error in the unseen environment (Fig. 16)",
-        &fig(16),
-    )?;
+    let unseen = scenario.unseen.as_ref();
+    let shown: Vec<&str> = fig15_environment(scenario)
+        .into_iter()
+        .chain(unseen)
+        .map(|e| e.name.as_ref())
+        .collect();
+    plot_weights(&results, &shown, SHOWN_CLUSTERS, &fig(15))?;
+    if let Some(u) = unseen {
+        plot_errors(
+            &results,
+            &[u.name.as_ref()],
+            "Prediction error in the unseen environment (Fig. 16)",
+            &fig(16),
+        )?;
+    }
     // What the run found, printed and kept as summary.txt (`colearn paper`
     // quotes it).
     let mut summary = String::new();
     write_errors(&mut summary, &results);
-    if let Some(db) = &args.archive {
-        for system in &systems {
-            write_own_cluster_weights(&mut summary, &results, system);
-        }
+    for system in &systems {
+        write_own_cluster_weights(&mut summary, &results, system, scenario);
+    }
+    if let (Some(db), Some(u)) = (&args.archive, unseen) {
         let update_dir = args.out.join("fig17");
         let updated = systems
             .iter()
@@ -190,6 +237,7 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
                     db,
                     &inputs,
                     s,
+                    u,
                     args.seed,
                     threads,
                     &update_dir,
@@ -198,23 +246,23 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
             })
             .collect::<Result<Vec<_>>>()?;
         let after = AdaptationExperiment {
-            environments: vec![named(&UNSEEN)],
+            environments: vec![named(u)],
             ..experiment
         };
-        let results = measure(&after, &inputs, &updated, "after the update")?;
-        write_csv(&results, &update_dir)?;
+        let after_results = measure(&after, &inputs, &updated, "after the update")?;
+        write_csv(&after_results, &update_dir)?;
         plot_errors(
-            &results,
-            &[UNSEEN.name],
+            &after_results,
+            &[u.name.as_ref()],
             "Prediction error in the unseen environment after its episode is clustered (Fig. 17)",
             &fig(17),
         )?;
         summary.push_str("after the update:\n");
-        write_errors(&mut summary, &results);
+        write_errors(&mut summary, &after_results);
         for system in &updated {
             let model = model_of(system).name();
-            let trace = results.weights_of(UNSEEN.name, model);
-            let own = clusters_of_robot(system, UNSEEN.robot);
+            let trace = after_results.weights_of(&u.name, model);
+            let own = clusters_of_robot(system, u.robot);
             if let (Some(trace), false) = (trace, own.is_empty()) {
                 write_weight_of(
                     &mut summary,
@@ -228,12 +276,23 @@ pub fn run(args: &DynamicsArgs) -> Result<()> {
             }
         }
     }
-    print!("{summary}");
     let summary_path = args.out.join("summary.txt");
     std::fs::write(&summary_path, &summary)
         .with_context(|| format!("writing {}", summary_path.display()))?;
-    println!("wrote {}", args.out.display());
-    Ok(())
+    Ok(DynamicsOutcome {
+        results,
+        systems,
+        summary,
+    })
+}
+
+/// "Table I", or the scenario's name.
+pub fn title_of(scenario: &Scenario) -> String {
+    if scenario.name == "table1" {
+        "Table I".to_owned()
+    } else {
+        format!("scenario {}", scenario.name)
+    }
 }
 
 /// The experiment over `systems`, with a progress bar.
@@ -276,7 +335,7 @@ fn write_errors(out: &mut String, results: &AdaptationResults) {
 /// (Table I's robot ids name the environments): an environment split over
 /// several clusters owns them all, as the paper's env 3 owns its two ("they
 /// collectively contribute to most of the posterior weights", Sec. VI-B).
-fn clusters_of_robot(system: &AdaptationSystem, robot: u32) -> Vec<usize> {
+pub fn clusters_of_robot(system: &AdaptationSystem, robot: u32) -> Vec<usize> {
     let mut count: HashMap<u32, HashMap<u32, usize>> = HashMap::new();
     for (id, c) in &system.assignment {
         if *c != u32::MAX {
@@ -328,7 +387,7 @@ fn write_weight_of(out: &mut String, trace: &WeightTraces, components: &[usize],
     ));
 }
 
-/// The mean weight of each Table I environment's own clusters
+/// The mean weight of each environment's own clusters
 /// ([`clusters_of_robot`]) in the mixture of `system`'s model, and in the
 /// unseen environment that of the new situation and of the heaviest
 /// cluster.
@@ -336,15 +395,20 @@ fn write_own_cluster_weights(
     out: &mut String,
     results: &AdaptationResults,
     system: &AdaptationSystem,
+    scenario: &Scenario,
 ) {
     let model = model_of(system).name();
-    for e in &TABLE_I {
+    for e in &scenario.environments {
         let own = clusters_of_robot(system, e.robot);
-        if let (Some(trace), false) = (results.weights_of(e.name, model), own.is_empty()) {
+        if let (Some(trace), false) = (results.weights_of(&e.name, model), own.is_empty()) {
             write_weight_of(out, trace, &own, &format!("its clusters {own:?}"));
         }
     }
-    if let Some(trace) = results.weights_of(UNSEEN.name, model) {
+    if let Some(trace) = scenario
+        .unseen
+        .as_ref()
+        .and_then(|u| results.weights_of(&u.name, model))
+    {
         let new = system.clusters.len();
         write_weight_of(out, trace, &[new], "the new situation");
         let last = trace.mean().last().cloned().unwrap_or_default();
@@ -366,7 +430,7 @@ pub fn store_labelled(
         if archive.store(&e.episode)? == archive_proc::StoreOutcome::Stored {
             stored += 1;
         }
-        archive.set_label(e.episode.id, e.label, &e.environment)?;
+        archive.set_label(e.episode.id, &e.label, &e.environment)?;
     }
     Ok(stored)
 }
@@ -375,10 +439,12 @@ pub fn store_labelled(
 /// unseen environment added, clustered by [`UPDATE_SWEEPS`] sweeps from
 /// `system`; the new system is saved as `dir/system-xy.sys` or
 /// `dir/system-arc.sys`.
+#[allow(clippy::too_many_arguments)]
 fn update(
     db: &Path,
     inputs: &OfflineInputs,
     system: &AdaptationSystem,
+    unseen: &ScenarioEnvironment,
     seed: u64,
     threads: usize,
     dir: &Path,
@@ -400,7 +466,13 @@ fn update(
             archive.set_label(e.id, name, label)?;
         }
     }
-    let added = offline::table1::generate(&inputs.kept, &[UNSEEN], seed, threads, &|_| {})?;
+    let added = offline::table1::generate(
+        &inputs.kept,
+        std::slice::from_ref(unseen),
+        seed,
+        threads,
+        &|_| {},
+    )?;
     store_labelled(&mut archive, &added)?;
     let options = ClusterOptions {
         representation: system.representation,
@@ -424,7 +496,7 @@ fn update(
     summary.push_str(&format!(
         "fig17: added {} unseen episode(s) of {} interactions, {} sweeps from v{}: v{} with {} clusters -> {}\n",
         added.len(),
-        UNSEEN.length.unwrap_or(0),
+        unseen.length.unwrap_or(0),
         UPDATE_SWEEPS,
         system.version,
         outcome.system.version,

@@ -14,8 +14,9 @@ use crate::episode::EpisodeRecord;
 pub struct EnvironmentResults {
     /// Its name (`env 1` ...).
     pub name: String,
-    /// Its index in Table I (0 for env 1), and in Table II's paper figures.
-    pub index: usize,
+    /// Its row in the paper's Table II (0 for env 1), if it is one of Table
+    /// I's environments.
+    pub paper_row: Option<usize>,
     /// Per model, its episodes.
     pub results: Vec<ModelResults>,
 }

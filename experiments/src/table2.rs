@@ -12,7 +12,8 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use dynamics::table1::TABLE_I;
+use dynamics::Scenario;
+use dynamics::table1::ScenarioEnvironment;
 use dynamics::{OfflinePaths, Repertoire};
 use learner_proc::Model;
 use maze::Maze;
@@ -73,8 +74,9 @@ pub struct Table2Args {
         default_value = "dpmm-xy,dpmm-arc,rte,none"
     )]
     pub models: Vec<Model>,
-    /// Table I's environments to run (1 to 4), comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4")]
+    /// The scenario's environments to run, by number (1 for its first),
+    /// comma-separated (default: all of them).
+    #[arg(long, value_delimiter = ',')]
     pub environments: Vec<usize>,
     /// Random starts per environment (Sec. VI-C: 100).
     #[arg(long, default_value_t = STARTS)]
@@ -112,6 +114,10 @@ pub struct Table2Args {
     /// same episodes, slower.
     #[arg(long)]
     pub live: bool,
+    /// The environments (a scenario file, `colearn scenario`; default
+    /// Table I's). The paper's column is shown for Table I only.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
 }
 
 /// Which planner Table II uses.
@@ -135,6 +141,23 @@ impl PlannerChoice {
 
 /// Runs `colearn experiment table2`.
 pub fn run(args: &Table2Args) -> Result<()> {
+    let scenario = Scenario::load_or_table1(args.scenario.as_deref())?;
+    let (text, _) = run_in(args, &scenario)?;
+    println!("{text}");
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The environment of Fig. 19: the scenario's second (Table I's env 2, the
+/// paper's), or its only one.
+fn fig19_environment(scenario: &Scenario) -> usize {
+    1.min(scenario.environments.len() - 1)
+}
+
+/// Table II in `scenario`'s environments, its files in `args.out`
+/// (`args.scenario` is not read); returns the table's text and every
+/// environment's results.
+pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<EnvironmentResults>)> {
     let paths = OfflinePaths::in_dir(&args.offline);
     let kept = Repertoire::load(&paths.kept)
         .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
@@ -152,16 +175,22 @@ pub fn run(args: &Table2Args) -> Result<()> {
         !args.live || args.planner == PlannerChoice::Colearn,
         "--planner paper is for the in-process run: the live planner is colearn's"
     );
-    if let Some(bad) = args
-        .environments
-        .iter()
-        .find(|&&k| k == 0 || k > TABLE_I.len())
-    {
-        anyhow::bail!("--environments: {bad} is not one of Table I's 1 to 4");
+    let count = scenario.environments.len();
+    if let Some(bad) = args.environments.iter().find(|&&k| k == 0 || k > count) {
+        anyhow::bail!(
+            "--environments: {bad} is not one of {}'s 1 to {count}",
+            crate::adaptation_cli::title_of(scenario)
+        );
     }
-    let mut all = Vec::with_capacity(args.environments.len());
-    for &k in &args.environments {
-        let e = &TABLE_I[k - 1];
+    let chosen: Vec<usize> = if args.environments.is_empty() {
+        (1..=count).collect()
+    } else {
+        args.environments.clone()
+    };
+    let is_table1 = *scenario == Scenario::table1();
+    let mut all = Vec::with_capacity(chosen.len());
+    for &k in &chosen {
+        let e = &scenario.environments[k - 1];
         let experiment = MazeExperiment {
             environment: robot::Environment::of_label(&e.nominal),
             models: args.models.clone(),
@@ -181,7 +210,7 @@ pub fn run(args: &Table2Args) -> Result<()> {
         let results = if args.live {
             live(args, e, &kept, &mixtures, &dir)?
         } else {
-            let bar = offline::chain::bar(e.name, (args.models.len() * args.starts) as u64);
+            let bar = offline::chain::bar(&e.name, (args.models.len() * args.starts) as u64);
             let results = experiment::run(&experiment, &kept, &|| bar.inc(1))?;
             bar.finish();
             results
@@ -189,29 +218,35 @@ pub fn run(args: &Table2Args) -> Result<()> {
         experiment::write_outputs(&results, &dir)?;
         all.push(EnvironmentResults {
             name: e.name.to_string(),
-            index: k - 1,
+            paper_row: is_table1.then_some(k - 1),
             results,
         });
     }
-    if args.environments.contains(&2) {
+    let fig19_env = fig19_environment(scenario);
+    if chosen.contains(&(fig19_env + 1)) {
         let path = args.out.join("fig19.png");
-        fig19(args, &kept, &mixtures, &maze, &path)?;
-        println!("wrote {}", path.display());
+        fig19(
+            args,
+            &scenario.environments[fig19_env],
+            &kept,
+            &mixtures,
+            &maze,
+            &path,
+        )?;
+        progress::line(&format!("wrote {}", path.display()));
     }
     let text = markdown(&all, &maze, args);
     std::fs::write(args.out.join("table2.md"), &text)?;
     write_csv(&all, &maze, &args.out.join("table2.csv"))?;
     crate::figures::plot_effective_distance(&maze, &all, &args.out.join("fig18.png"))?;
-    println!("{text}");
-    println!("wrote {}", args.out.display());
-    Ok(())
+    Ok((text, all))
 }
 
 /// Every model's episodes in environment `e` through the live pipeline, one
 /// `colearn run` each (its records, logs and archive under `dir/live-MODEL`).
 fn live(
     args: &Table2Args,
-    e: &dynamics::table1::TableIEnvironment,
+    e: &dynamics::table1::ScenarioEnvironment,
     kept: &Repertoire,
     mixtures: &[learner_proc::MixtureInputs],
     dir: &std::path::Path,
@@ -276,16 +311,17 @@ const LIVE_TIMEOUT_BASE: std::time::Duration = std::time::Duration::from_secs(12
 /// See [`LIVE_TIMEOUT_BASE`].
 const LIVE_TIMEOUT_PER_EPISODE: std::time::Duration = std::time::Duration::from_secs(30);
 
-/// Fig. 19: every model's episode in env 2 from the centre of the start
-/// area, heading 0 (in process), its colliding moves dashed and faint.
+/// Fig. 19: every model's episode in `env` (Table I's env 2) from the
+/// centre of the start area, heading 0 (in process), its colliding moves
+/// dashed and faint.
 fn fig19(
     args: &Table2Args,
+    env: &ScenarioEnvironment,
     kept: &Repertoire,
     mixtures: &[learner_proc::MixtureInputs],
     maze: &Maze,
     out: &std::path::Path,
 ) -> Result<()> {
-    let env = &TABLE_I[1];
     let environment = robot::Environment::of_label(&env.nominal);
     let planner = planner_proc::Planner::new(maze.clone(), args.planner.config())?;
     let centre = maze.start_area().centre();
@@ -378,7 +414,7 @@ pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> S
     let columns = 3 + models.len() + models.iter().filter(|m| **m != "rte").count();
     let _ = writeln!(out, "{}", "|---".repeat(columns) + "|");
     for env in all {
-        let k = env.index;
+        let paper_row = env.paper_row;
         let rte = env.results.iter().find(|r| r.model == "rte");
         for (i, (name, d)) in MEASURES.iter().enumerate() {
             let _ = write!(out, "| {} | {name} |", env.name);
@@ -397,8 +433,8 @@ pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> S
                 match base.filter(|b| *b != 0.0 && b.is_finite() && m.is_finite()) {
                     Some(b) => {
                         let paper = paper_column(&r.model)
-                            .filter(|_| k < PAPER.len())
-                            .map(|c| PAPER[k][i][c] / PAPER[k][i][2]);
+                            .zip(paper_row.filter(|&k| k < PAPER.len()))
+                            .map(|(c, k)| PAPER[k][i][c] / PAPER[k][i][2]);
                         let _ = match paper {
                             Some(p) => write!(out, " {:.2} (paper {p:.2}) |", m / b),
                             None => write!(out, " {:.2} |", m / b),
@@ -409,8 +445,8 @@ pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> S
                     }
                 }
             }
-            let paper = PAPER
-                .get(k)
+            let paper = paper_row
+                .and_then(|k| PAPER.get(k))
                 .map(|p| format!("{} / {} / {}", p[i][0], p[i][1], p[i][2]))
                 .unwrap_or_default();
             let _ = writeln!(out, " {paper} |");
@@ -466,7 +502,7 @@ mod tests {
     fn every_cell_is_over_the_episodes_that_reached_the_exit_with_its_ratio_to_rte() {
         let all = vec![EnvironmentResults {
             name: "env 1".into(),
-            index: 0,
+            paper_row: Some(0),
             results: vec![
                 episodes("dpmm-xy", &[Some(20), None]),
                 episodes("rte", &[Some(40), Some(50)]),
@@ -486,6 +522,7 @@ mod tests {
             rte_length_scale: 1.0,
             rte_noise: 0.01,
             planner: PlannerChoice::Colearn,
+            scenario: None,
         };
         let text = markdown(&all, &Maze::paper(), &args);
         let steps = text

@@ -38,10 +38,16 @@ pub struct FleetArgs {
     /// Maze episodes per robot.
     #[arg(long, default_value_t = 6)]
     pub episodes: usize,
-    /// The robots' environments, Table I's by name (env1 ... env4), given
-    /// to robots in turn (several robots may share one).
-    #[arg(long, value_delimiter = ',', default_value = "env1,env2,env3,env4")]
+    /// The robots' environments, the scenario's by name (Table I's env1 ...
+    /// env4), given to robots in turn (several robots may share one);
+    /// default: all of the scenario's.
+    #[arg(long, value_delimiter = ',')]
     pub envs: Vec<String>,
+    /// The environments the names come from (a scenario file, `colearn
+    /// scenario`; default Table I's). A seed archive should be of the same
+    /// scenario.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
     /// Sharing on, off, or both.
     #[arg(long, value_enum, default_value = "both")]
     pub share: Share,

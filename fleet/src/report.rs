@@ -30,8 +30,8 @@ pub fn on_off(share: bool) -> &'static str {
 }
 
 /// The robots' environments, sorted, each once.
-fn environments(robots: &[RobotRun]) -> Vec<&'static str> {
-    let mut names: Vec<&'static str> = robots.iter().map(|r| r.environment).collect();
+fn environments(robots: &[RobotRun]) -> Vec<&str> {
+    let mut names: Vec<&str> = robots.iter().map(|r| r.environment.as_str()).collect();
     names.sort_unstable();
     names.dedup();
     names
@@ -147,8 +147,8 @@ pub fn thirds_text(thirds: &[Thirds]) -> String {
 /// first episodes with sharing and without.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Gain {
-    /// The environment (Table I's name).
-    pub environment: &'static str,
+    /// The environment's name.
+    pub environment: String,
     /// Its robots (of the sharing way).
     pub robots: usize,
     /// Mean steps of their first episodes with sharing.
@@ -184,7 +184,7 @@ pub fn gain(runs: &[WayRun], budget: usize) -> Vec<Gain> {
         .map(|name| {
             let ((with_sharing, robots), (alone, _)) = (first(on, name), first(off, name));
             Gain {
-                environment: name,
+                environment: name.to_string(),
                 robots,
                 with_sharing,
                 alone,
@@ -310,7 +310,7 @@ mod tests {
             dir: "out".into(),
             robot: 201,
             seed: 1,
-            environment,
+            environment: environment.to_string(),
             episodes: steps
                 .iter()
                 .map(|&s| EpisodeRecord {
@@ -357,7 +357,7 @@ mod tests {
         let gains = gain(&runs, 100);
         assert_eq!(gains.len(), 1);
         let g = &gains[0];
-        assert_eq!((g.environment, g.robots), ("env 2", 2));
+        assert_eq!((g.environment.as_str(), g.robots), ("env 2", 2));
         assert_eq!(g.with_sharing, 25.0);
         assert_eq!(g.alone, 75.0); // the miss counts 100
         assert!((g.fewer_percent() - 100.0 * (1.0 - 25.0 / 75.0)).abs() < 1e-12);

@@ -7,7 +7,8 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use dynamics::Representation;
-use dynamics::table1::{TABLE_I, TableIEnvironment};
+use dynamics::Scenario;
+use dynamics::table1::ScenarioEnvironment;
 use learner_proc::Model;
 use supervisor::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
 
@@ -17,13 +18,27 @@ use crate::args::{FIRST_ROBOT, FleetArgs, Share};
 use crate::report::{csv, gain, gain_table, on_off, plot, report};
 use crate::runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};
 
-/// The Table I environment named `name` (`env1` or `env 1`).
-fn environment(name: &str) -> Result<&'static TableIEnvironment> {
-    let wanted = name.replace(' ', "");
-    TABLE_I
+/// The environments `names` of `scenario` (all of them if none is named).
+fn environments(scenario: &Scenario, names: &[String]) -> Result<Vec<ScenarioEnvironment>> {
+    if names.is_empty() {
+        return Ok(scenario.environments.clone());
+    }
+    names
         .iter()
-        .find(|e| e.name.replace(' ', "") == wanted)
-        .with_context(|| format!("--envs: {name:?} is not one of Table I's env1 ... env4"))
+        .map(|name| {
+            scenario.environment(name).cloned().with_context(|| {
+                format!(
+                    "--envs: {name:?} is not one of {}: {}",
+                    if scenario.name == "table1" {
+                        "Table I's".to_owned()
+                    } else {
+                        format!("scenario {}'s", scenario.name)
+                    },
+                    scenario.names()
+                )
+            })
+        })
+        .collect()
 }
 
 /// The representation of a mixture model; other models have no place in a
@@ -95,7 +110,7 @@ fn spawn_archive(
 struct Plan {
     paths: dynamics::OfflinePaths,
     gaits: usize,
-    envs: Vec<&'static TableIEnvironment>,
+    envs: Vec<ScenarioEnvironment>,
     representation: Representation,
 }
 
@@ -106,11 +121,8 @@ impl Plan {
         let paths = dynamics::OfflinePaths::in_dir(&args.offline);
         let kept = dynamics::Repertoire::load(&paths.kept)
             .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
-        let envs = args
-            .envs
-            .iter()
-            .map(|n| environment(n))
-            .collect::<Result<Vec<_>>>()?;
+        let scenario = Scenario::load_or_table1(args.scenario.as_deref())?;
+        let envs = environments(&scenario, &args.envs)?;
         anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
         anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
         let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
@@ -230,7 +242,7 @@ fn robot_run(
     files: &WayFiles<'_>,
     seed: u64,
     robot: u32,
-    e: &TableIEnvironment,
+    e: &ScenarioEnvironment,
     system: Option<PathBuf>,
 ) -> live::LiveRun {
     live::LiveRun {
@@ -266,7 +278,7 @@ fn robot_run(
 
 /// Runs one robot's pipeline to its end (on its own thread, under its own
 /// log span).
-fn run_robot(run: &live::LiveRun, seed: u64, e: &TableIEnvironment) -> Result<RobotRun> {
+fn run_robot(run: &live::LiveRun, seed: u64, e: &ScenarioEnvironment) -> Result<RobotRun> {
     let robot = run.robot;
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
     let (episodes, events) =
@@ -279,7 +291,7 @@ fn run_robot(run: &live::LiveRun, seed: u64, e: &TableIEnvironment) -> Result<Ro
         dir: run.out.clone(),
         robot,
         seed,
-        environment: e.name,
+        environment: e.name.to_string(),
         episodes,
         versions,
         restarts: events.restarts,
@@ -333,7 +345,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
             .iter()
             .enumerate()
             .map(|(i, &robot)| {
-                let e = plan.envs[i % plan.envs.len()];
+                let e = &plan.envs[i % plan.envs.len()];
                 let run = robot_run(args, plan, &files, seed, robot, e, first_system.clone());
                 s.spawn(move || run_robot(&run, seed, e))
             })

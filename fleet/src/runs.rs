@@ -15,8 +15,8 @@ pub struct RobotRun {
     pub robot: u32,
     /// The seed of the fleet run it was in.
     pub seed: u64,
-    /// Its environment (Table I's).
-    pub environment: &'static str,
+    /// Its environment's name (in the fleet's scenario).
+    pub environment: String,
     /// Its episodes, in order.
     pub episodes: Vec<EpisodeRecord>,
     /// Per episode (in order), the adaptation-system version behind its

@@ -38,7 +38,11 @@ pub fn two_environments_stored(
     db: &std::path::Path,
 ) -> (Archive, Vec<offline::table1::LabelledEpisode>) {
     let kept = dynamics::Repertoire::load(&paths.kept).unwrap();
-    let envs = [offline::table1::TABLE_I[0], offline::table1::TABLE_I[2]].map(|mut e| {
+    let envs = [
+        offline::table1::TABLE_I[0].clone(),
+        offline::table1::TABLE_I[2].clone(),
+    ]
+    .map(|mut e| {
         e.episodes = 2;
         e
     });

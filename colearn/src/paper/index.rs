@@ -59,7 +59,7 @@ fn table2_rows(path: &Path) -> Result<Table2Rows> {
 
 /// The headline of Table II: steps and collisions of each mixture over rte's,
 /// per environment, beside the paper's ratios.
-fn table2_headline(out: &mut String, csv: &Path) -> Result<()> {
+fn table2_headline(out: &mut String, csv: &Path, scenario: &dynamics::Scenario) -> Result<()> {
     let rows = table2_rows(csv)?;
     let get = |env: &str, model: &str, measure: &str| {
         rows.iter()
@@ -71,37 +71,42 @@ fn table2_headline(out: &mut String, csv: &Path) -> Result<()> {
         "| environment | steps dpmm-xy / rte (paper) | steps dpmm-arc / rte (paper) | collisions dpmm-xy, dpmm-arc, rte (paper) | reached dpmm-xy, dpmm-arc, rte, none |"
     );
     let _ = writeln!(out, "|---|---|---|---|---|");
-    for (k, env) in dynamics::table1::TABLE_I.iter().enumerate() {
-        let paper = experiments::table2::PAPER[k];
+    // The paper's ratios stand beside Table I's environments only.
+    let is_table1 = *scenario == dynamics::Scenario::table1();
+    for (k, env) in scenario.environments.iter().enumerate() {
+        let paper = is_table1.then(|| experiments::table2::PAPER[k]);
+        let env_name: &str = &env.name;
         let steps = "steps to reach the exit";
         let collisions = "collisions";
         let ratio = |model: &str, column: usize| match (
-            get(env.name, model, steps),
-            get(env.name, "rte", steps),
+            get(env_name, model, steps),
+            get(env_name, "rte", steps),
         ) {
-            (Some((m, _, _)), Some((r, _, _))) if r > 0.0 => {
-                format!("{:.2} ({:.2})", m / r, paper[0][column] / paper[0][2])
-            }
+            (Some((m, _, _)), Some((r, _, _))) if r > 0.0 => match paper {
+                Some(p) => format!("{:.2} ({:.2})", m / r, p[0][column] / p[0][2]),
+                None => format!("{:.2}", m / r),
+            },
             _ => "-".into(),
         };
         let c = |model: &str| {
-            get(env.name, model, collisions).map_or("-".into(), |v| format!("{:.2}", v.0))
+            get(env_name, model, collisions).map_or("-".into(), |v| format!("{:.2}", v.0))
         };
         let reached = |model: &str| {
-            get(env.name, model, steps).map_or("-".into(), |v| format!("{}/{}", v.1, v.2))
+            get(env_name, model, steps).map_or("-".into(), |v| format!("{}/{}", v.1, v.2))
         };
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {}, {}, {} ({}, {}, {}) | {}, {}, {}, {} |",
+            "| {} | {} | {} | {}, {}, {}{} | {}, {}, {}, {} |",
             env.name,
             ratio("dpmm-xy", 0),
             ratio("dpmm-arc", 1),
             c("dpmm-xy"),
             c("dpmm-arc"),
             c("rte"),
-            paper[1][0],
-            paper[1][1],
-            paper[1][2],
+            paper.map_or_else(String::new, |p| format!(
+                " ({}, {}, {})",
+                p[1][0], p[1][1], p[1][2]
+            )),
             reached("dpmm-xy"),
             reached("dpmm-arc"),
             reached("rte"),
@@ -120,6 +125,7 @@ pub fn write(
     seed: u64,
     times: &[StageTime],
     wall: Duration,
+    scenario: &dynamics::Scenario,
 ) -> Result<String> {
     let mut out = String::new();
     let cores = parallel::default_threads();
@@ -199,7 +205,7 @@ pub fn write(
         out,
         "| environment | damaged leg | friction | torque | episodes |\n|---|---|---|---|---|"
     );
-    for e in &dynamics::table1::TABLE_I {
+    for e in &scenario.environments {
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} |",
@@ -245,7 +251,7 @@ pub fn write(
     let _ = writeln!(out, "## The maze: Table II, Fig. 18-19 (Sec. VI-C)\n");
     let csv = paths.table2.join("table2.csv");
     if csv.exists() {
-        table2_headline(&mut out, &csv)?;
+        table2_headline(&mut out, &csv, scenario)?;
     }
     let _ = writeln!(
         out,
@@ -275,7 +281,7 @@ mod tests {
         }
         std::fs::write(&csv, text).unwrap();
         let mut out = String::new();
-        table2_headline(&mut out, &csv).unwrap();
+        table2_headline(&mut out, &csv, &dynamics::Scenario::table1()).unwrap();
         let row = out.lines().find(|l| l.starts_with("| env 2 ")).unwrap();
         // 20 / 40 and 30 / 40, the paper's 23.52 / 37.61 and 32.21 / 37.61.
         assert!(row.contains("| 0.50 (0.63) | 0.75 (0.86) |"), "{row}");
@@ -284,7 +290,7 @@ mod tests {
         let row1 = out.lines().find(|l| l.starts_with("| env 1 ")).unwrap();
         assert!(row1.starts_with("| env 1 | - | - |"), "{row1}");
         std::fs::write(&csv, "header\nenv 1,rte,steps\n").unwrap();
-        assert!(table2_headline(&mut String::new(), &csv).is_err());
+        assert!(table2_headline(&mut String::new(), &csv, &dynamics::Scenario::table1()).is_err());
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

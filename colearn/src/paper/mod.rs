@@ -57,6 +57,11 @@ pub struct PaperArgs {
     /// Random starts per environment of Table II (Sec. VI-C: 100).
     #[arg(long, default_value_t = experiments::table2::STARTS)]
     pub starts: usize,
+    /// The environments of the archive, the experiments and Table II (a
+    /// scenario file, `colearn scenario`; default Table I's). The paper's
+    /// numbers are quoted beside Table I's only.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
 }
 
 impl PaperArgs {
@@ -83,6 +88,7 @@ pub fn artifact_stages(
     paths: &PaperPaths,
     preset: PaperPreset,
     given_repertoire: bool,
+    scenario: &dynamics::Scenario,
     seed: u64,
     threads: usize,
 ) -> Result<()> {
@@ -139,16 +145,26 @@ pub fn artifact_stages(
     .with_context(|| format!("writing {}", offline_summary.display()))?;
 
     let table1_summary = paths.dir.join("table1.txt");
+    // The key holds the whole scenario: another file of the same name is
+    // another archive.
     stages.run(
         "table1",
-        &format!("seed {seed}"),
+        &format!(
+            "seed {seed} scenario {}",
+            scenario.to_toml().replace('\n', " ")
+        ),
         &[&paths.archive, &table1_summary],
         || {
             for suffix in ["", "-wal", "-shm"] {
                 let _ = std::fs::remove_file(format!("{}{suffix}", paths.archive.display()));
             }
-            let line =
-                crate::artifacts::table1_archive(&paths.offline, &paths.archive, seed, threads)?;
+            let line = crate::artifacts::table1_archive(
+                &paths.offline,
+                &paths.archive,
+                scenario,
+                seed,
+                threads,
+            )?;
             println!("{line}");
             std::fs::write(&table1_summary, format!("{line}\n"))?;
             Ok(())
@@ -167,6 +183,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     let preset = args.preset;
     // The artifacts, the two clusterings, the dynamics experiment, Table II
     // and the index.
+    let scenario = dynamics::Scenario::load_or_table1(args.scenario.as_deref())?;
     let mut stages = Stages::new(&dir, "paper", ARTIFACT_STAGES + 4)?;
 
     artifact_stages(
@@ -174,6 +191,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         &paths,
         preset,
         args.repertoire.is_some(),
+        &scenario,
         seed,
         threads,
     )?;
@@ -220,17 +238,22 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         &format!("seed {seed} repetitions {}", args.repetitions),
         &[&paths.dynamics.join("summary.txt")],
         || {
-            experiments::adaptation_cli::run(&DynamicsArgs {
-                offline: paths.offline.clone(),
-                systems: systems.clone(),
-                archive: Some(paths.archive.clone()),
-                models: MODELS.to_vec(),
-                repetitions: args.repetitions,
-                steps: experiments::adaptation::STEPS,
-                seed,
-                threads: Some(threads),
-                out: paths.dynamics.clone(),
-            })?;
+            let outcome = experiments::adaptation_cli::run_in(
+                &DynamicsArgs {
+                    offline: paths.offline.clone(),
+                    systems: systems.clone(),
+                    archive: Some(paths.archive.clone()),
+                    models: MODELS.to_vec(),
+                    repetitions: args.repetitions,
+                    steps: experiments::adaptation::STEPS,
+                    seed,
+                    threads: Some(threads),
+                    out: paths.dynamics.clone(),
+                    scenario: None,
+                },
+                &scenario,
+            )?;
+            print!("{}", outcome.summary);
             paths.take_figures(&paths.dynamics, 14..=17)
         },
     )?;
@@ -240,21 +263,26 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         &format!("seed {seed} starts {}", args.starts),
         &[&paths.table2.join("table2.md")],
         || {
-            experiments::table2::run(&Table2Args {
-                offline: paths.offline.clone(),
-                systems: systems.clone(),
-                models: MODELS.to_vec(),
-                environments: vec![1, 2, 3, 4],
-                starts: args.starts,
-                max_steps: experiments::episode::DEFAULT_MAX_STEPS,
-                seed,
-                threads: Some(threads),
-                out: paths.table2.clone(),
-                rte_length_scale: learner_proc::RteConfig::default().length_scale,
-                rte_noise: learner_proc::RteConfig::default().noise_variance,
-                planner: PlannerChoice::Colearn,
-                live: false,
-            })?;
+            let (text, _) = experiments::table2::run_in(
+                &Table2Args {
+                    offline: paths.offline.clone(),
+                    systems: systems.clone(),
+                    models: MODELS.to_vec(),
+                    environments: Vec::new(),
+                    starts: args.starts,
+                    max_steps: experiments::episode::DEFAULT_MAX_STEPS,
+                    seed,
+                    threads: Some(threads),
+                    out: paths.table2.clone(),
+                    rte_length_scale: learner_proc::RteConfig::default().length_scale,
+                    rte_noise: learner_proc::RteConfig::default().noise_variance,
+                    planner: PlannerChoice::Colearn,
+                    live: false,
+                    scenario: None,
+                },
+                &scenario,
+            )?;
+            println!("{text}");
             paths.take_figures(&paths.table2, 18..=19)
         },
     )?;
@@ -275,6 +303,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         seed,
         &stages.times,
         started.elapsed(),
+        &scenario,
     )?;
     std::fs::write(&index, text).with_context(|| format!("writing {}", index.display()))?;
     progress::line(&format!("{tag}: {}", index.display()));

@@ -8,7 +8,7 @@ use dynamics::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub use dynamics::table1::{FIRST_ROBOT, TABLE_I, TableIEnvironment, UNSEEN};
+pub use dynamics::table1::{FIRST_ROBOT, ScenarioEnvironment, TABLE_I, UNSEEN};
 
 use crate::error::{OfflineError, Result};
 use crate::execution;
@@ -27,7 +27,7 @@ pub struct LabelledEpisode {
     /// The episode, as a robot would upload it.
     pub episode: Episode,
     /// Its environment's name in Table I.
-    pub label: &'static str,
+    pub label: String,
     /// Its exact environment.
     pub environment: EnvironmentLabel,
 }
@@ -36,7 +36,7 @@ pub struct LabelledEpisode {
 /// `threads` threads; `progress(interactions done)`.
 pub fn generate(
     kept: &Repertoire,
-    environments: &[TableIEnvironment],
+    environments: &[ScenarioEnvironment],
     seed: u64,
     threads: usize,
     progress: &(dyn Fn(usize) + Sync),
@@ -138,7 +138,7 @@ pub fn generate(
                             + 1),
                     interactions: runs.by_ref().take(plan.gaits.len()).collect(),
                 },
-                label: environments[plan.env].name,
+                label: environments[plan.env].name.to_string(),
                 environment: plan.label,
             }
         })
