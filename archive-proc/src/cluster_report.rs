@@ -16,18 +16,37 @@ use plotters::prelude::*;
 use crate::Archive;
 use crate::cluster::{ClusterOptions, ClusterOutcome, OfflineInputs};
 
-/// `archive-proc cluster` (and `colearn paper`'s clustering stages): clusters
-/// the archive `db` over the offline directory `offline`, saves the
-/// adaptation system at `out` and the report in `report_dir`, and returns the
-/// report's text, whose last line reads `cluster: REPR E episodes, C
-/// clusters, misclassified M, ARI A`.
+/// What [`cluster_archive`] found.
+#[derive(Clone, Debug)]
+pub struct ArchiveClustering {
+    /// The report, its last line `cluster: REPR E episodes, C clusters,
+    /// misclassified M, ARI A`.
+    pub text: String,
+    /// Episodes clustered.
+    pub episodes: usize,
+    /// Clusters found.
+    pub clusters: usize,
+    /// The agreement with the episodes' labels, if they have any.
+    pub agreement: Option<Agreement>,
+}
+
+impl ArchiveClustering {
+    /// The report's last line.
+    pub fn last_line(&self) -> &str {
+        self.text.trim_end().lines().last().unwrap_or("")
+    }
+}
+
+/// `archive-proc cluster`: clusters the archive `db` over the offline
+/// directory `offline`, saves the system to `out` and the report into
+/// `report_dir`.
 pub fn cluster_archive(
     db: &Path,
     offline: &Path,
     options: &ClusterOptions,
     out: &Path,
     report_dir: &Path,
-) -> Result<String> {
+) -> Result<ArchiveClustering> {
     let archive = Archive::open_existing(db)?;
     let inputs = OfflineInputs::load(offline)?;
     let outcome = crate::cluster::cluster(&archive, &inputs, options)?;
@@ -36,9 +55,11 @@ pub fn cluster_archive(
     }
     dynamics::artifact::save(&outcome.system, out)?;
     let (mut text, agreement) = write(&outcome, &archive.labels()?, report_dir)?;
-    let (m, ari) = agreement.map_or(("-".to_string(), "-".to_string()), |a| {
-        (a.misclassified.to_string(), format!("{:.3}", a.ari))
-    });
+    let (m, ari) = agreement
+        .as_ref()
+        .map_or(("-".to_string(), "-".to_string()), |a| {
+            (a.misclassified.to_string(), format!("{:.3}", a.ari))
+        });
     writeln!(
         text,
         "cluster: {} {} episodes, {} clusters, misclassified {m}, ARI {ari}",
@@ -46,7 +67,12 @@ pub fn cluster_archive(
         outcome.episodes.len(),
         outcome.system.clusters.len()
     )?;
-    Ok(text)
+    Ok(ArchiveClustering {
+        text,
+        episodes: outcome.episodes.len(),
+        clusters: outcome.system.clusters.len(),
+        agreement,
+    })
 }
 
 /// `archive-proc fig13`: Fig. 13 of the archive `db`'s labelled episodes,

@@ -163,7 +163,8 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         &options,
         &args.out,
         &report_dir,
-    )?;
+    )?
+    .text;
     // The summary line stays last (scripts read it).
     let (body, last) = text
         .trim_end()

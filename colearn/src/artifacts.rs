@@ -1,11 +1,10 @@
-//! Building the artifacts the experiments read: a repertoire by MAP-Elites
-//! and Table I's labelled archive. One place for both, shared by
-//! `colearn demo`, `colearn table1` and `colearn paper`.
+//! Building the repertoire the experiments read, by MAP-Elites, shared by
+//! `colearn demo` and `colearn paper` (Table I's labelled archive is
+//! `experiments::labelled_archive`).
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use dynamics::Repertoire;
 use map_elites::{MapElitesConfig, Preset, RunOptions};
 
 /// Builds the MAP-Elites repertoire of `preset` and `seed` at `path`, unless
@@ -52,52 +51,4 @@ pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Re
             .unwrap_or("")
     );
     Ok(true)
-}
-
-/// `colearn table1`: the labelled episodes of `scenario`'s environments
-/// (Table I's, Sec. V-D, by default) over the kept repertoire of the
-/// offline directory `dir`, stored in the archive `db` (created or added
-/// to; storing is idempotent by episode id, so a rerun with the same seed
-/// adds nothing). Returns the summary line.
-pub fn table1_archive(
-    dir: &Path,
-    db: &Path,
-    scenario: &dynamics::Scenario,
-    seed: u64,
-    threads: usize,
-) -> Result<String> {
-    let paths = dynamics::OfflinePaths::in_dir(dir);
-    let kept = Repertoire::load(&paths.kept).with_context(|| {
-        format!(
-            "the kept repertoire of {} (run `colearn offline --out {}` first)",
-            dir.display(),
-            dir.display()
-        )
-    })?;
-    let envs = &scenario.environments;
-    let total = scenario.episodes();
-    progress::line(&format!(
-        "table1: {total} episodes from {} environments of {} ({})",
-        envs.len(),
-        experiments::adaptation_cli::title_of(scenario),
-        scenario.names()
-    ));
-    // 13 interactions per episode on average when uniform on 6..20.
-    let interactions: usize = envs
-        .iter()
-        .map(|e| e.episodes * e.length.unwrap_or(13))
-        .sum();
-    let bar = offline::chain::bar("table1", interactions as u64);
-    let episodes =
-        offline::table1::generate(&kept, envs, seed, threads, &|d| bar.set_position(d as u64))?;
-    bar.finish();
-    let mut archive = archive_proc::Archive::open(db)?;
-    archive.bind_repertoire(dynamics::RepertoireId::of(&kept), kept.len() as u32)?;
-    let stored = experiments::adaptation_cli::store_labelled(&mut archive, &episodes)?;
-    let interactions: usize = episodes.iter().map(|e| e.episode.interactions.len()).sum();
-    Ok(format!(
-        "table1: {} episodes ({stored} new), {interactions} interactions -> {}",
-        episodes.len(),
-        db.display()
-    ))
 }

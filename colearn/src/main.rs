@@ -170,6 +170,15 @@ enum ExperimentCommand {
     /// every measure over the episodes that reached the exit, the ratios to
     /// rte and the paper's figures beside them.
     Table2(experiments::table2::Table2Args),
+    /// Every headline result over many random scenarios (`colearn scenario
+    /// draw`): for each, its labelled archive, both clusterings, the
+    /// dynamics experiment and the maze; the distribution over scenarios
+    /// (median, quartiles, worst, a bootstrap interval of the median) with
+    /// Table I's row beside it, and one scenario's variability over seeds.
+    /// Resumable per scenario. The last line reads `generalization: K
+    /// scenarios, xy ARI median A (worst W), misclassified <= 2 in N/K,
+    /// dpmm-xy/rte steps median R`.
+    Generalization(experiments::generalization::GeneralizationArgs),
 }
 
 #[derive(Subcommand, Debug)]
@@ -216,6 +225,7 @@ impl Command {
             Command::Maze(a) => Some(a.out.clone()),
             Command::Experiment(ExperimentCommand::Dynamics(a)) => Some(a.out.clone()),
             Command::Experiment(ExperimentCommand::Table2(a)) => Some(a.out.clone()),
+            Command::Experiment(ExperimentCommand::Generalization(a)) => Some(a.out.clone()),
             Command::Offline(a) => Some(a.out.clone()),
             _ => None,
         }
@@ -277,6 +287,9 @@ fn main() -> Result<()> {
         Command::Experiment(ExperimentCommand::Table2(args)) => {
             experiments::table2::run(&args)?;
         }
+        Command::Experiment(ExperimentCommand::Generalization(args)) => {
+            experiments::generalization::run(&args)?;
+        }
         Command::Bench(BenchCommand::Ipc {
             quick,
             thread,
@@ -328,7 +341,7 @@ fn main() -> Result<()> {
             let threads = threads.unwrap_or_else(parallel::default_threads);
             println!(
                 "{}",
-                artifacts::table1_archive(&offline, &out, &scenario, seed, threads)?
+                experiments::labelled_archive::build(&offline, &out, &scenario, seed, threads)?
             );
         }
         Command::Maze(args) => experiments::maze_cli::run_maze(&args)?,

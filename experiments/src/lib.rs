@@ -16,6 +16,8 @@ pub mod adaptation_figures;
 pub mod episode;
 pub mod experiment;
 pub mod figures;
+pub mod generalization;
+pub mod labelled_archive;
 pub mod maze_cli;
 pub mod report;
 pub mod table2;

@@ -182,7 +182,7 @@ fn cluster_seed_archive(
         from: None,
         cancel: None,
     };
-    let text = archive_proc::cluster_report::cluster_archive(
+    let clustering = archive_proc::cluster_report::cluster_archive(
         db,
         &args.offline,
         &options,
@@ -192,7 +192,7 @@ fn cluster_seed_archive(
     progress::line(&format!(
         "fleet: the seed archive {}: {}",
         seed_db.display(),
-        text.trim_end().lines().last().unwrap_or("")
+        clustering.last_line()
     ));
     Ok(system)
 }

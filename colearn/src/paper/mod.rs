@@ -158,7 +158,7 @@ pub fn artifact_stages(
             for suffix in ["", "-wal", "-shm"] {
                 let _ = std::fs::remove_file(format!("{}{suffix}", paths.archive.display()));
             }
-            let line = crate::artifacts::table1_archive(
+            let line = experiments::labelled_archive::build(
                 &paths.offline,
                 &paths.archive,
                 scenario,
@@ -215,14 +215,14 @@ pub fn run(args: &PaperArgs) -> Result<()> {
                     from: None,
                     cancel: None,
                 };
-                let text = archive_proc::cluster_report::cluster_archive(
+                let clustering = archive_proc::cluster_report::cluster_archive(
                     &paths.archive,
                     &paths.offline,
                     &options,
                     &paths.system(representation),
                     &paths.report(representation),
                 )?;
-                println!("{}", text.trim_end().lines().last().unwrap_or(""));
+                println!("{}", clustering.last_line());
             }
             archive_proc::cluster_report::fig13_of(
                 &paths.archive,
