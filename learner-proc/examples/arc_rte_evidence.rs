@@ -1,8 +1,8 @@
 //! The arc RTE's noise by its evidence on the prior environments'
 //! interactions, the rule RTE's length scale and noise were chosen by
 //! (`rte_evidence.rs`): the noise the gaits' execution scatter implies,
-//! multiplied by each factor of a grid. `dpmm-arc` keeps the scatter's
-//! noise; `learner_proc::ArcRte` says why.
+//! multiplied by each factor of a grid. `dpmm-arc` uses the factor it
+//! picks (`learner_proc::ARC_RTE_NOISE_FACTOR`).
 //!
 //! `cargo run --release -p learner-proc --example arc_rte_evidence -- DIR`
 //!

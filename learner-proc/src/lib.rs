@@ -27,7 +27,7 @@ pub mod switch;
 
 pub use node::LearnerNode;
 
-pub use mixture::{ArcRte, MixtureContext, MixtureInputs, MixtureLearner};
+pub use mixture::{ARC_RTE_NOISE_FACTOR, ArcRte, MixtureContext, MixtureInputs, MixtureLearner};
 pub use rte::{RteConfig, RteLearner};
 
 /// The online models a robot can use.

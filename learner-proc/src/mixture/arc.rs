@@ -53,17 +53,19 @@ pub(crate) fn arc_prediction(baseline: &Baseline, mean: [f64; 3], variance: [f64
 /// baseline arc), over the gaits' simulated displacements as RTE, Matern
 /// 1/2 with RTE's length scale, each with the signal variance of that
 /// parameter's distortions over the prior environments and the noise it is
-/// given (`dpmm-arc`: what the gaits' execution scatter implies), times the
-/// interaction's D (Eq. 43).
-///
-/// The evidence rule RTE's length scale and noise were chosen by prefers 32
-/// times that noise here (`learner-proc/examples/arc_rte_evidence.rs`: log
-/// evidence -19,217 against -104,154 on the paper preset's priors). Tried
-/// in `dpmm-arc` (Table I, 100 repetitions), it moved the unseen
-/// environment's weight to the new situation (0.92 at step 20, against 0.21)
-/// but left its error at 1.21 m^2 against rte's 0.82 (0.88 with the scatter
-/// noise), and env 4's own cluster at 0.88 at step 5 (0.93): a broad arc RTE
-/// learns too little to predict. The scatter noise is kept.
+/// given (`dpmm-arc`: [`ARC_RTE_NOISE_FACTOR`] times what the gaits'
+/// execution scatter implies), times the interaction's D (Eq. 43).
+/// The arc RTE's noise in `dpmm-arc`, in units of the gaits' execution
+/// scatter ([`ArcRte::scatter_noise`]): chosen by the rule RTE's length
+/// scale and noise were chosen by, the evidence of the prior environments'
+/// interactions (`cargo run --release -p learner-proc --example
+/// arc_rte_evidence -- OFFLINE_DIR`), which reads only offline data: of x1
+/// ... x512 it picks x32 on the paper preset's priors (log evidence -19,217
+/// against -104,154 at x1) and on the quick preset's. Until 2026-12-22 the
+/// scatter itself (x1) was used, kept after looking at Table I's dynamics
+/// experiment, a test set (`docs/method.md`).
+pub const ARC_RTE_NOISE_FACTOR: f64 = 32.0;
+
 #[derive(Clone, Debug)]
 pub struct ArcRte {
     gps: Vec<OnlineGp>,

@@ -50,7 +50,7 @@ use gp::{
     normalize_log_weights,
 };
 
-pub use arc::ArcRte;
+pub use arc::{ARC_RTE_NOISE_FACTOR, ArcRte};
 use arc::{Predicted, arc_prediction};
 
 use crate::rte::{RteConfig, RteLearner};
@@ -264,7 +264,8 @@ impl MixtureLearner {
                 NewSituation::Rte(Box::new(RteLearner::new(repertoire, rte)?))
             }
             Representation::Arc => {
-                let noise = ArcRte::scatter_noise(&baselines, &inputs.context);
+                let noise = ArcRte::scatter_noise(&baselines, &inputs.context)
+                    .map(|n| n * arc::ARC_RTE_NOISE_FACTOR);
                 NewSituation::Arc(ArcRte::new(
                     &baselines,
                     inputs.context.arc_distortion_variance,
