@@ -149,6 +149,8 @@ pub fn thirds_text(thirds: &[Thirds]) -> String {
 pub struct Gain {
     /// The environment's name.
     pub environment: String,
+    /// Whether a leg is damaged there.
+    pub damaged: bool,
     /// Its robots (of the sharing way).
     pub robots: usize,
     /// Mean steps of their first episodes with sharing.
@@ -185,6 +187,7 @@ pub fn gain(runs: &[WayRun], budget: usize) -> Vec<Gain> {
             let ((with_sharing, robots), (alone, _)) = (first(on, name), first(off, name));
             Gain {
                 environment: name.to_string(),
+                damaged: on.iter().any(|r| r.environment == name && r.damaged),
                 robots,
                 with_sharing,
                 alone,
@@ -193,7 +196,24 @@ pub fn gain(runs: &[WayRun], budget: usize) -> Vec<Gain> {
         .collect()
 }
 
-/// The gains as a markdown table; empty when there are none.
+/// The gain over the robots of `gains` (each environment's weighted by
+/// its robots), named `name`; `None` without robots.
+pub fn pooled(gains: &[&Gain], name: &str) -> Option<Gain> {
+    let robots: usize = gains.iter().map(|g| g.robots).sum();
+    let weighted = |f: &dyn Fn(&Gain) -> f64| {
+        gains.iter().map(|g| f(g) * g.robots as f64).sum::<f64>() / robots as f64
+    };
+    (robots > 0).then(|| Gain {
+        environment: name.to_owned(),
+        damaged: gains.iter().all(|g| g.damaged),
+        robots,
+        with_sharing: weighted(&|g| g.with_sharing),
+        alone: weighted(&|g| g.alone),
+    })
+}
+
+/// The gains as a markdown table, with the pooled gain over all
+/// environments and over the damaged ones; empty when there are none.
 pub fn gain_table(gains: &[Gain]) -> String {
     if gains.is_empty() {
         return String::new();
@@ -201,7 +221,13 @@ pub fn gain_table(gains: &[Gain]) -> String {
     let mut out = String::from(
         "| environment | robots | first episode's steps, sharing on | sharing off | fewer steps with sharing |\n|---|---|---|---|---|\n",
     );
-    for g in gains {
+    let all: Vec<&Gain> = gains.iter().collect();
+    let damaged: Vec<&Gain> = gains.iter().filter(|g| g.damaged).collect();
+    let totals = [
+        pooled(&all, "all environments"),
+        pooled(&damaged, "damaged environments"),
+    ];
+    for g in gains.iter().chain(totals.iter().flatten()) {
         let _ = writeln!(
             out,
             "| {} | {} | {:.1} | {:.1} | {:.1}% |",
@@ -311,6 +337,8 @@ mod tests {
             robot: 201,
             seed: 1,
             environment: environment.to_string(),
+            // Table I's env 1 is the intact one.
+            damaged: environment != "env 1",
             episodes: steps
                 .iter()
                 .map(|&s| EpisodeRecord {
@@ -362,6 +390,44 @@ mod tests {
         assert_eq!(g.alone, 75.0); // the miss counts 100
         assert!((g.fewer_percent() - 100.0 * (1.0 - 25.0 / 75.0)).abs() < 1e-12);
         assert!(gain(&runs[..1], 100).is_empty(), "one way has no gain");
+    }
+
+    #[test]
+    fn the_table_pools_all_environments_and_the_damaged_ones_by_their_robots() {
+        let runs = [
+            way(
+                true,
+                vec![
+                    robot("env 1", &[Some(10)]),
+                    robot("env 2", &[Some(20)]),
+                    robot("env 2", &[Some(30)]),
+                ],
+            ),
+            way(
+                false,
+                vec![
+                    robot("env 1", &[Some(10)]),
+                    robot("env 2", &[Some(50)]),
+                    robot("env 2", &[Some(70)]),
+                ],
+            ),
+        ];
+        let gains = gain(&runs, 100);
+        let all = pooled(&gains.iter().collect::<Vec<_>>(), "all").unwrap();
+        assert_eq!(
+            (all.robots, all.with_sharing, all.alone),
+            (3, 20.0, 130.0 / 3.0)
+        );
+        let table = gain_table(&gains);
+        assert!(
+            table.contains("| all environments | 3 | 20.0 | 43.3 |"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| damaged environments | 2 | 25.0 | 60.0 | 58.3% |"),
+            "{table}"
+        );
+        assert!(pooled(&[], "none").is_none());
     }
 
     #[test]

@@ -292,6 +292,7 @@ fn run_robot(run: &live::LiveRun, seed: u64, e: &ScenarioEnvironment) -> Result<
         robot,
         seed,
         environment: e.name.to_string(),
+        damaged: e.nominal.damaged_leg.is_some(),
         episodes,
         versions,
         restarts: events.restarts,

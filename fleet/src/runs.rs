@@ -17,6 +17,8 @@ pub struct RobotRun {
     pub seed: u64,
     /// Its environment's name (in the fleet's scenario).
     pub environment: String,
+    /// Whether a leg is damaged there.
+    pub damaged: bool,
     /// Its episodes, in order.
     pub episodes: Vec<EpisodeRecord>,
     /// Per episode (in order), the adaptation-system version behind its
