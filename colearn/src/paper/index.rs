@@ -143,6 +143,25 @@ pub fn write(
             String::new()
         }
     );
+    let _ = writeln!(
+        out,
+        "**The data behind every number:** {}, and the {} preset's offline chain (basis and prior samples); the environments are {}'s. The paper's numbers come from its own repertoire and priors, so the two columns compare methods, not data.\n",
+        if given_repertoire {
+            format!("the repertoire {}", paths.repertoire.display())
+        } else {
+            format!(
+                "a repertoire made by the {} MAP-Elites preset{}",
+                preset.name(),
+                if preset.name() == "paper" {
+                    ""
+                } else {
+                    " (not the paper's 4000 iterations)"
+                }
+            )
+        },
+        preset.name(),
+        experiments::adaptation_cli::title_of(scenario)
+    );
     let total = progress::total_seconds(times);
     let _ = writeln!(out, "## Stages\n");
     let _ = writeln!(
