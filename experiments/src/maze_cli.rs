@@ -118,11 +118,11 @@ pub fn run_maze(args: &MazeArgs) -> Result<()> {
         rte: learner_proc::RteConfig::default(),
         planner: planner_proc::PlannerConfig::default(),
     };
-    eprintln!(
+    progress::line(&format!(
         "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",
         rep.len(),
         experiment.models.len()
-    );
+    ));
     let bar = progress::Progress::new(
         "maze",
         "episodes",

@@ -38,7 +38,9 @@ pub fn run(config: &BenchConfig) -> Result<BenchReport> {
         let code = match serve_receiver(Path::new(&control_path)) {
             Ok(()) => 0,
             Err(e) => {
-                eprintln!("ipc-bench receiver: {e:#}");
+                // The receiver process ends here: the sender reads its exit
+                // code, the log line says why.
+                tracing::error!("ipc-bench receiver: {e:#}");
                 1
             }
         };
