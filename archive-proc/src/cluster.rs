@@ -104,6 +104,24 @@ pub struct ClusterOptions {
     pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
+impl ClusterOptions {
+    /// A clustering from scratch by the paper's sampler (Sec. V-D: alpha 1,
+    /// 200 sweeps) seeded with `seed`, on `threads` threads.
+    pub fn fresh(representation: Representation, seed: u64, threads: usize) -> Self {
+        Self {
+            representation,
+            gibbs: GibbsConfig {
+                seed,
+                ..GibbsConfig::default()
+            },
+            threads,
+            export_likelihoods: None,
+            from: None,
+            cancel: None,
+        }
+    }
+}
+
 /// An episode the clustering used, or why it did not.
 #[derive(Clone, Debug)]
 pub struct Skipped {

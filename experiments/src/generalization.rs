@@ -323,17 +323,7 @@ fn cluster(
 ) -> Result<(PathBuf, ArchiveClustering)> {
     let name = representation.short_name();
     let path = dir.join(format!("{name}{suffix}.sys"));
-    let options = ClusterOptions {
-        representation,
-        gibbs: dpmm::GibbsConfig {
-            seed,
-            ..dpmm::GibbsConfig::default()
-        },
-        threads,
-        export_likelihoods: None,
-        from: None,
-        cancel: None,
-    };
+    let options = ClusterOptions::fresh(representation, seed, threads);
     let clustering = archive_proc::cluster_report::cluster_archive(
         db,
         &args.offline,

@@ -171,17 +171,11 @@ fn cluster_seed_archive(
     // A fresh clustering is version 1.
     let system =
         archive_proc::recluster::system_file(&archive_proc::recluster::default_systems_dir(db), 1);
-    let options = archive_proc::cluster::ClusterOptions {
+    let options = archive_proc::cluster::ClusterOptions::fresh(
         representation,
-        gibbs: dpmm::GibbsConfig {
-            seed,
-            ..dpmm::GibbsConfig::default()
-        },
-        threads: parallel::default_threads(),
-        export_likelihoods: None,
-        from: None,
-        cancel: None,
-    };
+        seed,
+        parallel::default_threads(),
+    );
     let clustering = archive_proc::cluster_report::cluster_archive(
         db,
         &args.offline,

@@ -204,17 +204,8 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         &system_refs,
         || {
             for &representation in &REPRESENTATIONS {
-                let options = archive_proc::cluster::ClusterOptions {
-                    representation,
-                    gibbs: dpmm::GibbsConfig {
-                        seed,
-                        ..dpmm::GibbsConfig::default()
-                    },
-                    threads,
-                    export_likelihoods: None,
-                    from: None,
-                    cancel: None,
-                };
+                let options =
+                    archive_proc::cluster::ClusterOptions::fresh(representation, seed, threads);
                 let clustering = archive_proc::cluster_report::cluster_archive(
                     &paths.archive,
                     &paths.offline,
