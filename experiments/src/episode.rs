@@ -55,6 +55,7 @@ pub fn run_episode(
             &Hints {
                 turns: Some(&table.turn),
                 known_collisions: known.gaits(),
+                variances: table.model_variance.then_some(&table.variance[..]),
             },
         )?;
         let step = world.step(choice.gait, table.mean[choice.gait])?;

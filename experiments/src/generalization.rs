@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::adaptation::AdaptationResults;
 use crate::adaptation_cli::{DynamicsArgs, clusters_of_robot};
 use crate::report::EnvironmentResults;
-use crate::table2::{PlannerChoice, Table2Args};
+use crate::table2::{PlannerKind, Table2Args};
 use figure::Drawn;
 
 /// The models compared: the two mixtures against RTE (the paper's
@@ -304,7 +304,7 @@ fn table2_args(
         out: dir.join(format!("maze-seed-{seed}")),
         rte_length_scale: learner_proc::RteConfig::default().length_scale,
         rte_noise: learner_proc::RteConfig::default().noise_variance,
-        planner: PlannerChoice::Colearn,
+        planner: vec![PlannerKind::Colearn],
         live: false,
         scenario: None,
     }

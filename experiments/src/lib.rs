@@ -1,7 +1,8 @@
 //! colearn's in-process experiments: the maze (`colearn maze`, [`experiment`];
 //! with `colearn run` through the live pipeline, [`maze_cli`]),
 //! how fast each learner adapts (`colearn experiment dynamics`,
-//! [`adaptation`]) and Table II (`colearn experiment table2`, [`table2`]),
+//! [`adaptation`]) and Table II (`colearn experiment table2`, [`table2`];
+//! its planners compared, [`planners`]),
 //! with their reports and figures.
 //!
 //! They link the process crates' libraries directly: each process crate is a
@@ -19,5 +20,6 @@ pub mod figures;
 pub mod generalization;
 pub mod labelled_archive;
 pub mod maze_cli;
+pub mod planners;
 pub mod report;
 pub mod table2;

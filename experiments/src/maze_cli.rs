@@ -182,6 +182,7 @@ pub fn run_live(args: &RunArgs) -> Result<()> {
         kills: kill,
         swaps: swap,
         placement,
+        planner: planner_proc::PlannerKind::Colearn,
     })?;
     for (role, at) in &events.restarts {
         println!("restarted the {role} after {at} robot states");

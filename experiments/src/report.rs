@@ -17,6 +17,8 @@ pub struct EnvironmentResults {
     /// Its row in the paper's Table II (0 for env 1), if it is one of Table
     /// I's environments.
     pub paper_row: Option<usize>,
+    /// Whether a leg is damaged there.
+    pub damaged: bool,
     /// Per model, its episodes.
     pub results: Vec<ModelResults>,
 }

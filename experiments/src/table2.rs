@@ -6,10 +6,12 @@
 //! model through the live multi-process pipeline (`colearn run`), which
 //! gives the same episodes. Every measure is over the episodes that reached
 //! the exit, their count beside it, with each model's ratio to rte and the
-//! paper's figures alongside.
+//! paper's figures alongside. With several planners (`--planner
+//! colearn,risk`), one Table II per planner from the same starts, and their
+//! comparison ([`crate::planners`]).
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use dynamics::Scenario;
@@ -17,6 +19,7 @@ use dynamics::table1::ScenarioEnvironment;
 use dynamics::{OfflinePaths, Repertoire};
 use learner_proc::Model;
 use maze::Maze;
+pub use planner_proc::PlannerKind;
 use sim_proc::world::DEFAULT_MAX_STEPS;
 
 use crate::experiment::{self, MazeExperiment};
@@ -102,12 +105,15 @@ pub struct Table2Args {
     /// RTE's observation noise variance, m^2 (in process only).
     #[arg(long, default_value_t = learner_proc::RteConfig::default().noise_variance)]
     pub rte_noise: f64,
-    /// The planner: colearn's (each gait's path tested as the arc of its
-    /// predicted turn, a collision seen from the pose remembered) or the
-    /// paper's (chords, no memory): the ablation of the two departures (in
-    /// process only).
-    #[arg(long, value_enum, default_value = "colearn")]
-    pub planner: PlannerChoice,
+    /// The planners, comma-separated: colearn's (each gait's path tested
+    /// as the arc of its predicted turn, a collision seen from the pose
+    /// remembered), the paper's (chords, no memory: the ablation of the two
+    /// departures), risk (colearn's with the collision term in expectation
+    /// over the model's variances; not for none). Several: one Table II
+    /// each under OUT/PLANNER from the same starts, and their comparison
+    /// (planners.md, .csv, collisions-steps.png) in OUT.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "colearn")]
+    pub planner: Vec<PlannerKind>,
     /// Run every model through the live pipeline (simulator, learner,
     /// planner and archive processes over iceoryx2, one run per model and
     /// environment, one episode after another) instead of in process: the
@@ -118,25 +124,6 @@ pub struct Table2Args {
     /// Table I's). The paper's column is shown for Table I only.
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
-}
-
-/// Which planner Table II uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlannerChoice {
-    /// This project's: arcs and the memory of seen collisions.
-    Colearn,
-    /// The paper's: chords, no memory.
-    Paper,
-}
-
-impl PlannerChoice {
-    /// The planner's configuration.
-    pub fn config(self) -> planner_proc::PlannerConfig {
-        match self {
-            Self::Colearn => planner_proc::PlannerConfig::default(),
-            Self::Paper => planner_proc::PlannerConfig::paper(),
-        }
-    }
 }
 
 /// Runs `colearn experiment table2`.
@@ -156,8 +143,43 @@ fn fig19_environment(scenario: &Scenario) -> usize {
 
 /// Table II in `scenario`'s environments, its files in `args.out`
 /// (`args.scenario` is not read); returns the table's text and every
-/// environment's results.
+/// environment's results. With several planners, each planner's Table II in
+/// `args.out/PLANNER` and their comparison in `args.out`; the text is the
+/// comparison's, the results the first planner's.
 pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<EnvironmentResults>)> {
+    anyhow::ensure!(!args.planner.is_empty(), "--planner: name at least one");
+    let mut distinct = args.planner.clone();
+    distinct.dedup();
+    anyhow::ensure!(
+        distinct.len() == args.planner.len(),
+        "--planner: each planner once"
+    );
+    if args.planner.contains(&PlannerKind::Risk) && args.models.contains(&Model::None) {
+        anyhow::bail!(
+            "--planner risk plans with the model's variances, and none has no model: leave none out of --models"
+        );
+    }
+    if let [planner] = args.planner[..] {
+        return run_planner(args, scenario, planner, &args.out);
+    }
+    let mut per_planner = Vec::with_capacity(args.planner.len());
+    for &planner in &args.planner {
+        progress::line(&format!("Table II with the {} planner", planner.name()));
+        let (_, all) = run_planner(args, scenario, planner, &args.out.join(planner.name()))?;
+        per_planner.push((planner, all));
+    }
+    let text = crate::planners::write(&per_planner, &Maze::paper(), &args.out)?;
+    let first = per_planner.swap_remove(0).1;
+    Ok((text, first))
+}
+
+/// Table II with one planner, its files in `out`.
+fn run_planner(
+    args: &Table2Args,
+    scenario: &Scenario,
+    planner: PlannerKind,
+    out: &Path,
+) -> Result<(String, Vec<EnvironmentResults>)> {
     let paths = OfflinePaths::in_dir(&args.offline);
     let kept = Repertoire::load(&paths.kept)
         .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
@@ -170,10 +192,6 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
             || (args.rte_length_scale == default.length_scale
                 && args.rte_noise == default.noise_variance),
         "--rte-length-scale and --rte-noise are for the in-process run: the live learner uses RTE's defaults"
-    );
-    anyhow::ensure!(
-        !args.live || args.planner == PlannerChoice::Colearn,
-        "--planner paper is for the in-process run: the live planner is colearn's"
     );
     let count = scenario.environments.len();
     if let Some(bad) = args.environments.iter().find(|&&k| k == 0 || k > count) {
@@ -204,11 +222,11 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
                 noise_variance: args.rte_noise,
                 ..learner_proc::RteConfig::default()
             },
-            planner: args.planner.config(),
+            planner: planner.config(),
         };
-        let dir = args.out.join(e.name.replace(' ', "-"));
+        let dir = out.join(e.name.replace(' ', "-"));
         let results = if args.live {
-            live(args, e, &kept, &mixtures, &dir)?
+            live(args, planner, e, &kept, &mixtures, &dir)?
         } else {
             let bar = offline::chain::bar(&e.name, (args.models.len() * args.starts) as u64);
             let results = experiment::run(&experiment, &kept, &|| bar.inc(1))?;
@@ -219,14 +237,16 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
         all.push(EnvironmentResults {
             name: e.name.to_string(),
             paper_row: is_table1.then_some(k - 1),
+            damaged: e.nominal.damaged_leg.is_some(),
             results,
         });
     }
     let fig19_env = fig19_environment(scenario);
     if chosen.contains(&(fig19_env + 1)) {
-        let path = args.out.join("fig19.png");
+        let path = out.join("fig19.png");
         fig19(
             args,
+            planner,
             &scenario.environments[fig19_env],
             &kept,
             &mixtures,
@@ -235,10 +255,10 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
         )?;
         progress::line(&format!("wrote {}", path.display()));
     }
-    let text = markdown(&all, &maze, args);
-    std::fs::write(args.out.join("table2.md"), &text)?;
-    write_csv(&all, &maze, &args.out.join("table2.csv"))?;
-    crate::figures::plot_effective_distance(&maze, &all, &args.out.join("fig18.png"))?;
+    let text = markdown(&all, &maze, args, planner);
+    std::fs::write(out.join("table2.md"), &text)?;
+    write_csv(&all, &maze, &out.join("table2.csv"))?;
+    crate::figures::plot_effective_distance(&maze, &all, &out.join("fig18.png"))?;
     Ok((text, all))
 }
 
@@ -246,6 +266,7 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
 /// `colearn run` each (its records, logs and archive under `dir/live-MODEL`).
 fn live(
     args: &Table2Args,
+    planner: PlannerKind,
     e: &dynamics::table1::ScenarioEnvironment,
     kept: &Repertoire,
     mixtures: &[learner_proc::MixtureInputs],
@@ -296,6 +317,7 @@ fn live(
                 kills: Vec::new(),
                 swaps: Vec::new(),
                 placement: supervisor::live::PlacementChoice::One.resolve(),
+                planner,
             })?;
             Ok(ModelResults {
                 model: model.name().to_string(),
@@ -316,6 +338,7 @@ const LIVE_TIMEOUT_PER_EPISODE: std::time::Duration = std::time::Duration::from_
 /// dashed and faint.
 fn fig19(
     args: &Table2Args,
+    planner: PlannerKind,
     env: &ScenarioEnvironment,
     kept: &Repertoire,
     mixtures: &[learner_proc::MixtureInputs],
@@ -323,7 +346,7 @@ fn fig19(
     out: &std::path::Path,
 ) -> Result<()> {
     let environment = robot::Environment::of_label(&env.nominal);
-    let planner = planner_proc::Planner::new(maze.clone(), args.planner.config())?;
+    let planner = planner_proc::Planner::new(maze.clone(), planner.config())?;
     let centre = maze.start_area().centre();
     let start = maze::Pose::new(centre.x, centre.y, 0.0);
     let results = args
@@ -365,7 +388,7 @@ fn fig19(
 
 /// Table II's measures in its order (the order of [`PAPER`]'s rows), each
 /// with the decimals it is shown with.
-const MEASURES: [(&str, usize); 4] = [
+pub(crate) const MEASURES: [(&str, usize); 4] = [
     ("steps to reach the exit", 2),
     ("collisions", 2),
     ("distance travelled to the exit", 3),
@@ -373,7 +396,7 @@ const MEASURES: [(&str, usize); 4] = [
 ];
 
 /// Measure `i` of [`MEASURES`] over `r`'s episodes that reached the exit.
-fn measure(r: &ModelResults, maze: &Maze, i: usize) -> MeanStd {
+pub(crate) fn measure(r: &ModelResults, maze: &Maze, i: usize) -> MeanStd {
     match i {
         0 => r.steps_to_exit(),
         1 => r.collisions(),
@@ -392,7 +415,12 @@ fn paper_column(model: &str) -> Option<usize> {
 /// Table II as markdown: per environment and measure, each model's mean ±
 /// std over the episodes that reached the exit (n / N), its ratio to rte,
 /// and the paper's.
-pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> String {
+pub fn markdown(
+    all: &[EnvironmentResults],
+    maze: &Maze,
+    args: &Table2Args,
+    planner: PlannerKind,
+) -> String {
     let models: Vec<&str> = all
         .first()
         .map(|e| e.results.iter().map(|r| r.model.as_str()).collect())
@@ -400,8 +428,13 @@ pub fn markdown(all: &[EnvironmentResults], maze: &Maze, args: &Table2Args) -> S
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "Table II: {} starts per environment, seed {}, budget {} steps, {:?} planner, RTE {} m and {} m^2; every measure over the episodes that reached the exit (n / N); ratio: to rte's mean; paper: dpmm-xy / dpmm-arc / rte.\n",
-        args.starts, args.seed, args.max_steps, args.planner, args.rte_length_scale, args.rte_noise
+        "Table II: {} starts per environment, seed {}, budget {} steps, {} planner, RTE {} m and {} m^2; every measure over the episodes that reached the exit (n / N); ratio: to rte's mean; paper: dpmm-xy / dpmm-arc / rte.\n",
+        args.starts,
+        args.seed,
+        args.max_steps,
+        planner.name(),
+        args.rte_length_scale,
+        args.rte_noise
     );
     let _ = write!(out, "| environment | measure |");
     for m in &models {
@@ -503,6 +536,7 @@ mod tests {
         let all = vec![EnvironmentResults {
             name: "env 1".into(),
             paper_row: Some(0),
+            damaged: false,
             results: vec![
                 episodes("dpmm-xy", &[Some(20), None]),
                 episodes("rte", &[Some(40), Some(50)]),
@@ -521,10 +555,10 @@ mod tests {
             live: false,
             rte_length_scale: 1.0,
             rte_noise: 0.01,
-            planner: PlannerChoice::Colearn,
+            planner: vec![PlannerKind::Colearn],
             scenario: None,
         };
-        let text = markdown(&all, &Maze::paper(), &args);
+        let text = markdown(&all, &Maze::paper(), &args, PlannerKind::Colearn);
         let steps = text
             .lines()
             .find(|l| l.contains("steps to reach the exit"))

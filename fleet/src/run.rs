@@ -267,6 +267,7 @@ fn robot_run(
         swaps: Vec::new(),
         // Several robots share the cores: the OS places them.
         placement: PlacementChoice::Free.resolve(),
+        planner: live::PlannerKind::Colearn,
     }
 }
 

@@ -39,7 +39,7 @@ pub mod validate;
 pub use header::{MessageHeader, monotonic_now_ns};
 pub use messages::{
     AdaptationSystemHeader, Command, GaitPrediction, Health, Interaction, MixtureWeightsHeader,
-    PredictionTableHeader, ProcessRole, ProcessState, RobotState,
+    PredictionTableHeader, ProcessRole, ProcessState, RobotState, TableVariance,
 };
 pub use names::{DEFAULT_NAMESPACE, ServiceNames, Topic};
 pub use requests::{

@@ -119,7 +119,7 @@ const _: () = assert!(align_of::<GaitPrediction>() == 8);
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[cfg_attr(feature = "serde", derive(Serialize, Deserialize))]
 #[repr(C)]
-#[type_name("colearn.PredictionTableHeader.v2")]
+#[type_name("colearn.PredictionTableHeader.v3")]
 pub struct PredictionTableHeader {
     /// Robot, episode, step (the step the predictions are for: they include
     /// every interaction before it), time, sequence.
@@ -132,10 +132,42 @@ pub struct PredictionTableHeader {
     /// The version of the adaptation system behind the predictions (0: none;
     /// a mixture learner takes a newer one at an episode boundary).
     pub system_version: u64,
+    /// What the entries' `var_dx` and `var_dy` are, a [`TableVariance`] as
+    /// its `u32` (version 2 of this header had no such field, and its
+    /// variances were whatever the learner left there: a planner that
+    /// plans with them must know they are the model's).
+    pub variance: u32,
+    /// Zero; fills the layout to a multiple of 8 bytes.
+    pub reserved: u32,
 }
 
-const _: () = assert!(size_of::<PredictionTableHeader>() == 48);
+const _: () = assert!(size_of::<PredictionTableHeader>() == 56);
 const _: () = assert!(align_of::<PredictionTableHeader>() == 8);
+
+/// What a prediction table's variances are ([`PredictionTableHeader::variance`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum TableVariance {
+    /// None: the learner has no predictive distribution (the repertoire's
+    /// own displacements), the entries' variances are zero and mean nothing.
+    Absent = 0,
+    /// The model's predictive variance of each output's mean (the GP's
+    /// latent variance; for a mixture of GPs the mixture's total variance,
+    /// its components' variances plus their means' spread, Eq. 58), without
+    /// the execution noise.
+    Model = 1,
+}
+
+impl TableVariance {
+    /// The kind a header's `variance` field names, if any.
+    pub fn from_u32(value: u32) -> Option<Self> {
+        match value {
+            0 => Some(Self::Absent),
+            1 => Some(Self::Model),
+            _ => None,
+        }
+    }
+}
 
 /// The user header of a mixture-weights sample; the payload is an `[f64]`
 /// slice: the weights of the mixture of GPs behind one prediction table

@@ -7,7 +7,7 @@
 use crate::header::MessageHeader;
 use crate::messages::{
     Command, GaitPrediction, Health, Interaction, MixtureWeightsHeader, PredictionTableHeader,
-    ProcessRole, ProcessState, RobotState,
+    ProcessRole, ProcessState, RobotState, TableVariance,
 };
 
 /// What a receiver expects of the messages it accepts.
@@ -243,10 +243,23 @@ impl PredictionTableHeader {
                 gait_count: expected.gait_count,
             });
         }
+        if self.variance_kind().is_none() {
+            return Err(ValidationError::InvalidValue {
+                field: "table variance kind",
+                value: u64::from(self.variance),
+            });
+        }
+        zero("reserved", u64::from(self.reserved))?;
         entries
             .iter()
             .enumerate()
             .try_for_each(|(gait, entry)| entry.validate(gait))
+    }
+
+    /// What the entries' variances are (`None` for a kind this build does
+    /// not know, which [`PredictionTableHeader::validate`] refuses).
+    pub fn variance_kind(&self) -> Option<TableVariance> {
+        TableVariance::from_u32(self.variance)
     }
 }
 

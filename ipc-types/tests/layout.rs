@@ -28,6 +28,8 @@ fn every_message_starts_with_its_header_and_its_fields_sit_where_the_layout_says
     assert_eq!(offset_of!(Interaction, header), 0);
     assert_eq!(offset_of!(Command, header), 0);
     assert_eq!(offset_of!(PredictionTableHeader, header), 0);
+    assert_eq!(offset_of!(PredictionTableHeader, system_version), 40);
+    assert_eq!(offset_of!(PredictionTableHeader, variance), 48);
     assert_eq!(offset_of!(Health, header), 0);
     assert_eq!(offset_of!(MixtureWeightsHeader, header), 0);
     assert_eq!(offset_of!(MixtureWeightsHeader, system_version), 32);
@@ -54,8 +56,10 @@ fn type_names_are_stable_and_distinct() {
     assert_eq!(names[2], "colearn.Interaction.v2");
     assert_eq!(names[7], "colearn.MixtureWeightsHeader.v1");
     assert_eq!(names[4], "colearn.GaitPrediction.v1");
-    // v2: the adaptation system's version joined the header.
-    assert_eq!(names[5], "colearn.PredictionTableHeader.v2");
+    // v2: the adaptation system's version joined the header; v3: what the
+    // entries' variances are (a planner planning with them refuses a v2
+    // table, which could not say).
+    assert_eq!(names[5], "colearn.PredictionTableHeader.v3");
     for (i, a) in names.iter().enumerate() {
         let version = a.rsplit_once(".v").map(|(_, v)| v);
         assert!(

@@ -34,6 +34,8 @@ fn table(n: usize) -> (PredictionTableHeader, Vec<GaitPrediction>) {
         gait_count: n as u32,
         mixture_weight_count: 2,
         system_version: 0,
+        variance: ipc_types::TableVariance::Model as u32,
+        reserved: 0,
     };
     let entries = (0..n)
         .map(|i| GaitPrediction {

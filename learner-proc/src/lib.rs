@@ -141,8 +141,15 @@ use dynamics::{ArcParams, Repertoire};
 pub struct PredictionTable {
     /// Predicted (dx, dy) of gait `i`.
     pub mean: Vec<[f64; 2]>,
-    /// Predictive variance of dx and dy of gait `i`.
+    /// Predictive variance of dx and dy of gait `i`: the model's (the GP's
+    /// latent variance, the mixture's total variance), without the
+    /// execution noise. Zeros when `model_variance` is false.
     pub variance: Vec<[f64; 2]>,
+    /// Whether `variance` is the model's predictive variance (RTE, the
+    /// mixtures) rather than zeros standing for none (the repertoire's own
+    /// displacements): a planner that plans with the variances refuses a
+    /// table without them.
+    pub model_variance: bool,
     /// Predicted turn of gait `i`'s path over the execution, radians
     /// (anticlockwise positive): the shape a planner can test for collisions.
     /// Displacement learners keep the simulated one (omega of the arc fit x
@@ -165,6 +172,7 @@ impl PredictionTable {
         Ok(Self {
             mean: baselines.iter().map(|b| b.displacement).collect(),
             variance: vec![[0.0; 2]; baselines.len()],
+            model_variance: false,
             turn: baselines
                 .iter()
                 .map(|b| b.arc.omega * dynamics::EXECUTION_DURATION)

@@ -126,7 +126,10 @@ impl RteLearner {
         if repertoire.is_empty() {
             return Err(LearnError::Repertoire("it has no gaits".into()));
         }
-        let prior = PredictionTable::from_repertoire(repertoire)?;
+        let prior = PredictionTable {
+            model_variance: true,
+            ..PredictionTable::from_repertoire(repertoire)?
+        };
         let candidates = Points::from_rows(&prior.mean)?;
         let column = |d: usize| prior.mean.iter().map(|m| m[d]).collect::<Vec<_>>();
         let online = OnlineConfig::shared(

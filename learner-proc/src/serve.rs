@@ -12,7 +12,8 @@ use ipc_ports::{
 };
 use ipc_types::{
     GaitPrediction, Interaction as InteractionMessage, MessageHeader, MixtureWeightsHeader,
-    PredictionTableHeader, ProcessRole, RobotState, Topic, ValidationError, monotonic_now_ns,
+    PredictionTableHeader, ProcessRole, RobotState, TableVariance, Topic, ValidationError,
+    monotonic_now_ns,
 };
 
 use crate::node::{Learned, LearnerNode};
@@ -179,6 +180,12 @@ pub fn serve(
                 gait_count,
                 mixture_weight_count: u32::try_from(table.weights.len()).unwrap_or(u32::MAX),
                 system_version: version,
+                variance: if table.model_variance {
+                    TableVariance::Model
+                } else {
+                    TableVariance::Absent
+                } as u32,
+                reserved: 0,
             };
             sequence += 1;
             header.header.stamp_now();

@@ -1,5 +1,8 @@
 //! How long one gait choice takes over a 753-gait table (the paper's
-//! repertoire size) in the Fig. 12 maze, straight moves and along arcs.
+//! repertoire size) in the Fig. 12 maze, straight moves, along arcs, and
+//! along arcs with the risk planner's collision term in expectation over
+//! the model's variances (the same 0.05 m^2 for every gait: sigma 0.22 m,
+//! what a mixture's table holds a few steps into an episode).
 //!
 //! `cargo run --release -p planner-proc --example choose_bench [-- CALLS]`
 //!
@@ -9,7 +12,7 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use planner_proc::{Maze, Planner, PlannerConfig, Pose};
+use planner_proc::{Hints, Maze, Planner, PlannerConfig, Pose};
 
 /// Gaits of the paper's repertoire.
 const GAITS: usize = 753;
@@ -64,12 +67,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .expect("a valid table")
             .gait
     });
+    let risk = Planner::new(Maze::paper(), PlannerConfig::risk())?;
+    let variances = vec![[0.05, 0.05]; table.len()];
+    let (risky, c) = time_per_call(calls, || {
+        risk.choose_with(
+            black_box(pose),
+            black_box(&table),
+            &Hints {
+                turns: Some(black_box(&turns)),
+                known_collisions: &[],
+                variances: Some(black_box(&variances)),
+            },
+        )
+        .expect("a valid table")
+        .gait
+    });
     println!("choose() over {} gaits: {straight:?} per call", table.len());
     println!(
         "choose_along_arcs() over {} gaits: {arcs:?} per call",
         table.len()
     );
+    println!(
+        "choose_with() risk along arcs over {} gaits: {risky:?} per call",
+        table.len()
+    );
     // The chosen gaits, summed: keeps the work observable.
-    println!("({calls} calls each; checksum {})", a + b);
+    println!("({calls} calls each; checksum {})", a + b + c);
     Ok(())
 }

@@ -5,6 +5,43 @@ use std::path::PathBuf;
 
 use ipc_ports::argv::Argv;
 
+use crate::PlannerConfig;
+
+/// Which planner chooses the gaits.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum PlannerKind {
+    /// This project's: each gait's path tested as the arc of its predicted
+    /// turn, a collision seen from the pose remembered (`src/arc.rs`).
+    #[default]
+    Colearn,
+    /// The paper's: chords, no memory (the ablation of the departures).
+    Paper,
+    /// This project's with the collision term in expectation over the
+    /// model's predicted variances (`src/risk.rs`); refuses a learner
+    /// without them.
+    Risk,
+}
+
+impl PlannerKind {
+    /// The planner's configuration.
+    pub fn config(self) -> PlannerConfig {
+        match self {
+            Self::Colearn => PlannerConfig::default(),
+            Self::Paper => PlannerConfig::paper(),
+            Self::Risk => PlannerConfig::risk(),
+        }
+    }
+
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Colearn => "colearn",
+            Self::Paper => "paper",
+            Self::Risk => "risk",
+        }
+    }
+}
+
 /// Chooses the next gait from the latest prediction table and robot state,
 /// and commands it (spawned by `colearn run`).
 #[derive(clap::Parser, Clone, Debug, PartialEq, Eq)]
@@ -27,6 +64,9 @@ pub struct PlannerArgs {
     /// instead of sleeping until woken (`colearn run --cpus poll` decides).
     #[arg(long)]
     pub poll: bool,
+    /// The planner.
+    #[arg(long, value_enum, default_value = "colearn")]
+    pub planner: PlannerKind,
 }
 
 impl PlannerArgs {
@@ -38,6 +78,7 @@ impl PlannerArgs {
             .value("--namespace", &self.namespace)
             .option_path("--timings", self.timings.as_deref())
             .switch("--poll", self.poll)
+            .value("--planner", self.planner.name())
             .into_vec()
     }
 }
@@ -56,12 +97,14 @@ mod tests {
             namespace: "ns".into(),
             timings: None,
             poll: false,
+            planner: PlannerKind::Colearn,
         };
         for _ in 0..2 {
             let argv = std::iter::once("planner-proc".to_owned()).chain(args.to_args());
             assert_eq!(PlannerArgs::parse_from(argv), args);
             args.timings = Some("out/timings".into());
             args.poll = true;
+            args.planner = PlannerKind::Risk;
         }
     }
 }

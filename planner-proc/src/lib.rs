@@ -16,7 +16,9 @@
 //! robot radius 0.41 of a wall, and `k = 100`. [`Planner::choose_along_arcs`]
 //! tests instead the arc with each gait's predicted turn (see [`arc`]): the
 //! Ant's gaits curve too much for the chord to stand in for the path. The best
-//! gait wins, ties to the lowest index. [`Planner::choose`] is allocation-free
+//! gait wins, ties to the lowest index. [`PlannerConfig::risk`] takes the
+//! collision term in expectation over the table's variances instead
+//! ([`risk`]: the paper's Sec. VI-C next step). [`Planner::choose`] is allocation-free
 //! and cheap next to a gait execution even for the paper's 753 gaits (timed by
 //! `cargo run --release -p planner-proc --example choose_bench`; figures in
 //! `docs/measurements.md`).
@@ -52,8 +54,10 @@ pub mod node;
 mod outcome;
 mod penalty;
 mod planner;
+pub mod risk;
 pub mod serve;
 
+pub use cli::PlannerKind;
 pub use collisions::KnownCollisions;
 pub use node::{Decision, PlannerNode, TableTaken};
 

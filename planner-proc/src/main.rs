@@ -5,14 +5,14 @@ use clap::Parser;
 use ipc_ports::Ports;
 use ipc_types::ServiceNames;
 use planner_proc::cli::PlannerArgs;
-use planner_proc::{Maze, Planner, PlannerConfig};
+use planner_proc::{Maze, Planner};
 
 fn main() -> Result<()> {
     let cli = PlannerArgs::parse();
     ipc_ports::log::init("info");
     let _span = ipc_ports::log::process_span("planner", cli.robot).entered();
     anyhow::ensure!(cli.gaits > 0, "--gaits must be at least 1");
-    let planner = Planner::new(Maze::paper(), PlannerConfig::default())?;
+    let planner = Planner::new(Maze::paper(), cli.planner.config())?;
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
     let timings = planner_proc::serve::serve(

@@ -5,7 +5,8 @@
 //! so every rule here is tested without IPC.
 
 use ipc_types::{
-    Expected, GaitPrediction, Interaction, PredictionTableHeader, RobotState, ValidationError,
+    Expected, GaitPrediction, Interaction, PredictionTableHeader, RobotState, TableVariance,
+    ValidationError,
 };
 use maze::Pose;
 
@@ -46,6 +47,9 @@ pub struct PlannerNode {
     table_step: Option<(u64, u32)>,
     means: Vec<[f64; 2]>,
     turns: Vec<f64>,
+    variances: Vec<[f64; 2]>,
+    /// Whether the table held carries the model's variances.
+    has_variances: bool,
     known: KnownCollisions,
     /// The last (episode, step) commanded: one command per step.
     commanded: Option<(u64, u32)>,
@@ -65,6 +69,8 @@ impl PlannerNode {
             table_step: None,
             means: vec![[0.0; 2]; gaits],
             turns: vec![0.0; gaits],
+            variances: vec![[0.0; 2]; gaits],
+            has_variances: false,
             known: KnownCollisions::new(),
             commanded: None,
         })
@@ -98,10 +104,18 @@ impl PlannerNode {
         if self.table_step.is_some_and(|held| step < held) {
             return Ok(TableTaken::Older);
         }
-        for ((mean, turn), entry) in self.means.iter_mut().zip(&mut self.turns).zip(entries) {
+        for (((mean, turn), variance), entry) in self
+            .means
+            .iter_mut()
+            .zip(&mut self.turns)
+            .zip(&mut self.variances)
+            .zip(entries)
+        {
             *mean = [entry.mean_dx, entry.mean_dy];
             *turn = entry.turn;
+            *variance = [entry.var_dx, entry.var_dy];
         }
+        self.has_variances = header.variance_kind() == Some(TableVariance::Model);
         let taken = if self.table_step == Some(step) {
             TableTaken::SameStep
         } else {
@@ -140,7 +154,9 @@ impl PlannerNode {
     }
 
     /// The gait to command, once the state and the table of one step are
-    /// held and that step has not been commanded yet.
+    /// held and that step has not been commanded yet. The risk planner
+    /// refuses a table without the model's variances
+    /// ([`PlanError::NoVariances`]).
     pub fn decide(&mut self, planner: &Planner) -> Result<Option<Decision>, PlanError> {
         let Some((episode, step, pose)) = self.state else {
             return Ok(None);
@@ -154,6 +170,7 @@ impl PlannerNode {
             &Hints {
                 turns: Some(&self.turns),
                 known_collisions: self.known.gaits(),
+                variances: self.has_variances.then_some(&self.variances[..]),
             },
         )?;
         self.commanded = Some((episode, step));
@@ -205,6 +222,8 @@ mod tests {
             gait_count: GAITS as u32,
             mixture_weight_count: 0,
             system_version: 0,
+            variance: ipc_types::TableVariance::Model as u32,
+            reserved: 0,
         };
         (header, entries)
     }
@@ -244,6 +263,33 @@ mod tests {
         let (h, e) = table(0, 1, 1);
         n.on_table(&h, &e).unwrap();
         assert_eq!(n.decide(&p).unwrap().map(|d| d.gait), Some(1));
+    }
+
+    #[test]
+    fn the_risk_planner_refuses_a_table_without_the_models_variances() {
+        let risk = Planner::new(Maze::paper(), PlannerConfig::risk()).unwrap();
+        let mut n = node();
+        n.on_state(&state(0, 0)).unwrap();
+        let (mut h, e) = table(0, 0, 2);
+        h.variance = TableVariance::Absent as u32;
+        n.on_table(&h, &e).unwrap();
+        assert!(
+            matches!(
+                n.decide(&risk),
+                Err(PlanError::NoVariances { given: 0, .. })
+            ),
+            "a table without variances"
+        );
+        // The mean planner takes it; with the model's variances so does risk.
+        assert_eq!(n.decide(&planner()).unwrap().map(|d| d.gait), Some(2));
+        let mut n = node();
+        n.on_state(&state(0, 0)).unwrap();
+        h.variance = TableVariance::Model as u32;
+        n.on_table(&h, &e).unwrap();
+        assert_eq!(n.decide(&risk).unwrap().map(|d| d.gait), Some(2));
+        // A kind this build does not know is refused with the table.
+        h.variance = 7;
+        assert!(n.on_table(&h, &e).is_err());
     }
 
     #[test]

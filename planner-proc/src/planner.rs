@@ -2,6 +2,7 @@
 
 use crate::arc::{STRAIGHT_TURN, arc_polyline};
 use crate::penalty::Penalty;
+use crate::risk::{self, PathUncertainty};
 use maze::{Maze, Point, Pose};
 use serde::{Deserialize, Serialize};
 
@@ -28,6 +29,14 @@ pub struct PlannerConfig {
     /// chord to its predicted end), and a gait seen to collide from the
     /// current pose counted as colliding. Off: the paper's planner.
     pub departures: bool,
+    /// The collision term in expectation over the predicted outcome
+    /// ([`crate::risk`]): each gait's path perturbed by the table's
+    /// variances, `k` times its probability of coming within the radius
+    /// of a wall, instead of `k` times whether the mean path does. Needs a
+    /// table with the model's variances ([`Hints::variances`]). Off: the
+    /// means only, as the paper.
+    #[serde(default)]
+    pub risk: bool,
 }
 
 impl Default for PlannerConfig {
@@ -37,6 +46,7 @@ impl Default for PlannerConfig {
             collision_weight: COLLISION_WEIGHT,
             penalty: Penalty::PAPER,
             departures: true,
+            risk: false,
         }
     }
 }
@@ -47,6 +57,15 @@ impl PlannerConfig {
     pub fn paper() -> Self {
         Self {
             departures: false,
+            ..Self::default()
+        }
+    }
+
+    /// This project's planner with the collision term in expectation over
+    /// the predicted outcome (`--planner risk`, [`crate::risk`]).
+    pub fn risk() -> Self {
+        Self {
+            risk: true,
             ..Self::default()
         }
     }
@@ -81,6 +100,16 @@ pub enum PlanError {
         /// Predictions given.
         predictions: usize,
     },
+    /// The risk planner was given no variances, or not one pair per gait.
+    #[error(
+        "the risk planner needs the model's variance of every prediction: {given} given for {predictions} predictions (a learner without a predictive distribution, such as none, cannot feed it)"
+    )]
+    NoVariances {
+        /// Variances given (0: none, or a table whose variances are not the model's).
+        given: usize,
+        /// Predictions given.
+        predictions: usize,
+    },
 }
 
 /// One gait's evaluation by Eq. 56.
@@ -96,6 +125,10 @@ pub struct Evaluation {
     pub clearance: f64,
     /// The straight move s -> ŝ' collides.
     pub collides: bool,
+    /// The collision term's factor: 1 or 0 by the mean path (as
+    /// `collides`), or with [`PlannerConfig::risk`] the probability that the
+    /// perturbed path comes within the radius of a wall.
+    pub collision_probability: f64,
 }
 
 /// The planner's answer for one control step.
@@ -109,6 +142,8 @@ pub struct Choice {
     pub predicted: Point,
     /// Whether the predicted move collides (only when every usable gait does).
     pub collides: bool,
+    /// Its collision term's factor ([`Evaluation::collision_probability`]).
+    pub collision_probability: f64,
     /// Effective distance of the predicted position.
     pub heading: f64,
     /// Clearance of the predicted position.
@@ -127,6 +162,10 @@ pub struct Hints<'a> {
     pub turns: Option<&'a [f64]>,
     /// Gaits seen to collide from the current pose.
     pub known_collisions: &'a [usize],
+    /// The model's variance of each gait's predicted (dx, dy), robot frame
+    /// (the table's `var_dx`, `var_dy`), or `None` if the table has none.
+    /// Read only by the risk planner, which refuses `None`.
+    pub variances: Option<&'a [[f64; 2]]>,
 }
 
 /// The gait chooser of Sec. V-E, a dynamic-window-like planner. It reads only a
@@ -223,6 +262,7 @@ impl Planner {
         d: [f64; 2],
         turn: f64,
         known_collision: bool,
+        variance: Option<[f64; 2]>,
         bar: f64,
     ) -> Eval {
         let local = Point::from(d);
@@ -258,8 +298,29 @@ impl Planner {
                 self.maze.segment_collides(a, b, r)
             })
         };
-        let score = if collides {
-            without_collision - self.config.collision_weight
+        let collision_probability = match variance {
+            _ if collides => 1.0,
+            None => 0.0,
+            Some(variance) => risk::collision_probability(
+                &self.maze,
+                &PathUncertainty {
+                    start: f.s,
+                    sin: f.sin,
+                    cos: f.cos,
+                    local: d,
+                    turn,
+                    variance,
+                    free_reach: if f.free_reach_sq > 0.0 {
+                        f.free_reach_sq.sqrt() - len_sq.sqrt()
+                    } else {
+                        0.0
+                    },
+                },
+                r,
+            ),
+        };
+        let score = if collision_probability > 0.0 {
+            without_collision - self.config.collision_weight * collision_probability
         } else {
             without_collision
         };
@@ -273,6 +334,7 @@ impl Planner {
             heading,
             clearance,
             collides,
+            collision_probability,
         })
     }
 
@@ -286,7 +348,7 @@ impl Planner {
     ) -> Result<Option<Evaluation>, PlanError> {
         let f = self.frame(pose)?;
         Ok(
-            match self.evaluate_in(&f, displacement, 0.0, false, f64::NEG_INFINITY) {
+            match self.evaluate_in(&f, displacement, 0.0, false, None, f64::NEG_INFINITY) {
                 Eval::Scored(e) => Some(e),
                 Eval::Unusable | Eval::Pruned => None,
             },
@@ -300,8 +362,10 @@ impl Planner {
     /// scores finite, so the count does not depend on pruning.
     /// Allocation-free; the straight move `s -> ŝ'` stands in for the unknown
     /// trajectory in the collision term.
+    /// The risk planner refuses it ([`PlanError::NoVariances`]): use
+    /// [`Planner::choose_with`].
     pub fn choose(&self, pose: Pose, predictions: &[[f64; 2]]) -> Result<Choice, PlanError> {
-        self.choose_inner(pose, predictions, &Hints::default())
+        self.choose_with(pose, predictions, &Hints::default())
     }
 
     /// [`Planner::choose`] with each gait's predicted path an arc turning by
@@ -319,7 +383,7 @@ impl Planner {
             predictions,
             &Hints {
                 turns: Some(turns),
-                known_collisions: &[],
+                ..Hints::default()
             },
         )
     }
@@ -341,6 +405,15 @@ impl Planner {
                 turns: turns.len(),
                 predictions: predictions.len(),
             });
+        }
+        if self.config.risk {
+            let given = hints.variances.map_or(0, <[_]>::len);
+            if given != predictions.len() {
+                return Err(PlanError::NoVariances {
+                    given,
+                    predictions: predictions.len(),
+                });
+            }
         }
         self.choose_inner(pose, predictions, hints)
     }
@@ -366,7 +439,12 @@ impl Planner {
                 0.0
             };
             let known = self.config.departures && hints.known_collisions.contains(&i);
-            match self.evaluate_in(&f, d, turn, known, bar) {
+            let variance = if self.config.risk {
+                hints.variances.map(|v| v[i])
+            } else {
+                None
+            };
+            match self.evaluate_in(&f, d, turn, known, variance, bar) {
                 // Strictly above the bar: ties keep the lower index.
                 Eval::Scored(e) if e.score > bar => best = Some((i, e)),
                 Eval::Scored(_) | Eval::Pruned => {}
@@ -384,6 +462,7 @@ impl Planner {
             score: e.score,
             predicted: e.predicted,
             collides: e.collides,
+            collision_probability: e.collision_probability,
             heading: e.heading,
             clearance: e.clearance,
             skipped,

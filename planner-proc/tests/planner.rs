@@ -378,6 +378,7 @@ fn a_gait_seen_to_collide_from_here_is_not_chosen_again() {
     let hints = planner_proc::Hints {
         turns: None,
         known_collisions: &[0],
+        variances: None,
     };
     let choice = p.choose_with(pose, &table, &hints).unwrap();
     assert_eq!(choice.gait, 1);
@@ -386,6 +387,7 @@ fn a_gait_seen_to_collide_from_here_is_not_chosen_again() {
     let all = planner_proc::Hints {
         turns: None,
         known_collisions: &[0, 1],
+        variances: None,
     };
     let choice = p.choose_with(pose, &table, &all).unwrap();
     assert!(choice.collides);
@@ -401,9 +403,100 @@ fn the_papers_planner_tests_chords_and_forgets_collisions() {
     let hints = planner_proc::Hints {
         turns: Some(&[-100f64.to_radians(), 0.0]),
         known_collisions: &[0],
+        variances: None,
     };
     assert_eq!(planner().choose_with(pose, &table, &hints).unwrap().gait, 1);
     let choice = paper.choose_with(pose, &table, &hints).unwrap();
     assert_eq!(choice.gait, 0);
     assert!(!choice.collides);
+}
+
+#[test]
+fn a_gait_whose_mean_clears_a_wall_but_whose_spread_does_not_is_avoided_by_the_risk_planner() {
+    let risk = Planner::new(Maze::paper(), PlannerConfig::risk()).unwrap();
+    // Along the first tunnel, 0.65 m from its upper wall (y = 2.5): 0.24
+    // more than the robot's radius.
+    let pose = Pose::new(5.0, 1.85, 0.0);
+    let (_, clearance) = Maze::paper().nearest_wall(pose.position()).unwrap();
+    assert!((clearance - 0.65).abs() < 1e-9, "{clearance}");
+    // Gait 0 goes further but the model is unsure of its sideways drift
+    // (sigma 0.55 m); gait 1 is shorter and sure.
+    let table = [[4.0, 0.0], [3.5, 0.0]];
+    let variances = [[0.0, 0.3], [1e-4, 1e-4]];
+    let hints = planner_proc::Hints {
+        turns: Some(&[0.0, 0.0]),
+        known_collisions: &[],
+        variances: Some(&variances),
+    };
+    let mean = planner().choose_with(pose, &table, &hints).unwrap();
+    assert_eq!(mean.gait, 0, "the mean planner takes the further gait");
+    assert!(!mean.collides, "whose mean path clears the wall");
+    assert_eq!(mean.collision_probability, 0.0);
+    let careful = risk.choose_with(pose, &table, &hints).unwrap();
+    assert_eq!(careful.gait, 1, "the risk planner the sure one");
+    assert!(careful.collision_probability < 1e-9, "{careful:?}");
+    // Gait 0's term: about Phi(-0.24 / 0.55), charged k times.
+    let alone = planner_proc::Hints {
+        turns: Some(&[0.0]),
+        known_collisions: &[],
+        variances: Some(&variances[..1]),
+    };
+    let e = risk.choose_with(pose, &table[..1], &alone).unwrap();
+    assert!(
+        (0.25..0.4).contains(&e.collision_probability),
+        "{}",
+        e.collision_probability
+    );
+}
+
+#[test]
+fn with_no_variance_the_risk_planner_is_the_mean_planner() {
+    use rand::{Rng, SeedableRng};
+    let risk = Planner::new(Maze::paper(), PlannerConfig::risk()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..200 {
+        let pose = Pose::new(
+            rng.random_range(1.0..20.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-PI..PI),
+        );
+        let table: Vec<[f64; 2]> = (0..20)
+            .map(|_| [rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0)])
+            .collect();
+        let turns: Vec<f64> = (0..20).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let zeros = vec![[0.0; 2]; 20];
+        let hints = planner_proc::Hints {
+            turns: Some(&turns),
+            known_collisions: &[],
+            variances: Some(&zeros),
+        };
+        let a = planner().choose_with(pose, &table, &hints);
+        let b = risk.choose_with(pose, &table, &hints);
+        assert_eq!(a, b, "{pose:?}");
+    }
+}
+
+#[test]
+fn the_risk_planner_refuses_a_table_without_variances() {
+    let risk = Planner::new(Maze::paper(), PlannerConfig::risk()).unwrap();
+    let pose = Pose::new(5.0, 0.0, 0.0);
+    let table = [[4.0, 0.0], [3.0, 0.0]];
+    let e = risk.choose(pose, &table).unwrap_err();
+    assert_eq!(
+        e,
+        PlanError::NoVariances {
+            given: 0,
+            predictions: 2
+        }
+    );
+    assert!(e.to_string().contains("variance"), "{e}");
+    let short = [[0.1, 0.1]];
+    let hints = planner_proc::Hints {
+        variances: Some(&short),
+        ..planner_proc::Hints::default()
+    };
+    assert!(matches!(
+        risk.choose_with(pose, &table, &hints),
+        Err(PlanError::NoVariances { given: 1, .. })
+    ));
 }

@@ -465,6 +465,8 @@ mod tests {
             gait_count: node.gait_count(),
             mixture_weight_count: 0,
             system_version: 0,
+            variance: ipc_types::TableVariance::Absent as u32,
+            reserved: 0,
         };
         assert!(!node.on_table(&header, &entries).unwrap(), "a later step's");
         assert!(node.awaits_table(&command(at, 2)), "no table of step 0 yet");

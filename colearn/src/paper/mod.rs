@@ -24,7 +24,7 @@ use dynamics::Representation;
 use learner_proc::Model;
 
 use experiments::adaptation_cli::DynamicsArgs;
-use experiments::table2::{PlannerChoice, Table2Args};
+use experiments::table2::{PlannerKind, Table2Args};
 pub use preset::{PaperPaths, PaperPreset};
 use preset::{copy, figure_name};
 use progress::{Stages, human};
@@ -267,7 +267,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
                     out: paths.table2.clone(),
                     rte_length_scale: learner_proc::RteConfig::default().length_scale,
                     rte_noise: learner_proc::RteConfig::default().noise_variance,
-                    planner: PlannerChoice::Colearn,
+                    planner: vec![PlannerKind::Colearn],
                     live: false,
                     scenario: None,
                 },

@@ -245,6 +245,8 @@ fn send_table(
             gait_count: gaits,
             mixture_weight_count: 1,
             system_version: 0,
+            variance: ipc_types::TableVariance::Model as u32,
+            reserved: 0,
         };
         let bytes = sample_bytes(sample.header(), sample.user_header(), sample.payload());
         // Stamped last: the table is complete, handed to iceoryx2 now.

@@ -76,6 +76,8 @@ pub fn send_case(spec: &CaseSpec, pace: Duration, control: &mut ControlChannel) 
                     gait_count: gaits,
                     mixture_weight_count: 1,
                     system_version: 0,
+                    variance: ipc_types::TableVariance::Model as u32,
+                    reserved: 0,
                 };
                 // Stamped when the table is complete, as over iceoryx2:
                 // encoding and copying are the baseline's cost.

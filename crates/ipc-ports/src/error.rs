@@ -371,6 +371,56 @@ mod tests {
     }
 
     #[test]
+    fn a_table_service_of_an_older_build_is_refused_not_misread() {
+        use iceoryx2::prelude::*;
+        use ipc_types::{GaitPrediction, MessageHeader, Topic};
+
+        /// Version 2 of the table's header, as a planner built before the
+        /// variances' kind joined it declares it.
+        #[derive(Clone, Copy, Debug, Default, ZeroCopySend)]
+        #[repr(C)]
+        #[type_name("colearn.PredictionTableHeader.v2")]
+        struct PredictionTableHeaderV2 {
+            header: MessageHeader,
+            gait_count: u32,
+            mixture_weight_count: u32,
+            system_version: u64,
+        }
+
+        let ours = names("older-build");
+        let ports = crate::Ports::new(ours.clone()).unwrap();
+        let _ours = ports.table_publisher(3).unwrap();
+        let other = NodeBuilder::new().create::<crate::Service>().unwrap();
+        let name = ServiceName::new(&ours.topic(Topic::PredictionTable)).unwrap();
+        let theirs = other
+            .service_builder(&name)
+            .publish_subscribe::<[GaitPrediction]>()
+            .user_header::<PredictionTableHeaderV2>()
+            .open();
+        assert!(
+            matches!(theirs, Err(PublishSubscribeOpenError::IncompatibleTypes)),
+            "{theirs:?}"
+        );
+        // And the other way round: our subscriber to an older learner's
+        // table names the mismatch.
+        let older = names("older-learner");
+        let _old_learner = NodeBuilder::new()
+            .create::<crate::Service>()
+            .unwrap()
+            .service_builder(&ServiceName::new(&older.topic(Topic::PredictionTable)).unwrap())
+            .publish_subscribe::<[GaitPrediction]>()
+            .user_header::<PredictionTableHeaderV2>()
+            .create()
+            .unwrap();
+        let e = crate::Ports::new(older)
+            .unwrap()
+            .table_subscriber()
+            .unwrap_err();
+        assert!(e.is_incompatible_service(), "{e:?}");
+        assert!(e.to_string().contains("another configuration"), "{e}");
+    }
+
+    #[test]
     fn a_swap_without_a_running_pipeline_says_so() {
         let ports = crate::Ports::new(names("no-pipeline")).unwrap();
         let e = crate::control::request_swap(

@@ -284,7 +284,10 @@ impl MixtureLearner {
             ln_alpha: system.alpha.ln(),
             clusters,
             new_situation,
-            table: PredictionTable::from_repertoire(repertoire)?,
+            table: PredictionTable {
+                model_variance: true,
+                ..PredictionTable::from_repertoire(repertoire)?
+            },
             baselines,
             scales,
             observations: 0,

@@ -44,6 +44,7 @@ use ipc_ports::control::{PendingSwap, SwapServer};
 use ipc_ports::spin::PollPolicy;
 use ipc_types::{Health, MessageHeader, RobotState, ServiceNames, SwapOutcome, SwapReply, Topic};
 use learner_proc::cli::LearnerArgs;
+pub use planner_proc::PlannerKind;
 use planner_proc::cli::PlannerArgs;
 use sim_proc::cli::EnvironmentArgs;
 use sim_proc::cli::{EpisodeArgs, ServeArgs as SimulatorArgs};
@@ -105,6 +106,8 @@ pub struct LiveRun {
     pub swaps: Vec<Swap>,
     /// Which CPUs the processes run on.
     pub placement: Placement,
+    /// The planner's objective.
+    pub planner: planner_proc::PlannerKind,
 }
 
 /// Which archive a run's robot uploads to.
@@ -268,6 +271,7 @@ fn spawn_processes(
         namespace: live.namespace.clone(),
         timings: Some(files.timings.clone()),
         poll: live.placement.polls(),
+        planner: live.planner,
     };
     let planner = Managed::spawn(
         "planner",
