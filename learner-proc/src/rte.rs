@@ -270,6 +270,13 @@ mod tests {
         rte.reset();
         assert_eq!(rte.predictions(), &prior);
         assert_eq!(prior.variance[3], [RTE_SIGNAL_VARIANCE; 2]);
+        // The variances are the model's (a risk planner plans with them);
+        // the repertoire's own table has none.
+        assert!(prior.model_variance);
+        let none = crate::Model::None
+            .learner_with_rte(&repertoire, None, config)
+            .unwrap();
+        assert!(!none.predictions().model_variance);
     }
 
     #[test]
