@@ -301,3 +301,64 @@ pub fn write(
     progress::line(&format!("wrote {}", figure.display()));
     Ok(text)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::reached_after as model;
+
+    fn env(name: &str, damaged: bool, steps: &[Option<usize>]) -> EnvironmentResults {
+        EnvironmentResults {
+            name: name.into(),
+            paper_row: None,
+            damaged,
+            results: vec![model("rte", steps)],
+        }
+    }
+
+    #[test]
+    fn each_planner_beside_the_first_per_environment_and_pooled_over_the_damaged_ones() {
+        let per_planner = vec![
+            (
+                PlannerKind::Colearn,
+                vec![
+                    env("env 1", false, &[Some(10), Some(20)]),
+                    env("env 2", true, &[Some(40), None]),
+                    env("env 3", true, &[Some(60), Some(20)]),
+                ],
+            ),
+            (
+                PlannerKind::Risk,
+                vec![
+                    env("env 1", false, &[Some(11), Some(21)]),
+                    env("env 2", true, &[Some(44), Some(50)]),
+                    env("env 3", true, &[Some(30), None]),
+                ],
+            ),
+        ];
+        let text = markdown(&per_planner, &Maze::paper());
+        let row = |group: &str, measure: &str| {
+            text.lines()
+                .find(|l| l.starts_with(&format!("| {group} | rte | {measure}")))
+                .unwrap_or_else(|| panic!("no {group} {measure} in\n{text}"))
+                .to_string()
+        };
+        let steps = row("env 2", "steps");
+        assert!(steps.contains("40.00 ± 0.00 (1 / 2)"), "{steps}");
+        assert!(steps.contains("47.00 ± 4.24 (2 / 2)"), "{steps}");
+        assert!(steps.ends_with(" 1.18 |"), "{steps}");
+        // Damaged: env 2 and env 3 pooled; colearn 40, 60, 20 (mean 40),
+        // risk 44, 50, 30 (mean 41.33).
+        let pooled = row("damaged environments (pooled)", "steps");
+        assert!(pooled.contains("40.00 ± 20.00 (3 / 4)"), "{pooled}");
+        assert!(pooled.ends_with(" 1.03 |"), "{pooled}");
+        let reached = row("damaged environments (pooled)", "reached");
+        assert!(reached.contains("| 3 / 4 | 3 / 4 | 1.00 |"), "{reached}");
+        assert!(text.contains("| all environments (pooled) | rte | steps"));
+        let csv = csv(&per_planner, &Maze::paper());
+        assert!(
+            csv.contains("env 3,rte,risk,steps to reach the exit,30,"),
+            "{csv}"
+        );
+    }
+}

@@ -267,3 +267,20 @@ pub fn write_steps_csv(results: &[ModelResults], mut out: impl Write) -> io::Res
     }
     Ok(())
 }
+
+/// `model`'s results of episodes without steps that reached the exit after
+/// `steps_to_exit[i]` steps (or not): the reports' tests.
+#[cfg(test)]
+pub(crate) fn reached_after(model: &str, steps_to_exit: &[Option<usize>]) -> ModelResults {
+    ModelResults {
+        model: model.into(),
+        episodes: steps_to_exit
+            .iter()
+            .map(|&s| EpisodeRecord {
+                start: maze::Pose::default(),
+                steps: Vec::new(),
+                steps_to_exit: s,
+            })
+            .collect(),
+    }
+}

@@ -60,7 +60,7 @@ pub const PAPER: [[[f64; 3]; 4]; 4] = [
 ];
 
 /// The options of `colearn experiment table2`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct Table2Args {
     /// The offline directory (kept repertoire, basis, priors).
     #[arg(long, value_name = "DIR")]
@@ -148,10 +148,9 @@ fn fig19_environment(scenario: &Scenario) -> usize {
 /// comparison's, the results the first planner's.
 pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<EnvironmentResults>)> {
     anyhow::ensure!(!args.planner.is_empty(), "--planner: name at least one");
-    let mut distinct = args.planner.clone();
-    distinct.dedup();
+    let repeated = |(i, p): (usize, &PlannerKind)| args.planner[..i].contains(p);
     anyhow::ensure!(
-        distinct.len() == args.planner.len(),
+        !args.planner.iter().enumerate().any(repeated),
         "--planner: each planner once"
     );
     if args.planner.contains(&PlannerKind::Risk) && args.models.contains(&Model::None) {
@@ -515,21 +514,7 @@ fn write_csv(all: &[EnvironmentResults], maze: &Maze, path: &std::path::Path) ->
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sim_proc::world::EpisodeRecord;
-
-    fn episodes(model: &str, steps: &[Option<usize>]) -> ModelResults {
-        ModelResults {
-            model: model.into(),
-            episodes: steps
-                .iter()
-                .map(|&s| EpisodeRecord {
-                    start: maze::Pose::default(),
-                    steps: Vec::new(),
-                    steps_to_exit: s,
-                })
-                .collect(),
-        }
-    }
+    use crate::report::reached_after as episodes;
 
     #[test]
     fn every_cell_is_over_the_episodes_that_reached_the_exit_with_its_ratio_to_rte() {
@@ -568,5 +553,19 @@ mod tests {
         // 20 / 45, and the paper's 21.5 / 24.23.
         assert!(steps.contains("0.44 (paper 0.89)"), "{steps}");
         assert!(steps.contains("21.5 / 21.04 / 24.23"), "{steps}");
+        // The risk planner with a model that has no variances, or a planner
+        // named twice, is refused before anything runs.
+        let refused = |models: Vec<Model>, planner: Vec<PlannerKind>| {
+            let args = Table2Args {
+                models,
+                planner,
+                ..args.clone()
+            };
+            run_in(&args, &Scenario::table1()).unwrap_err().to_string()
+        };
+        let e = refused(vec![Model::Rte, Model::None], vec![PlannerKind::Risk]);
+        assert!(e.contains("leave none out"), "{e}");
+        let e = refused(vec![Model::Rte], vec![PlannerKind::Risk, PlannerKind::Risk]);
+        assert!(e.contains("each planner once"), "{e}");
     }
 }
