@@ -7,10 +7,11 @@
 //! they do not. The same samples with their true noise must get 1.
 //! Synthetic data: no physics, so it is fast.
 
+mod common;
+
 use dynamics::{
     ArcParams, Baseline, DistortionBasis, EnvironmentLabel, GpParams, NoiseEpsilons,
-    OutputCoordinates, PriorInteraction, PriorSample, RepertoireId, Representation,
-    RepresentationBasis,
+    PriorInteraction, PriorSample, Representation,
 };
 use offline::calibration::{FACTORS, calibrate, pair_score};
 use rand::{Rng, SeedableRng};
@@ -30,30 +31,7 @@ const SPREAD: f64 = 0.05;
 const UNDERSTATED: f64 = 8.0;
 
 fn basis(rows: &[Vec<f64>]) -> DistortionBasis {
-    let coordinates = |name: &str| OutputCoordinates {
-        output: name.into(),
-        dims: DIMS,
-        values: rows.iter().flatten().copied().collect(),
-    };
-    let repr = |representation: Representation, names: &[&str]| RepresentationBasis {
-        representation,
-        size: DIMS,
-        error_all: vec![],
-        error_kept: vec![],
-        size_all: DIMS,
-        refinement_loss: vec![],
-        coordinates: names.iter().map(|n| coordinates(n)).collect(),
-    };
-    DistortionBasis {
-        repertoire: RepertoireId(1),
-        distortions: 2,
-        kept_repertoire: RepertoireId(3),
-        kept: (0..GAITS as u32).collect(),
-        gaits: GAITS as u32,
-        error_threshold: 3.0,
-        displacement: repr(Representation::Displacement, &["dx", "dy"]),
-        arc: repr(Representation::Arc, &["v", "omega", "phi"]),
-    }
+    common::synthetic_basis(rows, DIMS)
 }
 
 /// Each environment's linear distortion of dx and dy (Eq. 21).

@@ -3,9 +3,10 @@
 //! place of the basis they do not (issue 12's "fails when the basis is
 //! replaced by noise"). Synthetic data: no physics, so it is fast.
 
+mod common;
+
 use dynamics::{
-    ArcParams, Baseline, DistortionBasis, EnvironmentLabel, NoiseEpsilons, OutputCoordinates,
-    PriorInteraction, RepertoireId, Representation, RepresentationBasis,
+    ArcParams, Baseline, DistortionBasis, EnvironmentLabel, NoiseEpsilons, PriorInteraction,
 };
 use offline::heldout::{predict_endpoints, rmse};
 use offline::priors::fit_sample;
@@ -16,34 +17,8 @@ use rand_distr::StandardNormal;
 const GAITS: usize = 200;
 const DIMS: usize = 3;
 
-fn coordinates(values: &[Vec<f64>], name: &str) -> OutputCoordinates {
-    OutputCoordinates {
-        output: name.into(),
-        dims: DIMS,
-        values: values.iter().flatten().copied().collect(),
-    }
-}
-
 fn basis(rows: &[Vec<f64>]) -> DistortionBasis {
-    let repr = |representation: Representation, names: &[&str]| RepresentationBasis {
-        representation,
-        size: DIMS,
-        error_all: vec![],
-        error_kept: vec![],
-        size_all: DIMS,
-        refinement_loss: vec![],
-        coordinates: names.iter().map(|n| coordinates(rows, n)).collect(),
-    };
-    DistortionBasis {
-        repertoire: RepertoireId(1),
-        distortions: 2,
-        kept_repertoire: RepertoireId(3),
-        kept: (0..GAITS as u32).collect(),
-        gaits: GAITS as u32,
-        error_threshold: 3.0,
-        displacement: repr(Representation::Displacement, &["dx", "dy"]),
-        arc: repr(Representation::Arc, &["v", "omega", "phi"]),
-    }
+    common::synthetic_basis(rows, DIMS)
 }
 
 #[test]
