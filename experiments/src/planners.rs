@@ -210,7 +210,7 @@ fn plot(per_planner: &[(PlannerKind, Vec<EnvironmentResults>)], out: &Path) -> R
         ..figure::Frame::default()
     }
     .chart(&root, 0.0..max_x, 0.0..max_y)?;
-    // Arrows from the first planner to the others, per model and
+    // A line from the first planner's point to each other's, per model and
     // environment (environments are in the same order for every planner).
     if let Some((_, base)) = per_planner.first() {
         for (_, other) in per_planner.iter().skip(1) {

@@ -136,14 +136,9 @@ mod tests {
         assert!((normal_cdf(-1.0) - 0.158_655_253_931_457).abs() < 1e-12);
     }
 
-    /// A maze whose only relevant wall is the line y = 1 near the origin.
-    fn corridor() -> Maze {
-        Maze::paper()
-    }
-
     #[test]
     fn no_variance_no_risk_and_more_variance_more_risk() {
-        let maze = corridor();
+        let maze = Maze::paper();
         // A start in the maze's free space, moving along +x.
         let centre = maze.start_area().centre();
         let mut p = path([1.0, 0.0], [0.0, 0.0]);
@@ -162,7 +157,7 @@ mod tests {
 
     #[test]
     fn only_the_spread_towards_the_wall_counts() {
-        let maze = corridor();
+        let maze = Maze::paper();
         // Find a point whose nearest wall is straight up or down (the
         // normal along y): then variance along x alone is no risk.
         let centre = maze.start_area().centre();
