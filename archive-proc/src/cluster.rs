@@ -8,18 +8,21 @@
 //! Labels (the true environments of generated data) are read only for the
 //! report, after the clustering.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use dpmm::gibbs::{Clustering, GibbsConfig, GibbsRun};
+use dpmm::gibbs::{Clustering, GibbsConfig, GibbsRun, Visits};
 use dpmm::likelihood::{EpisodeData, LikelihoodTable};
 use dpmm::observation::Observed;
+use dpmm::system::Refit;
 use dynamics::{
     AdaptationSystem, Baseline, DistortionBasis, Episode, EpisodeId, OfflinePaths, PriorSamples,
     Repertoire, RepertoireId, Representation, artifact, content_id,
 };
 
 use crate::Archive;
+use crate::likelihood_rows::LikelihoodRows;
 
 /// The offline artifacts a clustering needs, checked to belong together.
 #[derive(Clone, Debug)]
@@ -102,6 +105,9 @@ pub struct ClusterOptions {
     pub from: Option<AdaptationSystem>,
     /// Set to stop the sweeps early (the best of those done is kept).
     pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Which episodes the sweeps of a clustering `from` a system visit
+    /// ([`effective_visits`]: small archives are swept whole regardless).
+    pub visits: Visits,
 }
 
 impl ClusterOptions {
@@ -118,6 +124,7 @@ impl ClusterOptions {
             export_likelihoods: None,
             from: None,
             cancel: None,
+            visits: Visits::All,
         }
     }
 }
@@ -146,6 +153,8 @@ pub struct ClusterOutcome {
     pub table_seconds: f64,
     /// Seconds of the sweeps.
     pub sweep_seconds: f64,
+    /// Seconds refitting the large clusters (Eq. 46-47 and MLE).
+    pub refit_seconds: f64,
 }
 
 /// The episodes of `all` the clustering can use, and the others with why.
@@ -194,105 +203,333 @@ pub fn episode_data(
         .collect::<Result<Vec<_>, _>>()?)
 }
 
-/// Clusters the archive's episodes.
+/// Clusters the archive's episodes (all of them read, every likelihood row
+/// computed: the one-off command; a serving archive keeps a
+/// [`ClusterView`] instead).
 pub fn cluster(
     archive: &Archive,
     inputs: &OfflineInputs,
     options: &ClusterOptions,
 ) -> anyhow::Result<ClusterOutcome> {
-    let kept_id = RepertoireId::of(&inputs.kept);
-    let (episodes, skipped) = usable(archive.episodes()?, kept_id, inputs.kept.len());
-    anyhow::ensure!(
-        !episodes.is_empty(),
-        "no usable episodes in {}",
-        archive.path().display()
-    );
-    let repr = options.representation;
-    let data = episode_data(&episodes, inputs, repr)?;
-    let samples = inputs.sample_params(repr);
-    let started = Instant::now();
-    let table = LikelihoodTable::compute(&data, &samples, options.threads)?;
-    let table_seconds = started.elapsed().as_secs_f64();
-    if let Some(path) = &options.export_likelihoods {
-        let ids: Vec<EpisodeId> = episodes.iter().map(|e| e.id).collect();
-        let file =
-            std::fs::File::create(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        table.write_csv(&ids, std::io::BufWriter::new(file))?;
+    let mut view = ClusterView::new(inputs, options.representation, None)?;
+    let refreshed = view.refresh(archive, inputs, options.threads)?;
+    let mut outcome = view.cluster(inputs, options)?;
+    outcome.table_seconds = refreshed.seconds;
+    Ok(outcome)
+}
+
+/// The archive as its clustering sees it, kept between clusterings: the
+/// usable episodes in upload order, their data sets and likelihood rows.
+/// [`Self::refresh`] reads only the episodes stored since it last did, and
+/// takes their rows from the persisted ones ([`LikelihoodRows`]) where it
+/// can, so an update costs what is new, not the archive's size.
+#[derive(Debug)]
+pub struct ClusterView {
+    representation: Representation,
+    inputs: dynamics::SystemInputs,
+    samples: Vec<Vec<dynamics::GpParams>>,
+    kept: RepertoireId,
+    gaits: usize,
+    episodes: Vec<Episode>,
+    data: Vec<EpisodeData>,
+    table: LikelihoodTable,
+    skipped: Vec<Skipped>,
+    after_seq: i64,
+    rows: Option<LikelihoodRows>,
+    /// The large clusters' statistics (`dpmm::stats`), kept for the next
+    /// clustering: episodes are only appended, so they stay valid.
+    stats: Option<dpmm::stats::StatsColumns>,
+}
+
+/// What a [`ClusterView::refresh`] read.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refreshed {
+    /// Usable episodes added.
+    pub episodes: usize,
+    /// Their rows computed.
+    pub rows_computed: usize,
+    /// Their rows read from the persisted ones.
+    pub rows_reused: usize,
+    /// Seconds reading, preparing and computing.
+    pub seconds: f64,
+}
+
+impl ClusterView {
+    /// An empty view of `representation` over `inputs`; `rows`, if given,
+    /// is the file whose rows are reused and to which new ones are added.
+    pub fn new(
+        inputs: &OfflineInputs,
+        representation: Representation,
+        rows: Option<&Path>,
+    ) -> anyhow::Result<Self> {
+        let samples = inputs.sample_params(representation);
+        let rows = rows
+            .map(|p| {
+                LikelihoodRows::open(p, representation, &inputs.system_inputs(), samples.len())
+            })
+            .transpose()?;
+        Ok(Self {
+            representation,
+            inputs: inputs.system_inputs(),
+            table: LikelihoodTable::empty(samples.len()),
+            samples,
+            kept: RepertoireId::of(&inputs.kept),
+            gaits: inputs.kept.len(),
+            episodes: Vec::new(),
+            data: Vec::new(),
+            skipped: Vec::new(),
+            after_seq: 0,
+            rows,
+            stats: None,
+        })
     }
-    let mut sampler = Clustering::new(&table, &data, &samples, options.gibbs)?;
-    if let Some(flag) = &options.cancel {
-        sampler = sampler.with_cancel(flag);
-    }
-    let started = Instant::now();
-    let (run, version, past_sweeps) = match &options.from {
-        None => (sampler.run()?, 1, 0),
-        Some(previous) => {
-            anyhow::ensure!(
-                previous.representation == repr,
-                "the starting system is of the {} representation, not {}",
-                previous.representation.short_name(),
-                repr.short_name()
-            );
-            previous
-                .check_inputs(&inputs.system_inputs())
-                .map_err(|e| anyhow::anyhow!("the starting system: {e}"))?;
-            let start: Vec<Option<usize>> = episodes
-                .iter()
-                .map(|e| {
-                    previous
-                        .assignment
-                        .iter()
-                        .find(|(id, _)| *id == e.id)
-                        .and_then(|&(_, c)| (c != u32::MAX).then_some(c as usize))
-                })
-                .collect();
-            (
-                sampler.run_from(&start, options.gibbs.sweeps)?,
-                previous.version + 1,
-                previous.sweeps,
-            )
-        }
-    };
-    let sweep_seconds = started.elapsed().as_secs_f64();
-    let mle = gp::MleConfig {
-        seed: options.gibbs.seed,
-        ..gp::MleConfig::default()
-    };
-    let clusters = dpmm::system::cluster_models(
-        &run.assignment,
-        &table,
-        &data,
-        &samples,
-        options.gibbs.large_threshold,
-        &mle,
-        inputs.priors.noise_factor(repr),
-    )?;
-    let system = AdaptationSystem {
-        version,
-        representation: repr,
-        alpha: options.gibbs.alpha,
-        kept_repertoire: kept_id,
-        basis: content_id(&inputs.basis),
-        priors: content_id(&inputs.priors),
-        large_threshold: options.gibbs.large_threshold as u32,
-        clusters,
-        assignment: episodes
+
+    /// Reads the episodes stored since the last refresh and prepares them
+    /// over `inputs` (the view's: checked), their likelihood rows on
+    /// `threads` threads.
+    pub fn refresh(
+        &mut self,
+        archive: &Archive,
+        inputs: &OfflineInputs,
+        threads: usize,
+    ) -> anyhow::Result<Refreshed> {
+        anyhow::ensure!(
+            self.inputs == inputs.system_inputs(),
+            "a clustering view refreshed with other offline inputs"
+        );
+        let started = Instant::now();
+        let (fresh, last) = archive.episodes_after(self.after_seq)?;
+        let (fresh, mut skipped) = usable(fresh, self.kept, self.gaits);
+        let prepared = episode_data(&fresh, inputs, self.representation)?;
+        let mut rows: Vec<Option<Vec<f64>>> = fresh
             .iter()
-            .zip(&run.assignment)
-            .map(|(e, &c)| (e.id, c as u32))
-            .collect(),
-        log_posterior: run.log_posterior,
-        sweeps: past_sweeps + options.gibbs.sweeps as u32,
-        seed: options.gibbs.seed,
-    };
-    Ok(ClusterOutcome {
-        system,
-        episodes,
-        run,
-        skipped,
-        table_seconds,
-        sweep_seconds,
-    })
+            .map(|e| self.rows.as_mut().and_then(|r| r.take(e.id)))
+            .collect();
+        let missing: Vec<usize> = (0..fresh.len()).filter(|&k| rows[k].is_none()).collect();
+        let missing_data: Vec<EpisodeData> = missing.iter().map(|&k| prepared[k].clone()).collect();
+        let computed = match LikelihoodTable::compute(&missing_data, &self.samples, threads) {
+            Ok(t) => t.rows().map(|r| Some(r.to_vec())).collect(),
+            // One episode whose likelihood fails is skipped, not the update.
+            Err(_) => missing_data
+                .iter()
+                .map(|d| {
+                    LikelihoodTable::compute(std::slice::from_ref(d), &self.samples, 1)
+                        .map(|t| t.row(0).to_vec())
+                        .ok()
+                })
+                .collect::<Vec<_>>(),
+        };
+        if let Some(file) = self.rows.as_mut() {
+            file.append(
+                missing
+                    .iter()
+                    .zip(&computed)
+                    .filter_map(|(&k, r)| r.as_deref().map(|r| (fresh[k].id, r))),
+            )?;
+        }
+        let rows_computed = computed.iter().flatten().count();
+        for (&k, row) in missing.iter().zip(computed) {
+            rows[k] = row;
+        }
+        let mut kept_episodes = Vec::with_capacity(fresh.len());
+        let mut kept_data = Vec::with_capacity(fresh.len());
+        for ((e, d), r) in fresh.into_iter().zip(prepared).zip(&rows) {
+            if r.is_some() {
+                kept_episodes.push(e);
+                kept_data.push(d);
+            } else {
+                let reason = "its likelihood under the prior samples failed".to_string();
+                tracing::warn!(id = %e.id, %reason, "episode skipped by the clustering");
+                skipped.push(Skipped { id: e.id, reason });
+            }
+        }
+        let values: Vec<f64> = rows.into_iter().flatten().flatten().collect();
+        let added = kept_episodes.len();
+        self.table.extend(LikelihoodTable::from_values(
+            added,
+            self.samples.len(),
+            values,
+        )?)?;
+        self.episodes.extend(kept_episodes);
+        self.data.extend(kept_data);
+        // Only now: a failed refresh reads the same episodes again.
+        self.skipped.extend(skipped);
+        self.after_seq = last;
+        Ok(Refreshed {
+            episodes: added,
+            rows_computed,
+            rows_reused: added.saturating_sub(rows_computed),
+            seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The usable episodes, in upload order.
+    pub fn episodes(&self) -> &[Episode] {
+        &self.episodes
+    }
+
+    /// Clusters the view's episodes into an adaptation system.
+    pub fn cluster(
+        &mut self,
+        inputs: &OfflineInputs,
+        options: &ClusterOptions,
+    ) -> anyhow::Result<ClusterOutcome> {
+        anyhow::ensure!(
+            !self.episodes.is_empty(),
+            "no usable episodes{}",
+            if self.skipped.is_empty() {
+                String::new()
+            } else {
+                format!(" ({} skipped)", self.skipped.len())
+            }
+        );
+        anyhow::ensure!(
+            self.representation == options.representation && self.inputs == inputs.system_inputs(),
+            "a clustering view of other inputs"
+        );
+        let repr = options.representation;
+        if let Some(path) = &options.export_likelihoods {
+            let ids: Vec<EpisodeId> = self.episodes.iter().map(|e| e.id).collect();
+            let file = std::fs::File::create(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            self.table.write_csv(&ids, std::io::BufWriter::new(file))?;
+        }
+        let mut sampler = Clustering::new(&self.table, &self.data, &self.samples, options.gibbs)?
+            .with_threads(options.threads);
+        if let Some(stats) = self.stats.take() {
+            sampler = sampler.with_stats(stats)?;
+        }
+        if let Some(flag) = &options.cancel {
+            sampler = sampler.with_cancel(flag);
+        }
+        let started = Instant::now();
+        let (run, version, past_sweeps, kept) = match &options.from {
+            None => (sampler.run()?, 1, 0, Vec::new()),
+            Some(previous) => {
+                anyhow::ensure!(
+                    previous.representation == repr,
+                    "the starting system is of the {} representation, not {}",
+                    previous.representation.short_name(),
+                    repr.short_name()
+                );
+                previous
+                    .check_inputs(&inputs.system_inputs())
+                    .map_err(|e| anyhow::anyhow!("the starting system: {e}"))?;
+                let was: HashMap<EpisodeId, u32> = previous.assignment.iter().copied().collect();
+                let start: Vec<Option<usize>> = self
+                    .episodes
+                    .iter()
+                    .map(|e| {
+                        was.get(&e.id)
+                            .and_then(|&c| (c != u32::MAX).then_some(c as usize))
+                    })
+                    .collect();
+                let visits = effective_visits(options.visits, &start);
+                let run = sampler.run_with(&start, options.gibbs.sweeps, visits)?;
+                let kept = kept_kernels(&run.assignment, &start, previous);
+                (run, previous.version + 1, previous.sweeps, kept)
+            }
+        };
+        self.stats = Some(sampler.into_stats());
+        let sweep_seconds = started.elapsed().as_secs_f64();
+        let started = Instant::now();
+        let mle = gp::MleConfig {
+            seed: options.gibbs.seed,
+            ..gp::MleConfig::default()
+        };
+        let refit = Refit {
+            kept,
+            threads: options.threads,
+            ..Refit::new(&mle, inputs.priors.noise_factor(repr))
+        };
+        let clusters = dpmm::system::cluster_models(
+            &run.assignment,
+            &self.table,
+            &self.data,
+            &self.samples,
+            options.gibbs.large_threshold,
+            &refit,
+        )?;
+        let refit_seconds = started.elapsed().as_secs_f64();
+        let system = AdaptationSystem {
+            version,
+            representation: repr,
+            alpha: options.gibbs.alpha,
+            kept_repertoire: self.kept,
+            basis: content_id(&inputs.basis),
+            priors: content_id(&inputs.priors),
+            large_threshold: options.gibbs.large_threshold as u32,
+            clusters,
+            assignment: self
+                .episodes
+                .iter()
+                .zip(&run.assignment)
+                .map(|(e, &c)| (e.id, c as u32))
+                .collect(),
+            log_posterior: run.log_posterior,
+            sweeps: past_sweeps + options.gibbs.sweeps as u32,
+            seed: options.gibbs.seed,
+        };
+        Ok(ClusterOutcome {
+            system,
+            episodes: self.episodes.clone(),
+            run,
+            skipped: self.skipped.clone(),
+            table_seconds: 0.0,
+            sweep_seconds,
+            refit_seconds,
+        })
+    }
+}
+
+/// `visits`, or every episode if an incremental sweep would visit at least
+/// as many episodes as the archive holds (a small archive is swept whole, as
+/// the paper's sampler does).
+pub fn effective_visits(visits: Visits, start: &[Option<usize>]) -> Visits {
+    match visits {
+        Visits::Incremental { neighbours, random } => {
+            let fresh = start.iter().filter(|s| s.is_none()).count();
+            if fresh * (1 + neighbours) + random >= start.len() {
+                Visits::All
+            } else {
+                visits
+            }
+        }
+        Visits::All => Visits::All,
+    }
+}
+
+/// Per cluster of `assignment`, the previous system's parameters if the
+/// cluster continues one of its refitted clusters closely enough to keep
+/// its kernel (`dpmm::system::keeps_kernel`), and is larger than a refit's
+/// sample ([`dpmm::system::MLE_EPISODES`]: below it the refit is whole and
+/// cheap). `start` holds each episode's previous cluster.
+pub fn kept_kernels(
+    assignment: &[usize],
+    start: &[Option<usize>],
+    previous: &AdaptationSystem,
+) -> Vec<Option<Vec<dynamics::GpParams>>> {
+    let clusters = assignment.iter().copied().max().map_or(0, |m| m + 1);
+    let mut size = vec![0usize; clusters];
+    let mut shared: Vec<HashMap<usize, usize>> = vec![HashMap::new(); clusters];
+    for (&c, s) in assignment.iter().zip(start) {
+        size[c] += 1;
+        if let Some(p) = s {
+            *shared[c].entry(*p).or_default() += 1;
+        }
+    }
+    (0..clusters)
+        .map(|c| {
+            let (&p, &n) = shared[c]
+                .iter()
+                .max_by_key(|&(p, n)| (*n, std::cmp::Reverse(*p)))?;
+            let before = previous.clusters.get(p)?;
+            (before.refitted
+                && size[c] > dpmm::system::MLE_EPISODES
+                && dpmm::system::keeps_kernel(size[c], before.episodes as usize, n))
+            .then(|| before.params.clone())
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -335,5 +572,94 @@ mod tests {
             reasons[2].contains("NaN") || reasons[2].contains("dx"),
             "{reasons:?}"
         );
+    }
+
+    #[test]
+    fn a_small_archive_is_swept_whole_and_a_large_one_incrementally() {
+        let incremental = Visits::Incremental {
+            neighbours: 8,
+            random: 256,
+        };
+        // 10 new episodes visit 10 x 9 + 256 = 346 episodes per sweep.
+        let start =
+            |n: usize| -> Vec<Option<usize>> { (0..n).map(|i| (i >= 10).then_some(0)).collect() };
+        assert_eq!(effective_visits(incremental, &start(346)), Visits::All);
+        assert_eq!(effective_visits(incremental, &start(347)), incremental);
+        assert_eq!(effective_visits(Visits::All, &start(5000)), Visits::All);
+    }
+
+    #[test]
+    fn only_a_large_refitted_cluster_that_barely_changed_keeps_its_kernel() {
+        let params = |v: f64| {
+            vec![dynamics::GpParams {
+                weights: vec![v],
+                length_scales: vec![1.0],
+                signal_variance: 1.0,
+                noise_variance: 0.1,
+            }]
+        };
+        let model = |episodes: u32, refitted: bool, v: f64| dynamics::ClusterModel {
+            episodes,
+            interactions: episodes * 10,
+            refitted,
+            prior_sample: 0,
+            params: params(v),
+        };
+        let previous = AdaptationSystem {
+            version: 1,
+            representation: Representation::Displacement,
+            alpha: 1.0,
+            kept_repertoire: RepertoireId(1),
+            basis: 2,
+            priors: 3,
+            large_threshold: 30,
+            clusters: vec![
+                model(1000, true, 1.0),
+                model(1000, true, 2.0),
+                model(3, false, 3.0),
+            ],
+            assignment: Vec::new(),
+            log_posterior: 0.0,
+            sweeps: 1,
+            seed: 0,
+        };
+        // Cluster 0 continues previous 0 with 20 new episodes (2%); cluster
+        // 1 took half of previous 1 and 600 new ones; cluster 2 is
+        // previous 2 (small, never refitted).
+        let mut start = Vec::new();
+        let mut assignment = Vec::new();
+        for _ in 0..1000 {
+            start.push(Some(0));
+            assignment.push(0);
+        }
+        for _ in 0..20 {
+            start.push(None);
+            assignment.push(0);
+        }
+        for k in 0..1000 {
+            start.push(Some(1));
+            assignment.push(if k < 500 { 1 } else { 0 });
+        }
+        for _ in 0..600 {
+            start.push(None);
+            assignment.push(1);
+        }
+        for _ in 0..3 {
+            start.push(Some(2));
+            assignment.push(2);
+        }
+        let kept = kept_kernels(&assignment, &start, &previous);
+        // Cluster 0 gained 500 of cluster 1's too: changed by 520 of 1520.
+        assert_eq!(kept, vec![None, None, None]);
+        // Without the 500 it keeps its kernel.
+        let moved: Vec<usize> = assignment
+            .iter()
+            .zip(&start)
+            .map(|(&c, s)| if *s == Some(1) && c == 0 { 1 } else { c })
+            .collect();
+        let kept = kept_kernels(&moved, &start, &previous);
+        assert_eq!(kept[0], Some(params(1.0)));
+        assert_eq!(kept[1], None, "1000 of 1600 were there before");
+        assert_eq!(kept[2], None, "small: refitted whole");
     }
 }

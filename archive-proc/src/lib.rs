@@ -59,6 +59,7 @@ pub mod cluster_report;
 pub mod error;
 pub mod export;
 pub mod inspect;
+pub mod likelihood_rows;
 pub mod recluster;
 mod rows;
 pub mod schema;

@@ -63,26 +63,43 @@ enum Command {
         #[arg(long, value_name = "FILE.png")]
         out: PathBuf,
     },
-    /// Measure the sampler on synthetic archives: likelihood-table time,
-    /// sweeps per second and peak memory against the number of episodes.
+    /// Measure the archive's clustering at a fleet's scale on synthetic
+    /// archives of many environments: the likelihood table, one full sweep,
+    /// an update of new episodes (rows, incremental sweeps, refits,
+    /// publish), peak memory and the ARI against the generating
+    /// environments, beside the exact update where it can finish. The last
+    /// line reads `bench-cluster: E episodes, update U s, sweep S s, peak M
+    /// MiB, ARI A` for the largest archive.
     BenchCluster {
-        /// Archive sizes (episodes), comma-separated.
+        /// Archive sizes (episodes), comma-separated, in increasing order.
         #[arg(long, value_delimiter = ',', default_value = "1000,10000")]
         episodes: Vec<usize>,
-        /// Sweeps timed per size.
-        #[arg(long, default_value_t = 3)]
-        sweeps: usize,
-        /// Threads for the likelihood table (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Also time a fleet's incremental clustering at each size: the
-        /// archive already clustered (by environment), this many new
-        /// episodes placed, then the update's sweeps.
-        #[arg(long, default_value_t = 10)]
+        /// Generate from the simulator's environments: every other prior
+        /// sample of this offline directory (`colearn offline --out DIR`)
+        /// generates episodes on its basis, the others are the prior.
+        /// Without it, random environments on a random basis.
+        #[arg(long, value_name = "DIR")]
+        offline: Option<PathBuf>,
+        /// Environments generating the archive (at most half the offline
+        /// directory's prior samples).
+        #[arg(long, default_value_t = 16)]
+        environments: usize,
+        /// New episodes of the update.
+        #[arg(long, default_value_t = 100)]
         new_episodes: usize,
-        /// Sweeps of the incremental clustering (Fig. 17: 20).
+        /// Sweeps of the update (Fig. 17: 20).
         #[arg(long, default_value_t = dpmm::gibbs::UPDATE_SWEEPS)]
         update_sweeps: usize,
+        /// Also run the exact update (the whole table, full sweeps, whole
+        /// refits) on archives up to this many episodes.
+        #[arg(long, default_value_t = 10_000)]
+        exact_up_to: usize,
+        /// Seed of the archives and the sampler.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Answer the robots' episode uploads (iceoryx2 request-response), each
     /// after the episode is durably stored, until SIGTERM or SIGINT.
@@ -134,6 +151,30 @@ struct ClusterArgs {
     threads: Option<usize>,
 }
 
+fn bench_cluster(
+    offline: Option<&std::path::Path>,
+    environments: usize,
+    config: archive_proc::cluster_bench::BenchConfig,
+) -> Result<()> {
+    use archive_proc::cluster_bench::Generator;
+    anyhow::ensure!(
+        environments >= 2,
+        "--environments {environments}: at least 2"
+    );
+    anyhow::ensure!(
+        config.sizes.windows(2).all(|w| w[0] < w[1]) && !config.sizes.is_empty(),
+        "--episodes must be increasing sizes"
+    );
+    let generator = match offline {
+        Some(dir) => {
+            let inputs = archive_proc::cluster::OfflineInputs::load(dir)?;
+            Generator::offline(&inputs, environments)?
+        }
+        None => Generator::synthetic(environments, config.seed)?,
+    };
+    archive_proc::cluster_bench::run(&generator, &config)
+}
+
 fn cluster(args: &ClusterArgs) -> Result<()> {
     let from = match &args.from {
         Some(p) => Some(dynamics::artifact::load::<dynamics::AdaptationSystem>(p)?),
@@ -151,6 +192,7 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         export_likelihoods: args.export_likelihoods.clone(),
         from,
         cancel: None,
+        visits: dpmm::Visits::All,
     };
     let report_dir = args.report.clone().unwrap_or_else(|| {
         let mut name = args.out.as_os_str().to_os_string();
@@ -204,17 +246,23 @@ fn main() -> ExitCode {
         } => fig13(&db, &offline, &systems, &out),
         Command::BenchCluster {
             episodes,
-            sweeps,
-            threads,
+            offline,
+            environments,
             new_episodes,
             update_sweeps,
-        } => archive_proc::cluster_bench::run(
-            &episodes,
-            sweeps,
-            threads.unwrap_or_else(parallel::default_threads),
-            &archive_proc::cluster_bench::Update {
+            exact_up_to,
+            seed,
+            threads,
+        } => bench_cluster(
+            offline.as_deref(),
+            environments,
+            archive_proc::cluster_bench::BenchConfig {
+                sizes: episodes,
                 new_episodes,
-                sweeps: update_sweeps,
+                update_sweeps,
+                exact_up_to,
+                threads: threads.unwrap_or_else(parallel::default_threads),
+                seed,
             },
         ),
         Command::Serve(args) => {

@@ -23,7 +23,7 @@ use crossbeam::channel::{Receiver, Sender};
 use dynamics::{AdaptationSystem, Representation, artifact};
 
 use crate::Archive;
-use crate::cluster::{ClusterOptions, OfflineInputs, cluster};
+use crate::cluster::{ClusterOptions, ClusterView, OfflineInputs};
 
 /// How often the worker looks at the archive's interaction count when
 /// nothing wakes it: the serving loop wakes it on every stored episode
@@ -233,6 +233,10 @@ fn work(
     stop: &Arc<AtomicBool>,
 ) -> anyhow::Result<()> {
     let archive = Archive::open_existing(db)?;
+    // The episodes read so far and their likelihood rows, kept between
+    // clusterings; the rows also persisted, so a restart recomputes none.
+    let rows = crate::likelihood_rows::rows_file(&config.systems_dir, config.representation);
+    let mut view = ClusterView::new(inputs, config.representation, Some(&rows))?;
     // A saved system of other inputs (offline artifacts rebuilt, another
     // representation) is neither republished nor continued from.
     let mut last = latest_system(&config.systems_dir).filter(|(s, _)| {
@@ -290,9 +294,18 @@ fn work(
             from,
             // Shutting down stops the sweeps, not waits for them.
             cancel: Some(stop.clone()),
+            // A fleet's archive sweeps the new episodes and a bounded set
+            // of old ones (issue 29); small archives are swept whole.
+            visits: dpmm::Visits::INCREMENTAL,
         };
         let started = std::time::Instant::now();
-        match cluster(&archive, inputs, &options) {
+        let made = view
+            .refresh(&archive, inputs, config.threads)
+            .and_then(|refreshed| {
+                tracing::debug!(?refreshed, "episodes read");
+                view.cluster(inputs, &options)
+            });
+        match made {
             // Cut short by shutdown: not a system to hand out.
             _ if stop.load(Ordering::Relaxed) => return Ok(()),
             Ok(outcome) => {

@@ -23,6 +23,8 @@ pub(crate) struct EpisodeHead {
     pub repertoire: RepertoireId,
     pub recorded_at_ms: u64,
     pub interaction_count: usize,
+    /// The upload number (`seq`), where the query selected it (0 if not).
+    pub seq: i64,
 }
 
 pub(crate) fn decode_id(path: &Path, bytes: &[u8]) -> Result<EpisodeId, ArchiveError> {
@@ -61,6 +63,7 @@ pub(crate) fn read_header(
         repertoire: RepertoireId(row.get::<_, i64>(2)? as u64),
         recorded_at_ms,
         interaction_count,
+        seq: 0,
     }))
 }
 

@@ -350,8 +350,17 @@ impl Archive {
     /// Every episode, in upload order (all in memory: the clustering needs
     /// them all anyway).
     pub fn episodes(&self) -> Result<Vec<Episode>, ArchiveError> {
+        Ok(self.episodes_after(0)?.0)
+    }
+
+    /// The episodes stored after upload number `seq` (0: all of them), in
+    /// upload order, and the upload number of the last one (`seq` if there
+    /// is none): what a reader that keeps the episodes it has read asks
+    /// for next.
+    pub fn episodes_after(&self, seq: i64) -> Result<(Vec<Episode>, i64), ArchiveError> {
         let mut out: Vec<Episode> = Vec::new();
-        self.for_each_interaction(|header, index, interaction| {
+        let mut last = seq;
+        self.for_each_interaction_after(seq, |header, index, interaction| {
             if index == 0 {
                 out.push(Episode {
                     id: header.id,
@@ -360,13 +369,14 @@ impl Archive {
                     recorded_at_ms: header.recorded_at_ms,
                     interactions: Vec::with_capacity(header.interaction_count),
                 });
+                last = last.max(header.seq);
             }
             if let Some(e) = out.last_mut() {
                 e.interactions.push(interaction);
             }
             Ok(())
         })?;
-        Ok(out)
+        Ok((out, last))
     }
 
     /// Records the true environment of stored episode `id` (generated
@@ -452,18 +462,29 @@ impl Archive {
     /// each episode's interactions are numbered 0..interaction_count.
     pub(crate) fn for_each_interaction(
         &self,
+        f: impl FnMut(&EpisodeHead, usize, EpisodeInteraction) -> Result<(), ArchiveError>,
+    ) -> Result<(), ArchiveError> {
+        self.for_each_interaction_after(0, f)
+    }
+
+    /// [`Self::for_each_interaction`] over the episodes stored after upload
+    /// number `seq`.
+    fn for_each_interaction_after(
+        &self,
+        seq: i64,
         mut f: impl FnMut(&EpisodeHead, usize, EpisodeInteraction) -> Result<(), ArchiveError>,
     ) -> Result<(), ArchiveError> {
         let mut stmt = self
             .conn
             .prepare(
                 "SELECT e.id, e.robot, e.repertoire, e.recorded_at_ms, e.interaction_count,
-                        i.idx, i.gait, i.dx, i.dy, i.yaw, i.v, i.omega, i.phi, i.collided
+                        i.idx, i.gait, i.dx, i.dy, i.yaw, i.v, i.omega, i.phi, i.collided, e.seq
                  FROM episodes e JOIN interactions i ON i.episode = e.id
+                 WHERE e.seq > ?1
                  ORDER BY e.seq, i.idx",
             )
             .map_err(self.err("reading episodes"))?;
-        let mut rows = stmt.query([]).map_err(self.err("reading episodes"))?;
+        let mut rows = stmt.query([seq]).map_err(self.err("reading episodes"))?;
         let mut current: Option<(EpisodeHead, usize)> = None;
         let check_complete = |current: &Option<(EpisodeHead, usize)>| match current {
             Some((h, seen)) if *seen != h.interaction_count => Err(ArchiveError::bad_row(
@@ -476,7 +497,9 @@ impl Archive {
             _ => Ok(()),
         };
         while let Some(row) = rows.next().map_err(self.err("reading episodes"))? {
-            let header = read_header(row, &self.path).map_err(self.err("reading episodes"))??;
+            let mut header =
+                read_header(row, &self.path).map_err(self.err("reading episodes"))??;
+            header.seq = row.get(14).map_err(self.err("reading episodes"))?;
             let (index, interaction) =
                 read_interaction(row, 5).map_err(self.err("reading interactions"))?;
             let expected = match &current {

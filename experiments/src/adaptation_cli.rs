@@ -486,6 +486,7 @@ fn update(
         export_likelihoods: None,
         from: Some(system.clone()),
         cancel: None,
+        visits: dpmm::Visits::All,
     };
     let outcome = archive_proc::cluster::cluster(&archive, inputs, &options)?;
     let path = dir.join(match system.representation {

@@ -72,6 +72,7 @@ pub fn tiny_system(
         export_likelihoods: None,
         from: None,
         cancel: None,
+        visits: dpmm::Visits::All,
     };
     archive_proc::cluster::cluster(archive, &inputs, &options)
         .unwrap()

@@ -8,9 +8,14 @@
 //! - [`likelihood`]: every episode's log likelihood under every prior sample
 //!   (Eq. 42), and the sufficient statistics of an episode under one kernel
 //!   that make Eq. 46-47 cheap.
+//! - [`stats`]: every episode's GLS statistics under the samples the large
+//!   clusters use, packed, so a large cluster's model is a sum that an
+//!   episode joining or leaving updates (Eq. 46-47 at any archive size).
 //! - [`gibbs`]: the collapsed Gibbs sampler over episodes with the CRP prior
 //!   (Eq. 9, 13-16, 44-47), seeded and sequential (deterministic on any
-//!   thread count; only the precomputation is parallel).
+//!   thread count; only the precomputation is parallel), its sweeps over
+//!   every episode or, incrementally, the new ones and a bounded set of
+//!   old ones.
 //! - [`system`]: the adaptation system of a configuration (Eq. 51).
 //! - [`metrics`]: the adjusted Rand index and the misclassified count.
 //!
@@ -20,9 +25,10 @@ pub mod gibbs;
 pub mod likelihood;
 pub mod metrics;
 pub mod observation;
+pub mod stats;
 pub mod system;
 
-pub use gibbs::{Clustering, GibbsConfig, GibbsRun};
+pub use gibbs::{Clustering, GibbsConfig, GibbsRun, Visits};
 pub use likelihood::LikelihoodTable;
 pub use observation::{OUTPUTS, Observed, outputs_of};
 

@@ -118,6 +118,29 @@ impl LikelihoodTable {
         })
     }
 
+    /// Appends `more`'s rows (episodes added to an archive whose rows are
+    /// kept): both must be over the same samples.
+    pub fn extend(&mut self, more: LikelihoodTable) -> Result<()> {
+        if more.samples != self.samples && more.episodes > 0 {
+            return Err(DpmmError::Invalid(format!(
+                "rows over {} samples added to a table over {}",
+                more.samples, self.samples
+            )));
+        }
+        self.episodes += more.episodes;
+        self.values.extend(more.values);
+        Ok(())
+    }
+
+    /// An empty table over `samples` samples.
+    pub fn empty(samples: usize) -> Self {
+        Self {
+            episodes: 0,
+            samples,
+            values: Vec::new(),
+        }
+    }
+
     /// Episodes (rows).
     pub fn episodes(&self) -> usize {
         self.episodes
@@ -131,6 +154,13 @@ impl LikelihoodTable {
     /// Episode i's log likelihoods under every sample.
     pub fn row(&self, i: usize) -> &[f64] {
         &self.values[i * self.samples..(i + 1) * self.samples]
+    }
+
+    /// Every row, in order.
+    pub fn rows(&self) -> impl Iterator<Item = &[f64]> {
+        self.values
+            .chunks_exact(self.samples.max(1))
+            .take(self.episodes)
     }
 
     /// Writes the table as CSV: one row per episode, its id first, then one
@@ -171,17 +201,25 @@ impl OutputStats {
         let model = observation::model(params)?;
         let (n, d) = (data.len(), data.inputs().dim());
         let scale = data.noise_scale();
-        let covariance = |jitter: f64| {
-            DMatrix::from_fn(n, n, |a, b| {
-                let mut v = model
+        // The kernel once per pair (it is symmetric), the diagonal's noise
+        // and jitter added per attempt.
+        let mut kernel = DMatrix::zeros(n, n);
+        for a in 0..n {
+            for b in 0..=a {
+                let v = model
                     .kernel
                     .eval(data.inputs().row(a), data.inputs().row(b));
-                if a == b {
-                    v += model.noise.variance_at(scale.map_or(1.0, |s| s[a]))
-                        + jitter * params.signal_variance;
-                }
-                v
-            })
+                kernel[(a, b)] = v;
+                kernel[(b, a)] = v;
+            }
+        }
+        let covariance = |jitter: f64| {
+            let mut c = kernel.clone();
+            for a in 0..n {
+                c[(a, a)] += model.noise.variance_at(scale.map_or(1.0, |s| s[a]))
+                    + jitter * params.signal_variance;
+            }
+            c
         };
         let mut jitter = JITTER;
         let chol = loop {
@@ -218,6 +256,23 @@ impl OutputStats {
     pub fn log_likelihood(&self, w: &DVector<f64>) -> f64 {
         let quad = self.yy - 2.0 * w.dot(&self.xy) + w.dot(&(&self.xx * w));
         -0.5 * quad - 0.5 * self.log_det - 0.5 * self.n as f64 * LN_2PI
+    }
+
+    /// Writes n, y'S^-1y, log det S, X'S^-1y and the upper triangle of
+    /// X'S^-1X (row by row) into `out` (`crate::stats`' packed entry).
+    pub(crate) fn pack(&self, out: &mut [f64]) {
+        let d = self.xy.len();
+        out[0] = self.n as f64;
+        out[1] = self.yy;
+        out[2] = self.log_det;
+        out[3..3 + d].copy_from_slice(self.xy.as_slice());
+        let mut k = 3 + d;
+        for a in 0..d {
+            for b in a..d {
+                out[k] = self.xx[(a, b)];
+                k += 1;
+            }
+        }
     }
 
     /// Adds this episode's terms to the GLS sums of Eq. 47.

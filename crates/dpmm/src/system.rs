@@ -3,81 +3,232 @@
 //! to its episodes by maximum likelihood, starting from its best prior
 //! sample's kernel and GLS weights (the posterior-convergence estimate); a
 //! small one keeps its most likely prior sample's.
+//!
+//! At a fleet's scale two project rules keep the refits bounded
+//! ([`Refit`]): a cluster of more than [`MLE_EPISODES`] episodes fits its
+//! kernel and noise on a seeded sample of that many of them and its mean
+//! weights by GLS over all of them (Eq. 47: for a given kernel the weights'
+//! maximum likelihood is the GLS solution, so only the kernel comes from
+//! the sample); and a cluster that the previous system already refitted,
+//! and that has changed by at most [`KEEP_KERNEL_FRACTION`] of its
+//! episodes since, keeps that kernel and noise and refits only its weights.
 
 use dynamics::{ClusterModel, GpParams};
 use gp::MleConfig;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use crate::likelihood::{EpisodeData, LikelihoodTable};
 use crate::observation::{self, params_of};
 use crate::{Result, gp_error};
 
+/// A refit's kernel and noise come from at most this many of the cluster's
+/// episodes (a project choice: 256 episodes are about 3,300 interactions,
+/// far more than the 7-9 parameters of an output need; Table I's clusters
+/// have 5-20 episodes and are refitted whole).
+pub const MLE_EPISODES: usize = 256;
+
+/// A cluster that differs from a previous system's refitted cluster by at
+/// most this share of its episodes keeps that cluster's kernel and noise (a
+/// project choice: at a fleet's scale an update adds a fraction of a
+/// percent to a cluster; a refit from its start on 5% more data moves the
+/// kernel by less than its own sampling error).
+pub const KEEP_KERNEL_FRACTION: f64 = 0.05;
+
+/// How the large clusters are refitted.
+#[derive(Clone, Debug)]
+pub struct Refit<'a> {
+    /// The maximum-likelihood fit's settings.
+    pub mle: &'a MleConfig,
+    /// The factor the samples' noise variances were calibrated by
+    /// (`offline::calibration`): a refit's noise is fitted with the
+    /// uncalibrated sample's as its lower bound and then calibrated the
+    /// same way, so that a large cluster is no more confident than its
+    /// sample.
+    pub noise_factor: f64,
+    /// Kernel and noise from at most this many episodes.
+    pub max_episodes: usize,
+    /// Per cluster label, the parameters (calibrated, as systems hold
+    /// them) of the previous system's cluster it continues, if the caller
+    /// matched one that was refitted and has changed by at most
+    /// [`KEEP_KERNEL_FRACTION`] ([`keeps_kernel`]).
+    pub kept: Vec<Option<Vec<GpParams>>>,
+    /// Threads over clusters (the result does not depend on it).
+    pub threads: usize,
+}
+
+impl<'a> Refit<'a> {
+    /// Every large cluster refitted, whole up to [`MLE_EPISODES`].
+    pub fn new(mle: &'a MleConfig, noise_factor: f64) -> Self {
+        Self {
+            mle,
+            noise_factor,
+            max_episodes: MLE_EPISODES,
+            kept: Vec::new(),
+            threads: 1,
+        }
+    }
+}
+
+/// Whether a cluster of `members` episodes, `shared` of them in a previous
+/// cluster of `previous` episodes, continues it closely enough to keep its
+/// kernel: the episodes that joined or left are at most
+/// [`KEEP_KERNEL_FRACTION`] of the cluster.
+pub fn keeps_kernel(members: usize, previous: usize, shared: usize) -> bool {
+    let changed = (members - shared.min(members)) + (previous - shared.min(previous));
+    members > 0 && changed as f64 <= KEEP_KERNEL_FRACTION * members as f64
+}
+
 /// The clusters of `assignment` (labels 0..C): sizes and parameters.
-/// `large_threshold` interactions make a cluster large. The samples' noise
-/// variances were calibrated by `noise_factor` (`offline::calibration`): a
-/// refit's noise is fitted with the uncalibrated sample's as its lower
-/// bound and then calibrated the same way, so that a large cluster is no
-/// more confident than its sample.
+/// `large_threshold` interactions make a cluster large.
 pub fn cluster_models(
     assignment: &[usize],
     table: &LikelihoodTable,
     episodes: &[EpisodeData],
     samples: &[Vec<GpParams>],
     large_threshold: usize,
-    mle: &MleConfig,
-    noise_factor: f64,
+    refit: &Refit,
 ) -> Result<Vec<ClusterModel>> {
     let clusters = assignment.iter().copied().max().map_or(0, |m| m + 1);
-    (0..clusters)
-        .map(|j| {
-            let members: Vec<usize> = (0..assignment.len())
-                .filter(|&i| assignment[i] == j)
-                .collect();
-            let mut sum = vec![0.0; table.samples()];
-            for &i in &members {
-                for (s, v) in sum.iter_mut().zip(table.row(i)) {
-                    *s += v;
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); clusters];
+    for (i, &c) in assignment.iter().enumerate() {
+        members[c].push(i);
+    }
+    let labelled: Vec<(usize, Vec<usize>)> = members.into_iter().enumerate().collect();
+    parallel::map_ordered(
+        &labelled,
+        refit.threads,
+        || Ok(()),
+        |(), _, (j, members)| {
+            cluster_model(
+                *j,
+                members,
+                table,
+                episodes,
+                samples,
+                large_threshold,
+                refit,
+            )
+        },
+    )
+}
+
+fn cluster_model(
+    j: usize,
+    members: &[usize],
+    table: &LikelihoodTable,
+    episodes: &[EpisodeData],
+    samples: &[Vec<GpParams>],
+    large_threshold: usize,
+    refit: &Refit,
+) -> Result<ClusterModel> {
+    let mut sum = vec![0.0; table.samples()];
+    for &i in members {
+        for (s, v) in sum.iter_mut().zip(table.row(i)) {
+            *s += v;
+        }
+    }
+    let best = (0..sum.len())
+        .max_by(|&a, &b| sum[a].total_cmp(&sum[b]))
+        .unwrap_or(0);
+    let interactions: usize = members.iter().map(|&i| episodes[i].interactions).sum();
+    let refitted = interactions >= large_threshold;
+    let params = if refitted {
+        let kept = refit.kept.get(j).and_then(Option::as_ref);
+        (0..samples[best].len())
+            .map(|d| {
+                let data: Vec<gp::Dataset> = members
+                    .iter()
+                    .map(|&i| episodes[i].datasets[d].clone())
+                    .collect();
+                match kept.and_then(|k| k.get(d)) {
+                    Some(previous) => reweighted(j, previous, &data, refit.noise_factor),
+                    None => refitted_output(j, &samples[best][d], &data, refit),
                 }
-            }
-            let best = (0..sum.len())
-                .max_by(|&a, &b| sum[a].total_cmp(&sum[b]))
-                .unwrap_or(0);
-            let interactions: usize = members.iter().map(|&i| episodes[i].interactions).sum();
-            let refitted = interactions >= large_threshold;
-            let params = if refitted {
-                (0..samples[best].len())
-                    .map(|d| {
-                        let data: Vec<gp::Dataset> = members
-                            .iter()
-                            .map(|&i| episodes[i].datasets[d].clone())
-                            .collect();
-                        let start = observation::model(&samples[best][d])?;
-                        let weights = gp::gls_weights(&start, &data)
-                            .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
-                        let mut start = start;
-                        start.mean.weights = Some(weights);
-                        let floor = samples[best][d].noise_variance / noise_factor;
-                        start.noise = gp::NoiseModel::new(floor)
-                            .map_err(gp_error(format!("the noise of cluster {j}")))?;
-                        let mut config = mle.clone();
-                        config.noise_variance_bounds.0 = floor;
-                        config.noise_variance_bounds.1 = config.noise_variance_bounds.1.max(floor);
-                        let fit = gp::fit_mle(&start, &data, &config)
-                            .map_err(gp_error(format!("refitting cluster {j}")))?;
-                        let mut params = params_of(&fit.model);
-                        params.noise_variance *= noise_factor;
-                        Ok(params)
-                    })
-                    .collect::<Result<Vec<_>>>()?
-            } else {
-                samples[best].clone()
-            };
-            Ok(ClusterModel {
-                episodes: members.len() as u32,
-                interactions: interactions as u32,
-                refitted,
-                prior_sample: best as u32,
-                params,
             })
-        })
-        .collect()
+            .collect::<Result<Vec<_>>>()?
+    } else {
+        samples[best].clone()
+    };
+    Ok(ClusterModel {
+        episodes: members.len() as u32,
+        interactions: interactions as u32,
+        refitted,
+        prior_sample: best as u32,
+        params,
+    })
+}
+
+/// A previous refit's kernel and noise with the weights refitted by GLS
+/// over `data` (its noise uncalibrated for the GLS, as it was fitted).
+fn reweighted(
+    j: usize,
+    previous: &GpParams,
+    data: &[gp::Dataset],
+    noise_factor: f64,
+) -> Result<GpParams> {
+    let mut fitted = previous.clone();
+    fitted.noise_variance /= noise_factor;
+    let model = observation::model(&fitted)?;
+    fitted.weights =
+        gp::gls_weights(&model, data).map_err(gp_error(format!("GLS weights of cluster {j}")))?;
+    fitted.noise_variance = previous.noise_variance;
+    Ok(fitted)
+}
+
+/// One output's refit from its best sample `start` (Eq. 46-47, then MLE).
+fn refitted_output(
+    j: usize,
+    start: &GpParams,
+    data: &[gp::Dataset],
+    refit: &Refit,
+) -> Result<GpParams> {
+    let start_model = observation::model(start)?;
+    // The kernel's fit on a seeded sample of a very large cluster.
+    let fit_on: Vec<gp::Dataset> = if data.len() > refit.max_episodes {
+        let mut rng = ChaCha8Rng::seed_from_u64(refit.mle.seed ^ j as u64);
+        let mut pick =
+            rand::seq::index::sample(&mut rng, data.len(), refit.max_episodes).into_vec();
+        pick.sort_unstable();
+        pick.into_iter().map(|k| data[k].clone()).collect()
+    } else {
+        data.to_vec()
+    };
+    let weights = gp::gls_weights(&start_model, &fit_on)
+        .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
+    let mut model = start_model;
+    model.mean.weights = Some(weights);
+    let floor = start.noise_variance / refit.noise_factor;
+    model.noise =
+        gp::NoiseModel::new(floor).map_err(gp_error(format!("the noise of cluster {j}")))?;
+    let mut config = refit.mle.clone();
+    config.noise_variance_bounds.0 = floor;
+    config.noise_variance_bounds.1 = config.noise_variance_bounds.1.max(floor);
+    let fit = gp::fit_mle(&model, &fit_on, &config)
+        .map_err(gp_error(format!("refitting cluster {j}")))?;
+    let mut params = params_of(&fit.model);
+    if fit_on.len() < data.len() {
+        // The weights' maximum likelihood given the kernel: GLS over all.
+        params.weights = gp::gls_weights(&fit.model, data)
+            .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
+    }
+    params.noise_variance *= refit.noise_factor;
+    Ok(params)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cluster_keeps_its_kernel_only_while_it_changed_by_at_most_five_percent() {
+        // 1000 members, 980 of them in the previous cluster of 1000: 20
+        // joined and 20 left, 4%.
+        assert!(keeps_kernel(1000, 1000, 980));
+        // 30 joined and 30 left: 6%.
+        assert!(!keeps_kernel(1000, 1000, 970));
+        // Grown by 50 of 1050.
+        assert!(keeps_kernel(1050, 1000, 1000));
+        assert!(!keeps_kernel(0, 10, 0));
+    }
 }

@@ -247,8 +247,7 @@ fn cluster_models_refit_a_large_cluster_and_keep_a_small_ones_best_sample() {
         &episodes,
         &samples,
         THRESHOLD,
-        &gp::MleConfig::default(),
-        factor,
+        &dpmm::system::Refit::new(&gp::MleConfig::default(), factor),
     )
     .unwrap();
     assert_eq!(models.len(), 3);
