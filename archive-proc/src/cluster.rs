@@ -143,8 +143,8 @@ pub struct Skipped {
 pub struct ClusterOutcome {
     /// The adaptation system.
     pub system: AdaptationSystem,
-    /// The clustered episodes, in archive order.
-    pub episodes: Vec<Episode>,
+    /// The clustered episodes' ids, in archive order.
+    pub episodes: Vec<EpisodeId>,
     /// The sampler's run (assignment over `episodes`).
     pub run: GibbsRun,
     /// Episodes left out.
@@ -472,7 +472,7 @@ impl ClusterView {
         };
         Ok(ClusterOutcome {
             system,
-            episodes: self.episodes.clone(),
+            episodes: self.episodes.iter().map(|e| e.id).collect(),
             run,
             skipped: self.skipped.clone(),
             table_seconds: 0.0,
@@ -487,7 +487,9 @@ impl ClusterView {
 /// the paper's sampler does).
 pub fn effective_visits(visits: Visits, start: &[Option<usize>]) -> Visits {
     match visits {
-        Visits::Incremental { neighbours, random } => {
+        Visits::Incremental {
+            neighbours, random, ..
+        } => {
             let fresh = start.iter().filter(|s| s.is_none()).count();
             if fresh * (1 + neighbours) + random >= start.len() {
                 Visits::All
@@ -579,6 +581,7 @@ mod tests {
         let incremental = Visits::Incremental {
             neighbours: 8,
             random: 256,
+            split_merge: 0,
         };
         // 10 new episodes visit 10 x 9 + 256 = 346 episodes per sweep.
         let start =

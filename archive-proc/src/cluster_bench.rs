@@ -19,9 +19,11 @@
 //! table rows, [`dpmm::gibbs::UPDATE_SWEEPS`] incremental sweeps, the
 //! refits and the system's encoding (publish); peak resident memory; the
 //! ARI against the generating environments. Where it can finish
-//! (`--exact-up-to`), the same update the exact way, as the archive ran it
-//! before issue 29: the whole table recomputed, full sweeps, every large
-//! cluster refitted whole.
+//! (`--exact-up-to`), the same update as the archive ran it before issue
+//! 29: the whole table recomputed, full sweeps whose large clusters re-sum
+//! their Eq. 47 terms over their members at every change
+//! (`Clustering::resumming_on_every_change`), every large cluster refitted
+//! whole.
 
 use std::time::Instant;
 
@@ -267,6 +269,8 @@ pub struct BenchConfig {
     pub update_sweeps: usize,
     /// Sizes up to this also run the exact update.
     pub exact_up_to: usize,
+    /// Split-merge proposals per incremental sweep.
+    pub split_merge: usize,
     /// Threads.
     pub threads: usize,
     /// Seed of the archives and the sampler.
@@ -321,10 +325,10 @@ fn system_of(
 pub fn run(generator: &Generator, config: &BenchConfig) -> Result<()> {
     println!("archives: {}", generator.description);
     println!(
-        "update: {} new episodes, {} incremental sweeps ({:?}); exact update (whole table, full sweeps, whole refits) up to {} episodes; {} threads",
+        "update: {} new episodes, {} incremental sweeps ({:?}); the update before issue 29 (whole table, full sweeps re-summing at every change, whole refits) up to {} episodes; {} threads",
         config.new_episodes,
         config.update_sweeps,
-        Visits::INCREMENTAL,
+        Visits::incremental_with_split_merge(config.split_merge),
         config.exact_up_to,
         config.threads
     );
@@ -332,7 +336,7 @@ pub fn run(generator: &Generator, config: &BenchConfig) -> Result<()> {
         println!("(peak memory cannot be reset here: each row's peak is the run's so far)");
     }
     println!(
-        "\nepisodes | table (s) | full sweep (s) | update: rows (s) | sweeps (s) | refits (s) | publish (s) | total (s) | exact update (s) | peak (MiB) | clusters | ARI update | ARI exact"
+        "\nepisodes | table (s) | full sweep (s) | update: rows (s) | sweeps (s) | refits (s) | publish (s) | total (s) | update before (s) | peak (MiB) | clusters | ARI update | ARI before"
     );
     let mut last = None;
     for &e in &config.sizes {
@@ -414,7 +418,10 @@ fn one_size(
     let mut sampler = Clustering::new(&table, &data, samples, gibbs)?
         .with_threads(threads)
         .with_stats(stats)?;
-    let visits = effective_visits(Visits::INCREMENTAL, &start);
+    let visits = effective_visits(
+        Visits::incremental_with_split_merge(config.split_merge),
+        &start,
+    );
     let run = sampler.run_with(&start, config.update_sweeps, visits)?;
     let sweeps_s = started.elapsed().as_secs_f64();
     drop(sampler);
@@ -480,7 +487,7 @@ fn one_size(
     Ok((e, update.total(), sweep_s, peak, update.ari))
 }
 
-/// The update as the archive ran it before issue 29.
+/// The update as the archive ran it before issue 29 (module docs).
 fn exact_update(
     data: &[EpisodeData],
     truth: &[usize],
@@ -501,6 +508,7 @@ fn exact_update(
     let started = Instant::now();
     let run = Clustering::new(&table, data, samples, gibbs)?
         .with_threads(config.threads)
+        .resumming_on_every_change()
         .run_from(&start, config.update_sweeps)?;
     let sweeps = started.elapsed().as_secs_f64();
     let started = Instant::now();

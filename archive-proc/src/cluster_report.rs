@@ -167,12 +167,12 @@ pub fn write(
     let mut truth = Vec::new();
     let mut found = Vec::new();
     let mut names: Vec<String> = Vec::new();
-    for (e, &c) in outcome.episodes.iter().zip(&run.assignment) {
-        let label = labels.get(&e.id).map(|(n, _)| n.clone());
+    for (id, &c) in outcome.episodes.iter().zip(&run.assignment) {
+        let label = labels.get(id).map(|(n, _)| n.clone());
         writeln!(
             assignment_csv,
             "{},{c},{}",
-            e.id,
+            id,
             label.clone().unwrap_or_default()
         )?;
         if let Some(name) = label {

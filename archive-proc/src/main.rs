@@ -94,6 +94,10 @@ enum Command {
         /// refits) on archives up to this many episodes.
         #[arg(long, default_value_t = 10_000)]
         exact_up_to: usize,
+        /// Split-merge proposals per incremental sweep (the archive's
+        /// default: none).
+        #[arg(long, default_value_t = 0)]
+        split_merge: usize,
         /// Seed of the archives and the sampler.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -251,6 +255,7 @@ fn main() -> ExitCode {
             new_episodes,
             update_sweeps,
             exact_up_to,
+            split_merge,
             seed,
             threads,
         } => bench_cluster(
@@ -261,6 +266,7 @@ fn main() -> ExitCode {
                 new_episodes,
                 update_sweeps,
                 exact_up_to,
+                split_merge,
                 threads: threads.unwrap_or_else(parallel::default_threads),
                 seed,
             },

@@ -23,10 +23,11 @@ use crate::observation::{self, params_of};
 use crate::{Result, gp_error};
 
 /// A refit's kernel and noise come from at most this many of the cluster's
-/// episodes (a project choice: 256 episodes are about 3,300 interactions,
-/// far more than the 7-9 parameters of an output need; Table I's clusters
-/// have 5-20 episodes and are refitted whole).
-pub const MLE_EPISODES: usize = 256;
+/// episodes (a project choice: 64 episodes are about 830 interactions, 13
+/// times the 64 a prior sample's kernel is fitted to (Sec. V-D); Table I's
+/// clusters have 5-20 episodes and a fleet's archive of a hundred episodes
+/// few more, so they are refitted whole).
+pub const MLE_EPISODES: usize = 64;
 
 /// A cluster that differs from a previous system's refitted cluster by at
 /// most this share of its episodes keeps that cluster's kernel and noise (a

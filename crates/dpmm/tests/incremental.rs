@@ -235,10 +235,18 @@ fn incremental_sweeps_sample_the_exact_posterior_of_a_small_archive() {
     let incremental = Visits::Incremental {
         neighbours: 1,
         random: 1,
+        split_merge: 0,
+    };
+    // Split-merge moves only, beside the new episodes' visits.
+    let split_merge = Visits::Incremental {
+        neighbours: 0,
+        random: 0,
+        split_merge: 2,
     };
     for (name, start, visits) in [
         ("exact", &every, Visits::All),
         ("incremental", &fresh, incremental),
+        ("split-merge", &fresh, split_merge),
     ] {
         let got = visited(&table, &episodes, &samples, start, visits, sweeps, &all);
         let tv: f64 = 0.5
@@ -288,4 +296,40 @@ fn a_seed_gives_the_same_clustering_on_one_thread_and_on_several() {
         // Large clusters were formed (Eq. 46-47 ran).
         assert!(one.1.clusters() <= 4, "{:?}", one.1.assignment);
     }
+}
+
+#[test]
+fn a_large_cluster_of_two_environments_splits_by_split_merge_moves_only() {
+    let (episodes, samples) = archive(40, 6);
+    let table = LikelihoodTable::compute(&episodes, &samples, 2).unwrap();
+    let truth: Vec<usize> = (0..40).map(|i| i % 2).collect();
+    // Every old episode in one cluster; two new ones.
+    let start: Vec<Option<usize>> = (0..40).map(|i| (i < 38).then_some(0)).collect();
+    let config = GibbsConfig {
+        seed: 1,
+        ..GibbsConfig::default()
+    };
+    let ari = |split_merge| {
+        // Gibbs visits only the two new episodes.
+        let visits = Visits::Incremental {
+            neighbours: 0,
+            random: 0,
+            split_merge,
+        };
+        let mut sampler = Clustering::new(&table, &episodes, &samples, config).unwrap();
+        let mut chain = sampler.chain(&start, visits).unwrap();
+        for _ in 0..100 {
+            chain.sweep().unwrap();
+        }
+        (
+            dpmm::metrics::adjusted_rand_index(&truth, &chain.assignment()),
+            chain.accepted_split_merges(),
+        )
+    };
+    let (stuck, none) = ari(0);
+    assert_eq!(none, 0);
+    assert!(stuck < 0.5, "without split-merge moves: ARI {stuck}");
+    let (split, accepted) = ari(4);
+    assert!(accepted >= 1);
+    assert!(split > 0.99, "with them: ARI {split} ({accepted} accepted)");
 }

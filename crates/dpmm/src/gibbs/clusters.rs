@@ -28,6 +28,10 @@ pub(super) struct Archive<'a> {
     pub episodes: &'a [EpisodeData],
     pub samples: &'a [Vec<GpParams>],
     pub large_threshold: usize,
+    /// Recompute a large cluster's GLS sums from its members at every
+    /// change, as the sampler did before its sums were running (the
+    /// baseline `archive-proc bench-cluster` measures against).
+    pub resum_on_change: bool,
 }
 
 impl Archive<'_> {
@@ -116,7 +120,7 @@ impl Cluster {
             let fit = if archive.samples[best].is_empty() {
                 None
             } else {
-                if self.gls.as_ref().is_none_or(|(s, _)| *s != best) {
+                if archive.resum_on_change || self.gls.as_ref().is_none_or(|(s, _)| *s != best) {
                     self.gls = Some((best, self.summed(best, archive, stats)?));
                 }
                 self.gls
@@ -302,5 +306,37 @@ impl ClusterSet {
                 label[s]
             })
             .collect()
+    }
+
+    /// Episode i's slot.
+    pub fn slot_of(&self, i: usize) -> usize {
+        self.of[i]
+    }
+
+    /// The cluster in `slot`, mutably.
+    pub fn get_mut(&mut self, slot: usize) -> &mut Cluster {
+        self.slots[slot].as_mut().expect("a live slot")
+    }
+
+    /// Moves `episodes` (all in other clusters) into the cluster in `slot`,
+    /// or into a new one if `slot` is `None`.
+    pub fn move_all(
+        &mut self,
+        episodes: &[usize],
+        slot: Option<usize>,
+        archive: &Archive,
+        stats: &mut StatsColumns,
+    ) -> Result<()> {
+        let Some((&first, rest)) = episodes.split_first() else {
+            return Ok(());
+        };
+        self.remove(first, archive, stats)?;
+        self.insert(first, slot, archive, stats)?;
+        let slot = self.of[first];
+        for &i in rest {
+            self.remove(i, archive, stats)?;
+            self.insert(i, Some(slot), archive, stats)?;
+        }
+        Ok(())
     }
 }

@@ -31,6 +31,7 @@
 //! every sweep, one term per episode.
 
 mod clusters;
+mod split_merge;
 
 use dynamics::GpParams;
 use rand::{Rng, SeedableRng};
@@ -89,23 +90,43 @@ pub enum Visits {
     /// The new episodes (those a run starts without a cluster), then, for
     /// each, `neighbours` old episodes drawn from those whose likelihood
     /// row peaks at the same prior sample, then `random` old episodes drawn
-    /// uniformly; drawn afresh every sweep.
+    /// uniformly, all drawn afresh every sweep; then `split_merge`
+    /// split-merge proposals ([`split_merge`]) on pairs drawn uniformly.
     Incremental {
         /// Old episodes per new one, from its neighbourhood by likelihood.
         neighbours: usize,
         /// Old episodes drawn uniformly per sweep.
         random: usize,
+        /// Split-merge proposals per sweep.
+        split_merge: usize,
     },
 }
 
 impl Visits {
     /// The fleet archive's incremental sweep (a project choice, see
-    /// `docs/method.md`): 8 neighbours per new episode and 256 old
-    /// episodes at random.
+    /// `docs/method.md`): 8 neighbours per new episode and 256 old episodes
+    /// at random; no split-merge proposals (measured at 100,000 episodes:
+    /// two per sweep made an update 3.5 times slower, and the split they
+    /// accepted lowered the ARI; see `docs/measurements.md`).
     pub const INCREMENTAL: Self = Self::Incremental {
         neighbours: 8,
         random: 256,
+        split_merge: 0,
     };
+
+    /// [`Self::INCREMENTAL`] with `split_merge` proposals per sweep.
+    pub fn incremental_with_split_merge(split_merge: usize) -> Self {
+        match Self::INCREMENTAL {
+            Self::Incremental {
+                neighbours, random, ..
+            } => Self::Incremental {
+                neighbours,
+                random,
+                split_merge,
+            },
+            Self::All => Self::All,
+        }
+    }
 }
 
 /// What a run found.
@@ -210,6 +231,7 @@ impl<'a> Clustering<'a> {
                 episodes,
                 samples,
                 large_threshold: config.large_threshold,
+                resum_on_change: false,
             },
             config,
             stats: StatsColumns::new(samples, 1),
@@ -231,6 +253,15 @@ impl<'a> Clustering<'a> {
     /// result does not depend on it).
     pub fn with_threads(mut self, threads: usize) -> Self {
         self.stats.set_threads(threads);
+        self
+    }
+
+    /// Recomputes a large cluster's Eq. 47 sums from its members whenever
+    /// its membership changes, instead of keeping them as running sums:
+    /// the sampler before issue 29, the same chain up to rounding, at the
+    /// old cost (a baseline for benchmarks).
+    pub fn resumming_on_every_change(mut self) -> Self {
+        self.archive.resum_on_change = true;
         self
     }
 
@@ -359,7 +390,11 @@ impl<'a> Clustering<'a> {
         }
         let fresh: Vec<usize> = (0..n).filter(|&i| start[i].is_none()).collect();
         let neighbourhoods = match visits {
-            Visits::Incremental { neighbours, .. } if neighbours > 0 => {
+            Visits::Incremental {
+                neighbours,
+                split_merge,
+                ..
+            } if neighbours > 0 || split_merge > 0 => {
                 Some(Neighbourhoods::new(self.archive.table, start))
             }
             _ => None,
@@ -379,6 +414,7 @@ impl<'a> Clustering<'a> {
             slots: Vec::new(),
             order: Vec::new(),
             moves: 0,
+            accepted_split_merges: 0,
         };
         chain.prepare(true)?;
         Ok(chain)
@@ -391,17 +427,30 @@ impl<'a> Clustering<'a> {
 struct Neighbourhoods {
     /// Per sample, the old episodes whose row peaks there.
     by_sample: Vec<Vec<usize>>,
+    /// Per sample, every episode whose row peaks there.
+    all_by_sample: Vec<Vec<usize>>,
+    /// The sample each episode's row peaks at.
+    peak: Vec<usize>,
 }
 
 impl Neighbourhoods {
     fn new(table: &LikelihoodTable, start: &[Option<usize>]) -> Self {
         let mut by_sample = vec![Vec::new(); table.samples()];
+        let mut all_by_sample = vec![Vec::new(); table.samples()];
+        let mut peak = Vec::with_capacity(start.len());
         for (i, s) in start.iter().enumerate() {
+            let best = Archive::best_sample(table.row(i));
             if s.is_some() {
-                by_sample[Archive::best_sample(table.row(i))].push(i);
+                by_sample[best].push(i);
             }
+            all_by_sample[best].push(i);
+            peak.push(best);
         }
-        Self { by_sample }
+        Self {
+            by_sample,
+            all_by_sample,
+            peak,
+        }
     }
 }
 
@@ -421,6 +470,8 @@ pub struct Chain<'c, 'a> {
     order: Vec<usize>,
     /// Episodes moved since the GLS sums were last recomputed.
     moves: usize,
+    /// Split-merge proposals accepted.
+    accepted_split_merges: usize,
 }
 
 impl Chain<'_, '_> {
@@ -428,6 +479,11 @@ impl Chain<'_, '_> {
     /// of first appearance.
     pub fn assignment(&self) -> Vec<usize> {
         self.set.assignment()
+    }
+
+    /// Split-merge proposals accepted so far.
+    pub fn accepted_split_merges(&self) -> usize {
+        self.accepted_split_merges
     }
 
     /// Before a sweep: the statistics it will need computed in bulk, on the
@@ -482,7 +538,9 @@ impl Chain<'_, '_> {
         self.order.clear();
         match self.visits {
             Visits::All => self.order.extend(0..self.sampler.archive.episodes.len()),
-            Visits::Incremental { neighbours, random } => {
+            Visits::Incremental {
+                neighbours, random, ..
+            } => {
                 self.order.extend_from_slice(&self.fresh);
                 if let Some(hoods) = &self.neighbourhoods {
                     for &i in &self.fresh {
@@ -506,6 +564,36 @@ impl Chain<'_, '_> {
         }
     }
 
+    /// A split-merge proposal's pair, drawn whatever the configuration: i
+    /// uniformly, then j, with probability 1/2, uniformly among the other
+    /// episodes whose likelihood row peaks at i's sample (likely its
+    /// cluster: splits, and merges of near-duplicate clusters, whose
+    /// statistics the sweeps hold), else uniformly among all others (splits
+    /// of clusters that mix environments). The probability of the pair
+    /// {i, j} is symmetric in them, so it cancels from the acceptance; a
+    /// draw with no such j proposes nothing.
+    fn split_merge_pair(&mut self) -> Option<(usize, usize)> {
+        let n = self.sampler.archive.episodes.len();
+        if n < 2 {
+            return None;
+        }
+        let i = self.rng.random_range(0..n);
+        if self.rng.random::<bool>() {
+            let hoods = self.neighbourhoods.as_ref()?;
+            let group = &hoods.all_by_sample[hoods.peak[i]];
+            if group.len() < 2 {
+                return None;
+            }
+            loop {
+                let j = group[self.rng.random_range(0..group.len())];
+                if j != i {
+                    return Some((i, j));
+                }
+            }
+        }
+        Some((i, (i + self.rng.random_range(1..n)) % n))
+    }
+
     /// One sweep; returns the log posterior (Eq. 16) of the configuration
     /// it reaches.
     pub fn sweep(&mut self) -> Result<f64> {
@@ -513,6 +601,15 @@ impl Chain<'_, '_> {
         let order = std::mem::take(&mut self.order);
         for &i in &order {
             self.resample(i)?;
+        }
+        if let Visits::Incremental { split_merge, .. } = self.visits {
+            for _ in 0..split_merge {
+                if let Some((i, j)) = self.split_merge_pair()
+                    && self.split_merge(i, j)?
+                {
+                    self.accepted_split_merges += 1;
+                }
+            }
         }
         self.moves += order.len();
         self.order = order;
