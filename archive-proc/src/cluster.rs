@@ -239,6 +239,9 @@ pub struct ClusterView {
     /// The large clusters' statistics (`dpmm::stats`), kept for the next
     /// clustering: episodes are only appended, so they stay valid.
     stats: Option<dpmm::stats::StatsColumns>,
+    /// The version of the last system this view made and its clusters'
+    /// churn since their last whole refit ([`KeptKernels`]).
+    churn: Option<(u64, Vec<usize>)>,
 }
 
 /// What a [`ClusterView::refresh`] read.
@@ -281,6 +284,7 @@ impl ClusterView {
             after_seq: 0,
             rows,
             stats: None,
+            churn: None,
         })
     }
 
@@ -301,31 +305,46 @@ impl ClusterView {
         let (fresh, last) = archive.episodes_after(self.after_seq)?;
         let (fresh, mut skipped) = usable(fresh, self.kept, self.gaits);
         let prepared = episode_data(&fresh, inputs, self.representation)?;
+        let digests: Vec<u64> = fresh.iter().map(crate::likelihood_rows::digest).collect();
         let mut rows: Vec<Option<Vec<f64>>> = fresh
             .iter()
-            .map(|e| self.rows.as_mut().and_then(|r| r.take(e.id)))
+            .zip(&digests)
+            .map(|(e, &d)| {
+                self.rows
+                    .as_ref()
+                    .and_then(|r| r.get(e.id, d))
+                    .map(<[f64]>::to_vec)
+            })
             .collect();
         let missing: Vec<usize> = (0..fresh.len()).filter(|&k| rows[k].is_none()).collect();
         let missing_data: Vec<EpisodeData> = missing.iter().map(|&k| prepared[k].clone()).collect();
-        let computed = match LikelihoodTable::compute(&missing_data, &self.samples, threads) {
-            Ok(t) => t.rows().map(|r| Some(r.to_vec())).collect(),
-            // One episode whose likelihood fails is skipped, not the update.
-            Err(_) => missing_data
-                .iter()
-                .map(|d| {
-                    LikelihoodTable::compute(std::slice::from_ref(d), &self.samples, 1)
-                        .map(|t| t.row(0).to_vec())
-                        .ok()
-                })
-                .collect::<Vec<_>>(),
-        };
+        let finite = |r: Vec<f64>| r.iter().all(|v| v.is_finite()).then_some(r);
+        let computed: Vec<Option<Vec<f64>>> =
+            match LikelihoodTable::compute(&missing_data, &self.samples, threads) {
+                Ok(t) => t.rows().map(|r| finite(r.to_vec())).collect(),
+                // One episode whose likelihood fails is skipped, not the update.
+                Err(_) => missing_data
+                    .iter()
+                    .map(|d| {
+                        LikelihoodTable::compute(std::slice::from_ref(d), &self.samples, 1)
+                            .ok()
+                            .and_then(|t| finite(t.row(0).to_vec()))
+                    })
+                    .collect(),
+            };
         if let Some(file) = self.rows.as_mut() {
-            file.append(
+            let appended = file.append(
                 missing
                     .iter()
                     .zip(&computed)
-                    .filter_map(|(&k, r)| r.as_deref().map(|r| (fresh[k].id, r))),
-            )?;
+                    .filter_map(|(&k, r)| r.as_deref().map(|r| (fresh[k].id, digests[k], r))),
+            );
+            if let Err(e) = appended {
+                // Rows not kept cost their recomputation after a restart;
+                // the clustering goes on without the file.
+                tracing::warn!(error = %format!("{e:#}"), "the likelihood rows can no longer be kept");
+                self.rows = None;
+            }
         }
         let rows_computed = computed.iter().flatten().count();
         for (&k, row) in missing.iter().zip(computed) {
@@ -338,7 +357,8 @@ impl ClusterView {
                 kept_episodes.push(e);
                 kept_data.push(d);
             } else {
-                let reason = "its likelihood under the prior samples failed".to_string();
+                let reason =
+                    "its likelihood under the prior samples failed or is not finite".to_string();
                 tracing::warn!(id = %e.id, %reason, "episode skipped by the clustering");
                 skipped.push(Skipped { id: e.id, reason });
             }
@@ -353,6 +373,13 @@ impl ClusterView {
         self.episodes.extend(kept_episodes);
         self.data.extend(kept_data);
         // Only now: a failed refresh reads the same episodes again.
+        if let Some(file) = self.rows.as_mut() {
+            file.forget(
+                self.episodes[self.episodes.len() - added..]
+                    .iter()
+                    .map(|e| e.id),
+            );
+        }
         self.skipped.extend(skipped);
         self.after_seq = last;
         Ok(Refreshed {
@@ -404,7 +431,7 @@ impl ClusterView {
         }
         let started = Instant::now();
         let (run, version, past_sweeps, kept) = match &options.from {
-            None => (sampler.run()?, 1, 0, Vec::new()),
+            None => (sampler.run()?, 1, 0, KeptKernels::default()),
             Some(previous) => {
                 anyhow::ensure!(
                     previous.representation == repr,
@@ -426,7 +453,12 @@ impl ClusterView {
                     .collect();
                 let visits = effective_visits(options.visits, &start);
                 let run = sampler.run_with(&start, options.gibbs.sweeps, visits)?;
-                let kept = kept_kernels(&run.assignment, &start, previous);
+                // The churn is known only for a system this view made.
+                let churn_before = match &self.churn {
+                    Some((v, c)) if *v == previous.version => c.as_slice(),
+                    _ => &[],
+                };
+                let kept = kept_kernels(&run.assignment, &start, previous, churn_before);
                 (run, previous.version + 1, previous.sweeps, kept)
             }
         };
@@ -437,8 +469,13 @@ impl ClusterView {
             seed: options.gibbs.seed,
             ..gp::MleConfig::default()
         };
+        let churn = if kept.churn.is_empty() {
+            vec![0; run.clusters()]
+        } else {
+            kept.churn
+        };
         let refit = Refit {
-            kept,
+            kept: kept.kept,
             threads: options.threads,
             ..Refit::new(&mle, inputs.priors.noise_factor(repr))
         };
@@ -451,6 +488,7 @@ impl ClusterView {
             &refit,
         )?;
         let refit_seconds = started.elapsed().as_secs_f64();
+        self.churn = Some((version, churn));
         let system = AdaptationSystem {
             version,
             representation: repr,
@@ -501,16 +539,33 @@ pub fn effective_visits(visits: Visits, start: &[Option<usize>]) -> Visits {
     }
 }
 
+/// Which clusters keep the previous system's kernel, and how far each has
+/// drifted since its last whole refit.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct KeptKernels {
+    /// Per cluster of the new assignment, the previous system's parameters
+    /// it keeps, if any.
+    pub kept: Vec<Option<Vec<dynamics::GpParams>>>,
+    /// Per cluster, the episodes that joined or left it since its kernel
+    /// was last refitted (0 for a cluster refitted now).
+    pub churn: Vec<usize>,
+}
+
 /// Per cluster of `assignment`, the previous system's parameters if the
-/// cluster continues one of its refitted clusters closely enough to keep
-/// its kernel (`dpmm::system::keeps_kernel`), and is larger than a refit's
-/// sample ([`dpmm::system::MLE_EPISODES`]: below it the refit is whole and
-/// cheap). `start` holds each episode's previous cluster.
+/// cluster continues one of its refitted clusters (the one holding most of
+/// its episodes) and the episodes that joined or left it since that
+/// cluster's kernel was last refitted, `churn_before[p]` plus this update's,
+/// are at most [`dpmm::system::KEEP_KERNEL_FRACTION`] of it
+/// (`dpmm::system::keeps_kernel`), and it is larger than a refit's sample
+/// ([`dpmm::system::MLE_EPISODES`]: below it the refit is whole and cheap).
+/// `start` holds each episode's previous cluster; `churn_before` the
+/// previous clusters' churn, empty if unknown (then no kernel is kept).
 pub fn kept_kernels(
     assignment: &[usize],
     start: &[Option<usize>],
     previous: &AdaptationSystem,
-) -> Vec<Option<Vec<dynamics::GpParams>>> {
+    churn_before: &[usize],
+) -> KeptKernels {
     let clusters = assignment.iter().copied().max().map_or(0, |m| m + 1);
     let mut size = vec![0usize; clusters];
     let mut shared: Vec<HashMap<usize, usize>> = vec![HashMap::new(); clusters];
@@ -520,18 +575,28 @@ pub fn kept_kernels(
             *shared[c].entry(*p).or_default() += 1;
         }
     }
-    (0..clusters)
+    let (kept, churn) = (0..clusters)
         .map(|c| {
-            let (&p, &n) = shared[c]
+            let keep = shared[c]
                 .iter()
-                .max_by_key(|&(p, n)| (*n, std::cmp::Reverse(*p)))?;
-            let before = previous.clusters.get(p)?;
-            (before.refitted
-                && size[c] > dpmm::system::MLE_EPISODES
-                && dpmm::system::keeps_kernel(size[c], before.episodes as usize, n))
-            .then(|| before.params.clone())
+                .max_by_key(|&(p, n)| (*n, std::cmp::Reverse(*p)))
+                .and_then(|(&p, &n)| {
+                    let before = previous.clusters.get(p)?;
+                    let drift = *churn_before.get(p)?;
+                    let changed = (size[c] - n) + (before.episodes as usize).saturating_sub(n);
+                    let churn = drift + changed;
+                    (before.refitted
+                        && size[c] > dpmm::system::MLE_EPISODES
+                        && dpmm::system::keeps_kernel(size[c], churn))
+                    .then(|| (before.params.clone(), churn))
+                });
+            match keep {
+                Some((params, churn)) => (Some(params), churn),
+                None => (None, 0),
+            }
         })
-        .collect()
+        .unzip();
+    KeptKernels { kept, churn }
 }
 
 #[cfg(test)]
@@ -651,7 +716,8 @@ mod tests {
             start.push(Some(2));
             assignment.push(2);
         }
-        let kept = kept_kernels(&assignment, &start, &previous);
+        let fresh = [0, 0, 0];
+        let kept = kept_kernels(&assignment, &start, &previous, &fresh).kept;
         // Cluster 0 gained 500 of cluster 1's too: changed by 520 of 1520.
         assert_eq!(kept, vec![None, None, None]);
         // Without the 500 it keeps its kernel.
@@ -660,9 +726,17 @@ mod tests {
             .zip(&start)
             .map(|(&c, s)| if *s == Some(1) && c == 0 { 1 } else { c })
             .collect();
-        let kept = kept_kernels(&moved, &start, &previous);
-        assert_eq!(kept[0], Some(params(1.0)));
-        assert_eq!(kept[1], None, "1000 of 1600 were there before");
-        assert_eq!(kept[2], None, "small: refitted whole");
+        let k = kept_kernels(&moved, &start, &previous, &fresh);
+        assert_eq!(k.kept[0], Some(params(1.0)));
+        assert_eq!(k.churn[0], 20);
+        assert_eq!(k.kept[1], None, "1000 of 1600 were there before");
+        assert_eq!(k.kept[2], None, "small: refitted whole");
+        // Drift adds up: 40 since the last refit, then 20 more, is 60 of
+        // 1020, over 5%.
+        let k = kept_kernels(&moved, &start, &previous, &[40, 0, 0]);
+        assert_eq!(k.kept[0], None);
+        assert_eq!(k.churn[0], 0, "refitted now");
+        // An unknown drift (a restarted archive): refitted.
+        assert_eq!(kept_kernels(&moved, &start, &previous, &[]).kept[0], None);
     }
 }

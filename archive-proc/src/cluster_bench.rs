@@ -17,8 +17,12 @@
 //! one full sweep from the generating configuration (the converged state a
 //! running archive holds); then a fleet's update, 100 new episodes: their
 //! table rows, [`dpmm::gibbs::UPDATE_SWEEPS`] incremental sweeps, the
-//! refits and the system's encoding (publish); peak resident memory; the
-//! ARI against the generating environments. Where it can finish
+//! refits and the system's encoding (publish); the same sweeps cold, from
+//! no kept statistics (a restarted archive's first update; the result must
+//! be the same); peak resident memory over the size's whole run (table,
+//! full sweep and update); the ARI against the generating environments,
+//! over the archive and over the new episodes alone (the old ones start
+//! where they belong). Where it can finish
 //! (`--exact-up-to`), the same update as the archive ran it before issue
 //! 29: the whole table recomputed, full sweeps whose large clusters re-sum
 //! their Eq. 47 terms over their members at every change
@@ -336,7 +340,7 @@ pub fn run(generator: &Generator, config: &BenchConfig) -> Result<()> {
         println!("(peak memory cannot be reset here: each row's peak is the run's so far)");
     }
     println!(
-        "\nepisodes | table (s) | full sweep (s) | update: rows (s) | sweeps (s) | refits (s) | publish (s) | total (s) | update before (s) | peak (MiB) | clusters | ARI update | ARI before"
+        "\nepisodes | table (s) | full sweep (s) | update: rows (s) | sweeps (s) | refits (s) | publish (s) | total (s) | sweeps cold (s) | update before (s) | peak (MiB) | clusters | ARI update | ARI new episodes | ARI before"
     );
     let mut last = None;
     for &e in &config.sizes {
@@ -425,9 +429,26 @@ fn one_size(
     let run = sampler.run_with(&start, config.update_sweeps, visits)?;
     let sweeps_s = started.elapsed().as_secs_f64();
     drop(sampler);
+    // The same sweeps cold: a restarted archive has no statistics yet.
+    let started = Instant::now();
+    let cold = Clustering::new(&table, &data, samples, gibbs)?
+        .with_threads(threads)
+        .run_with(&start, config.update_sweeps, visits)?;
+    let cold_sweeps_s = started.elapsed().as_secs_f64();
+    anyhow::ensure!(
+        cold == run,
+        "the same sweeps without the kept statistics gave another result"
+    );
     let started = Instant::now();
     let refit = Refit {
-        kept: kept_kernels(&run.assignment, &start, &previous),
+        // The previous system's clusters were all refitted whole.
+        kept: kept_kernels(
+            &run.assignment,
+            &start,
+            &previous,
+            &vec![0; previous.clusters.len()],
+        )
+        .kept,
         threads,
         ..Refit::new(&mle, 1.0)
     };
@@ -452,6 +473,9 @@ fn one_size(
         ari: dpmm::metrics::adjusted_rand_index(&truth, &run.assignment),
         clusters: run.clusters(),
     };
+    // The new episodes alone: an ARI over the whole archive, whose old
+    // episodes start where they belong, would hide their placement.
+    let ari_new = dpmm::metrics::adjusted_rand_index(&truth[e..], &run.assignment[e..]);
     drop(bytes);
     let peak = peak_rss_mib();
 
@@ -469,7 +493,7 @@ fn one_size(
         None
     };
     println!(
-        "{e} | {table_s:.2} | {sweep_s:.2} | {:.3} | {:.2} | {:.2} | {:.3} | {:.2} | {} | {peak:.0} | {} | {:.3} | {}",
+        "{e} | {table_s:.2} | {sweep_s:.2} | {:.3} | {:.2} | {:.2} | {:.3} | {:.2} | {cold_sweeps_s:.2} | {} | {peak:.0} | {} | {:.3} | {ari_new:.3} | {}",
         update.rows,
         update.sweeps,
         update.refits,

@@ -16,8 +16,11 @@
 //! The store knows nothing of Gaussian processes, of the simulator or of IPC:
 //! it takes and gives plain [`dynamics::Episode`]s; only [`serve`] knows the
 //! transport. [`cluster`] clusters [`Archive::episodes`] by dynamics with the
-//! `dpmm` sampler into an adaptation system; [`cluster_report`] judges it
-//! against the labels of generated data and draws Fig. 13.
+//! `dpmm` sampler into an adaptation system (a serving archive keeps a
+//! [`cluster::ClusterView`] between clusterings, and its likelihood rows in
+//! [`likelihood_rows`]); [`cluster_report`] judges it against the labels of
+//! generated data and draws Fig. 13; [`cluster_bench`] measures the
+//! clustering at a fleet's scale.
 //!
 //! ```
 //! use archive_proc::{Archive, StoreOutcome};

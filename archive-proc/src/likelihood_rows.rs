@@ -6,19 +6,22 @@
 //!
 //! The file is a header (magic, format version, the representation and the
 //! offline inputs' ids, the sample count) followed by fixed-size records (the
-//! episode id, big-endian, then the row's f64s, little-endian). A file of
-//! other inputs is replaced; a torn last record (a crash mid-append) is cut
-//! off with a warning; neither loses anything but recomputation.
+//! episode id, big-endian, the episode's content digest, then the row's
+//! f64s, little-endian). A row is reused only for an episode of the same id
+//! *and* content (an archive rebuilt under the same systems directory may
+//! reuse ids). A file of other inputs is replaced; a torn last record (a
+//! crash mid-append) is cut off with a warning; a failed append is cut back
+//! to the last whole record; none loses anything but recomputation.
 
 use std::collections::HashMap;
 use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Read, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use dynamics::{EpisodeId, Representation, SystemInputs};
 
 const MAGIC: &[u8; 8] = b"CLRNROWS";
-const FORMAT: u32 = 1;
+const FORMAT: u32 = 2;
 const HEADER: usize = 8 + 4 + 4 + 3 * 8 + 4;
 
 /// The rows file of a systems directory for `representation`.
@@ -31,8 +34,15 @@ pub fn rows_file(systems_dir: &Path, representation: Representation) -> PathBuf 
 pub struct LikelihoodRows {
     path: PathBuf,
     samples: usize,
-    rows: HashMap<EpisodeId, Vec<f64>>,
-    file: BufWriter<File>,
+    rows: HashMap<EpisodeId, (u64, Vec<f64>)>,
+    file: File,
+    /// Bytes of whole records (and the header) in the file.
+    len: u64,
+}
+
+/// An episode's content digest: what a persisted row is checked against.
+pub fn digest(episode: &dynamics::Episode) -> u64 {
+    dynamics::content_id(episode)
 }
 
 fn header(representation: Representation, inputs: &SystemInputs, samples: usize) -> Vec<u8> {
@@ -58,7 +68,7 @@ impl LikelihoodRows {
         samples: usize,
     ) -> anyhow::Result<Self> {
         let want = header(representation, inputs, samples);
-        let record = 16 + 8 * samples;
+        let record = 16 + 8 + 8 * samples;
         let mut rows = HashMap::new();
         let mut keep = 0u64;
         if let Ok(mut f) = File::open(path) {
@@ -73,12 +83,13 @@ impl LikelihoodRows {
                 }
                 for r in body.chunks_exact(record).take(whole) {
                     let id = EpisodeId::from_be_bytes(r[..16].try_into().expect("16 bytes"));
-                    let row: Vec<f64> = r[16..]
+                    let content = u64::from_le_bytes(r[16..24].try_into().expect("8 bytes"));
+                    let row: Vec<f64> = r[24..]
                         .chunks_exact(8)
                         .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
                         .collect();
                     if row.iter().all(|v| v.is_finite()) {
-                        rows.insert(id, row);
+                        rows.insert(id, (content, row));
                     }
                 }
                 keep = (HEADER + whole * record) as u64;
@@ -96,23 +107,32 @@ impl LikelihoodRows {
         if keep == 0 {
             file.set_len(0).map_err(err)?;
             (&file).write_all(&want).map_err(err)?;
+            keep = want.len() as u64;
         } else {
             file.set_len(keep).map_err(err)?;
         }
-        let mut file = BufWriter::new(file);
-        use std::io::Seek;
-        file.seek(std::io::SeekFrom::End(0)).map_err(err)?;
         Ok(Self {
             path: path.to_path_buf(),
             samples,
             rows,
             file,
+            len: keep,
         })
     }
 
-    /// Takes episode `id`'s row out of the loaded ones, if it was there.
-    pub fn take(&mut self, id: EpisodeId) -> Option<Vec<f64>> {
-        self.rows.remove(&id)
+    /// Episode `id`'s row, if one was loaded for the same content.
+    pub fn get(&self, id: EpisodeId, content: u64) -> Option<&[f64]> {
+        self.rows
+            .get(&id)
+            .filter(|(c, _)| *c == content)
+            .map(|(_, r)| r.as_slice())
+    }
+
+    /// Forgets the loaded rows of `ids` (they are in the table now).
+    pub fn forget(&mut self, ids: impl IntoIterator<Item = EpisodeId>) {
+        for id in ids {
+            self.rows.remove(&id);
+        }
     }
 
     /// Rows loaded and not taken yet.
@@ -120,21 +140,35 @@ impl LikelihoodRows {
         self.rows.len()
     }
 
-    /// Appends rows and flushes them to the file (not synced: a lost row
-    /// costs its recomputation, nothing else).
+    /// Appends rows (episode id, content digest, row) to the file in one
+    /// write (not synced: a lost row costs its recomputation, nothing
+    /// else); a failed write is cut back to the last whole record.
     pub fn append<'r>(
         &mut self,
-        rows: impl IntoIterator<Item = (EpisodeId, &'r [f64])>,
+        rows: impl IntoIterator<Item = (EpisodeId, u64, &'r [f64])>,
     ) -> anyhow::Result<()> {
-        let err = |e: std::io::Error| anyhow::anyhow!("{}: {e}", self.path.display());
-        for (id, row) in rows {
+        let mut batch = Vec::new();
+        for (id, content, row) in rows {
             anyhow::ensure!(row.len() == self.samples, "a row of {} values", row.len());
-            self.file.write_all(&id.to_be_bytes()).map_err(err)?;
+            batch.extend_from_slice(&id.to_be_bytes());
+            batch.extend_from_slice(&content.to_le_bytes());
             for v in row {
-                self.file.write_all(&v.to_le_bytes()).map_err(err)?;
+                batch.extend_from_slice(&v.to_le_bytes());
             }
         }
-        self.file.flush().map_err(err)
+        let written = (&self.file)
+            .seek(SeekFrom::Start(self.len))
+            .and_then(|_| (&self.file).write_all(&batch));
+        match written {
+            Ok(()) => {
+                self.len += batch.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                let _ = self.file.set_len(self.len);
+                Err(anyhow::anyhow!("{}: {e}", self.path.display()))
+            }
+        }
     }
 }
 
@@ -161,7 +195,7 @@ mod tests {
         {
             let mut rows =
                 LikelihoodRows::open(&path, Representation::Displacement, &inputs(3), 2).unwrap();
-            rows.append([(a, &[-1.5, -2.5][..]), (b, &[-3.0, -4.0][..])])
+            rows.append([(a, 11, &[-1.5, -2.5][..]), (b, 12, &[-3.0, -4.0][..])])
                 .unwrap();
         }
         // A torn record after them.
@@ -174,8 +208,12 @@ mod tests {
         let mut rows =
             LikelihoodRows::open(&path, Representation::Displacement, &inputs(3), 2).unwrap();
         assert_eq!(rows.loaded(), 2);
-        assert_eq!(rows.take(b), Some(vec![-3.0, -4.0]));
-        rows.append([(EpisodeId::new(1, 0, 3), &[0.5, 0.25][..])])
+        assert_eq!(rows.get(b, 12), Some(&[-3.0, -4.0][..]));
+        // The same id with other content: not this row.
+        assert_eq!(rows.get(b, 13), None);
+        rows.forget([b]);
+        assert_eq!(rows.get(b, 12), None);
+        rows.append([(EpisodeId::new(1, 0, 3), 14, &[0.5, 0.25][..])])
             .unwrap();
         drop(rows);
         let rows =

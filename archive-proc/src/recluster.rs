@@ -9,7 +9,13 @@
 //! large-cluster threshold: about what it takes to change a cluster's
 //! parameters) arrived since the last; the first clustering runs
 //! `sweeps_first` sweeps from scratch, later ones `sweeps_more` incremental
-//! sweeps from the last system (Fig. 17 uses 20). Each system is saved as
+//! sweeps from the last system (Fig. 17 uses 20; at a fleet's scale they
+//! visit the new episodes and a bounded set of old ones, issue 29). The
+//! worker keeps what it has read between clusterings
+//! ([`crate::cluster::ClusterView`]): each one reads only the episodes
+//! stored since the last and computes only their likelihood rows, which it
+//! also appends to `likelihoods-REPR.rows` in the systems directory, so a
+//! restarted archive recomputes none. Each system is saved as
 //! `system-vN.sys` in its directory before it is published, so a restarted
 //! archive republishes its latest and continues from it.
 
@@ -236,7 +242,15 @@ fn work(
     // The episodes read so far and their likelihood rows, kept between
     // clusterings; the rows also persisted, so a restart recomputes none.
     let rows = crate::likelihood_rows::rows_file(&config.systems_dir, config.representation);
-    let mut view = ClusterView::new(inputs, config.representation, Some(&rows))?;
+    let mut view = match ClusterView::new(inputs, config.representation, Some(&rows)) {
+        Ok(v) => v,
+        Err(e) => {
+            // Without the file every row is computed again after a
+            // restart: slower, never wrong.
+            tracing::warn!(error = %format!("{e:#}"), file = %rows.display(), "the likelihood rows cannot be kept");
+            ClusterView::new(inputs, config.representation, None)?
+        }
+    };
     // A saved system of other inputs (offline artifacts rebuilt, another
     // representation) is neither republished nor continued from.
     let mut last = latest_system(&config.systems_dir).filter(|(s, _)| {

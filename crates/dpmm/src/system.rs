@@ -10,8 +10,9 @@
 //! weights by GLS over all of them (Eq. 47: for a given kernel the weights'
 //! maximum likelihood is the GLS solution, so only the kernel comes from
 //! the sample); and a cluster that the previous system already refitted,
-//! and that has changed by at most [`KEEP_KERNEL_FRACTION`] of its
-//! episodes since, keeps that kernel and noise and refits only its weights.
+//! whose episodes have changed by at most [`KEEP_KERNEL_FRACTION`] since its
+//! kernel was last fitted (the caller counts that drift across updates),
+//! keeps that kernel and noise and refits only its weights.
 
 use dynamics::{ClusterModel, GpParams};
 use gp::MleConfig;
@@ -51,8 +52,9 @@ pub struct Refit<'a> {
     pub max_episodes: usize,
     /// Per cluster label, the parameters (calibrated, as systems hold
     /// them) of the previous system's cluster it continues, if the caller
-    /// matched one that was refitted and has changed by at most
-    /// [`KEEP_KERNEL_FRACTION`] ([`keeps_kernel`]).
+    /// matched one whose kernel was refitted by episodes of which at most
+    /// [`KEEP_KERNEL_FRACTION`] have joined or left since
+    /// ([`keeps_kernel`]).
     pub kept: Vec<Option<Vec<GpParams>>>,
     /// Threads over clusters (the result does not depend on it).
     pub threads: usize,
@@ -71,12 +73,10 @@ impl<'a> Refit<'a> {
     }
 }
 
-/// Whether a cluster of `members` episodes, `shared` of them in a previous
-/// cluster of `previous` episodes, continues it closely enough to keep its
-/// kernel: the episodes that joined or left are at most
+/// Whether a cluster of `members` episodes, `changed` of which joined or
+/// left it since its kernel was last refitted, keeps that kernel: at most
 /// [`KEEP_KERNEL_FRACTION`] of the cluster.
-pub fn keeps_kernel(members: usize, previous: usize, shared: usize) -> bool {
-    let changed = (members - shared.min(members)) + (previous - shared.min(previous));
+pub fn keeps_kernel(members: usize, changed: usize) -> bool {
     members > 0 && changed as f64 <= KEEP_KERNEL_FRACTION * members as f64
 }
 
@@ -223,13 +223,12 @@ mod tests {
 
     #[test]
     fn a_cluster_keeps_its_kernel_only_while_it_changed_by_at_most_five_percent() {
-        // 1000 members, 980 of them in the previous cluster of 1000: 20
-        // joined and 20 left, 4%.
-        assert!(keeps_kernel(1000, 1000, 980));
-        // 30 joined and 30 left: 6%.
-        assert!(!keeps_kernel(1000, 1000, 970));
+        // 20 joined and 20 left of 1000: 4%.
+        assert!(keeps_kernel(1000, 40));
+        // 30 and 30: 6%.
+        assert!(!keeps_kernel(1000, 60));
         // Grown by 50 of 1050.
-        assert!(keeps_kernel(1050, 1000, 1000));
-        assert!(!keeps_kernel(0, 10, 0));
+        assert!(keeps_kernel(1050, 50));
+        assert!(!keeps_kernel(0, 0));
     }
 }
