@@ -492,16 +492,13 @@ impl Chain<'_, '_> {
     /// (it costs what the sweep does); an incremental one at the chain's
     /// start (`initial`) and, for the sums, once as many episodes have
     /// moved as the archive holds, so that its cost stays that of its
-    /// visits.
+    /// visits. The statistics' memory budget is checked before every sweep.
     fn prepare(&mut self, initial: bool) -> Result<()> {
         let Self { sampler, set, .. } = self;
         let archive = sampler.archive;
         let n = archive.episodes.len();
         let full = self.visits == Visits::All;
         let resum = initial || full || self.moves >= n;
-        if !(initial || full || resum) {
-            return Ok(());
-        }
         let everyone: Vec<usize> = if full { (0..n).collect() } else { Vec::new() };
         let mut used = Vec::new();
         for (_, c) in set.live_mut() {
@@ -604,10 +601,12 @@ impl Chain<'_, '_> {
         }
         if let Visits::Incremental { split_merge, .. } = self.visits {
             for _ in 0..split_merge {
-                if let Some((i, j)) = self.split_merge_pair()
-                    && self.split_merge(i, j)?
-                {
-                    self.accepted_split_merges += 1;
+                if let Some((i, j)) = self.split_merge_pair() {
+                    let moved = self.split_merge(i, j)?;
+                    if moved > 0 {
+                        self.accepted_split_merges += 1;
+                        self.moves += moved;
+                    }
                 }
             }
         }

@@ -188,9 +188,9 @@ fn allocate(
 }
 
 impl Chain<'_, '_> {
-    /// One split-merge proposal for episodes i != j; whether it was
-    /// accepted.
-    pub(super) fn split_merge(&mut self, i: usize, j: usize) -> Result<bool> {
+    /// One split-merge proposal for episodes i != j; the episodes it moved
+    /// (0: rejected).
+    pub(super) fn split_merge(&mut self, i: usize, j: usize) -> Result<usize> {
         let Self {
             sampler, set, rng, ..
         } = self;
@@ -219,9 +219,9 @@ impl Chain<'_, '_> {
             let after = term(&a, stats)? + term(&b, stats)?;
             if log_u < after - before - log_q {
                 set.move_all(&b, None, &archive, stats)?;
-                return Ok(true);
+                return Ok(b.len());
             }
-            return Ok(false);
+            return Ok(0);
         }
         let from_i = set.get_mut(si).members.clone();
         let from_j = set.get_mut(sj).members.clone();
@@ -230,7 +230,7 @@ impl Chain<'_, '_> {
         let after = term(&merged, stats)?;
         // ln q <= 0: a merge that fails without it fails with it.
         if log_u >= after - before {
-            return Ok(false);
+            return Ok(0);
         }
         let mut others: Vec<usize> = merged
             .iter()
@@ -244,8 +244,8 @@ impl Chain<'_, '_> {
         let (_, _, log_q) = allocate((i, j), &others, parent, Some(&side), &archive, stats, rng)?;
         if log_u < after - before + log_q {
             set.move_all(&from_j, Some(si), &archive, stats)?;
-            return Ok(true);
+            return Ok(from_j.len());
         }
-        Ok(false)
+        Ok(0)
     }
 }
