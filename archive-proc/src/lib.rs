@@ -59,6 +59,7 @@ pub mod cli;
 pub mod cluster;
 pub mod cluster_bench;
 pub mod cluster_report;
+pub mod cluster_view;
 pub mod error;
 pub mod export;
 pub mod inspect;
