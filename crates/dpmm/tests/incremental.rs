@@ -3,6 +3,8 @@
 //! members; the incremental sweeps' stationary distribution against the
 //! exact posterior, enumerated; the result on one thread and on several.
 
+mod common;
+use common::{log_sum_exp, partitions};
 use dpmm::gibbs::{Clustering, GibbsConfig, Visits};
 use dpmm::likelihood::{EpisodeData, LikelihoodTable};
 use dpmm::stats::StatsColumns;
@@ -128,30 +130,6 @@ fn running_gls_sums_equal_the_sums_recomputed_from_the_members() {
             "{got} vs {want}"
         );
     }
-}
-
-/// Every partition of n items as restricted-growth labels.
-fn partitions(n: usize) -> Vec<Vec<usize>> {
-    let mut out = vec![vec![0]];
-    for _ in 1..n {
-        out = out
-            .into_iter()
-            .flat_map(|p| {
-                let next = p.iter().max().unwrap() + 1;
-                (0..=next).map(move |l| {
-                    let mut q = p.clone();
-                    q.push(l);
-                    q
-                })
-            })
-            .collect();
-    }
-    out
-}
-
-fn log_sum_exp(v: &[f64]) -> f64 {
-    let m = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    m + v.iter().map(|x| (x - m).exp()).sum::<f64>().ln()
 }
 
 /// The exact posterior of the small-cluster model (Eq. 9, 13, 44-45):

@@ -3,6 +3,8 @@
 //! own GLS and likelihood, on a small archive whose clusters are large:
 //! five episodes of two environments, every partition enumerated.
 
+mod common;
+use common::{log_sum_exp, partitions};
 use dpmm::gibbs::{Clustering, GibbsConfig};
 use dpmm::likelihood::{EpisodeData, LikelihoodTable};
 use dpmm::observation::model;
@@ -79,11 +81,6 @@ fn archive() -> (Vec<EpisodeData>, Vec<Vec<GpParams>>) {
     (episodes, samples)
 }
 
-fn log_sum_exp(v: &[f64]) -> f64 {
-    let m = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    m + v.iter().map(|x| (x - m).exp()).sum::<f64>().ln()
-}
-
 /// log p(y_i | the cluster of `members`) from the equations: a new cluster
 /// averages over the samples (Eq. 44); a small one weighs them by how well
 /// they explain its members (Eq. 44-45); a large one (members' interactions
@@ -146,25 +143,6 @@ fn log_posterior(
                     .sum::<f64>()
         })
         .sum()
-}
-
-/// Every partition of n items as restricted-growth labels.
-fn partitions(n: usize) -> Vec<Vec<usize>> {
-    let mut out = vec![vec![0]];
-    for _ in 1..n {
-        out = out
-            .into_iter()
-            .flat_map(|p| {
-                let next = p.iter().max().unwrap() + 1;
-                (0..=next).map(move |l| {
-                    let mut q = p.clone();
-                    q.push(l);
-                    q
-                })
-            })
-            .collect();
-    }
-    out
 }
 
 fn setup() -> (Vec<EpisodeData>, Vec<Vec<GpParams>>, LikelihoodTable) {
