@@ -53,8 +53,9 @@ pub const UPDATE_SWEEPS: usize = 20;
 /// is set to 30" (interactions).
 pub const LARGE_THRESHOLD: usize = 30;
 /// Above this many bytes of statistics, a sweep's end drops the columns of
-/// samples no large cluster uses (a project choice: about a hundred
-/// columns of a 10,000-episode archive).
+/// samples no large cluster uses (a project choice: with 5 coordinates and
+/// two outputs a column is 369 bytes per episode, so about 290 columns of a
+/// 10,000-episode archive, 29 of a 100,000-episode one).
 pub const STATS_BUDGET_BYTES: usize = 1 << 30;
 
 /// The sampler's settings.
@@ -106,7 +107,7 @@ impl Visits {
     /// The fleet archive's incremental sweep (a project choice, see
     /// `docs/method.md`): 8 neighbours per new episode and 256 old episodes
     /// at random; no split-merge proposals (measured at 100,000 episodes:
-    /// two per sweep made an update 3.5 times slower, and the split they
+    /// two per sweep made an update about 4 times slower, and the split they
     /// accepted lowered the ARI; see `docs/measurements.md`).
     pub const INCREMENTAL: Self = Self::Incremental {
         neighbours: 8,
