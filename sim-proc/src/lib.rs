@@ -6,8 +6,9 @@
 //! in-process experiment runs the same code), [`node`] is the simulator
 //! process as plain state fed plain messages, [`serve`] the thin pump between
 //! it and iceoryx2, [`journal`] what lets a restarted simulator resume the
-//! run at the step it was in, and [`uploads`] with [`spool`] hand each
-//! finished episode to the archive without ever losing one. It must not know GPs, clustering
+//! run at the step it was in, and [`uploads`] with the [`spool`] crate's
+//! spool hand each finished episode to the archive without ever losing one.
+//! It must not know GPs, clustering
 //! or planning: it only executes the gaits it is commanded.
 
 pub mod cli;
@@ -16,6 +17,9 @@ pub mod intake;
 pub mod journal;
 pub mod node;
 pub mod serve;
-pub mod spool;
+/// The robot's spool (its own crate, which the uplink shares).
+pub mod spool {
+    pub use ::spool::Spool;
+}
 pub mod uploads;
 pub mod world;

@@ -339,6 +339,32 @@ impl Ports {
             .map_err(Error::port("adaptation-system publisher"))
     }
 
+    /// Publishes one adaptation system: its artifact bytes, its `version`
+    /// and cluster count in the header, stamped now. The archive publishes
+    /// what it makes; an uplink, what it receives from a remote archive.
+    pub fn publish_system(
+        publisher: &SystemPublisher,
+        version: u64,
+        clusters: u32,
+        bytes: &[u8],
+        sequence: u64,
+    ) -> Result<()> {
+        let byte_len =
+            u32::try_from(bytes.len()).map_err(|_| Error::TooLarge { len: bytes.len() })?;
+        let sample = publisher.loan_slice_uninit(bytes.len())?;
+        let mut sample = sample.write_from_slice(bytes);
+        let header = sample.user_header_mut();
+        *header = ipc_types::AdaptationSystemHeader {
+            header: MessageHeader::new(0, 0, 0, sequence),
+            version,
+            byte_len,
+            clusters,
+        };
+        header.header.stamp_now();
+        sample.send()?;
+        Ok(())
+    }
+
     /// A subscriber of adaptation systems.
     pub fn system_subscriber(&self) -> Result<SystemSubscriber> {
         self.system_service()?

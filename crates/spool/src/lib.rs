@@ -1,9 +1,14 @@
-//! The robot's spool: each finished episode in a file of its own, written
-//! (atomically, synced) before its upload starts and removed only once the
-//! archive has answered that it holds it. An archive that is down, a robot
-//! process that is killed, a run that ends before the archive answers: the
-//! episode is still on disk, and the next `sim-proc serve` with the same
-//! spool uploads it first. Nothing a robot experienced is lost.
+//! A spool: each episode waiting for the archive in a file of its own,
+//! written (atomically, synced) before its upload starts and removed only
+//! once the archive has answered that it holds it. An archive that is down,
+//! a process that is killed, a run that ends before the archive answers:
+//! the episode is still on disk, and the next process with the same spool
+//! uploads it first. Nothing a robot experienced is lost.
+//!
+//! Two processes keep one: the simulator (`sim-proc serve`, towards the
+//! archive's local upload service) and, on a robot's host far from its
+//! archive, the uplink (`uplink-proc`, towards the archive over zenoh).
+//! It knows episodes and files, nothing of either transport.
 //!
 //! Files are `<episode id>.episode` (dynamics' artifact format: magic,
 //! version, CRC). An episode the archive refused for good is renamed
