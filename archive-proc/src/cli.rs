@@ -82,6 +82,26 @@ pub struct ServeArgs {
     /// robots' control loops, so it takes the CPU they leave.
     #[arg(long, default_value_t = crate::recluster::CLUSTERING_NICE)]
     pub clustering_nice: i32,
+    /// Also serve robots on other hosts over zenoh, listening here
+    /// (`tls/0.0.0.0:7447`; `tcp/...` only with --insecure). Their uplinks
+    /// upload to it and read the systems from it.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_listen: Option<String>,
+    /// The fleet's certificates (`colearn certs`): mutual TLS, and an
+    /// access rule per robot of its manifest.
+    #[arg(long, value_name = "DIR", requires = "zenoh_listen")]
+    pub certs: Option<PathBuf>,
+    /// Plain TCP without authentication, for tests on loopback.
+    #[arg(long, requires = "zenoh_listen")]
+    pub insecure: bool,
+    /// The fleet's name, its keys' second segment (default: the
+    /// certificates' fleet, or "colearn" when insecure).
+    #[arg(long, requires = "zenoh_listen")]
+    pub fleet: Option<String>,
+    /// Fault injection for tests: drop the replies to the first N network
+    /// uploads that store an episode, after the commit.
+    #[arg(long, value_name = "N", default_value_t = 0, requires = "zenoh_listen")]
+    pub fault_drop_replies: u32,
 }
 
 /// The subcommand of [`ServeArgs`].
@@ -103,6 +123,11 @@ impl ServeArgs {
             sweeps_more: dpmm::gibbs::UPDATE_SWEEPS,
             seed: 1,
             clustering_nice: crate::recluster::CLUSTERING_NICE,
+            zenoh_listen: None,
+            certs: None,
+            insecure: false,
+            fleet: None,
+            fault_drop_replies: 0,
         }
     }
 
@@ -121,7 +146,35 @@ impl ServeArgs {
             .value("--sweeps-more", self.sweeps_more)
             .value("--seed", self.seed)
             .value("--clustering-nice", self.clustering_nice)
+            .option("--zenoh-listen", self.zenoh_listen.as_ref())
+            .option_path("--certs", self.certs.as_deref())
+            .switch("--insecure", self.insecure)
+            .option("--fleet", self.fleet.as_ref())
+            .option(
+                "--fault-drop-replies",
+                (self.fault_drop_replies > 0).then_some(self.fault_drop_replies),
+            )
             .into_vec()
+    }
+
+    /// The network side it asks for (`None` without `--zenoh-listen`).
+    pub fn net(&self) -> Result<Option<crate::net::NetConfig>, archive_link::LinkError> {
+        let Some(listen) = &self.zenoh_listen else {
+            return Ok(None);
+        };
+        let resolved = archive_link::resolve(
+            self.certs.as_deref(),
+            self.insecure,
+            self.fleet.as_deref(),
+            archive_link::Side::Archive,
+        )?;
+        Ok(Some(crate::net::NetConfig {
+            listen: listen.clone(),
+            security: resolved.security,
+            keys: resolved.keys,
+            robots: resolved.robots,
+            drop_replies_after_commit: self.fault_drop_replies,
+        }))
     }
 
     /// The re-clustering it asks for (`None` without `--offline`).
@@ -176,6 +229,14 @@ mod tests {
         args.sweeps_more = 3;
         args.seed = 11;
         args.clustering_nice = 0;
+        round_trip(&args);
+        args.zenoh_listen = Some("tcp/127.0.0.1:7447".into());
+        args.insecure = true;
+        args.fleet = Some("yard".into());
+        args.fault_drop_replies = 2;
+        round_trip(&args);
+        args.insecure = false;
+        args.certs = Some("out/certs".into());
         round_trip(&args);
     }
 }

@@ -8,14 +8,16 @@
 //!   is idempotent by id and committed before it returns, so the upload
 //!   handler can answer the robot right after [`Archive::store`].
 //! - [`serve`]: `archive-proc serve`, the upload service over iceoryx2
-//!   request-response ([`serve::handle_upload`] decides one request).
+//!   request-response ([`serve::handle_episode`] decides one upload, from
+//!   either transport), and [`net`] its side on the network (zenoh), for
+//!   robots on other hosts.
 //! - [`schema`]: the tables, the `schema_version` table and the migrations.
 //! - [`export`]: the CSV export; [`inspect`]: integrity checks and counts.
 //! - [`error`]: [`ArchiveError`], every variant naming the file.
 //!
 //! The store knows nothing of Gaussian processes, of the simulator or of IPC:
-//! it takes and gives plain [`dynamics::Episode`]s; only [`serve`] knows the
-//! transport. [`cluster`] clusters [`Archive::episodes`] by dynamics with the
+//! it takes and gives plain [`dynamics::Episode`]s; only [`serve`] and
+//! [`net`] know the transports. [`cluster`] clusters [`Archive::episodes`] by dynamics with the
 //! `dpmm` sampler into an adaptation system (a serving archive keeps a
 //! [`cluster::ClusterView`] between clusterings, and its likelihood rows in
 //! [`likelihood_rows`]); [`cluster_report`] judges it against the labels of
@@ -64,6 +66,7 @@ pub mod error;
 pub mod export;
 pub mod inspect;
 pub mod likelihood_rows;
+pub mod net;
 pub mod recluster;
 mod rows;
 pub mod schema;

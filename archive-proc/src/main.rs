@@ -273,7 +273,10 @@ fn main() -> ExitCode {
         ),
         Command::Serve(args) => {
             let recluster = args.recluster();
-            serve(args.db, args.repertoire, &args.namespace, recluster)
+            match args.net() {
+                Ok(net) => serve(args.db, args.repertoire, &args.namespace, recluster, net),
+                Err(e) => Err(e.into()),
+            }
         }
     };
     match result {
@@ -290,6 +293,7 @@ fn serve(
     repertoire: Option<PathBuf>,
     namespace: &str,
     recluster: Option<archive_proc::recluster::ReclusterConfig>,
+    net: Option<archive_proc::net::NetConfig>,
 ) -> Result<()> {
     let repertoire = match repertoire {
         Some(path) => {
@@ -304,6 +308,7 @@ fn serve(
         repertoire,
         names: ipc_types::ServiceNames::new(namespace, 0),
         recluster,
+        net,
     })?;
     Ok(())
 }

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use dynamics::{Episode, EpisodeId, RepertoireId};
+use dynamics::{EpisodeId, RepertoireId};
 use ipc_ports::Ports;
 use ipc_ports::upload::UploadServer;
 use ipc_types::{EpisodeUploadHeader, ServiceNames, UploadOutcome, join_episode_id};
@@ -33,46 +33,45 @@ pub struct Handled {
     pub reason: String,
 }
 
-/// Decides one upload: decodes the episode (postcard), checks that it is the
-/// one the header names, and stores it. Malformed requests, invalid
-/// episodes, another repertoire's episodes and a different episode under a
-/// stored id are [`UploadOutcome::Rejected`] (the robot must not retry);
-/// a fault of the store itself (disk, lock) is [`UploadOutcome::RetryLater`].
+/// Decides one upload of the local service: checks the header's length,
+/// then [`handle_episode`].
 pub fn handle_upload(
     archive: &mut Archive,
     header: &EpisodeUploadHeader,
     payload: &[u8],
 ) -> Handled {
     let id = EpisodeId(join_episode_id(header.episode_id));
+    if header.payload_len as usize != payload.len() {
+        return Handled {
+            outcome: UploadOutcome::Rejected,
+            id,
+            reason: format!(
+                "the header announces {} bytes, the request holds {}",
+                header.payload_len,
+                payload.len()
+            ),
+        };
+    }
+    handle_episode(archive, id, header.header.robot_id, payload)
+}
+
+/// Decides one upload of episode `id` from `robot`, whatever the transport:
+/// decodes the episode (postcard), checks that it is the one named
+/// ([`archive_link::decode_upload`]), and stores it. Malformed requests,
+/// invalid episodes, another repertoire's episodes and a different episode
+/// under a stored id are [`UploadOutcome::Rejected`] (the robot must not
+/// retry); a fault of the store itself (disk, lock) is
+/// [`UploadOutcome::RetryLater`].
+pub fn handle_episode(archive: &mut Archive, id: EpisodeId, robot: u32, payload: &[u8]) -> Handled {
     let refuse = |reason: String| Handled {
         outcome: UploadOutcome::Rejected,
         id,
         reason,
     };
-    if header.payload_len as usize != payload.len() {
-        return refuse(format!(
-            "the header announces {} bytes, the request holds {}",
-            header.payload_len,
-            payload.len()
-        ));
-    }
-    let episode = match postcard::take_from_bytes::<Episode>(payload) {
-        Ok((episode, [])) => episode,
-        Ok((_, rest)) => return refuse(format!("{} bytes after the episode", rest.len())),
-        Err(e) => return refuse(format!("not an encoded episode: {e}")),
+    let episode = match archive_link::decode_upload(id, robot, payload) {
+        Ok(episode) => episode,
+        Err(reason) => return refuse(reason),
     };
-    if episode.id != id {
-        return refuse(format!(
-            "the header names episode {id}, the payload is {}",
-            episode.id
-        ));
-    }
-    if episode.robot != header.header.robot_id {
-        return refuse(format!(
-            "sent by robot {}, the episode is robot {}'s",
-            header.header.robot_id, episode.robot
-        ));
-    }
     match archive.store(&episode) {
         Ok(StoreOutcome::Stored) => Handled {
             outcome: UploadOutcome::Stored,
@@ -110,6 +109,8 @@ pub struct ServeConfig {
     /// Re-cluster while serving and publish each new adaptation system
     /// ([`crate::recluster`]); `None` serves uploads only.
     pub recluster: Option<crate::recluster::ReclusterConfig>,
+    /// Also serve robots on other hosts over zenoh ([`crate::net`]).
+    pub net: Option<crate::net::NetConfig>,
 }
 
 /// Counts of a serve run.
@@ -125,27 +126,21 @@ pub struct ServeSummary {
     pub deferred: u64,
 }
 
-/// Publishes one adaptation system (its artifact bytes).
+/// Publishes one adaptation system (its artifact bytes) over iceoryx2.
 pub fn publish_system(
     publisher: &ipc_ports::SystemPublisher,
     system: &dynamics::AdaptationSystem,
     bytes: &[u8],
     sequence: u64,
 ) -> Result<()> {
-    let sample = publisher
-        .loan_slice_uninit(bytes.len())
-        .context("loaning an adaptation-system sample")?;
-    let mut sample = sample.write_from_slice(bytes);
-    let header = sample.user_header_mut();
-    *header = ipc_types::AdaptationSystemHeader {
-        header: ipc_types::MessageHeader::new(0, 0, 0, sequence),
-        version: system.version,
-        byte_len: u32::try_from(bytes.len()).context("adaptation system too large")?,
-        clusters: u32::try_from(system.clusters.len()).unwrap_or(u32::MAX),
-    };
-    header.header.stamp_now();
-    sample.send().context("publishing an adaptation system")?;
-    Ok(())
+    ipc_ports::Ports::publish_system(
+        publisher,
+        system.version,
+        u32::try_from(system.clusters.len()).unwrap_or(u32::MAX),
+        bytes,
+        sequence,
+    )
+    .context("publishing an adaptation system")
 }
 
 /// Serves uploads until SIGTERM or SIGINT.
@@ -173,41 +168,75 @@ pub fn serve(config: &ServeConfig) -> Result<ServeSummary> {
         "serving episode uploads"
     );
     let mut summary = ServeSummary::default();
+    let net = match &config.net {
+        Some(net) => Some(crate::net::NetArchive::start(&config.db, net)?),
+        None => None,
+    };
+    let stored = |summary: &mut ServeSummary, handled: &Handled, robot: u32, attempt: u32| {
+        match handled.outcome {
+            UploadOutcome::Stored => {
+                summary.stored += 1;
+                if let Some((worker, _)) = &worker {
+                    worker.episode_stored();
+                }
+                tracing::info!(id = %handled.id, robot, attempt, "episode stored");
+            }
+            UploadOutcome::AlreadyStored => {
+                summary.already_stored += 1;
+                tracing::info!(id = %handled.id, robot, attempt, "episode already stored");
+            }
+            UploadOutcome::Rejected => {
+                summary.rejected += 1;
+                tracing::warn!(id = %handled.id, robot, reason = handled.reason, "upload rejected");
+            }
+            UploadOutcome::RetryLater => {
+                summary.deferred += 1;
+                tracing::error!(id = %handled.id, robot, reason = handled.reason, "upload deferred: the store failed");
+            }
+        }
+    };
     while !ports.stop_requested() {
         server.wait(WAKE_TIMEOUT)?;
         server
             .serve_pending(|request| {
                 let handled = handle_upload(&mut archive, &request.header, request.payload);
-                let robot = request.header.header.robot_id;
-                let attempt = request.header.attempt;
-                match handled.outcome {
-                    UploadOutcome::Stored => {
-                        summary.stored += 1;
-                        if let Some((worker, _)) = &worker {
-                            worker.episode_stored();
-                        }
-                        tracing::info!(id = %handled.id, robot, attempt, "episode stored");
-                    }
-                    UploadOutcome::AlreadyStored => {
-                        summary.already_stored += 1;
-                        tracing::info!(id = %handled.id, robot, attempt, "episode already stored");
-                    }
-                    UploadOutcome::Rejected => {
-                        summary.rejected += 1;
-                        tracing::warn!(id = %handled.id, robot, reason = handled.reason, "upload rejected");
-                    }
-                    UploadOutcome::RetryLater => {
-                        summary.deferred += 1;
-                        tracing::error!(id = %handled.id, robot, reason = handled.reason, "upload deferred: the store failed");
-                    }
-                }
+                stored(
+                    &mut summary,
+                    &handled,
+                    request.header.header.robot_id,
+                    request.header.attempt,
+                );
                 handled.outcome
             })
             .context("serving uploads")?;
+        if let Some(net) = &net {
+            for event in net.events() {
+                // The network carries no attempt count: 0.
+                stored(&mut summary, &event.handled, event.robot, 0);
+                if event.reply_dropped {
+                    tracing::warn!(id = %event.handled.id, robot = event.robot, "reply dropped after the commit (fault injection)");
+                }
+            }
+            if !net.is_serving() {
+                anyhow::bail!("the network upload service stopped (see the log above)");
+            }
+        }
         if let Some((worker, publisher)) = &worker {
             for (system, bytes) in worker.new_systems() {
                 publish_system(publisher, &system, &bytes, system_sequence)?;
                 system_sequence += 1;
+                if let Some(net) = &net {
+                    let message = archive_link::SystemMessage {
+                        version: system.version,
+                        clusters: u32::try_from(system.clusters.len()).unwrap_or(u32::MAX),
+                        bytes,
+                    };
+                    // A publication the network refused is logged: the
+                    // latest-system queryable still serves it.
+                    if let Err(e) = net.publish(&message) {
+                        tracing::error!(version = system.version, error = %e, "cannot publish a system over zenoh");
+                    }
+                }
                 tracing::info!(
                     version = system.version,
                     clusters = system.clusters.len(),
