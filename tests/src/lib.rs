@@ -15,12 +15,13 @@ pub mod archive_fixtures;
 pub mod offline_fixtures;
 
 /// The packages whose binaries the tests spawn.
-const PROCESS_PACKAGES: [&str; 5] = [
+const PROCESS_PACKAGES: [&str; 6] = [
     "colearn",
     "sim-proc",
     "learner-proc",
     "planner-proc",
     "archive-proc",
+    "uplink-proc",
 ];
 
 /// The directory holding the process binaries, built for this test binary's
@@ -29,7 +30,7 @@ const PROCESS_PACKAGES: [&str; 5] = [
 /// Cargo builds the binaries of a package only for that package's own
 /// integration tests, so this crate asks Cargo for them itself, once per
 /// test process, with the test's profile: a no-op when `cargo test
-/// --workspace` has already built them, a build of just those five binaries
+/// --workspace` has already built them, a build of just those six binaries
 /// after `cargo clean`. Cargo holds its build lock only while compiling, not
 /// while tests run. Where the binaries are is read from Cargo's own report
 /// of what it built (`--message-format=json`), so a custom target directory
@@ -108,7 +109,13 @@ fn build_binaries() -> Result<PathBuf, String> {
     let dir = colearn
         .parent()
         .ok_or_else(|| format!("{} has no directory", colearn.display()))?;
-    for name in ["sim-proc", "learner-proc", "planner-proc", "archive-proc"] {
+    for name in [
+        "sim-proc",
+        "learner-proc",
+        "planner-proc",
+        "archive-proc",
+        "uplink-proc",
+    ] {
         if !dir.join(name).exists() {
             return Err(format!("{name} is not beside {}", colearn.display()));
         }
