@@ -74,6 +74,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         episodes: args.episodes,
         envs: args.envs.clone(),
         share: Share::Both,
+        transport: fleet::Transport::Shm,
+        insecure: false,
         archive: Some(paths.archive.clone()),
         model: Model::DpmmXy,
         recluster_every: dpmm::gibbs::LARGE_THRESHOLD as u64,

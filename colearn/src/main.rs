@@ -14,6 +14,7 @@ mod gait_plot;
 mod paper;
 mod sim_bench;
 mod tools;
+mod uplink_bench;
 
 use std::path::{Path, PathBuf};
 
@@ -124,6 +125,30 @@ enum Command {
     /// (Table I's is the default).
     #[command(subcommand)]
     Scenario(ScenarioCommand),
+    /// A fleet's private certificate authority and certificates, for robots
+    /// that reach their archive across a network (`archive-proc serve
+    /// --zenoh-listen`, `uplink-proc serve`): the CA, the archive's server
+    /// certificate and one client certificate per robot (common name
+    /// robot-ID), with a manifest the archive reads its access rules from.
+    /// Refuses a directory that already holds a fleet.
+    Certs {
+        /// The directory to write (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: std::path::PathBuf,
+        /// Robots: a certificate each, for ids FIRST..FIRST+N-1.
+        #[arg(long)]
+        robots: u32,
+        /// The first robot's id (a fleet's robots start there).
+        #[arg(long, default_value_t = fleet::FIRST_ROBOT)]
+        first_robot: u32,
+        /// The fleet's name (its key expressions' second segment).
+        #[arg(long, default_value = archive_link::DEFAULT_FLEET)]
+        fleet: String,
+        /// The archive's host names and addresses, which robots check when
+        /// they connect (comma-separated).
+        #[arg(long, value_delimiter = ',', default_value = "localhost,127.0.0.1")]
+        archive_host: Vec<String>,
+    },
     /// The robot's tools: execute, plot, map-elites, repertoire, and one
     /// offline stage at a time (baseline, distortions, basis, priors).
     #[command(flatten)]
@@ -183,6 +208,12 @@ enum ExperimentCommand {
 
 #[derive(Subcommand, Debug)]
 enum BenchCommand {
+    /// The robot <-> archive link over zenoh on loopback, TCP against TLS:
+    /// an upload's round trip for episodes of 10, 100 and 1,000
+    /// interactions (p50, p99) beside the archive's commit alone,
+    /// throughput with 1, 4 and 16 uplinks, and the time from a new system
+    /// to N uplinks' learner services.
+    Uplink(uplink_bench::UplinkBenchArgs),
     /// Simulation throughput on one core and on all cores, optionally
     /// beside MuJoCo's own Ant on the same gaits in the same run.
     Sim(tools::SimBenchArgs),
@@ -290,6 +321,7 @@ fn main() -> Result<()> {
         Command::Experiment(ExperimentCommand::Generalization(args)) => {
             experiments::generalization::run(&args)?;
         }
+        Command::Bench(BenchCommand::Uplink(args)) => print!("{}", uplink_bench::run(&args)?),
         Command::Bench(BenchCommand::Ipc {
             quick,
             thread,
@@ -320,6 +352,31 @@ fn main() -> Result<()> {
             robot,
             timeout,
         } => swap(role, &namespace, robot, timeout)?,
+        Command::Certs {
+            out,
+            robots,
+            first_robot,
+            fleet,
+            archive_host,
+        } => {
+            let last = first_robot
+                .checked_add(robots)
+                .context("--first-robot + --robots overflows a robot id")?;
+            let certs = archive_link::FleetCerts::create(
+                &out,
+                archive_link::FleetManifest {
+                    fleet,
+                    robots: (first_robot..last).collect(),
+                    archive_hosts: archive_host,
+                },
+            )?;
+            println!(
+                "wrote fleet {}'s CA, the archive's certificate and {robots} robots' \
+                 (robot-{first_robot} ...) in {}; keep ca.key offline",
+                certs.manifest().fleet,
+                out.display()
+            );
+        }
         Command::Offline(args) => offline::cli::run_chain(&args)?,
         Command::Paper(args) => paper::run(&args)?,
         Command::Fleet(args) => {

@@ -25,6 +25,18 @@ pub enum Share {
     Both,
 }
 
+/// How a sharing fleet's robots reach their archive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// One host's shared memory: every robot and the archive in one
+    /// iceoryx2 namespace.
+    Shm,
+    /// As if each robot were on its own host: its own iceoryx2 namespace
+    /// and `uplink-proc`, the archive reached over zenoh on loopback,
+    /// mutual TLS with certificates made for the run.
+    Zenoh,
+}
+
 /// The options of `colearn fleet`.
 #[derive(clap::Args, Debug)]
 pub struct FleetArgs {
@@ -51,6 +63,13 @@ pub struct FleetArgs {
     /// Sharing on, off, or both.
     #[arg(long, value_enum, default_value = "both")]
     pub share: Share,
+    /// How the robots reach the shared archive (sharing off keeps an
+    /// archive beside each robot, on its host: nothing crosses a network).
+    #[arg(long, value_enum, default_value = "shm")]
+    pub transport: Transport,
+    /// With --transport zenoh: plain TCP on loopback instead of mutual TLS.
+    #[arg(long)]
+    pub insecure: bool,
     /// With sharing on, the archive starts as a copy of this one (e.g.
     /// `colearn table1`'s): other robots' experience. Without it the fleet
     /// starts from nothing: RTE until the first clustering.

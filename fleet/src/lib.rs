@@ -5,6 +5,11 @@
 //! (`archive_proc::recluster`'s rule), publishing each new adaptation
 //! system; every learner takes the newest where its next episode starts.
 //!
+//! `--transport zenoh` runs the sharing robots as if each were on a host
+//! of its own: its own iceoryx2 namespace and `uplink-proc`, the archive
+//! reached over zenoh on loopback with mutual TLS (certificates made for
+//! the run), so only the robot <-> archive traffic crosses the "network".
+//!
 //! `--share off` runs the same robots, seeds and starts with an archive
 //! each (its own namespace, its own re-clustering): a mixture over its own
 //! past episodes only, RTE until it has one. Comparing the two is the gain
@@ -20,6 +25,6 @@ mod run;
 mod runs;
 mod watch;
 
-pub use args::{FINAL_CLUSTERING_WAIT, FIRST_ROBOT, FleetArgs, Share};
+pub use args::{FINAL_CLUSTERING_WAIT, FIRST_ROBOT, FleetArgs, Share, Transport};
 pub use run::run;
 pub use runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};

@@ -14,7 +14,7 @@ use supervisor::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoi
 
 use crate::watch::ArchiveWatch;
 
-use crate::args::{FIRST_ROBOT, FleetArgs, Share};
+use crate::args::{FIRST_ROBOT, FleetArgs, Share, Transport};
 use crate::report::{csv, gain, gain_table, on_off, plot, report};
 use crate::runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};
 
@@ -77,7 +77,9 @@ fn refuse_foreign_archive(db: &Path, kept: &dynamics::Repertoire) -> Result<()> 
     }
 }
 
-/// The archive process of `namespace` on `db`, re-clustering.
+/// The archive process of `namespace` on `db`, re-clustering, and
+/// listening on the network if the fleet runs over zenoh.
+#[allow(clippy::too_many_arguments)]
 fn spawn_archive(
     args: &FleetArgs,
     representation: Representation,
@@ -86,6 +88,7 @@ fn spawn_archive(
     db: &Path,
     namespace: &str,
     log: &Path,
+    net: Option<&NetPlan>,
 ) -> Result<Managed> {
     let bin = live::binaries_dir()?;
     let archive = archive_proc::cli::ServeArgs {
@@ -94,6 +97,9 @@ fn spawn_archive(
         recluster_every: args.recluster_every,
         seed,
         clustering_nice: args.clustering_nice,
+        zenoh_listen: net.map(NetPlan::endpoint),
+        certs: net.and_then(|n| n.certs.clone()),
+        insecure: net.is_some_and(|n| n.certs.is_none()),
         ..live::archive_serve_args(db, kept, namespace)
     };
     Managed::spawn(
@@ -133,6 +139,10 @@ impl Plan {
             "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
         );
         anyhow::ensure!(args.robots > 0, "--robots: at least one");
+        anyhow::ensure!(
+            !args.insecure || args.transport == Transport::Zenoh,
+            "--insecure: only with --transport zenoh (shared memory has no network to secure)"
+        );
         anyhow::ensure!(
             args.kill_robot_process
                 .iter()
@@ -196,11 +206,100 @@ fn cluster_seed_archive(
 struct WayFiles<'a> {
     dir: &'a Path,
     share: bool,
+    /// Over zenoh: each robot its own namespace and uplink.
+    net: Option<NetPlan>,
+}
+
+/// A sharing fleet over zenoh: where its archive listens and how the link
+/// is secured.
+#[derive(Clone, Debug)]
+struct NetPlan {
+    port: u16,
+    /// The run's certificates (`None`: plain TCP, `--insecure`).
+    certs: Option<PathBuf>,
+}
+
+impl NetPlan {
+    /// Certificates for `robots` in `dir` (unless `insecure`) and a free
+    /// loopback port.
+    fn new(dir: &Path, robots: &[u32], insecure: bool) -> Result<Self> {
+        let certs = if insecure {
+            None
+        } else {
+            let certs = dir.join("certs");
+            archive_link::FleetCerts::create(
+                &certs,
+                archive_link::FleetManifest {
+                    fleet: archive_link::DEFAULT_FLEET.to_owned(),
+                    robots: robots.to_vec(),
+                    archive_hosts: vec!["127.0.0.1".to_owned()],
+                },
+            )?;
+            Some(certs)
+        };
+        // A port nothing listens on now (the archive binds it next).
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .context("finding a free loopback port for the archive")?
+            .port();
+        Ok(Self { port, certs })
+    }
+
+    fn endpoint(&self) -> String {
+        let protocol = if self.certs.is_some() { "tls" } else { "tcp" };
+        format!("{protocol}/127.0.0.1:{}", self.port)
+    }
+
+    /// Robot `robot`'s uplink in `namespace`.
+    fn uplink(&self, robot: u32, namespace: &str, dir: &Path) -> Result<Managed> {
+        let args = uplink_proc::UplinkArgs {
+            archive: self.endpoint(),
+            robot,
+            namespace: namespace.to_owned(),
+            spool: uplink_spool(dir, robot),
+            certs: self.certs.clone(),
+            insecure: self.certs.is_none(),
+            fleet: None,
+        };
+        Managed::spawn(
+            "uplink",
+            &live::binaries_dir()?.join("uplink-proc"),
+            &args.to_args(),
+            &dir.join(format!("uplink-{robot}.log")),
+            &[],
+        )
+    }
+}
+
+/// Robot `robot`'s uplink spool under `dir`.
+fn uplink_spool(dir: &Path, robot: u32) -> PathBuf {
+    dir.join(format!("uplink-spool-{robot}"))
+}
+
+/// Episodes still in the uplinks' spools (not yet held by the archive).
+fn spooled(dir: &Path, robots: &[u32]) -> usize {
+    robots
+        .iter()
+        .filter_map(|&r| std::fs::read_dir(uplink_spool(dir, r)).ok())
+        .flat_map(|entries| entries.filter_map(|e| e.ok()))
+        .filter(|e| e.path().extension().is_some_and(|x| x == "episode"))
+        .count()
 }
 
 impl WayFiles<'_> {
+    /// The archive's namespace (its local service; over zenoh, no robot's).
+    fn archive_namespace(&self, robot: u32) -> String {
+        if self.share && self.net.is_some() {
+            format!("colearn-fleet-{}-on-archive", std::process::id())
+        } else {
+            self.namespace(robot)
+        }
+    }
+
     fn namespace(&self, robot: u32) -> String {
-        if self.share {
+        if self.share && self.net.is_some() {
+            format!("colearn-fleet-{}-on-robot-{robot}", std::process::id())
+        } else if self.share {
             format!("colearn-fleet-{}-on", std::process::id())
         } else {
             format!("colearn-fleet-{}-off-{robot}", std::process::id())
@@ -298,9 +397,13 @@ fn run_robot(run: &live::LiveRun, seed: u64, e: &ScenarioEnvironment) -> Result<
 fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -> Result<WayRun> {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let files = WayFiles { dir, share };
-    let tag = on_off(share);
     let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
+    let net = match (share, args.transport) {
+        (true, Transport::Zenoh) => Some(NetPlan::new(dir, &robots, args.insecure)?),
+        _ => None,
+    };
+    let files = WayFiles { dir, share, net };
+    let tag = on_off(share);
     // With a seed archive, its clustering is the system every learner
     // starts with; saved where the archive's worker looks, it is also the
     // one the archive republishes and continues from.
@@ -323,10 +426,18 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
             seed,
             &plan.paths.kept,
             &files.db(robot),
-            &files.namespace(robot),
+            &files.archive_namespace(robot),
             &files.archive_log(robot),
+            files.net.as_ref(),
         )?);
     }
+    let mut uplinks = Vec::new();
+    if let Some(net) = &files.net {
+        for &robot in &robots {
+            uplinks.push(net.uplink(robot, &files.namespace(robot), dir)?);
+        }
+    }
+    let mut uplink_watch = ArchiveWatch::new(None, 0.0, uplinks.len());
     progress::line(&format!(
         "fleet (sharing {tag}): {} robots x {} episodes, {} archive(s); logs in {}",
         robots.len(),
@@ -352,6 +463,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         // episodes wait in their spools.
         while !handles.iter().all(|h| h.is_finished()) {
             watch.tick(&mut archives);
+            uplink_watch.tick(&mut uplinks);
             std::thread::sleep(Duration::from_millis(50));
         }
         handles
@@ -374,22 +486,64 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         .iter()
         .map(|&r| files.db(r))
         .collect();
-    let ends = wait_for_clustering(
-        &mut watch,
-        &mut archives,
-        &dbs,
-        args.recluster_every,
-        Duration::from_secs_f64(args.final_clustering_wait),
-    )?;
-    for archive in &mut archives {
-        archive.stop();
+    let wait = Duration::from_secs_f64(args.final_clustering_wait);
+    if files.net.is_some() {
+        // Over zenoh, the robots' last episodes may still be on their way
+        // (in the uplinks' spools): the clustering waits for them.
+        let drained = drain_uplinks(
+            &mut watch,
+            &mut archives,
+            &mut uplink_watch,
+            &mut uplinks,
+            dir,
+            &robots,
+            wait,
+        );
+        progress::line(&format!(
+            "fleet (sharing {tag}): the uplinks' spools {}",
+            match drained {
+                Some(t) => format!("drained {:.1} s after the robots finished", t.as_secs_f64()),
+                None => format!("still hold {} episodes", spooled(dir, &robots)),
+            }
+        ));
+    }
+    let ends = wait_for_clustering(&mut watch, &mut archives, &dbs, args.recluster_every, wait)?;
+    for process in uplinks.iter_mut().chain(&mut archives) {
+        process.stop();
     }
     watch.check()?;
+    uplink_watch.check()?;
     Ok(WayRun {
         share,
         robots: results.into_iter().collect::<Result<_>>()?,
         archives: ends,
     })
+}
+
+/// Waits, up to `wait`, for the uplinks' spools to empty, still restarting
+/// an archive or uplink that dies; returns how long it took, or `None` if
+/// they still hold episodes.
+fn drain_uplinks(
+    watch: &mut ArchiveWatch,
+    archives: &mut [Managed],
+    uplink_watch: &mut ArchiveWatch,
+    uplinks: &mut [Managed],
+    dir: &Path,
+    robots: &[u32],
+    wait: Duration,
+) -> Option<Duration> {
+    let start = std::time::Instant::now();
+    loop {
+        watch.tick(archives);
+        uplink_watch.tick(uplinks);
+        if spooled(dir, robots) == 0 {
+            return Some(start.elapsed());
+        }
+        if start.elapsed() >= wait {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// Waits, up to `wait`, for the archives' clusterings to cover what is
