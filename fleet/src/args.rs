@@ -89,9 +89,11 @@ pub struct FleetArgs {
     #[arg(long, default_value_t = archive_proc::recluster::CLUSTERING_NICE)]
     pub clustering_nice: i32,
     /// Fault injection: SIGKILL the archive this many seconds after the
-    /// robots start (sharing on or off: every archive of the run).
-    #[arg(long, value_name = "SECONDS")]
-    pub kill_archive_after: Option<f64>,
+    /// robots start (sharing on or off: every archive of the run);
+    /// comma-separated for several kills. An injected kill's restart is not
+    /// counted against the archive's restart limit.
+    #[arg(long, value_name = "SECONDS", value_delimiter = ',')]
+    pub kill_archive_after: Vec<f64>,
     /// How long a killed archive stays down before it is started again.
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
     pub archive_down: f64,

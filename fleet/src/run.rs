@@ -133,7 +133,7 @@ impl Plan {
         anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
         let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
         anyhow::ensure!(
-            args.kill_archive_after.is_none_or(seconds_ok)
+            args.kill_archive_after.iter().all(|&s| seconds_ok(s))
                 && seconds_ok(args.archive_down)
                 && seconds_ok(args.final_clustering_wait),
             "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
@@ -437,7 +437,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
             uplinks.push(net.uplink(robot, &files.namespace(robot), dir)?);
         }
     }
-    let mut uplink_watch = ArchiveWatch::new(None, 0.0, uplinks.len());
+    let mut uplink_watch = ArchiveWatch::new(&[], 0.0, uplinks.len());
     progress::line(&format!(
         "fleet (sharing {tag}): {} robots x {} episodes, {} archive(s); logs in {}",
         robots.len(),
@@ -445,7 +445,7 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         archives.len(),
         dir.display()
     ));
-    let mut watch = ArchiveWatch::new(args.kill_archive_after, args.archive_down, archives.len());
+    let mut watch = ArchiveWatch::new(&args.kill_archive_after, args.archive_down, archives.len());
     let robots_started = std::time::Instant::now();
     let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
         let handles: Vec<_> = robots

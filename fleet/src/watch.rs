@@ -13,7 +13,10 @@ use supervisor::live::{self, Action, Limits, Managed, Role, Supervision};
 /// fleet fails once its robots are done (their episodes wait in their
 /// spools).
 pub(crate) struct ArchiveWatch {
-    kill_at: Option<std::time::Instant>,
+    /// The kills still to inject, soonest last.
+    kill_at: Vec<std::time::Instant>,
+    /// An injected kill's archives wait for their restart.
+    killed: bool,
     down_for: Duration,
     down_until: Option<std::time::Instant>,
     /// Per archive, its supervision.
@@ -23,15 +26,22 @@ pub(crate) struct ArchiveWatch {
 }
 
 impl ArchiveWatch {
-    /// A watch over `archives` archives, killing them `kill_after` seconds
-    /// from now (if given) and holding them down for `down` seconds.
-    pub(crate) fn new(kill_after: Option<f64>, down: f64, archives: usize) -> Self {
+    /// A watch over `archives` archives, killing them each of `kill_after`
+    /// seconds from now and holding them down for `down` seconds each time.
+    pub(crate) fn new(kill_after: &[f64], down: f64, archives: usize) -> Self {
+        let now = std::time::Instant::now();
+        let mut kill_at: Vec<std::time::Instant> = kill_after
+            .iter()
+            .map(|&s| now + Duration::from_secs_f64(s))
+            .collect();
+        kill_at.sort_by(|a, b| b.cmp(a));
         let limits = Limits {
             max_restarts: live::MAX_RESTARTS,
             swap_timeout: live::SWAP_TIMEOUT,
         };
         Self {
-            kill_at: kill_after.map(|s| std::time::Instant::now() + Duration::from_secs_f64(s)),
+            kill_at,
+            killed: false,
             down_for: Duration::from_secs_f64(down),
             down_until: None,
             supervision: (0..archives)
@@ -43,8 +53,9 @@ impl ArchiveWatch {
 
     pub(crate) fn tick(&mut self, archives: &mut [Managed]) {
         let now = std::time::Instant::now();
-        if self.kill_at.is_some_and(|t| now >= t) {
-            self.kill_at = None;
+        if self.kill_at.last().is_some_and(|&t| now >= t) {
+            self.kill_at.pop();
+            self.killed = true;
             tracing::info!(
                 "killing the archive (SIGKILL), down for {} s",
                 self.down_for.as_secs_f64()
@@ -58,6 +69,20 @@ impl ArchiveWatch {
             return;
         }
         self.down_until = None;
+        if self.killed {
+            // The fleet's own kill is not a crash: restarted without a
+            // count against the limit.
+            self.killed = false;
+            for a in archives.iter_mut() {
+                if matches!(a.exited(), Ok(Some(_))) {
+                    tracing::info!("restarting the killed archive");
+                    if let Err(e) = a.restart() {
+                        tracing::error!("the archive could not restart: {e:#}");
+                    }
+                }
+            }
+            return;
+        }
         for (a, supervision) in archives.iter_mut().zip(&mut self.supervision) {
             let status = match a.exited() {
                 Ok(Some(status)) => status,
@@ -113,7 +138,7 @@ mod tests {
             )
             .unwrap(),
         ];
-        let mut watch = ArchiveWatch::new(None, 0.0, 1);
+        let mut watch = ArchiveWatch::new(&[], 0.0, 1);
         let deadline = std::time::Instant::now() + Duration::from_secs(30);
         while watch.given_up.is_none() && std::time::Instant::now() < deadline {
             watch.tick(&mut archives);
