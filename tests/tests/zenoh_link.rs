@@ -248,6 +248,20 @@ impl Robot {
     }
 }
 
+/// Waits until `process`'s log holds `text`.
+fn wait_for_log(process: &Proc, text: &str) {
+    let start = Instant::now();
+    while !process.log().contains(text) {
+        assert!(
+            start.elapsed() < DEADLINE,
+            "no {text:?} in {}:\n{}",
+            process.log.display(),
+            process.log()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 #[test]
 fn two_robots_store_every_episode_once_across_an_archive_restart() {
     let rig = Rig::new("restart", None);
@@ -372,17 +386,21 @@ fn mutual_tls_lets_a_robot_upload_only_as_itself() {
     .unwrap();
     let theirs: Vec<Episode> = (0..2).map(|i| episode(impostor, i, 4)).collect();
     let theirs_refs: Vec<&Episode> = theirs.iter().collect();
-    {
-        let _impostor = rig.uplink_with(impostor, Some(&stolen));
+    // Each is refused and says so: the impostor's uplink sees the archive
+    // up but never answered; the outsider's never connects.
+    let impostor_log = {
+        let uplink = rig.uplink_with(impostor, Some(&stolen));
         let mut r = rig.robot(impostor);
         r.upload(&theirs_refs);
-        std::thread::sleep(Duration::from_secs(2));
-    }
+        wait_for_log(&uplink, "has not answered this upload");
+        uplink.log()
+    };
+    assert!(impostor_log.contains("has not answered"), "{impostor_log}");
     {
-        let _outsider = rig.uplink_with(impostor, Some(&other_fleet));
+        let uplink = rig.uplink_with(impostor, Some(&other_fleet));
         let mut r = rig.robot(impostor);
         r.upload(&theirs_refs);
-        std::thread::sleep(Duration::from_secs(2));
+        wait_for_log(&uplink, "not connected to the archive yet");
     }
     // The rightful robot's episodes go through, and only they are stored.
     let _uplink = rig.uplink(robot);

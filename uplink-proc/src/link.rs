@@ -32,6 +32,10 @@ const POLL: Duration = Duration::from_millis(20);
 /// is a lost one; the episode is sent again and answered "already had".
 pub const UPLOAD_TIMEOUT: Duration = Duration::from_secs(5);
 
+/// Unanswered attempts, with the archive's token visible, before the
+/// uplink warns that the archive may be refusing it.
+const SILENT_WARNING: u32 = 3;
+
 /// How long a latest-system query waits.
 const LATEST_TIMEOUT: Duration = Duration::from_secs(2);
 
@@ -60,6 +64,8 @@ pub enum ToLink {
 /// From the link to the pump.
 #[derive(Debug)]
 pub enum FromLink {
+    /// The session to the archive is open.
+    Connected,
     /// An adaptation system to republish (if newer than the last).
     System(SystemMessage),
     /// The archive's liveliness token appeared (`true`) or went (`false`).
@@ -175,7 +181,12 @@ fn run(
         .wait()
         .map_err(LinkError::zenoh("subscribing to the systems"))?;
     tracing::info!(zid = %session.zid(), "connected");
+    let _ = to_pump.send(FromLink::Connected);
     let mut outbox = Outbox::default();
+    // Whether the archive's token is visible: silence while it is means
+    // the archive refuses to hear this robot (its access rules) or is
+    // overloaded, not that it is away.
+    let mut archive_up = false;
     let send = |message| to_pump.send(message).is_ok();
     if let Some(system) = latest_system(&session, keys) {
         send(FromLink::System(system));
@@ -199,6 +210,7 @@ fn run(
         }
         while let Ok(Some(sample)) = liveliness.try_recv() {
             let up = sample.kind() == SampleKind::Put;
+            archive_up = up;
             tracing::info!(
                 up,
                 waiting = outbox.len(),
@@ -243,6 +255,19 @@ fn run(
                     });
                 }
                 Action::RetryAt(at) => {
+                    if archive_up
+                        && attempts == SILENT_WARNING
+                        && matches!(answer, Answer::Silent(_))
+                    {
+                        tracing::warn!(
+                            %id,
+                            attempts,
+                            robot = config.robot,
+                            "the archive is up but has not answered this upload: it refuses this robot's \
+                             uploads (its access rules: is this certificate robot-{}'s?) or is overloaded",
+                            config.robot
+                        );
+                    }
                     tracing::debug!(%id, ?answer, retry_in_ms = at.saturating_duration_since(Instant::now()).as_millis(), "upload not answered; retrying later");
                     break;
                 }

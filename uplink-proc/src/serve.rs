@@ -24,6 +24,11 @@ use crate::link::{FromLink, LinkConfig, ToLink};
 /// bound on how late a received system reaches the robot's learner.
 const WAKE: Duration = Duration::from_millis(5);
 
+/// How long the uplink waits for its first connection before it warns
+/// (zenoh retries quietly: a wrong certificate or address looks like an
+/// archive that is not up yet).
+const CONNECT_WARNING: Duration = Duration::from_secs(10);
+
 /// How long a stopping uplink waits for its link thread.
 const STOP_WAIT: Duration = Duration::from_secs(2);
 
@@ -112,6 +117,9 @@ pub fn serve(config: &UplinkConfig) -> Result<UplinkSummary> {
     let mut summary = UplinkSummary::default();
     let mut newest: Option<u64> = None;
     let mut sequence = 0u64;
+    let started = Instant::now();
+    let mut connected = false;
+    let mut warned = false;
     while !ports.stop_requested() {
         server.wait(WAKE)?;
         server
@@ -162,11 +170,21 @@ pub fn serve(config: &UplinkConfig) -> Result<UplinkSummary> {
                     );
                 }
                 FromLink::Archive(up) => tracing::info!(up, "archive liveliness"),
+                FromLink::Connected => connected = true,
                 FromLink::Settled { refused: None, .. } => summary.forwarded += 1,
                 FromLink::Settled {
                     refused: Some(_), ..
                 } => summary.refused_by_archive += 1,
             }
+        }
+        if !connected && !warned && started.elapsed() >= CONNECT_WARNING {
+            warned = true;
+            tracing::warn!(
+                archive = config.link.endpoint,
+                seconds = CONNECT_WARNING.as_secs(),
+                "not connected to the archive yet (still trying): is it up at this endpoint, and are \
+                 these the fleet's certificates? Episodes wait in the spool meanwhile"
+            );
         }
         if link.is_finished() {
             return match link.join() {
