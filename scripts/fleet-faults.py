@@ -36,7 +36,7 @@ def main(out):
     began = min(stamp(open(p).readline()) for p in paths)
     log = open(f"{out}/colearn.log").read().splitlines()
     kills = [stamp(l) for l in log if "killing the archive" in l and stamp(l) >= began]
-    restarts = [stamp(l) for l in log if "restarting the killed archive" in l and stamp(l) >= began]
+    restarts = [stamp(l) for l in log if ("restarting the killed archive" in l or "killed (fault injection); restarting it" in l) and stamp(l) >= began]
     notice, back, drain, retried, forwarded = [], [], [], 0, 0
     for path in paths:
         lines = open(path).read().splitlines()

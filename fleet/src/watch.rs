@@ -75,7 +75,7 @@ impl ArchiveWatch {
             self.killed = false;
             for a in archives.iter_mut() {
                 if matches!(a.exited(), Ok(Some(_))) {
-                    tracing::info!("restarting the killed archive");
+                    tracing::warn!("the archive was killed (fault injection); restarting it");
                     if let Err(e) = a.restart() {
                         tracing::error!("the archive could not restart: {e:#}");
                     }

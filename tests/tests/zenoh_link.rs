@@ -410,3 +410,68 @@ fn mutual_tls_lets_a_robot_upload_only_as_itself() {
     std::thread::sleep(Duration::from_millis(500));
     rig.wait_stored(&mine_refs, "nothing of the refused robots");
 }
+
+#[test]
+fn a_newer_system_reaches_each_robots_learner_service_through_its_uplink() {
+    let rig = Rig::new("systems", None);
+    let offline = rig.dir.join("offline");
+    std::fs::create_dir_all(&offline).unwrap();
+    let paths = tests::offline_fixtures::tiny_offline(&offline);
+    let (archive, labelled) = tests::offline_fixtures::two_environments_stored(&paths, &rig.db);
+    drop(archive);
+    let _archive = rig.archive(&[
+        "--offline",
+        &offline.display().to_string(),
+        "--sweeps",
+        "10",
+        "--recluster-every",
+        "1",
+    ]);
+    let (a, b) = (31, 32);
+    let _uplinks = [rig.uplink(a), rig.uplink(b)];
+    let subscribers: Vec<_> = [a, b]
+        .iter()
+        .map(|&r| {
+            let ports = Ports::new(ServiceNames::new(&rig.robot_namespace(r), r)).unwrap();
+            let subscriber = ports.system_subscriber().unwrap();
+            (ports, subscriber)
+        })
+        .collect();
+    // The newest version each robot's learner service has seen.
+    let mut newest = [0u64; 2];
+    let mut wait_for = |version: u64, what: &str| {
+        let start = Instant::now();
+        while newest.iter().any(|&v| v < version) {
+            for (k, (_, s)) in subscribers.iter().enumerate() {
+                while let Some(sample) = s.receive().unwrap() {
+                    let header = *sample.user_header();
+                    let system: dynamics::AdaptationSystem =
+                        dynamics::artifact::decode(sample.payload(), Path::new("system")).unwrap();
+                    assert_eq!(system.version, header.version);
+                    newest[k] = newest[k].max(header.version);
+                }
+            }
+            assert!(
+                start.elapsed() < DEADLINE,
+                "{what}: the robots' services hold versions {newest:?}, not {version}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    // The archive's first clustering, of what it held, reaches both.
+    wait_for(1, "the first system");
+    // Robot a's new episodes (Table I's, under its own ids) make a newer
+    // system, which reaches robot b's learner service as well.
+    let mine: Vec<Episode> = labelled
+        .iter()
+        .enumerate()
+        .map(|(k, e)| Episode {
+            id: EpisodeId::new(a, 0, k as u64),
+            robot: a,
+            ..e.episode.clone()
+        })
+        .collect();
+    let mut robot = rig.robot(a);
+    robot.upload(&mine.iter().collect::<Vec<_>>());
+    wait_for(2, "a newer system");
+}
