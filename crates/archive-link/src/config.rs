@@ -129,6 +129,29 @@ fn common(config: &mut Config, mode: &str) -> Result<(), LinkError> {
     Ok(())
 }
 
+/// Mutual TLS with `identity` on the `side` ("listen" or "connect") of
+/// the link. zenoh sends a client's certificate only with mTLS on at the
+/// client too, so both ends set it.
+fn mutual_tls(config: &mut Config, identity: &TlsIdentity, side: &str) -> Result<(), LinkError> {
+    identity.check()?;
+    set(
+        config,
+        "transport/link/tls/root_ca_certificate",
+        json_path(&identity.ca),
+    )?;
+    set(
+        config,
+        &format!("transport/link/tls/{side}_certificate"),
+        json_path(&identity.certificate),
+    )?;
+    set(
+        config,
+        &format!("transport/link/tls/{side}_private_key"),
+        json_path(&identity.private_key),
+    )?;
+    set(config, "transport/link/tls/enable_mtls", "true")
+}
+
 /// The archive's session: a router listening on `endpoint`, serving the
 /// fleet of `keys` whose robots are `robots` (each gets an access rule).
 pub fn archive_config(
@@ -147,23 +170,7 @@ pub fn archive_config(
     )?;
     set(&mut config, "connect/endpoints", "[]")?;
     if let Security::MutualTls(identity) = security {
-        identity.check()?;
-        set(
-            &mut config,
-            "transport/link/tls/root_ca_certificate",
-            json_path(&identity.ca),
-        )?;
-        set(
-            &mut config,
-            "transport/link/tls/listen_certificate",
-            json_path(&identity.certificate),
-        )?;
-        set(
-            &mut config,
-            "transport/link/tls/listen_private_key",
-            json_path(&identity.private_key),
-        )?;
-        set(&mut config, "transport/link/tls/enable_mtls", "true")?;
+        mutual_tls(&mut config, identity, "listen")?;
         set(
             &mut config,
             "transport/link/tls/close_link_on_expiration",
@@ -202,24 +209,7 @@ pub fn uplink_config(endpoint: &str, security: &Security) -> Result<Config, Link
     )?;
     set(&mut config, "listen/endpoints", "[]")?;
     if let Security::MutualTls(identity) = security {
-        identity.check()?;
-        set(
-            &mut config,
-            "transport/link/tls/root_ca_certificate",
-            json_path(&identity.ca),
-        )?;
-        set(
-            &mut config,
-            "transport/link/tls/connect_certificate",
-            json_path(&identity.certificate),
-        )?;
-        set(
-            &mut config,
-            "transport/link/tls/connect_private_key",
-            json_path(&identity.private_key),
-        )?;
-        // zenoh sends the client's certificate only with mTLS on here too.
-        set(&mut config, "transport/link/tls/enable_mtls", "true")?;
+        mutual_tls(&mut config, identity, "connect")?;
         set(
             &mut config,
             "transport/link/tls/verify_name_on_connect",
