@@ -43,6 +43,19 @@ pub enum Error {
         source: ServiceNameError,
     },
 
+    /// A namespace that cannot prefix iceoryx2's file names (its domain):
+    /// too long, or with a character a file name cannot hold.
+    #[error(
+        "invalid namespace {namespace:?}: it names an iceoryx2 domain, so it must be a file name"
+    )]
+    InvalidNamespace {
+        /// The namespace.
+        namespace: String,
+        /// Why iceoryx2 refused it.
+        #[source]
+        source: iceoryx2::prelude::SemanticStringError,
+    },
+
     /// The process's iceoryx2 node could not be created.
     #[error("cannot create an iceoryx2 node")]
     NodeCreation(#[source] NodeCreationFailure),
@@ -351,7 +364,10 @@ mod tests {
 
         let names = names("incompatible");
         // Another build's table service: fewer subscribers than ours admits.
-        let other = NodeBuilder::new().create::<crate::Service>().unwrap();
+        let other = NodeBuilder::new()
+            .config(&crate::domain_config(names.namespace()).unwrap())
+            .create::<crate::Service>()
+            .unwrap();
         let name = ServiceName::new(&names.topic(Topic::PredictionTable)).unwrap();
         let _theirs = other
             .service_builder(&name)
@@ -390,7 +406,10 @@ mod tests {
         let ours = names("older-build");
         let ports = crate::Ports::new(ours.clone()).unwrap();
         let _ours = ports.table_publisher(3).unwrap();
-        let other = NodeBuilder::new().create::<crate::Service>().unwrap();
+        let other = NodeBuilder::new()
+            .config(&crate::domain_config(ours.namespace()).unwrap())
+            .create::<crate::Service>()
+            .unwrap();
         let name = ServiceName::new(&ours.topic(Topic::PredictionTable)).unwrap();
         let theirs = other
             .service_builder(&name)
@@ -405,6 +424,7 @@ mod tests {
         // table names the mismatch.
         let older = names("older-learner");
         let _old_learner = NodeBuilder::new()
+            .config(&crate::domain_config(older.namespace()).unwrap())
             .create::<crate::Service>()
             .unwrap()
             .service_builder(&ServiceName::new(&older.topic(Topic::PredictionTable)).unwrap())
@@ -418,6 +438,45 @@ mod tests {
             .unwrap_err();
         assert!(e.is_incompatible_service(), "{e:?}");
         assert!(e.to_string().contains("another configuration"), "{e}");
+    }
+
+    #[test]
+    fn a_namespace_is_a_domain_that_does_not_see_another_namespaces_services() {
+        use iceoryx2::prelude::*;
+        use ipc_types::Topic;
+
+        let ours = names("domain-ours");
+        let theirs = names("domain-theirs");
+        let ports = crate::Ports::new(ours.clone()).unwrap();
+        let _publisher = ports.publisher::<u64>(Topic::RobotState).unwrap();
+        // The same service name, looked up from the other domain: absent.
+        let other = NodeBuilder::new()
+            .config(&crate::domain_config(theirs.namespace()).unwrap())
+            .create::<crate::Service>()
+            .unwrap();
+        let name = ServiceName::new(&ours.topic(Topic::RobotState)).unwrap();
+        let found = other
+            .service_builder(&name)
+            .publish_subscribe::<u64>()
+            .open();
+        assert!(
+            matches!(found, Err(PublishSubscribeOpenError::DoesNotExist)),
+            "{found:?}"
+        );
+        // From its own domain it is there.
+        let same = NodeBuilder::new()
+            .config(&crate::domain_config(ours.namespace()).unwrap())
+            .create::<crate::Service>()
+            .unwrap();
+        assert!(
+            same.service_builder(&name)
+                .publish_subscribe::<u64>()
+                .open()
+                .is_ok()
+        );
+        // A namespace no file name can carry is refused, saying why.
+        let e = crate::Ports::new(ipc_types::ServiceNames::new("a/b", 1)).unwrap_err();
+        assert!(e.to_string().contains("iceoryx2 domain"), "{e}");
     }
 
     #[test]

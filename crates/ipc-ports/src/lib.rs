@@ -7,6 +7,11 @@
 //! It knows the message types and the transport, nothing of what the
 //! processes do with the messages.
 //!
+//! A namespace is an iceoryx2 domain ([`domain_config`]): its processes'
+//! files carry the namespace as their prefix, so a process of one namespace
+//! neither sees nor opens another's services or shared memory (a fleet over
+//! zenoh gives each robot and the archive its own, as on separate hosts).
+//!
 //! - [`upload`]: episode upload by request-response, robot and archive side.
 //! - [`argv`]: a process's command line from its typed arguments.
 //! - [`control`]: swap requests to a running supervisor.
@@ -139,12 +144,27 @@ fn with_pipeline_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopy
         .history_size(history)
 }
 
-/// Removes what processes that died without cleaning up left in shared
-/// memory (their nodes and ports), so their slots are free again. Returns how
-/// many dead nodes were cleaned up.
-pub fn clean_up_dead_nodes() -> Result<usize> {
+/// The iceoryx2 configuration of `namespace`'s domain: iceoryx2's defaults
+/// with every file it creates prefixed by the namespace (iceoryx2's own
+/// way to separate domains, its `domains` example), so namespaces share
+/// nothing. Fails on a namespace that is not a valid file name.
+pub fn domain_config(namespace: &str) -> Result<Config> {
+    let mut config = Config::global_config().clone();
+    let prefix = format!("{namespace}_");
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|source| Error::InvalidNamespace {
+            namespace: namespace.to_owned(),
+            source,
+        })?;
+    Ok(config)
+}
+
+/// Removes what processes of `config`'s domain that died without cleaning
+/// up left in shared memory (their nodes and ports), so their slots are free
+/// again. Returns how many dead nodes were cleaned up.
+pub fn clean_up_dead_nodes(config: &Config) -> Result<usize> {
     let mut cleaned = 0;
-    Node::<Service>::list(Config::global_config(), |state| {
+    Node::<Service>::list(config, |state| {
         if let NodeState::Dead(view) = state
             && view.try_remove_stale_resources().is_ok()
         {
@@ -164,12 +184,14 @@ impl Ports {
         // iceoryx2 warns at Info level that it runs without a config file;
         // only errors are worth a process log line.
         set_log_level_from_env_or(LogLevel::Error);
+        let config = domain_config(names.namespace())?;
         // A predecessor killed with SIGKILL left its resources behind.
-        let cleaned = clean_up_dead_nodes()?;
+        let cleaned = clean_up_dead_nodes(&config)?;
         if cleaned > 0 {
             tracing::info!("cleaned up {cleaned} dead iceoryx2 node(s)");
         }
         let node = NodeBuilder::new()
+            .config(&config)
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Service>()
             .map_err(Error::NodeCreation)?;
