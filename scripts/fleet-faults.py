@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""Reads a `colearn fleet --transport zenoh --kill-archive-after ...` run's
-logs and archive: whether every episode is stored once, how long the uplinks
-took to notice each archive kill, to see the restarted archive, and to drain
-what waited.
+"""Reads a `colearn fleet --transport zenoh --kill-archive-after ...` (or
+`--hosts netns --link-faults ...`) run's logs and archive: whether every
+episode is stored once, how long the uplinks took to notice each archive
+kill or cut link, to see the archive again, and to drain what waited.
 
     scripts/fleet-faults.py OUT      # OUT as given to colearn fleet --out
 """
@@ -60,6 +60,41 @@ def main(out):
                 before = [u for u in ups if u <= t]
                 if before:
                     drain.append(t - max(before))
+    # Link faults: each cuts one robot's link; its uplink alone notices.
+    cut_re = re.compile(r"taking robot (\d+)'s link down \(([^)]*)\)")
+    up_re = re.compile(r"robot (\d+)'s link is up again")
+    cuts = [(stamp(l), int(m.group(1)), m.group(2)) for l in log if (m := cut_re.search(l)) and stamp(l) >= began]
+    links_up = [(stamp(l), int(m.group(1))) for l in log if (m := up_re.search(l)) and stamp(l) >= began]
+    if cuts:
+        cut_notice, cut_back, cut_drain = {}, [], []
+        for t, robot, how in cuts:
+            lines = open(f"{way}uplink-{robot}.log").read().splitlines()
+            restored = [u for u, r in links_up if r == robot and u >= t]
+            u = min(restored) if restored else float("inf")
+            # This cut's window ends where the robot's next cut begins.
+            later = [c for c, r, _ in cuts if r == robot and c > t]
+            end = min(later) if later else float("inf")
+            # Noticed while cut (an uplink not yet connected notices nothing).
+            downs = [stamp(l) for l in lines if "liveliness changed up=false" in l and t <= stamp(l) < u]
+            if downs:
+                cut_notice.setdefault(how, []).append(min(downs) - t)
+            if not restored:
+                continue
+            ups = [stamp(l) for l in lines if "liveliness changed up=true" in l and u <= stamp(l) < end]
+            if ups:
+                cut_back.append(min(ups) - u)
+            # Retried episodes forwarded after the link came back: the drain.
+            late = [stamp(l) for l in lines if "episode forwarded" in l and u <= stamp(l) < end
+                    and int(re.search(r"attempts=(\d+)", l).group(1)) > 1]
+            if late:
+                cut_drain.append(max(late) - u)
+        print(f"link faults {len(cuts)}, links restored {len(links_up)}")
+        for how, values in sorted(cut_notice.items()):
+            print(f"cut ({how}) -> the robot's uplink notices the token gone: {summary(values)}")
+        print(f"link up -> the uplink sees the token again: {summary(cut_back)}")
+        print(f"link up -> its last waiting episode stored: {summary(cut_drain)}")
+    if cuts and not kills:
+        return
     print(f"kills {len(kills)}, restarts {len(restarts)}")
     print(f"kill -> uplink notices the token gone: {summary(notice)}")
     print(f"restart -> uplink sees the token again: {summary(back)}")

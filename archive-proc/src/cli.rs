@@ -83,10 +83,11 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = crate::recluster::CLUSTERING_NICE)]
     pub clustering_nice: i32,
     /// Also serve robots on other hosts over zenoh, listening here
-    /// (`tls/0.0.0.0:7447`; `tcp/...` only with --insecure). Their uplinks
-    /// upload to it and read the systems from it.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub zenoh_listen: Option<String>,
+    /// (`tls/0.0.0.0:7447`; `tcp/...` only with --insecure);
+    /// comma-separated for several addresses. Their uplinks upload to it
+    /// and read the systems from it.
+    #[arg(long, value_name = "ENDPOINT", value_delimiter = ',')]
+    pub zenoh_listen: Vec<String>,
     /// The fleet's certificates (`colearn certs`): mutual TLS, and an
     /// access rule per robot of its manifest.
     #[arg(long, value_name = "DIR", requires = "zenoh_listen")]
@@ -123,7 +124,7 @@ impl ServeArgs {
             sweeps_more: dpmm::gibbs::UPDATE_SWEEPS,
             seed: 1,
             clustering_nice: crate::recluster::CLUSTERING_NICE,
-            zenoh_listen: None,
+            zenoh_listen: Vec::new(),
             certs: None,
             insecure: false,
             fleet: None,
@@ -146,7 +147,7 @@ impl ServeArgs {
             .value("--sweeps-more", self.sweeps_more)
             .value("--seed", self.seed)
             .value("--clustering-nice", self.clustering_nice)
-            .option("--zenoh-listen", self.zenoh_listen.as_ref())
+            .list("--zenoh-listen", &self.zenoh_listen)
             .option_path("--certs", self.certs.as_deref())
             .switch("--insecure", self.insecure)
             .option("--fleet", self.fleet.as_ref())
@@ -159,9 +160,9 @@ impl ServeArgs {
 
     /// The network side it asks for (`None` without `--zenoh-listen`).
     pub fn net(&self) -> Result<Option<crate::net::NetConfig>, archive_link::LinkError> {
-        let Some(listen) = &self.zenoh_listen else {
+        if self.zenoh_listen.is_empty() {
             return Ok(None);
-        };
+        }
         let resolved = archive_link::resolve(
             self.certs.as_deref(),
             self.insecure,
@@ -169,7 +170,7 @@ impl ServeArgs {
             archive_link::Side::Archive,
         )?;
         Ok(Some(crate::net::NetConfig {
-            listen: listen.clone(),
+            listen: self.zenoh_listen.clone(),
             security: resolved.security,
             keys: resolved.keys,
             robots: resolved.robots,
@@ -230,7 +231,7 @@ mod tests {
         args.seed = 11;
         args.clustering_nice = 0;
         round_trip(&args);
-        args.zenoh_listen = Some("tcp/127.0.0.1:7447".into());
+        args.zenoh_listen = vec!["tcp/127.0.0.1:7447".into(), "tcp/10.0.0.1:7447".into()];
         args.insecure = true;
         args.fleet = Some("yard".into());
         args.fault_drop_replies = 2;

@@ -42,9 +42,9 @@ const POLL: Duration = Duration::from_millis(100);
 /// What the network side is asked to do.
 #[derive(Clone, Debug)]
 pub struct NetConfig {
-    /// The endpoint to listen on (`tls/0.0.0.0:7447`, or `tcp/...` when
-    /// insecure).
-    pub listen: String,
+    /// The endpoints to listen on (`tls/0.0.0.0:7447`, or `tcp/...` when
+    /// insecure), one per address served.
+    pub listen: Vec<String>,
     /// TLS with the fleet's certificates, or plain TCP.
     pub security: Security,
     /// The fleet's keys.
@@ -101,7 +101,7 @@ impl NetArchive {
             &config.robots,
         )?;
         let session = archive_link::open(zenoh_config)
-            .with_context(|| format!("listening on {}", config.listen))?;
+            .with_context(|| format!("listening on {}", config.listen.join(", ")))?;
         let keys = config.keys.clone();
         let uploads = session
             .declare_queryable(keys.all_episodes())
@@ -156,7 +156,7 @@ impl NetArchive {
             })
             .context("starting the upload thread")?;
         tracing::info!(
-            endpoint = config.listen,
+            endpoints = config.listen.join(", "),
             fleet = config.keys.fleet(),
             tls = matches!(config.security, Security::MutualTls(_)),
             robots = config.robots.len(),

@@ -174,7 +174,7 @@ fn start(name: &'static str, dir: &Path, tls: bool, robots: &[u32]) -> Result<Ri
     let net = NetArchive::start(
         &db,
         &NetConfig {
-            listen: endpoint.clone(),
+            listen: vec![endpoint.clone()],
             security,
             keys: FleetKeys::new(FLEET)?,
             robots: robots.to_vec(),

@@ -183,6 +183,7 @@ pub fn run_live(args: &RunArgs) -> Result<()> {
         swaps: swap,
         placement,
         planner: planner_proc::PlannerKind::Colearn,
+        network: None,
     })?;
     for (role, at) in &events.restarts {
         println!("restarted the {role} after {at} robot states");

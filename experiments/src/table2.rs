@@ -317,6 +317,7 @@ fn live(
                 swaps: Vec::new(),
                 placement: supervisor::live::PlacementChoice::One.resolve(),
                 planner,
+                network: None,
             })?;
             Ok(ModelResults {
                 model: model.name().to_string(),

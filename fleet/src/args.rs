@@ -37,6 +37,21 @@ pub enum Transport {
     Zenoh,
 }
 
+/// Where a fleet over zenoh puts its robots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum HostsChoice {
+    /// Every robot in this host's network, reaching the archive on
+    /// loopback.
+    Loopback,
+    /// Each robot in a network namespace of its own, joined to the
+    /// archive's by a veth pair (needs root and iproute2).
+    Netns,
+}
+
+/// How long a cut link stays down by default (seconds): longer than
+/// zenoh's lease (`archive_link::LEASE`, 3 s), so the uplink notices.
+pub const LINK_DOWN: f64 = 5.0;
+
 /// The options of `colearn fleet`.
 #[derive(clap::Args, Debug)]
 pub struct FleetArgs {
@@ -70,6 +85,19 @@ pub struct FleetArgs {
     /// With --transport zenoh: plain TCP on loopback instead of mutual TLS.
     #[arg(long)]
     pub insecure: bool,
+    /// With --transport zenoh: every robot on loopback, or each in its
+    /// own network namespace (a host of its own: its processes, its
+    /// uplink, a veth link to the archive).
+    #[arg(long, value_enum, default_value = "loopback")]
+    pub hosts: HostsChoice,
+    /// Fault injection with --hosts netns: cut a robot's link this many
+    /// seconds after the robots start, robots in turn, comma-separated for
+    /// several; by `ip link set down` and `tc netem loss 100%` in turn.
+    #[arg(long, value_name = "SECONDS", value_delimiter = ',')]
+    pub link_faults: Vec<f64>,
+    /// How long a cut link stays down.
+    #[arg(long, value_name = "SECONDS", default_value_t = LINK_DOWN)]
+    pub link_down: f64,
     /// With sharing on, the archive starts as a copy of this one (e.g.
     /// `colearn table1`'s): other robots' experience. Without it the fleet
     /// starts from nothing: RTE until the first clustering.

@@ -9,6 +9,9 @@
 //! of its own: its own iceoryx2 namespace and `uplink-proc`, the archive
 //! reached over zenoh on loopback with mutual TLS (certificates made for
 //! the run), so only the robot <-> archive traffic crosses the "network".
+//! `--hosts netns` makes that network real: each robot's processes in a
+//! network namespace of their own, a veth link to the archive, and
+//! `--link-faults` cutting those links during the run.
 //!
 //! `--share off` runs the same robots, seeds and starts with an archive
 //! each (its own namespace, its own re-clustering): a mixture over its own
@@ -20,11 +23,15 @@
 //! the offline inputs; it must not know the in-process experiments.
 
 mod args;
+mod hosts;
+mod net;
 pub mod report;
 mod run;
 mod runs;
 mod watch;
 
-pub use args::{FINAL_CLUSTERING_WAIT, FIRST_ROBOT, FleetArgs, Share, Transport};
+pub use args::{
+    FINAL_CLUSTERING_WAIT, FIRST_ROBOT, FleetArgs, HostsChoice, LINK_DOWN, Share, Transport,
+};
 pub use run::run;
 pub use runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};

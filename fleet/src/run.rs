@@ -12,9 +12,11 @@ use dynamics::table1::ScenarioEnvironment;
 use learner_proc::Model;
 use supervisor::live::{self, ArchiveChoice, Managed, MixtureFiles, PlacementChoice};
 
+use crate::hosts::{Hosts, LinkFaults};
+use crate::net::{NetPlan, spooled};
 use crate::watch::ArchiveWatch;
 
-use crate::args::{FIRST_ROBOT, FleetArgs, Share, Transport};
+use crate::args::{FIRST_ROBOT, FleetArgs, HostsChoice, Share, Transport};
 use crate::report::{csv, gain, gain_table, on_off, plot, report};
 use crate::runs::{ArchiveEnd, FleetOutcome, RobotRun, WayRun};
 
@@ -97,7 +99,7 @@ fn spawn_archive(
         recluster_every: args.recluster_every,
         seed,
         clustering_nice: args.clustering_nice,
-        zenoh_listen: net.map(NetPlan::endpoint),
+        zenoh_listen: net.map(NetPlan::listen).unwrap_or_default(),
         certs: net.and_then(|n| n.certs.clone()),
         insecure: net.is_some_and(|n| n.certs.is_none()),
         ..live::archive_serve_args(db, kept, namespace)
@@ -139,6 +141,22 @@ impl Plan {
             "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
         );
         anyhow::ensure!(args.robots > 0, "--robots: at least one");
+        anyhow::ensure!(
+            args.hosts == HostsChoice::Loopback || args.transport == Transport::Zenoh,
+            "--hosts netns: only with --transport zenoh (robots on shared memory share one host)"
+        );
+        anyhow::ensure!(
+            args.link_faults.is_empty() || args.hosts == HostsChoice::Netns,
+            "--link-faults: only with --hosts netns (robots on loopback have no link to cut; \
+             --kill-archive-after cuts them all off)"
+        );
+        anyhow::ensure!(
+            args.link_faults.iter().all(|&s| seconds_ok(s)) && seconds_ok(args.link_down),
+            "--link-faults and --link-down take a finite number of seconds, at least 0"
+        );
+        if args.hosts == HostsChoice::Netns && args.share != Share::Off {
+            crate::hosts::check()?;
+        }
         anyhow::ensure!(
             !args.insecure || args.transport == Transport::Zenoh,
             "--insecure: only with --transport zenoh (shared memory has no network to secure)"
@@ -208,82 +226,6 @@ struct WayFiles<'a> {
     share: bool,
     /// Over zenoh: each robot its own namespace and uplink.
     net: Option<NetPlan>,
-}
-
-/// A sharing fleet over zenoh: where its archive listens and how the link
-/// is secured.
-#[derive(Clone, Debug)]
-struct NetPlan {
-    port: u16,
-    /// The run's certificates (`None`: plain TCP, `--insecure`).
-    certs: Option<PathBuf>,
-}
-
-impl NetPlan {
-    /// Certificates for `robots` in `dir` (unless `insecure`) and a free
-    /// loopback port.
-    fn new(dir: &Path, robots: &[u32], insecure: bool) -> Result<Self> {
-        let certs = if insecure {
-            None
-        } else {
-            let certs = dir.join("certs");
-            archive_link::FleetCerts::create(
-                &certs,
-                archive_link::FleetManifest {
-                    fleet: archive_link::DEFAULT_FLEET.to_owned(),
-                    robots: robots.to_vec(),
-                    archive_hosts: vec!["127.0.0.1".to_owned()],
-                },
-            )?;
-            Some(certs)
-        };
-        // A port nothing listens on now (the archive binds it next).
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .context("finding a free loopback port for the archive")?
-            .port();
-        Ok(Self { port, certs })
-    }
-
-    fn endpoint(&self) -> String {
-        let protocol = if self.certs.is_some() { "tls" } else { "tcp" };
-        format!("{protocol}/127.0.0.1:{}", self.port)
-    }
-
-    /// Robot `robot`'s uplink in `namespace`.
-    fn uplink(&self, robot: u32, namespace: &str, dir: &Path) -> Result<Managed> {
-        let args = uplink_proc::UplinkArgs {
-            archive: self.endpoint(),
-            robot,
-            namespace: namespace.to_owned(),
-            spool: uplink_spool(dir, robot),
-            certs: self.certs.clone(),
-            insecure: self.certs.is_none(),
-            fleet: None,
-        };
-        Managed::spawn(
-            "uplink",
-            &live::binaries_dir()?.join("uplink-proc"),
-            &args.to_args(),
-            &dir.join(format!("uplink-{robot}.log")),
-            &[],
-        )
-    }
-}
-
-/// Robot `robot`'s uplink spool under `dir`.
-fn uplink_spool(dir: &Path, robot: u32) -> PathBuf {
-    dir.join(format!("uplink-spool-{robot}"))
-}
-
-/// Episodes still in the uplinks' spools (not yet held by the archive).
-fn spooled(dir: &Path, robots: &[u32]) -> usize {
-    robots
-        .iter()
-        .filter_map(|&r| std::fs::read_dir(uplink_spool(dir, r)).ok())
-        .flat_map(|entries| entries.filter_map(|e| e.ok()))
-        .filter(|e| e.path().extension().is_some_and(|x| x == "episode"))
-        .count()
 }
 
 impl WayFiles<'_> {
@@ -367,6 +309,7 @@ fn robot_run(
         // Several robots share the cores: the OS places them.
         placement: PlacementChoice::Free.resolve(),
         planner: live::PlannerKind::Colearn,
+        network: files.net.as_ref().and_then(|n| n.network_of(robot)),
     }
 }
 
@@ -399,7 +342,13 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let robots: Vec<u32> = (0..args.robots as u32).map(|i| FIRST_ROBOT + i).collect();
     let net = match (share, args.transport) {
-        (true, Transport::Zenoh) => Some(NetPlan::new(dir, &robots, args.insecure)?),
+        (true, Transport::Zenoh) => {
+            let hosts = match args.hosts {
+                HostsChoice::Netns => Some(Hosts::create(&robots)?),
+                HostsChoice::Loopback => None,
+            };
+            Some(NetPlan::new(dir, &robots, args.insecure, hosts)?)
+        }
         _ => None,
     };
     let files = WayFiles { dir, share, net };
@@ -446,6 +395,16 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         dir.display()
     ));
     let mut watch = ArchiveWatch::new(&args.kill_archive_after, args.archive_down, archives.len());
+    let hosts = files.net.as_ref().and_then(|n| n.hosts.as_ref());
+    let mut link_faults = LinkFaults::new(
+        if hosts.is_some() {
+            &args.link_faults
+        } else {
+            &[]
+        },
+        args.link_down,
+        robots.len(),
+    );
     let robots_started = std::time::Instant::now();
     let results: Vec<Result<RobotRun>> = std::thread::scope(|s| {
         let handles: Vec<_> = robots
@@ -464,6 +423,9 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         while !handles.iter().all(|h| h.is_finished()) {
             watch.tick(&mut archives);
             uplink_watch.tick(&mut uplinks);
+            if let Some(hosts) = hosts {
+                link_faults.tick(hosts);
+            }
             std::thread::sleep(Duration::from_millis(50));
         }
         handles
@@ -478,6 +440,15 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
         "fleet (sharing {tag}): the robots finished in {:.1} s",
         robots_started.elapsed().as_secs_f64()
     ));
+    // No new link faults; those under way run their time while the spools
+    // drain.
+    link_faults.no_more();
+    if link_faults.made() > 0 {
+        progress::line(&format!(
+            "fleet (sharing {tag}): {} link faults injected",
+            link_faults.made()
+        ));
+    }
     // Every robot is done and its episodes stored: the archives' last
     // clusterings are what the fleet learned. Wait for them (bounded),
     // still restarting an archive that dies.
@@ -490,15 +461,16 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     if files.net.is_some() {
         // Over zenoh, the robots' last episodes may still be on their way
         // (in the uplinks' spools): the clustering waits for them.
-        let drained = drain_uplinks(
-            &mut watch,
-            &mut archives,
-            &mut uplink_watch,
-            &mut uplinks,
-            dir,
-            &robots,
-            wait,
-        );
+        let drained = drain_uplinks(dir, &robots, wait, || {
+            watch.tick(&mut archives);
+            uplink_watch.tick(&mut uplinks);
+            if let Some(hosts) = hosts {
+                link_faults.tick(hosts);
+            }
+        });
+        if let Some(hosts) = hosts {
+            link_faults.end(hosts);
+        }
         progress::line(&format!(
             "fleet (sharing {tag}): the uplinks' spools {}",
             match drained {
@@ -513,6 +485,9 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     }
     watch.check()?;
     uplink_watch.check()?;
+    if let Some(failed) = link_faults.failed {
+        anyhow::bail!("a link fault could not be made or undone: {failed}");
+    }
     Ok(WayRun {
         share,
         robots: results.into_iter().collect::<Result<_>>()?,
@@ -520,22 +495,19 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     })
 }
 
-/// Waits, up to `wait`, for the uplinks' spools to empty, still restarting
-/// an archive or uplink that dies; returns how long it took, or `None` if
-/// they still hold episodes.
+/// Waits, up to `wait`, for the uplinks' spools to empty, calling `tick`
+/// (restarting an archive or uplink that dies, bringing back cut links)
+/// as it waits; returns how long it took, or `None` if they still hold
+/// episodes.
 fn drain_uplinks(
-    watch: &mut ArchiveWatch,
-    archives: &mut [Managed],
-    uplink_watch: &mut ArchiveWatch,
-    uplinks: &mut [Managed],
     dir: &Path,
     robots: &[u32],
     wait: Duration,
+    mut tick: impl FnMut(),
 ) -> Option<Duration> {
     let start = std::time::Instant::now();
     loop {
-        watch.tick(archives);
-        uplink_watch.tick(uplinks);
+        tick();
         if spooled(dir, robots) == 0 {
             return Some(start.elapsed());
         }

@@ -3,7 +3,8 @@
 //! a learner takes the newer adaptation system between episodes, an archive
 //! killed mid-run loses nothing and clusters again after its restart, a
 //! robot's killed process is restarted without disturbing the other robot,
-//! and an archive of another repertoire is refused.
+//! an archive of another repertoire is refused, and robots on hosts of
+//! their own (network namespaces) lose nothing when their links are cut.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -230,5 +231,83 @@ fn an_archive_of_another_repertoire_is_refused_before_any_robot_starts() {
         !out.join("share-on/robot-201").exists(),
         "a robot started: {stderr}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Whether this machine lets a test make network namespaces (root and
+/// iproute2), as `colearn fleet --hosts netns` needs.
+fn can_make_hosts() -> bool {
+    // SAFETY: geteuid(2) has no preconditions.
+    (unsafe { libc::geteuid() } == 0)
+        && Command::new("ip")
+            .args(["netns", "list"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+        && Command::new("tc")
+            .arg("-V")
+            .output()
+            .is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn robots_on_hosts_of_their_own_lose_nothing_when_their_links_are_cut() {
+    let extra = [
+        "--transport",
+        "zenoh",
+        "--hosts",
+        "netns",
+        "--envs",
+        "env2,env3",
+        "--seed",
+        "8",
+        "--max-steps",
+        "30",
+    ];
+    if !can_make_hosts() {
+        // Where the machine does not allow it, the fleet says so and stops.
+        let dir = tests::temp_dir("fleet-netns-refused");
+        let paths = tiny_offline(&dir);
+        drop(two_environments_stored(&paths, &dir.join("seed.db")).0);
+        let (out, result) = run_fleet(&dir, &extra);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "accepted: {stderr}");
+        assert!(
+            stderr.contains("needs root") || stderr.contains("ip netns"),
+            "{stderr}"
+        );
+        assert!(!out.join("share-on/robot-201").exists(), "{stderr}");
+        eprintln!("no root or no iproute2 here: checked the refusal only");
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    }
+    // Each robot's link cut soon after the start, for longer than the
+    // lease (3 s), one by `ip link set down`, the other by netem.
+    let mut args = extra.to_vec();
+    args.extend(["--link-faults", "0.5,1", "--link-down", "4"]);
+    let (dir, out, seeded, stderr) = fleet("fleet-netns", &args);
+    assert!(stderr.contains("2 link faults injected"), "{stderr}");
+    // Every episode stored, each once.
+    let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
+    let episodes = db.episodes().unwrap();
+    assert_eq!(episodes.len(), seeded + 6, "{stderr}");
+    for robot in [201, 202] {
+        assert_eq!(
+            episodes.iter().filter(|e| e.id.robot() == robot).count(),
+            3,
+            "robot {robot}: {stderr}"
+        );
+        // Its processes ran in its namespace: its uplink reached the
+        // archive at the archive's end of its own link, not on loopback.
+        let log =
+            std::fs::read_to_string(out.join(format!("share-on/uplink-{robot}.log"))).unwrap();
+        assert!(
+            log.contains("connecting to the archive") && log.contains("tls/10."),
+            "{log}"
+        );
+    }
+    // No namespace is left behind (this is the suite's only netns fleet).
+    let left = Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let left = String::from_utf8_lossy(&left.stdout);
+    assert!(!left.contains("-robot-"), "{left}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

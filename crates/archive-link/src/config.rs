@@ -152,21 +152,30 @@ fn mutual_tls(config: &mut Config, identity: &TlsIdentity, side: &str) -> Result
     set(config, "transport/link/tls/enable_mtls", "true")
 }
 
-/// The archive's session: a router listening on `endpoint`, serving the
-/// fleet of `keys` whose robots are `robots` (each gets an access rule).
+/// The archive's session: a router listening on `endpoints` (one per
+/// address it serves on), serving the fleet of `keys` whose robots are
+/// `robots` (each gets an access rule).
 pub fn archive_config(
-    endpoint: &str,
+    endpoints: &[String],
     security: &Security,
     keys: &FleetKeys,
     robots: &[u32],
 ) -> Result<Config, LinkError> {
-    check_endpoint(endpoint, security)?;
+    if endpoints.is_empty() {
+        return Err(LinkError::Config(
+            "the archive needs at least one endpoint to listen on".into(),
+        ));
+    }
+    for endpoint in endpoints {
+        check_endpoint(endpoint, security)?;
+    }
     let mut config = Config::default();
     common(&mut config, "router")?;
+    let listed: Vec<String> = endpoints.iter().map(|e| json_string(e)).collect();
     set(
         &mut config,
         "listen/endpoints",
-        format!("[{}]", json_string(endpoint)),
+        format!("[{}]", listed.join(", ")),
     )?;
     set(&mut config, "connect/endpoints", "[]")?;
     if let Security::MutualTls(identity) = security {
@@ -301,7 +310,17 @@ mod tests {
         assert!(e.contains("/nonexistent/ca.pem"), "{e}");
         assert!(uplink_config("tcp/127.0.0.1:7447", &Security::Insecure).is_ok());
         let keys = FleetKeys::new("f").unwrap();
-        assert!(archive_config("tcp/127.0.0.1:7447", &Security::Insecure, &keys, &[1]).is_ok());
+        let endpoints = |e: &[&str]| e.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert!(
+            archive_config(
+                &endpoints(&["tcp/127.0.0.1:7447", "tcp/10.0.0.1:7447"]),
+                &Security::Insecure,
+                &keys,
+                &[1]
+            )
+            .is_ok()
+        );
+        assert!(archive_config(&[], &Security::Insecure, &keys, &[1]).is_err());
     }
 
     #[test]

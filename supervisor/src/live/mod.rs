@@ -108,6 +108,11 @@ pub struct LiveRun {
     pub placement: Placement,
     /// The planner's objective.
     pub planner: planner_proc::PlannerKind,
+    /// The network namespace the robot's processes run in (a file such as
+    /// `/var/run/netns/NAME`: a robot on a host of its own); `None`: the
+    /// supervisor's. Their shared memory is the host's either way: only
+    /// the iceoryx2 namespace separates that.
+    pub network: Option<PathBuf>,
 }
 
 /// Which archive a run's robot uploads to.
@@ -237,12 +242,13 @@ fn spawn_processes(
     // systems would be of this run's few episodes, numbered from 1 like the
     // system the learner starts with (see docs/architecture.md).
     let archive = match &live.archive {
-        ArchiveChoice::Own(db) => Some(Managed::spawn(
+        ArchiveChoice::Own(db) => Some(Managed::spawn_in_network(
             "archive",
             &bin.join("archive-proc"),
             &archive_serve_args(db, &live.repertoire, &live.namespace).to_args(),
             &live.out.join("archive.log"),
             analysis_cpus,
+            live.network.as_deref(),
         )?),
         ArchiveChoice::Shared => None,
     };
@@ -258,12 +264,13 @@ fn spawn_processes(
         offline: live.mixture.as_ref().map(|m| m.offline.clone()),
         system: live.mixture.as_ref().and_then(|m| m.system.clone()),
     };
-    let learner = Managed::spawn(
+    let learner = Managed::spawn_in_network(
         "learner",
         &bin.join("learner-proc"),
         &learner_args.to_args(),
         &live.out.join("learner.log"),
         live.placement.learner(),
+        live.network.as_deref(),
     )?;
     let planner_args = PlannerArgs {
         gaits: live.gaits,
@@ -273,12 +280,13 @@ fn spawn_processes(
         poll: live.placement.polls(),
         planner: live.planner,
     };
-    let planner = Managed::spawn(
+    let planner = Managed::spawn_in_network(
         "planner",
         &bin.join("planner-proc"),
         &planner_args.to_args(),
         &live.out.join("planner.log"),
         live.placement.planner(),
+        live.network.as_deref(),
     )?;
     let simulator_args = SimulatorArgs {
         episodes: EpisodeArgs {
@@ -303,12 +311,13 @@ fn spawn_processes(
             .polls()
             .then(|| PollPolicy::default().budget.as_micros() as u64),
     };
-    let simulator = Managed::spawn(
+    let simulator = Managed::spawn_in_network(
         "simulator",
         &bin.join("sim-proc"),
         &simulator_args.to_args(),
         &live.out.join("sim.log"),
         live.placement.simulator(),
+        live.network.as_deref(),
     )?;
     Ok(Processes {
         simulator,

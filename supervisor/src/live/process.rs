@@ -35,6 +35,9 @@ pub struct Managed {
     args: Vec<String>,
     log: PathBuf,
     cpus: Vec<usize>,
+    /// The network namespace it runs in (a file such as
+    /// `/var/run/netns/NAME`); `None`: the supervisor's.
+    network: Option<PathBuf>,
     child: Child,
 }
 
@@ -48,19 +51,34 @@ impl Managed {
         log: &Path,
         cpus: &[usize],
     ) -> Result<Self> {
+        Self::spawn_in_network(role, binary, args, log, cpus, None)
+    }
+
+    /// As [`Managed::spawn`], in the network namespace `network` (a file
+    /// such as `/var/run/netns/NAME`, made by `ip netns add`), and so again
+    /// when restarted: a robot on a host of its own.
+    pub fn spawn_in_network(
+        role: &'static str,
+        binary: &Path,
+        args: &[String],
+        log: &Path,
+        cpus: &[usize],
+        network: Option<&Path>,
+    ) -> Result<Self> {
         if !binary.exists() {
             bail!(
                 "{} not found; build the workspace (cargo build --release) so it sits beside colearn",
                 binary.display()
             );
         }
-        let child = Self::start(role, binary, args, log, cpus)?;
+        let child = Self::start(role, binary, args, log, cpus, network)?;
         Ok(Self {
             role,
             binary: binary.to_path_buf(),
             args: args.to_vec(),
             log: log.to_path_buf(),
             cpus: cpus.to_vec(),
+            network: network.map(Path::to_path_buf),
             child,
         })
     }
@@ -71,6 +89,7 @@ impl Managed {
         args: &[String],
         log: &Path,
         cpus: &[usize],
+        network: Option<&Path>,
     ) -> Result<Child> {
         // Appended: a restarted process's log follows its predecessor's.
         let log_file = std::fs::OpenOptions::new()
@@ -79,9 +98,27 @@ impl Managed {
             .open(log)
             .with_context(|| format!("cannot open {}", log.display()))?;
         let mut command = Process::new(binary);
+        // Opened here, entered in the child before it runs (setns(2)); held
+        // open until the spawn returns.
+        let network_file = network
+            .map(|path| {
+                std::fs::File::open(path).with_context(|| {
+                    format!(
+                        "cannot open the network namespace {} for the {role}",
+                        path.display()
+                    )
+                })
+            })
+            .transpose()?;
+        #[cfg(not(target_os = "linux"))]
+        if network_file.is_some() {
+            bail!("network namespaces are Linux's; the {role} cannot run in one here");
+        }
         #[cfg(target_os = "linux")]
         {
+            use std::os::fd::AsRawFd;
             use std::os::unix::process::CommandExt;
+            let network_fd = network_file.as_ref().map(|f| f.as_raw_fd());
             let supervisor = std::process::id();
             // SAFETY: prctl(PR_SET_PDEATHSIG) is async-signal-safe and
             // touches nothing but the child's own process attributes.
@@ -97,6 +134,13 @@ impl Managed {
                     // come, so do not start at all.
                     if u32::try_from(libc::getppid()).ok() != Some(supervisor) {
                         return Err(std::io::ErrorKind::BrokenPipe.into());
+                    }
+                    // SAFETY (as above): setns(2) on a descriptor the
+                    // parent opened changes only this child's namespace.
+                    if let Some(fd) = network_fd
+                        && libc::setns(fd, libc::CLONE_NEWNET) != 0
+                    {
+                        return Err(std::io::Error::last_os_error());
                     }
                     Ok(())
                 });
@@ -118,13 +162,27 @@ impl Managed {
 
     /// A second instance of the same process, beside this one.
     pub fn spawn_twin(&self) -> Result<Self> {
-        Self::spawn(self.role, &self.binary, &self.args, &self.log, &self.cpus)
+        Self::spawn_in_network(
+            self.role,
+            &self.binary,
+            &self.args,
+            &self.log,
+            &self.cpus,
+            self.network.as_deref(),
+        )
     }
 
     /// Starts the process again after it died.
     pub fn restart(&mut self) -> Result<()> {
         let _ = self.child.wait();
-        self.child = Self::start(self.role, &self.binary, &self.args, &self.log, &self.cpus)?;
+        self.child = Self::start(
+            self.role,
+            &self.binary,
+            &self.args,
+            &self.log,
+            &self.cpus,
+            self.network.as_deref(),
+        )?;
         Ok(())
     }
 
