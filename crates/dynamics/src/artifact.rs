@@ -426,6 +426,48 @@ pub fn decode<A: Artifact>(bytes: &[u8], file: &Path) -> Result<A, ArtifactError
 /// Distinguishes temporary files of concurrent saves in one process.
 static SAVE_COUNTER: AtomicU64 = AtomicU64::new(0);
 
+/// The temporary file [`save`] writes `name` through, for process `pid`'s
+/// `n`-th save: `.NAME.tmp-PID-N`, beside it.
+fn temporary_name(name: &str, pid: u32, n: u64) -> String {
+    format!(".{name}.tmp-{pid}-{n}")
+}
+
+/// The pid of the process that wrote the temporary file `file_name`, if it
+/// is one of [`save`]'s.
+fn temporary_owner(file_name: &str) -> Option<u32> {
+    let (_, tail) = file_name.strip_prefix('.')?.rsplit_once(".tmp-")?;
+    let (pid, n) = tail.split_once('-')?;
+    n.parse::<u64>().ok()?;
+    pid.parse().ok()
+}
+
+/// Removes from `dir` the temporary files of saves whose process is gone
+/// (killed between writing and renaming: the artifact itself was never
+/// replaced, so nothing is lost with them). Only on Linux, where a pid's
+/// liveness is `/proc/PID`; elsewhere nothing is removed. Returns how many
+/// went.
+pub fn remove_stale_temporaries(dir: &Path) -> std::io::Result<usize> {
+    if !cfg!(target_os = "linux") {
+        return Ok(0);
+    }
+    let mut removed = 0;
+    for entry in fs::read_dir(dir)? {
+        let entry = entry?;
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(temporary_owner) else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            match fs::remove_file(entry.path()) {
+                Ok(()) => removed += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    Ok(removed)
+}
+
 /// Writes `value` to `path` atomically (temporary file beside it, synced,
 /// renamed over it). The parent directory must exist.
 pub fn save<A: Artifact>(value: &A, path: impl AsRef<Path>) -> Result<(), ArtifactError> {
@@ -447,10 +489,10 @@ pub fn save<A: Artifact>(value: &A, path: impl AsRef<Path>) -> Result<(), Artifa
             ))
         })?
         .to_string_lossy();
-    let temporary = path.with_file_name(format!(
-        ".{name}.tmp-{}-{}",
+    let temporary = path.with_file_name(temporary_name(
+        &name,
         std::process::id(),
-        SAVE_COUNTER.fetch_add(1, Ordering::Relaxed)
+        SAVE_COUNTER.fetch_add(1, Ordering::Relaxed),
     ));
     let write = || -> Result<(), ArtifactError> {
         let mut file = OpenOptions::new()

@@ -114,6 +114,23 @@ fn round_trip_is_exact_and_leaves_no_temporary_file() {
 }
 
 #[test]
+#[cfg(target_os = "linux")]
+fn a_dead_savers_temporary_file_is_removed_and_a_live_ones_kept() {
+    let dir = scratch("stale_temporaries");
+    let path = dir.join("e.episode");
+    repertoire().save(&path).unwrap();
+    // A pid no process has (above Linux's pid_max limit of 2^22).
+    let dead = dir.join(".e.episode.tmp-4194399-0");
+    let live = dir.join(format!(".e.episode.tmp-{}-7", std::process::id()));
+    let not_ours = dir.join(".notes.tmp-x");
+    for f in [&dead, &live, &not_ours] {
+        fs::write(f, b"half written").unwrap();
+    }
+    assert_eq!(artifact::remove_stale_temporaries(&dir).unwrap(), 1);
+    assert!(!dead.exists() && live.exists() && not_ours.exists() && path.exists());
+}
+
+#[test]
 fn other_kinds_round_trip() {
     let path = scratch("other_kinds").join("basis.clrn");
     let basis = FakeBasis {

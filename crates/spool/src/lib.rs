@@ -31,11 +31,21 @@ pub struct Spool {
 }
 
 impl Spool {
-    /// The spool in `dir` (created if missing).
+    /// The spool in `dir` (created if missing). The half-written files of
+    /// a predecessor killed while it spooled are removed: the episode they
+    /// held is spooled again from its journal, or was never answered.
     pub fn open(dir: impl Into<PathBuf>) -> Result<Self> {
         let dir = dir.into();
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create the spool {}", dir.display()))?;
+        let removed = dynamics::artifact::remove_stale_temporaries(&dir)
+            .with_context(|| format!("cannot clean the spool {}", dir.display()))?;
+        if removed > 0 {
+            tracing::info!(
+                "removed {removed} half-written file(s) a killed process left in the spool {}",
+                dir.display()
+            );
+        }
         Ok(Self { dir })
     }
 
