@@ -8,6 +8,7 @@
 //! MAP-Elites, one offline stage, the simulator's bench), which were
 //! `sim-proc`'s.
 
+mod adapt;
 mod artifacts;
 mod demo;
 mod gait_plot;
@@ -149,6 +150,10 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "localhost,127.0.0.1")]
         archive_host: Vec<String>,
     },
+    /// One episode's interactions (an `archive-proc export` CSV) fed to a
+    /// learner as the learner process is fed them: its predictions for
+    /// every gait after each interaction, as CSV (and a mixture's weights).
+    Adapt(adapt::AdaptArgs),
     /// The robot's tools: execute, plot, map-elites, repertoire, and one
     /// offline stage at a time (baseline, distortions, basis, priors).
     #[command(flatten)]
@@ -377,6 +382,7 @@ fn main() -> Result<()> {
                 out.display()
             );
         }
+        Command::Adapt(args) => adapt::run(&args)?,
         Command::Offline(args) => offline::cli::run_chain(&args)?,
         Command::Paper(args) => paper::run(&args)?,
         Command::Fleet(args) => {
