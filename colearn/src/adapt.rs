@@ -160,19 +160,26 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
     };
     write(0, learner.as_ref())?;
     for (k, interaction) in interactions.iter().enumerate() {
-        learner
-            .observe(interaction)
-            .with_context(|| format!("interaction {k} of episode {id}"))?;
+        // As `LearnerNode`: a refused interaction is logged and the step
+        // counts as taken, with the table as it was.
+        if let Err(e) = learner.observe(interaction) {
+            tracing::warn!("could not learn interaction {k} of episode {id}: {e}");
+            eprintln!("adapt: interaction {k} refused: {e}");
+        }
         write(k + 1, learner.as_ref())?;
     }
     out.flush()?;
+    if let Some(w) = weights.as_mut() {
+        w.flush()?;
+    }
     if args.time_repeats > 0 {
         let mut steps = Vec::with_capacity(args.time_repeats * interactions.len());
         for _ in 0..args.time_repeats {
             learner.reset();
             for interaction in &interactions {
                 let start = std::time::Instant::now();
-                learner.observe(interaction)?;
+                // Refused ones were reported above; they are timed too.
+                let _ = std::hint::black_box(learner.observe(interaction));
                 std::hint::black_box(learner.predictions());
                 steps.push(start.elapsed().as_secs_f64());
             }

@@ -92,7 +92,9 @@ pub struct FleetArgs {
     pub hosts: HostsChoice,
     /// Fault injection with --hosts netns: cut a robot's link this many
     /// seconds after the robots start, robots in turn, comma-separated for
-    /// several; by `ip link set down` and `tc netem loss 100%` in turn.
+    /// several; by `ip link set down` and `tc netem loss 100%` in turn
+    /// (where the kernel has no netem: blackhole routes both ways, the same
+    /// silent loss).
     #[arg(long, value_name = "SECONDS", value_delimiter = ',')]
     pub link_faults: Vec<f64>,
     /// How long a cut link stays down.

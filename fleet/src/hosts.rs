@@ -46,7 +46,14 @@ pub(crate) fn check() -> Result<()> {
              uid {uid}); run without it to keep every robot on loopback"
         );
     }
-    run("ip", &["netns", "list"]).context("--hosts netns needs iproute2's `ip netns`")?;
+    // Root is not enough (a container without CAP_NET_ADMIN and
+    // CAP_SYS_ADMIN): make and remove a namespace to know.
+    let probe = format!("colearn-probe-{}", std::process::id());
+    run("ip", &["netns", "add", &probe]).context(
+        "--hosts netns could not make a network namespace (it needs root with CAP_NET_ADMIN and \
+         CAP_SYS_ADMIN, and iproute2's `ip netns`); run without it to keep every robot on loopback",
+    )?;
+    run("ip", &["netns", "del", &probe]).context("removing the probe namespace")?;
     Ok(())
 }
 
@@ -113,13 +120,47 @@ fn remove_stale() {
     }
 }
 
-/// A `10.B.0.0/16` no interface of this machine has an address in, for
-/// the robots' links (`10.B.<robot index + 1>.0/24`).
+/// A `10.B.0.0/16` no interface of this machine has an address in and no
+/// route goes to (a blackhole a killed fleet left counts), for the robots'
+/// links (`10.B.<robot index + 1>.0/24`).
 fn free_subnet() -> Result<u8> {
     let addresses = run("ip", &["-o", "-4", "addr", "show"])?;
+    let routes = run("ip", &["-4", "route", "show", "table", "all"])?;
     (200..=254u8)
-        .find(|b| !addresses.contains(&format!("inet 10.{b}.")))
+        .find(|b| {
+            let prefix = format!("10.{b}.");
+            !addresses.contains(&format!("inet {prefix}"))
+                && !routes
+                    .lines()
+                    .any(|l| l.split_whitespace().any(|w| w.starts_with(&prefix)))
+        })
         .context("no free 10.B.0.0/16 (B in 200..254) for the robots' links")
+}
+
+/// Held while a fleet picks its subnet and assigns it, so that two fleets
+/// starting at once do not pick the same one (flock(2), released when
+/// dropped).
+struct SubnetLock {
+    _file: std::fs::File,
+}
+
+impl SubnetLock {
+    fn take() -> Result<Self> {
+        use std::os::fd::AsRawFd;
+        let path = std::env::temp_dir().join("colearn-hosts.lock");
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        // SAFETY: flock(2) on a descriptor this function owns.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX) } != 0 {
+            return Err(std::io::Error::last_os_error())
+                .with_context(|| format!("locking {}", path.display()));
+        }
+        Ok(Self { _file: file })
+    }
 }
 
 impl Hosts {
@@ -130,6 +171,7 @@ impl Hosts {
             "--hosts netns: at most 254 robots (a /24 each in one /16)"
         );
         remove_stale();
+        let _lock = SubnetLock::take()?;
         let subnet = free_subnet()?;
         let pid = std::process::id();
         let mut made = Self { hosts: Vec::new() };
@@ -187,8 +229,22 @@ impl Hosts {
 impl Drop for Hosts {
     fn drop(&mut self) {
         for host in &self.hosts {
-            // Deleting the namespace deletes its end of the link, and with
-            // it the pair.
+            // A blackhole cut still in place lives in the fleet's routing
+            // table, not the robot's namespace: it goes first (absent: an
+            // error, ignored).
+            let _ = run(
+                "ip",
+                &[
+                    "route",
+                    "del",
+                    "blackhole",
+                    &format!("{}/32", host.robot_ip),
+                ],
+            );
+            // Deleting the link is synchronous and takes both ends (even one
+            // never moved into the namespace), so its name is free for the
+            // next run; deleting the namespace then finishes it.
+            let _ = run("ip", &["link", "del", &host.fleet_dev]);
             if let Err(e) = run("ip", &["netns", "del", &host.netns]) {
                 tracing::warn!("cannot remove robot {}'s host: {e:#}", host.robot);
             }

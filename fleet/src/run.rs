@@ -133,12 +133,13 @@ impl Plan {
         let envs = environments(&scenario, &args.envs)?;
         anyhow::ensure!(!envs.is_empty(), "--envs: at least one environment");
         anyhow::ensure!(!args.seeds.is_empty(), "--seed: at least one");
-        let seconds_ok = |s: f64| s.is_finite() && s >= 0.0;
+        // Bounded (11.6 days): a time as a Duration past an Instant.
+        let seconds_ok = |s: f64| (0.0..=1e6).contains(&s);
         anyhow::ensure!(
             args.kill_archive_after.iter().all(|&s| seconds_ok(s))
                 && seconds_ok(args.archive_down)
                 && seconds_ok(args.final_clustering_wait),
-            "--kill-archive-after, --archive-down and --final-clustering-wait take a finite number of seconds, at least 0"
+            "--kill-archive-after, --archive-down and --final-clustering-wait take a number of seconds from 0 to 1e6"
         );
         anyhow::ensure!(args.robots > 0, "--robots: at least one");
         anyhow::ensure!(
@@ -152,7 +153,7 @@ impl Plan {
         );
         anyhow::ensure!(
             args.link_faults.iter().all(|&s| seconds_ok(s)) && seconds_ok(args.link_down),
-            "--link-faults and --link-down take a finite number of seconds, at least 0"
+            "--link-faults and --link-down take a number of seconds from 0 to 1e6"
         );
         if args.hosts == HostsChoice::Netns && args.share != Share::Off {
             crate::hosts::check()?;
@@ -482,6 +483,13 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     let ends = wait_for_clustering(&mut watch, &mut archives, &dbs, args.recluster_every, wait)?;
     for process in uplinks.iter_mut().chain(&mut archives) {
         process.stop();
+    }
+    // The archives' domains (over zenoh, no robot's) are swept by no robot.
+    for &robot in files.archive_owners(&robots) {
+        let namespace = files.archive_namespace(robot);
+        if let Err(e) = ipc_ports::clean_up_domain(&namespace) {
+            tracing::warn!("cannot clean up the dead nodes of {namespace}: {e}");
+        }
     }
     watch.check()?;
     uplink_watch.check()?;

@@ -11,8 +11,10 @@ same Rust code the processes run, with numpy arrays in and out.
     weights = learner.weights()              # clusters, then a new situation
 
 Every Rust error is raised as an exception with the Rust message:
-ValueError for bad input (shapes, NaN, an unknown gait), ColearnError for
-what the libraries refuse (a truncated file, a system of other priors).
+ValueError for bad values (mismatched lengths, NaN, an unknown gait, a
+missing arc), TypeError for an argument of the wrong type (an array of
+another dimension or dtype: arrays are float64), ColearnError for what the
+libraries refuse (a truncated file, a system of other priors).
 """
 
 from ._colearn import (

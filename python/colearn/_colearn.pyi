@@ -1,6 +1,7 @@
 """Type stubs of colearn's extension module (the Rust bindings)."""
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Optional, Tuple, Union
 
 import numpy as np
@@ -9,6 +10,9 @@ import numpy.typing as npt
 _Path = Union[str, PathLike[str]]
 _Arc = Tuple[float, float, float]
 _Matrix = npt.NDArray[np.float64]
+"""A 2-D float64 array."""
+_Vector = npt.NDArray[np.float64]
+"""A 1-D float64 array."""
 
 __version__: str
 
@@ -21,7 +25,7 @@ class Repertoire:
     def load(path: _Path) -> Repertoire: ...
     def __len__(self) -> int: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path: ...
     def baselines(self) -> _Matrix:
         """Each gait's mean simulated (dx, dy), shape (gaits, 2)."""
     def baseline_arcs(self) -> _Matrix:
@@ -31,14 +35,14 @@ class Offline:
     """An offline directory: kept repertoire, distortion basis, priors."""
     def __init__(self, dir: _Path) -> None: ...
     @property
-    def dir(self) -> str: ...
+    def dir(self) -> Path: ...
     @property
     def kept(self) -> Repertoire: ...
     @property
     def basis_sizes(self) -> Tuple[int, int]:
         """(s_xy, s_arc): the basis sizes of the displacement and arc outputs."""
     @property
-    def noise_calibration(self) -> _Matrix: ...
+    def noise_calibration(self) -> _Vector: ...
 
 class AdaptationSystem:
     """An adaptation system (`.sys`): the archive's clusters."""
@@ -78,7 +82,7 @@ class MixtureLearner:
     def observe(self, gait: int, dx: float, dy: float, arc: Optional[_Arc] = None) -> None: ...
     def predict(self) -> Tuple[_Matrix, _Matrix]:
         """(mean, variance) of (dx, dy) for every gait, each (gaits, 2)."""
-    def weights(self) -> _Matrix:
+    def weights(self) -> _Vector:
         """Eq. 53's weights: one per cluster, then the new situation's."""
     def reset(self) -> None: ...
     @property
@@ -95,11 +99,12 @@ class GpRegression:
         noise_variance: float = 0.01,
         mean: float = 0.0,
     ) -> None: ...
-    def fit(self, x: _Matrix, y: _Matrix, restarts: int = 3, seed: int = 1) -> GpRegression: ...
-    def condition(self, x: _Matrix, y: _Matrix) -> GpRegression: ...
-    def predict(self, x: _Matrix) -> Tuple[_Matrix, _Matrix]: ...
+    def fit(self, x: _Matrix, y: _Vector, restarts: int = 3, seed: int = 1) -> GpRegression: ...
+    def condition(self, x: _Matrix, y: _Vector) -> GpRegression: ...
+    def predict(self, x: _Matrix) -> Tuple[_Vector, _Vector]:
+        """(mean, variance of the latent function) at the rows of x."""
     @property
-    def length_scales(self) -> _Matrix: ...
+    def length_scales(self) -> _Vector: ...
     @property
     def signal_variance(self) -> float: ...
     @property

@@ -1,5 +1,6 @@
 //! Rust errors as Python exceptions: `ValueError` for input Python gave
-//! (a shape, a NaN, an unknown gait), `ColearnError` for everything the
+//! (mismatched lengths, a NaN, an unknown gait; an argument of the wrong
+//! type is PyO3's `TypeError`), `ColearnError` for everything the
 //! libraries refuse (a truncated file, a system of other priors), each with
 //! the Rust error's whole message (its causes joined by ": ").
 

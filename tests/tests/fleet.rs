@@ -234,19 +234,18 @@ fn an_archive_of_another_repertoire_is_refused_before_any_robot_starts() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Whether this machine lets a test make network namespaces (root and
-/// iproute2), as `colearn fleet --hosts netns` needs.
+/// Whether this machine lets a test make network namespaces (root with
+/// the capabilities, iproute2), as `colearn fleet --hosts netns` needs:
+/// the fleet's own probe, a namespace made and removed.
 fn can_make_hosts() -> bool {
-    // SAFETY: geteuid(2) has no preconditions.
-    (unsafe { libc::geteuid() } == 0)
-        && Command::new("ip")
-            .args(["netns", "list"])
+    let probe = format!("colearn-test-probe-{}", std::process::id());
+    let ip = |args: &[&str]| {
+        Command::new("ip")
+            .args(args)
             .output()
             .is_ok_and(|o| o.status.success())
-        && Command::new("tc")
-            .arg("-V")
-            .output()
-            .is_ok_and(|o| o.status.success())
+    };
+    ip(&["netns", "add", &probe]) && ip(&["netns", "del", &probe])
 }
 
 #[test]
@@ -272,7 +271,7 @@ fn robots_on_hosts_of_their_own_lose_nothing_when_their_links_are_cut() {
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert!(!result.status.success(), "accepted: {stderr}");
         assert!(
-            stderr.contains("needs root") || stderr.contains("ip netns"),
+            stderr.contains("needs root") || stderr.contains("could not make a network namespace"),
             "{stderr}"
         );
         assert!(!out.join("share-on/robot-201").exists(), "{stderr}");
@@ -305,6 +304,18 @@ fn robots_on_hosts_of_their_own_lose_nothing_when_their_links_are_cut() {
             "{log}"
         );
     }
+    // The cuts cut: an uplink saw the archive's token go, or an episode
+    // needed more than one attempt.
+    let affected = [201, 202].iter().any(|robot| {
+        let log = std::fs::read_to_string(out.join(format!("share-on/uplink-{robot}.log")))
+            .unwrap_or_default();
+        log.contains("liveliness changed up=false")
+            || log
+                .lines()
+                .filter(|l| l.contains("episode forwarded"))
+                .any(|l| !l.contains("attempts=1 "))
+    });
+    assert!(affected, "no uplink noticed a cut link: {stderr}");
     // No namespace is left behind (this is the suite's only netns fleet).
     let left = Command::new("ip").args(["netns", "list"]).output().unwrap();
     let left = String::from_utf8_lossy(&left.stdout);

@@ -474,9 +474,11 @@ mod tests {
                 .open()
                 .is_ok()
         );
-        // A namespace no file name can carry is refused, saying why.
-        let e = crate::Ports::new(ipc_types::ServiceNames::new("a/b", 1)).unwrap_err();
-        assert!(e.to_string().contains("iceoryx2 domain"), "{e}");
+        // Any namespace makes a short prefix: a long one too.
+        let long = "n".repeat(200);
+        assert_eq!(crate::domain_prefix(&long).len(), 19);
+        assert_ne!(crate::domain_prefix("a"), crate::domain_prefix("b"));
+        assert!(crate::domain_config(&long).is_ok());
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! processes do with the messages.
 //!
 //! A namespace is an iceoryx2 domain ([`domain_config`]): its processes'
-//! files carry the namespace as their prefix, so a process of one namespace
+//! files carry a prefix of the namespace's, so a process of one namespace
 //! neither sees nor opens another's services or shared memory (a fleet over
 //! zenoh gives each robot and the archive its own, as on separate hosts).
 //!
@@ -145,18 +145,29 @@ fn with_pipeline_capacities<P: Debug + IceoryxSend + ?Sized, H: Debug + ZeroCopy
 }
 
 /// The iceoryx2 configuration of `namespace`'s domain: iceoryx2's defaults
-/// with every file it creates prefixed by the namespace (iceoryx2's own
-/// way to separate domains, its `domains` example), so namespaces share
-/// nothing. Fails on a namespace that is not a valid file name.
+/// with every file it creates prefixed by the namespace's [`domain_prefix`]
+/// (iceoryx2's own way to separate domains, its `domains` example), so
+/// namespaces share nothing.
 pub fn domain_config(namespace: &str) -> Result<Config> {
     let mut config = Config::global_config().clone();
-    let prefix = format!("{namespace}_");
+    let prefix = domain_prefix(namespace);
     config.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(|source| Error::InvalidNamespace {
             namespace: namespace.to_owned(),
             source,
         })?;
     Ok(config)
+}
+
+/// The file prefix of `namespace`'s domain: `cl` and the namespace's
+/// 64-bit FNV-1a hash. A hash, not the name: iceoryx2's event sockets are
+/// files whose whole path must fit a Unix socket address (108 bytes), and
+/// a test's or a fleet's namespace (with its pid and robot) can be long.
+pub fn domain_prefix(namespace: &str) -> String {
+    let hash = namespace.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    format!("cl{hash:016x}_")
 }
 
 /// Removes what processes of `config`'s domain that died without cleaning
@@ -174,6 +185,13 @@ pub fn clean_up_dead_nodes(config: &Config) -> Result<usize> {
     })
     .map_err(Error::NodeList)?;
     Ok(cleaned)
+}
+
+/// [`clean_up_dead_nodes`] of `namespace`'s domain: for whoever ends a run
+/// in it (a domain's nodes are swept only by its own processes, so a
+/// process killed with no successor leaves its shared memory until then).
+pub fn clean_up_domain(namespace: &str) -> Result<usize> {
+    clean_up_dead_nodes(&domain_config(namespace)?)
 }
 
 impl Ports {

@@ -539,6 +539,12 @@ pub fn run(live: &LiveRun) -> Result<(Vec<EpisodeRecord>, RunEvents)> {
     if let Some(archive) = &mut processes.archive {
         archive.stop();
     }
+    // What a process killed without a successor left in the domain.
+    match ipc_ports::clean_up_domain(&namespace) {
+        Ok(0) => {}
+        Ok(n) => tracing::info!("cleaned up {n} dead iceoryx2 node(s) of {namespace}"),
+        Err(e) => tracing::warn!("cannot clean up the dead nodes of {namespace}: {e}"),
+    }
     let records = load_records(&files.results)
         .with_context(|| format!("reading {}", files.results.display()))?;
     Ok((records, supervision.events().clone()))
