@@ -43,26 +43,12 @@ impl Repertoire {
     /// (dx, dy), metres, shape (gaits, 2). What every learner predicts
     /// before it has seen anything.
     fn baselines<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let rows: Vec<Vec<f64>> = self
-            .inner
-            .baselines()
-            .map_err(errors::colearn)?
-            .iter()
-            .map(|b| b.displacement.to_vec())
-            .collect();
-        PyArray2::from_vec2(py, &rows).map_err(|e| errors::value(e.to_string()))
+        self.baseline_rows(py, |b| b.displacement.to_vec())
     }
 
     /// Each gait's baseline arc (v, omega, phi), shape (gaits, 3).
     fn baseline_arcs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let rows: Vec<Vec<f64>> = self
-            .inner
-            .baselines()
-            .map_err(errors::colearn)?
-            .iter()
-            .map(|b| vec![b.arc.v, b.arc.omega, b.arc.phi])
-            .collect();
-        PyArray2::from_vec2(py, &rows).map_err(|e| errors::value(e.to_string()))
+        self.baseline_rows(py, |b| vec![b.arc.v, b.arc.omega, b.arc.phi])
     }
 
     fn __repr__(&self) -> String {
@@ -71,6 +57,24 @@ impl Repertoire {
             self.inner.len(),
             self.path.display()
         )
+    }
+}
+
+impl Repertoire {
+    /// `row` of every gait's baseline, as a (gaits, columns) array.
+    fn baseline_rows<'py>(
+        &self,
+        py: Python<'py>,
+        row: impl Fn(&dynamics::Baseline) -> Vec<f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = self
+            .inner
+            .baselines()
+            .map_err(errors::colearn)?
+            .iter()
+            .map(row)
+            .collect();
+        PyArray2::from_vec2(py, &rows).map_err(|e| errors::value(e.to_string()))
     }
 }
 

@@ -67,6 +67,17 @@ impl Shared {
         self.with(|l| l.observe(&interaction).map_err(errors::learn))
     }
 
+    fn reset(&self) -> PyResult<()> {
+        self.with(|l| {
+            l.reset();
+            Ok(())
+        })
+    }
+
+    fn observations(&self) -> PyResult<usize> {
+        self.with(|l| Ok(l.observations()))
+    }
+
     fn table<T>(&self, f: impl FnOnce(&PredictionTable) -> T) -> PyResult<T> {
         self.with(|l| Ok(f(l.predictions())))
     }
@@ -129,16 +140,13 @@ impl Rte {
 
     /// Forgets the episode: back to the prior.
     fn reset(&self) -> PyResult<()> {
-        self.shared.with(|l| {
-            l.reset();
-            Ok(())
-        })
+        self.shared.reset()
     }
 
     /// Interactions learned since the last reset.
     #[getter]
     fn observations(&self) -> PyResult<usize> {
-        self.shared.with(|l| Ok(l.observations()))
+        self.shared.observations()
     }
 
     fn __repr__(&self) -> PyResult<String> {
@@ -218,16 +226,13 @@ impl MixtureLearner {
 
     /// Forgets the episode: back to the prior.
     fn reset(&self) -> PyResult<()> {
-        self.shared.with(|l| {
-            l.reset();
-            Ok(())
-        })
+        self.shared.reset()
     }
 
     /// Interactions learned since the last reset.
     #[getter]
     fn observations(&self) -> PyResult<usize> {
-        self.shared.with(|l| Ok(l.observations()))
+        self.shared.observations()
     }
 
     fn __repr__(&self) -> PyResult<String> {

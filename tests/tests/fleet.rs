@@ -51,6 +51,21 @@ fn run_fleet(dir: &std::path::Path, extra: &[&str]) -> (PathBuf, std::process::O
     (out, result)
 }
 
+/// The fleet's archive in `out` holds the `seeded` episodes and the three
+/// of each of robots 201 and 202, each once (the store is keyed by id).
+fn assert_both_robots_stored_once(out: &std::path::Path, seeded: usize, stderr: &str) {
+    let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
+    let episodes = db.episodes().unwrap();
+    assert_eq!(episodes.len(), seeded + 6, "{stderr}");
+    for robot in [201, 202] {
+        assert_eq!(
+            episodes.iter().filter(|e| e.id.robot() == robot).count(),
+            3,
+            "robot {robot}: {stderr}"
+        );
+    }
+}
+
 #[test]
 fn two_robots_share_one_archive_that_reclusters_while_they_run() {
     // The clustering at normal priority: under a parallel test suite a
@@ -196,16 +211,7 @@ fn a_robot_whose_process_is_killed_goes_on_and_the_other_is_unaffected() {
         restarts[0]
     );
     // Both robots ran all their episodes, each stored once.
-    let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
-    let episodes = db.episodes().unwrap();
-    assert_eq!(episodes.len(), seeded + 6, "{stderr}");
-    for robot in [201, 202] {
-        assert_eq!(
-            episodes.iter().filter(|e| e.id.robot() == robot).count(),
-            3,
-            "robot {robot}"
-        );
-    }
+    assert_both_robots_stored_once(&out, seeded, &stderr);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -280,21 +286,15 @@ fn robots_on_hosts_of_their_own_lose_nothing_when_their_links_are_cut() {
         return;
     }
     // Each robot's link cut soon after the start, for longer than the
-    // lease (3 s), one by `ip link set down`, the other by netem.
+    // lease (3 s), one by `ip link set down`, the other by a silent loss
+    // (netem, or blackhole routes where the kernel has no netem).
     let mut args = extra.to_vec();
     args.extend(["--link-faults", "0.5,1", "--link-down", "4"]);
     let (dir, out, seeded, stderr) = fleet("fleet-netns", &args);
     assert!(stderr.contains("2 link faults injected"), "{stderr}");
     // Every episode stored, each once.
-    let db = archive_proc::Archive::open_existing(out.join("share-on/archive.db")).unwrap();
-    let episodes = db.episodes().unwrap();
-    assert_eq!(episodes.len(), seeded + 6, "{stderr}");
+    assert_both_robots_stored_once(&out, seeded, &stderr);
     for robot in [201, 202] {
-        assert_eq!(
-            episodes.iter().filter(|e| e.id.robot() == robot).count(),
-            3,
-            "robot {robot}: {stderr}"
-        );
         // Its processes ran in its namespace: its uplink reached the
         // archive at the archive's end of its own link, not on loopback.
         let log =

@@ -160,9 +160,9 @@ impl Managed {
         Ok(child)
     }
 
-    /// A second instance of the same process, beside this one.
-    pub fn spawn_twin(&self) -> Result<Self> {
-        Self::spawn_in_network(
+    /// This process's command started once more, as it was the first time.
+    fn launch(&self) -> Result<Child> {
+        Self::start(
             self.role,
             &self.binary,
             &self.args,
@@ -172,17 +172,23 @@ impl Managed {
         )
     }
 
+    /// A second instance of the same process, beside this one.
+    pub fn spawn_twin(&self) -> Result<Self> {
+        Ok(Self {
+            role: self.role,
+            binary: self.binary.clone(),
+            args: self.args.clone(),
+            log: self.log.clone(),
+            cpus: self.cpus.clone(),
+            network: self.network.clone(),
+            child: self.launch()?,
+        })
+    }
+
     /// Starts the process again after it died.
     pub fn restart(&mut self) -> Result<()> {
         let _ = self.child.wait();
-        self.child = Self::start(
-            self.role,
-            &self.binary,
-            &self.args,
-            &self.log,
-            &self.cpus,
-            self.network.as_deref(),
-        )?;
+        self.child = self.launch()?;
         Ok(())
     }
 
