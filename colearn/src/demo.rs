@@ -91,6 +91,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         scenario: None,
         seeds: vec![args.seed],
         out: fleet_out.clone(),
+        record: None,
     })?;
     progress::line(&format!(
         "{tag}: done in {}",

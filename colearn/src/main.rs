@@ -13,6 +13,9 @@ mod artifacts;
 mod demo;
 mod gait_plot;
 mod paper;
+// Without the Rerun writer only the tests use the conversions.
+#[cfg_attr(not(feature = "record"), allow(dead_code))]
+mod record;
 mod sim_bench;
 mod tools;
 mod uplink_bench;
@@ -285,6 +288,13 @@ fn main() -> Result<()> {
         _ => 1,
     };
     let _span = ipc_ports::log::process_span("supervisor", robot).entered();
+    // Refused before an hour's run, not after it.
+    record::check_available(match &cli.command {
+        Command::Run(a) => a.record.as_deref(),
+        Command::Maze(a) => a.record.as_deref(),
+        Command::Fleet(a) => a.record.as_deref(),
+        _ => None,
+    })?;
     match cli.command {
         Command::Tool(tool) => tools::run(tool)?,
         Command::Scenario(ScenarioCommand::Draw {
@@ -350,7 +360,12 @@ fn main() -> Result<()> {
             let report = ipc_bench::run(&config)?;
             print!("{report}");
         }
-        Command::Run(args) => experiments::maze_cli::run_live(&args)?,
+        Command::Run(args) => {
+            let results = experiments::maze_cli::run_live(&args)?;
+            if let Some(path) = &args.record {
+                record::write(path, record::Run::Results(&results))?;
+            }
+        }
         Command::Swap {
             role,
             namespace,
@@ -386,12 +401,16 @@ fn main() -> Result<()> {
         Command::Offline(args) => offline::cli::run_chain(&args)?,
         Command::Paper(args) => paper::run(&args)?,
         Command::Fleet(args) => {
+            let started = std::time::SystemTime::now();
             let outcome = fleet::run(&args)?;
             println!("{}", outcome.report);
             println!(
                 "wrote {}, fleet.csv and fleet.png",
                 args.out.join("fleet.md").display()
             );
+            if let Some(path) = &args.record {
+                record::write(path, record::Run::Fleet(&outcome, started))?;
+            }
         }
         Command::Table1 {
             offline,
@@ -407,7 +426,12 @@ fn main() -> Result<()> {
                 experiments::labelled_archive::build(&offline, &out, &scenario, seed, threads)?
             );
         }
-        Command::Maze(args) => experiments::maze_cli::run_maze(&args)?,
+        Command::Maze(args) => {
+            let results = experiments::maze_cli::run_maze(&args)?;
+            if let Some(path) = &args.record {
+                record::write(path, record::Run::Results(&results))?;
+            }
+        }
     }
     Ok(())
 }

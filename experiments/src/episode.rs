@@ -25,7 +25,8 @@ pub enum EpisodeError {
 }
 
 /// Runs one episode from `start`. `seed` drives the simulator's perturbation
-/// (each step gets its own stream of it).
+/// (each step gets its own stream of it). A mixture learner's weights behind
+/// each step's table are pushed onto `weights` (nothing for other learners).
 pub fn run_episode(
     repertoire: &Repertoire,
     planner: &Planner,
@@ -34,6 +35,7 @@ pub fn run_episode(
     start: Pose,
     max_steps: usize,
     seed: u64,
+    weights: &mut Vec<Vec<f64>>,
 ) -> Result<EpisodeRecord, EpisodeError> {
     learner.reset();
     let mut world = MazeWorld::new(
@@ -49,6 +51,9 @@ pub fn run_episode(
     let mut known = KnownCollisions::new();
     while !world.is_finished() {
         let table = learner.predictions();
+        if !table.weights.is_empty() {
+            weights.push(table.weights.clone());
+        }
         let choice = planner.choose_with(
             world.pose(),
             &table.mean,
@@ -58,7 +63,7 @@ pub fn run_episode(
                 variances: table.model_variance.then_some(&table.variance[..]),
             },
         )?;
-        let step = world.step(choice.gait, table.mean[choice.gait])?;
+        let step = world.step(choice.gait, table.mean[choice.gait], table.turn[choice.gait])?;
         learner.observe(&Interaction {
             gait: choice.gait,
             displacement: step.execution.displacement,

@@ -69,6 +69,7 @@ pub fn run(
                     )?)
                 },
                 |learner, _, &(start, seed)| {
+                    let mut weights = Vec::new();
                     let episode = run_episode(
                         repertoire,
                         &planner,
@@ -77,14 +78,33 @@ pub fn run(
                         start,
                         experiment.max_steps,
                         seed,
+                        &mut weights,
                     )?;
                     progress();
-                    Ok::<_, EpisodeError>(episode)
+                    Ok::<_, EpisodeError>((episode, weights))
                 },
             )?;
+            let version = crate::adaptation::mixture_for(model, &experiment.mixtures)
+                .map_or(0, |m| m.system.version);
+            let (episodes, weights): (Vec<_>, Vec<_>) = episodes.into_iter().unzip();
             Ok(ModelResults {
                 model: model.name().to_string(),
                 episodes,
+                // Numbered as the live pipeline's log numbers them.
+                weights: weights
+                    .into_iter()
+                    .enumerate()
+                    .flat_map(|(episode, steps)| {
+                        steps.into_iter().enumerate().map(move |(step, weights)| {
+                            learner_proc::weights_log::StepWeights {
+                                episode: episode as u64,
+                                step: step as u32,
+                                system_version: version,
+                                weights,
+                            }
+                        })
+                    })
+                    .collect(),
             })
         })
         .collect()

@@ -35,6 +35,12 @@ pub struct MazeArgs {
     /// repertoire must be its kept repertoire (DIR/kept.rep).
     #[arg(long, value_name = "DIR", requires = "systems")]
     pub offline: Option<PathBuf>,
+    /// Also write a Rerun recording of the run to FILE (open it with
+    /// `rerun FILE`): the maze, each robot's poses, paths and predicted
+    /// arcs, collisions, the mixture weights over steps. Needs colearn
+    /// built with `--features record`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<PathBuf>,
 }
 
 /// The options of `colearn run`.
@@ -89,10 +95,16 @@ pub struct RunArgs {
     /// archive and the supervisor keep off the learner's CPU.
     #[arg(long, default_value = "one", value_name = "one|poll|none")]
     pub cpus: live::PlacementChoice,
+    /// Also write a Rerun recording of the run to FILE (open it with
+    /// `rerun FILE`): the maze, each robot's poses, paths and predicted
+    /// arcs, collisions, the mixture weights over steps. Needs colearn
+    /// built with `--features record`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<PathBuf>,
 }
 
-/// Runs `colearn maze`.
-pub fn run_maze(args: &MazeArgs) -> Result<()> {
+/// Runs `colearn maze`; gives back every model's results.
+pub fn run_maze(args: &MazeArgs) -> Result<Vec<report::ModelResults>> {
     let MazeArgs {
         episodes: e,
         model,
@@ -100,6 +112,7 @@ pub fn run_maze(args: &MazeArgs) -> Result<()> {
         threads,
         systems,
         offline,
+        record: _,
     } = args.clone();
     let (rep, environment) = e.load()?;
     let mixtures = match offline {
@@ -133,11 +146,11 @@ pub fn run_maze(args: &MazeArgs) -> Result<()> {
     println!("{}", report::table(&results, &maze::Maze::paper()));
 
     experiment::write_outputs(&results, &out)?;
-    Ok(())
+    Ok(results)
 }
 
-/// Runs `colearn run`.
-pub fn run_live(args: &RunArgs) -> Result<()> {
+/// Runs `colearn run`; gives back the robot's results.
+pub fn run_live(args: &RunArgs) -> Result<Vec<report::ModelResults>> {
     let RunArgs {
         episodes: e,
         model,
@@ -151,6 +164,7 @@ pub fn run_live(args: &RunArgs) -> Result<()> {
         kill,
         swap,
         cpus,
+        record: _,
     } = args.clone();
     let (rep, environment) = e.load()?;
     // Refused before any process starts (the simulator would refuse it too).
@@ -199,13 +213,15 @@ pub fn run_live(args: &RunArgs) -> Result<()> {
     for (role, why) in &events.failed_swaps {
         println!("swap of the {role} given up: {why}");
     }
+    let weights = learner_proc::weights_log::read_weights(&out.join(live::WEIGHTS_LOG))?;
     let results = vec![report::ModelResults {
         model: model.name().to_string(),
         episodes,
+        weights,
     }];
     println!("{}", report::table(&results, &maze::Maze::paper()));
     experiment::write_outputs(&results, &out)?;
-    Ok(())
+    Ok(results)
 }
 
 /// Prints how the run's episode uploads went.

@@ -60,6 +60,7 @@ fn groups(per_planner: &[(PlannerKind, Vec<EnvironmentResults>)]) -> Vec<Group> 
                                 .iter()
                                 .flat_map(|&e| all[e].results[m].episodes.iter().cloned())
                                 .collect(),
+                            weights: Vec::new(),
                         })
                         .collect()
                 })

@@ -59,6 +59,9 @@ pub struct ModelResults {
     pub model: String,
     /// Its episodes, one per start, in start order.
     pub episodes: Vec<EpisodeRecord>,
+    /// A mixture's weights behind every step's table, by (episode, step);
+    /// empty for a model that is no mixture, or where nobody kept them.
+    pub weights: Vec<learner_proc::weights_log::StepWeights>,
 }
 
 impl ModelResults {
@@ -282,5 +285,6 @@ pub(crate) fn reached_after(model: &str, steps_to_exit: &[Option<usize>]) -> Mod
                 steps_to_exit: s,
             })
             .collect(),
+        weights: Vec::new(),
     }
 }

@@ -322,6 +322,7 @@ fn live(
             Ok(ModelResults {
                 model: model.name().to_string(),
                 episodes,
+                weights: Vec::new(),
             })
         })
         .collect()
@@ -371,10 +372,12 @@ fn fig19(
                 start,
                 args.max_steps,
                 args.seed,
+                &mut Vec::new(),
             )?;
             Ok(ModelResults {
                 model: model.name().to_string(),
                 episodes: vec![episode],
+                weights: Vec::new(),
             })
         })
         .collect::<Result<Vec<_>>>()?;

@@ -148,4 +148,11 @@ pub struct FleetArgs {
     /// a new run replaces.
     #[arg(long, default_value = "out/fleet")]
     pub out: PathBuf,
+    /// Also write a Rerun recording of the fleet to FILE (open it with
+    /// `rerun FILE`): every robot's poses, paths, predicted arcs,
+    /// collisions and mixture weights, and the archive's system versions
+    /// over time, each way (sharing on, off) under its own root. Needs
+    /// colearn built with `--features record`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<std::path::PathBuf>,
 }

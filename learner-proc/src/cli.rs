@@ -31,6 +31,10 @@ pub struct LearnerArgs {
     /// latency (as ROLE-PID.csv: a restarted or swapped process has its own).
     #[arg(long)]
     pub timings: Option<PathBuf>,
+    /// For dpmm-xy and dpmm-arc: a CSV file to append the mixture weights
+    /// behind every published table to (`episode,step,system_version,w...`).
+    #[arg(long, value_name = "FILE")]
+    pub weights_log: Option<PathBuf>,
     /// Poll for the next interaction from shortly before it is due instead
     /// of sleeping until woken: only for a learner with a CPU it does not
     /// share with the simulator (`colearn run --cpus poll` decides).
@@ -58,6 +62,7 @@ impl LearnerArgs {
             .value("--robot", self.robot)
             .value("--namespace", &self.namespace)
             .option_path("--timings", self.timings.as_deref())
+            .option_path("--weights-log", self.weights_log.as_deref())
             .switch("--poll", self.poll)
             .option_path("--offline", self.offline.as_deref())
             .option_path("--system", self.system.as_deref())
@@ -85,6 +90,7 @@ mod tests {
             robot: 7,
             namespace: "ns".into(),
             timings: None,
+            weights_log: None,
             poll: false,
             offline: None,
             system: None,
@@ -95,6 +101,7 @@ mod tests {
             round_trip(&args);
         }
         args.timings = Some("out/timings".into());
+        args.weights_log = Some("out/weights.csv".into());
         args.poll = true;
         args.offline = Some("out/offline".into());
         args.system = Some("out/system-v1.sys".into());

@@ -24,6 +24,7 @@ pub mod node;
 mod rte;
 pub mod serve;
 pub mod switch;
+pub mod weights_log;
 
 pub use node::LearnerNode;
 

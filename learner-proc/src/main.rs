@@ -1,6 +1,6 @@
 //! `learner-proc`: the online learner of one robot in the live pipeline.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Parser;
 use dynamics::Repertoire;
 use ipc_ports::Ports;
@@ -58,11 +58,19 @@ fn main() -> Result<()> {
     };
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).
+    let weights_log = match &cli.weights_log {
+        Some(path) => Some(
+            learner_proc::weights_log::WeightsLog::append(path)
+                .with_context(|| format!("opening {}", path.display()))?,
+        ),
+        None => None,
+    };
     let timings = learner_proc::serve::serve(
         &ports,
         &mut learner,
         source.as_ref(),
         cli.poll.then(ipc_ports::spin::PollPolicy::default),
+        weights_log,
         || !ports.stop_requested(),
     )?;
     if let Some(dir) = &cli.timings {

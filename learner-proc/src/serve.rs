@@ -18,6 +18,7 @@ use ipc_types::{
 
 use crate::node::{Learned, LearnerNode};
 use crate::switch::SystemSwitch;
+use crate::weights_log::{StepWeights, WeightsLog};
 use crate::{Learner, MixtureInputs, Model};
 
 /// What a mixture learner is rebuilt from when a newer adaptation system
@@ -143,6 +144,7 @@ pub fn serve(
     learner: &mut Box<dyn Learner + Send>,
     systems: Option<&SystemSource>,
     poll: Option<PollPolicy>,
+    mut weights_log: Option<WeightsLog>,
     mut keep_going: impl FnMut() -> bool,
 ) -> Result<TimingLog> {
     let mut timings = TimingLog::default();
@@ -246,6 +248,22 @@ pub fn serve(
             )
         {
             tracing::warn!("could not publish the mixture weights: {e}");
+        }
+        if let Some(log) = &mut weights_log {
+            let weights = &learner.predictions().weights;
+            if !weights.is_empty()
+                && let Err(e) = log.record(&StepWeights {
+                    episode: due.episode,
+                    step: due.step,
+                    system_version: switch.current(),
+                    weights: weights.clone(),
+                })
+            {
+                // The table went out; only the log lacks it. Logged, and
+                // no second time (a full disk would repeat it every step).
+                tracing::warn!("could not log the mixture weights (logging stops): {e}");
+                weights_log = None;
+            }
         }
         // Latency only for steps learned one at a time (not replays).
         match due.learned {

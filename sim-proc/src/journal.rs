@@ -35,7 +35,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::world::StepRecord;
 
-const MAGIC: &[u8; 8] = b"COLJRNL1";
+// 2: step records carry the predicted turn (postcard is not self-describing:
+// a journal of another layout must be refused, not misread).
+const MAGIC: &[u8; 8] = b"COLJRNL2";
 /// Larger frames are corruption, not a step (a step's record is orders of
 /// magnitude smaller; see `docs/measurements.md`).
 const MAX_FRAME: u32 = 16 << 20;
@@ -327,6 +329,7 @@ mod tests {
             record: StepRecord {
                 gait: i,
                 predicted: [0.1, 0.2],
+                predicted_turn: 0.25,
                 observed: [0.3, 0.4],
                 yaw_change: 0.5,
                 arc: ArcParams::new(0.1, 0.2, 0.3),

@@ -285,15 +285,15 @@ impl SimNode {
             return Err(not_now);
         }
         let gait = command.gait as usize;
-        let predicted = match self.table {
+        let (predicted, predicted_turn) = match self.table {
             Some(t) if t == (at.episode, at.step) => {
                 let e = &self.entries[gait];
-                [e.mean_dx, e.mean_dy]
+                ([e.mean_dx, e.mean_dy], e.turn)
             }
-            _ => [f64::NAN; 2],
+            _ => ([f64::NAN; 2], f64::NAN),
         };
         let world = self.world.as_mut().ok_or(WorldError::Finished)?;
-        world.step(gait, predicted)?;
+        world.step(gait, predicted, predicted_turn)?;
         let reached_exit = world.reached_exit();
         let record = world
             .record()

@@ -33,6 +33,10 @@ pub struct StepRecord {
     pub gait: usize,
     /// The displacement the learner predicted for it (robot frame).
     pub predicted: [f64; 2],
+    /// The turn the learner predicted for its path, radians: with
+    /// `predicted`, the arc the planner tested for collisions (NaN when no
+    /// table came with the command, as `predicted`).
+    pub predicted_turn: f64,
     /// The displacement observed (robot frame).
     pub observed: [f64; 2],
     /// The change of heading over the execution, radians.
@@ -326,10 +330,16 @@ impl MazeWorld {
         self.record
     }
 
-    /// Executes `gait` from the current pose; `predicted` is the displacement
-    /// the robot's model expected of it (kept in the record for the
-    /// prediction error).
-    pub fn step(&mut self, gait: usize, predicted: [f64; 2]) -> Result<WorldStep, WorldError> {
+    /// Executes `gait` from the current pose; `predicted` and
+    /// `predicted_turn` are the displacement and turn the robot's model
+    /// expected of it (kept in the record for the prediction error and for
+    /// recordings of the planned arc).
+    pub fn step(
+        &mut self,
+        gait: usize,
+        predicted: [f64; 2],
+        predicted_turn: f64,
+    ) -> Result<WorldStep, WorldError> {
         if self.is_finished() {
             return Err(WorldError::Finished);
         }
@@ -369,6 +379,7 @@ impl MazeWorld {
         self.record.steps.push(StepRecord {
             gait,
             predicted,
+            predicted_turn,
             observed: execution.displacement,
             yaw_change: execution.yaw_change,
             arc,
@@ -403,8 +414,8 @@ pub struct EpisodeRecords(pub Vec<EpisodeRecord>);
 
 impl dynamics::Artifact for EpisodeRecords {
     const KIND: dynamics::ArtifactKind = dynamics::ArtifactKind::EpisodeRecords;
-    // 2: steps carry their yaw change and fitted arc.
-    const FORMAT_VERSION: u32 = 2;
+    // 2: steps carry their yaw change and fitted arc; 3: their predicted turn.
+    const FORMAT_VERSION: u32 = 3;
 }
 
 /// Writes `records` to `path` (atomically).
@@ -442,6 +453,7 @@ mod tests {
         StepRecord {
             gait,
             predicted: [0.0; 2],
+            predicted_turn: 0.0,
             observed: [0.5, 0.1],
             yaw_change: 0.2,
             arc: ArcParams::new(0.1, 0.05, 0.02),

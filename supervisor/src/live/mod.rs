@@ -63,6 +63,10 @@ pub const SWAP_TIMEOUT: Duration = Duration::from_secs(60);
 /// answers (a run's archive outage must end before this).
 pub const UPLOAD_WAIT: Duration = Duration::from_secs(60);
 
+/// The file in a run's output directory where a mixture learner logs the
+/// weights behind every table (`learner_proc::weights_log`).
+pub const WEIGHTS_LOG: &str = "weights.csv";
+
 /// The files a mixture learner (dpmm-xy, dpmm-arc) of a live run reads.
 #[derive(Clone, Debug)]
 pub struct MixtureFiles {
@@ -203,6 +207,8 @@ struct RunFiles {
     uploads: PathBuf,
     /// The processes' per-step timestamps.
     timings: PathBuf,
+    /// A mixture learner's weights behind every table.
+    weights: PathBuf,
 }
 
 impl RunFiles {
@@ -216,8 +222,9 @@ impl RunFiles {
             journal: out.join("journal.bin"),
             uploads: out.join("uploads.csv"),
             timings: out.join("timings"),
+            weights: out.join(WEIGHTS_LOG),
         };
-        for file in [&files.results, &files.journal, &files.uploads] {
+        for file in [&files.results, &files.journal, &files.uploads, &files.weights] {
             let _ = std::fs::remove_file(file);
         }
         let _ = std::fs::remove_dir_all(&files.timings);
@@ -260,6 +267,7 @@ fn spawn_processes(
         robot: live.robot,
         namespace: live.namespace.clone(),
         timings: Some(files.timings.clone()),
+        weights_log: live.mixture.is_some().then(|| files.weights.clone()),
         poll: live.placement.polls(),
         offline: live.mixture.as_ref().map(|m| m.offline.clone()),
         system: live.mixture.as_ref().and_then(|m| m.system.clone()),
