@@ -70,7 +70,12 @@ pub fn log_track<S: Sink>(
     for (episode, record) in track.episodes.iter().enumerate() {
         let episode = episode as u64;
         let start = record.start;
-        recorder.episode_start(track.robot, episode, run_step, [start.x, start.y, start.theta])?;
+        recorder.episode_start(
+            track.robot,
+            episode,
+            run_step,
+            [start.x, start.y, start.theta],
+        )?;
         let mut from = start;
         for (k, s) in record.steps.iter().enumerate() {
             let executed: Vec<Xy> = s.path.iter().map(|p| [p.x, p.y]).collect();
@@ -181,10 +186,15 @@ where
 {
     recorder.maze(&maze_view(maze)).map_err(Into::into)?;
     for way in &outcome.runs {
-        recorder.scope(Some(if way.share { "sharing_on" } else { "sharing_off" }));
+        recorder.scope(Some(if way.share {
+            "sharing_on"
+        } else {
+            "sharing_off"
+        }));
         for robot in &way.robots {
-            let weights =
-                learner_proc::weights_log::read_weights(&robot.dir.join(supervisor::live::WEIGHTS_LOG))?;
+            let weights = learner_proc::weights_log::read_weights(
+                &robot.dir.join(supervisor::live::WEIGHTS_LOG),
+            )?;
             log_track(
                 recorder,
                 &RobotTrack {

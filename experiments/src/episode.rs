@@ -24,9 +24,18 @@ pub enum EpisodeError {
     Learn(#[from] learner_proc::LearnError),
 }
 
+/// One episode and what the learner believed along it.
+#[derive(Clone, Debug)]
+pub struct EpisodeRun {
+    /// The episode.
+    pub record: EpisodeRecord,
+    /// A mixture learner's weights behind each step's table, in step order
+    /// (empty for other learners).
+    pub weights: Vec<Vec<f64>>,
+}
+
 /// Runs one episode from `start`. `seed` drives the simulator's perturbation
-/// (each step gets its own stream of it). A mixture learner's weights behind
-/// each step's table are pushed onto `weights` (nothing for other learners).
+/// (each step gets its own stream of it).
 pub fn run_episode(
     repertoire: &Repertoire,
     planner: &Planner,
@@ -35,8 +44,7 @@ pub fn run_episode(
     start: Pose,
     max_steps: usize,
     seed: u64,
-    weights: &mut Vec<Vec<f64>>,
-) -> Result<EpisodeRecord, EpisodeError> {
+) -> Result<EpisodeRun, EpisodeError> {
     learner.reset();
     let mut world = MazeWorld::new(
         planner.maze().clone(),
@@ -49,6 +57,7 @@ pub fn run_episode(
     )?;
     // The planner process keeps the same memory (`PlannerNode`).
     let mut known = KnownCollisions::new();
+    let mut weights = Vec::new();
     while !world.is_finished() {
         let table = learner.predictions();
         if !table.weights.is_empty() {
@@ -63,7 +72,11 @@ pub fn run_episode(
                 variances: table.model_variance.then_some(&table.variance[..]),
             },
         )?;
-        let step = world.step(choice.gait, table.mean[choice.gait], table.turn[choice.gait])?;
+        let step = world.step(
+            choice.gait,
+            table.mean[choice.gait],
+            table.turn[choice.gait],
+        )?;
         learner.observe(&Interaction {
             gait: choice.gait,
             displacement: step.execution.displacement,
@@ -72,5 +85,8 @@ pub fn run_episode(
         })?;
         known.observe(choice.gait, step.outcome.collided());
     }
-    Ok(world.into_record())
+    Ok(EpisodeRun {
+        record: world.into_record(),
+        weights,
+    })
 }

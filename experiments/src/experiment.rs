@@ -69,7 +69,6 @@ pub fn run(
                     )?)
                 },
                 |learner, _, &(start, seed)| {
-                    let mut weights = Vec::new();
                     let episode = run_episode(
                         repertoire,
                         &planner,
@@ -78,10 +77,9 @@ pub fn run(
                         start,
                         experiment.max_steps,
                         seed,
-                        &mut weights,
                     )?;
                     progress();
-                    Ok::<_, EpisodeError>((episode, weights))
+                    Ok::<_, EpisodeError>((episode.record, episode.weights))
                 },
             )?;
             let version = crate::adaptation::mixture_for(model, &experiment.mixtures)

@@ -372,8 +372,8 @@ fn fig19(
                 start,
                 args.max_steps,
                 args.seed,
-                &mut Vec::new(),
-            )?;
+            )?
+            .record;
             Ok(ModelResults {
                 model: model.name().to_string(),
                 episodes: vec![episode],

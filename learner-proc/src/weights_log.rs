@@ -140,7 +140,9 @@ fn parse_line(text: &str) -> Result<StepWeights, String> {
         episode: episode
             .parse()
             .map_err(|_| format!("{episode:?} is not an episode"))?,
-        step: step.parse().map_err(|_| format!("{step:?} is not a step"))?,
+        step: step
+            .parse()
+            .map_err(|_| format!("{step:?} is not a step"))?,
         system_version: version
             .parse()
             .map_err(|_| format!("{version:?} is not a version"))?,
@@ -153,10 +155,8 @@ mod tests {
     use super::*;
 
     fn temp_dir(name: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!(
-            "colearn-weights-log-{name}-{}",
-            std::process::id()
-        ));
+        let dir =
+            std::env::temp_dir().join(format!("colearn-weights-log-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         dir

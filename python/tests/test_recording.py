@@ -2,8 +2,11 @@
 Python SDK's `rerun.experimental.RrdReader`): the entities a recording must
 hold, with as many rows as the run's steps.csv says.
 
-Needs a colearn built with `--features record` (COLEARN_RECORD_BIN, which
-scripts/test-python sets) and the rerun-sdk package (the `record` extra).
+Needs a colearn built with `--features record` (COLEARN_RECORD_BIN) and the
+rerun-sdk package (the `record` extra): `scripts/test-recording` builds and
+installs both and runs this file. The README's test command (CI) runs only
+the refusal test: the Rerun SDK's build is 12 minutes on 2 cores
+(docs/measurements.md).
 """
 
 import csv
@@ -14,18 +17,24 @@ from collections import Counter
 
 import pytest
 
-rerun = pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install './python[record]')")
 
 
 @pytest.fixture(scope="session")
 def recording_binary():
     path = os.environ.get("COLEARN_RECORD_BIN")
     if not path:
-        pytest.skip("COLEARN_RECORD_BIN is not set: build colearn with --features record")
+        pytest.skip("COLEARN_RECORD_BIN is not set: scripts/test-recording builds colearn "
+                    "with --features record and runs this")
     return pathlib.Path(path)
 
 
-def rows_per_entity(path):
+@pytest.fixture(scope="session")
+def rerun():
+    return pytest.importorskip(
+        "rerun", reason="rerun-sdk is not installed (pip install './python[record]')")
+
+
+def rows_per_entity(rerun, path):
     """{(entity path, static): rows} over the file's recording store."""
     rows = Counter()
     for chunk in rerun.experimental.RrdReader(path).stream():
@@ -33,7 +42,8 @@ def rows_per_entity(path):
     return rows
 
 
-def test_a_maze_run_records_every_step_of_every_entity(tmp_path, artifacts, recording_binary):
+def test_a_maze_run_records_every_step_of_every_entity(tmp_path, artifacts, recording_binary,
+                                                       rerun):
     out, rrd = tmp_path / "maze", tmp_path / "maze.rrd"
     starts = 2
     subprocess.run(
@@ -47,7 +57,7 @@ def test_a_maze_run_records_every_step_of_every_entity(tmp_path, artifacts, reco
     collisions = sum(s["collided"] == "true" for s in steps)
     assert steps, "the run executed no step"
 
-    rows = rows_per_entity(rrd)
+    rows = rows_per_entity(rerun, rrd)
     # The maze, once and static.
     for entity in ("/maze/walls", "/maze/exit", "/maze/suggested_path"):
         assert rows[(entity, True)] == 1, entity

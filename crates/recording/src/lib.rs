@@ -111,8 +111,13 @@ pub trait Sink {
         fixed: bool,
     ) -> Result<(), Self::Error>;
     /// Points at `path`.
-    fn points(&mut self, path: &str, points: &[Xy], color: Rgba, radius: f32)
-    -> Result<(), Self::Error>;
+    fn points(
+        &mut self,
+        path: &str,
+        points: &[Xy],
+        color: Rgba,
+        radius: f32,
+    ) -> Result<(), Self::Error>;
     /// An arrow from `origin` along `vector` at `path`.
     fn arrow(&mut self, path: &str, origin: Xy, vector: Xy, color: Rgba)
     -> Result<(), Self::Error>;
@@ -262,7 +267,6 @@ impl<S: Sink> Recorder<S> {
         self.scope = scope.map(str::to_owned);
     }
 
-
     /// A note on the run, at [`paths::NOTES`].
     pub fn note(&mut self, text: &str) -> Result<(), S::Error> {
         self.sink.text(paths::NOTES, text, Level::Info)
@@ -378,7 +382,11 @@ impl<S: Sink> Recorder<S> {
         )?;
         if step.collided {
             self.counts.collisions += 1;
-            let hit = step.executed.last().copied().unwrap_or([step.pose[0], step.pose[1]]);
+            let hit = step
+                .executed
+                .last()
+                .copied()
+                .unwrap_or([step.pose[0], step.pose[1]]);
             self.sink.points(
                 &robot_path(self.scope.as_deref(), robot, paths::COLLISIONS),
                 &[hit],
@@ -414,10 +422,14 @@ impl<S: Sink> Recorder<S> {
     pub fn system(&mut self, system: &SystemView) -> Result<(), S::Error> {
         self.counts.systems += 1;
         self.sink.set_fleet_time(system.at_seconds);
-        self.sink
-            .scalar(&scoped(self.scope.as_deref(), paths::SYSTEM_VERSION), system.version as f64)?;
-        self.sink
-            .scalar(&scoped(self.scope.as_deref(), paths::SYSTEM_CLUSTERS), system.clusters as f64)?;
+        self.sink.scalar(
+            &scoped(self.scope.as_deref(), paths::SYSTEM_VERSION),
+            system.version as f64,
+        )?;
+        self.sink.scalar(
+            &scoped(self.scope.as_deref(), paths::SYSTEM_CLUSTERS),
+            system.clusters as f64,
+        )?;
         self.sink.text(
             &scoped(self.scope.as_deref(), paths::ARCHIVE_EVENTS),
             &format!(

@@ -30,7 +30,7 @@ pub struct RerunSink {
 
 impl RerunSink {
     /// Creates `path` (replacing it) for application `application`.
-    pub fn create(application: &str, path: &Path) -> Result<Self, RerunError> {
+    pub fn create(application: &'static str, path: &Path) -> Result<Self, RerunError> {
         let stream = RecordingStreamBuilder::new(application).save(path)?;
         Ok(Self { stream })
     }

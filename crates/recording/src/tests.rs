@@ -22,7 +22,10 @@ impl Counting {
         *self.logged.entry((path.to_owned(), fixed)).or_default() += 1;
     }
     fn calls(&self, path: &str) -> usize {
-        self.logged.get(&(path.to_owned(), false)).copied().unwrap_or(0)
+        self.logged
+            .get(&(path.to_owned(), false))
+            .copied()
+            .unwrap_or(0)
     }
 }
 
@@ -46,7 +49,10 @@ impl Sink for Counting {
         fixed: bool,
     ) -> std::io::Result<()> {
         assert!(fixed || self.at.is_some(), "{path} on no timeline");
-        assert!(strips.iter().all(|s| !s.is_empty()), "{path}: an empty strip");
+        assert!(
+            strips.iter().all(|s| !s.is_empty()),
+            "{path}: an empty strip"
+        );
         self.count(path, fixed);
         Ok(())
     }
@@ -172,7 +178,14 @@ fn the_trail_follows_the_moves_and_starts_again_each_episode() {
         type Error = std::io::Error;
         fn set_step(&mut self, _: u64, _: u64) {}
         fn set_fleet_time(&mut self, _: f64) {}
-        fn strips(&mut self, p: &str, s: &[&[Xy]], _: Rgba, _: f32, _: bool) -> std::io::Result<()> {
+        fn strips(
+            &mut self,
+            p: &str,
+            s: &[&[Xy]],
+            _: Rgba,
+            _: f32,
+            _: bool,
+        ) -> std::io::Result<()> {
             if p.ends_with(paths::TRAIL) {
                 self.0.push(s[0].len());
             }

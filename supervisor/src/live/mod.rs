@@ -224,7 +224,12 @@ impl RunFiles {
             timings: out.join("timings"),
             weights: out.join(WEIGHTS_LOG),
         };
-        for file in [&files.results, &files.journal, &files.uploads, &files.weights] {
+        for file in [
+            &files.results,
+            &files.journal,
+            &files.uploads,
+            &files.weights,
+        ] {
             let _ = std::fs::remove_file(file);
         }
         let _ = std::fs::remove_dir_all(&files.timings);
