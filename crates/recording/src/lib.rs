@@ -184,8 +184,8 @@ pub mod paths {
     /// Robot `robot`'s weight of cluster `k` (`None`: the new situation).
     pub fn weight(robot: u32, k: Option<usize>) -> String {
         match k {
-            Some(k) => format!("robots/{robot}/weights/cluster_{k}"),
-            None => format!("robots/{robot}/weights/new_situation"),
+            Some(k) => self::robot(robot, &format!("weights/cluster_{k}")),
+            None => self::robot(robot, "weights/new_situation"),
         }
     }
 
@@ -201,7 +201,7 @@ pub mod paths {
     pub const PREDICTED: &str = "predicted";
     /// Collisions, as points where the robot was sent back.
     pub const COLLISIONS: &str = "collisions";
-    /// Events: collisions, episodes' ends.
+    /// Events: episodes' starts, collisions.
     pub const EVENTS: &str = "events";
     /// The system version behind the step's table.
     pub const VERSION: &str = "system_version";
@@ -372,10 +372,10 @@ impl<S: Sink> Recorder<S> {
         if !step.collided || entry.1.is_empty() {
             entry.1.push([step.pose[0], step.pose[1]]);
         }
-        let trail = entry.1.clone();
+        // Disjoint fields: the trail is lent to the sink, not copied.
         self.sink.strips(
             &robot_path(self.scope.as_deref(), robot, paths::TRAIL),
-            &[&trail],
+            &[&entry.1],
             palette::robot(robot),
             0.04,
             false,
