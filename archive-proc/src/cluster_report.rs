@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use dynamics::{EnvironmentLabel, EpisodeId};
+use dynamics::EpisodeId;
 use plotters::prelude::*;
 
 use crate::Archive;
@@ -49,12 +49,27 @@ pub fn cluster_archive(
 ) -> Result<ArchiveClustering> {
     let archive = Archive::open_existing(db)?;
     let inputs = OfflineInputs::load(offline)?;
-    let outcome = crate::cluster::cluster(&archive, &inputs, options)?;
+    let labels = label_names(&archive)?;
+    cluster_open_archive(&archive, &inputs, &labels, options, out, report_dir)
+}
+
+/// [`cluster_archive`] on an archive already open, with the episodes'
+/// environment names (`labels`, for the report only: episodes without one
+/// are clustered but not judged).
+pub fn cluster_open_archive(
+    archive: &Archive,
+    inputs: &OfflineInputs,
+    labels: &HashMap<EpisodeId, String>,
+    options: &ClusterOptions,
+    out: &Path,
+    report_dir: &Path,
+) -> Result<ArchiveClustering> {
+    let outcome = crate::cluster::cluster(archive, inputs, options)?;
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)?;
     }
     dynamics::artifact::save(&outcome.system, out)?;
-    let (mut text, agreement) = write(&outcome, &archive.labels()?, report_dir)?;
+    let (mut text, agreement) = write(&outcome, labels, report_dir)?;
     let (m, ari) = agreement
         .as_ref()
         .map_or(("-".to_string(), "-".to_string()), |a| {
@@ -73,6 +88,16 @@ pub fn cluster_archive(
         clusters: outcome.system.clusters.len(),
         agreement,
     })
+}
+
+/// Each labelled episode's environment name: all the report and Fig. 13
+/// read of a label.
+pub fn label_names(archive: &Archive) -> Result<HashMap<EpisodeId, String>> {
+    Ok(archive
+        .labels()?
+        .into_iter()
+        .map(|(id, (name, _))| (id, name))
+        .collect())
 }
 
 /// `archive-proc fig13`: Fig. 13 of the archive `db`'s labelled episodes,
@@ -99,7 +124,7 @@ pub fn fig13_of(db: &Path, offline: &Path, systems: &[PathBuf], out: &Path) -> R
             clusters,
         ));
     }
-    fig13(&inputs, &panels, &archive.labels()?, out)
+    fig13(&inputs, &panels, &label_names(&archive)?, out)
 }
 
 /// Agreement with the labels.
@@ -122,7 +147,7 @@ pub struct Agreement {
 /// episode is labelled.
 pub fn write(
     outcome: &ClusterOutcome,
-    labels: &HashMap<EpisodeId, (String, EnvironmentLabel)>,
+    labels: &HashMap<EpisodeId, String>,
     dir: &Path,
 ) -> Result<(String, Option<Agreement>)> {
     std::fs::create_dir_all(dir)?;
@@ -168,7 +193,7 @@ pub fn write(
     let mut found = Vec::new();
     let mut names: Vec<String> = Vec::new();
     for (id, &c) in outcome.episodes.iter().zip(&run.assignment) {
-        let label = labels.get(id).map(|(n, _)| n.clone());
+        let label = labels.get(id).cloned();
         writeln!(
             assignment_csv,
             "{},{c},{}",
@@ -272,11 +297,11 @@ pub type Panel = (String, Vec<dynamics::Episode>, Vec<usize>);
 pub fn fig13(
     inputs: &OfflineInputs,
     panels: &[Panel],
-    labels: &HashMap<EpisodeId, (String, EnvironmentLabel)>,
+    labels: &HashMap<EpisodeId, String>,
     out: &Path,
 ) -> Result<()> {
     figure::init();
-    let mut names: Vec<&String> = labels.values().map(|(n, _)| n).collect();
+    let mut names: Vec<&String> = labels.values().collect();
     names.sort();
     names.dedup();
     let root = BitMapBackend::new(out, (700 * panels.len().max(1) as u32, 720)).into_drawing_area();
@@ -287,7 +312,7 @@ pub fn fig13(
             .iter()
             .zip(assignment)
             .filter_map(|(e, &c)| {
-                let (name, _) = labels.get(&e.id)?;
+                let name = labels.get(&e.id)?;
                 let env = names.iter().position(|n| *n == name)?;
                 Some(e.interactions.iter().map(move |i| (i, c, env)))
             })

@@ -17,6 +17,9 @@ another dimension or dtype: arrays are float64), ColearnError for what the
 libraries refuse (a truncated file, a system of other priors).
 """
 
+import numpy as _np
+
+from . import _colearn
 from ._colearn import (
     AdaptationSystem,
     ColearnError,
@@ -29,6 +32,47 @@ from ._colearn import (
     cluster_archive,
 )
 
+# An episode's arrays and the dtype each is read as.
+_EPISODE_ARRAYS = {
+    "gaits": _np.int64,
+    "displacements": _np.float64,
+    "yaw_changes": _np.float64,
+    "arcs": _np.float64,
+    "collided": _np.bool_,
+}
+
+
+def cluster_episodes(episodes, offline, out, representation="xy", seed=1, threads=None,
+                     report_dir=None):
+    """Clusters episodes given as arrays into an adaptation system saved at
+    `out`, by the paper's sampler (Sec. IV-D), as `archive-proc cluster` does.
+
+    Each episode is a dict: `gaits` (n ints), `displacements` ((n, 2): dx, dy
+    in the robot frame, metres), `yaw_changes` (n, radians), `arcs` ((n, 3):
+    v, omega, phi of Sec. IV-C), and optionally `collided` (n bools), `id` (1
+    to 32 hex digits; default: the robot's i-th episode, i its place in the
+    list), `robot`, `recorded_at_ms` and `label` (the true environment's name,
+    for the report's agreement only). Lists are accepted where arrays are.
+
+    The episodes are stored, in order, into a fresh archive
+    `REPORT_DIR/episodes.db` (default REPORT_DIR: `OUT.report`) and clustered
+    from it: the same episodes in the same order give the same system as
+    `archive-proc cluster` on the archive they came from. Returns the
+    report's numbers as `cluster_archive` does, and `db`, the archive.
+    Raises ValueError naming the episode for bad input (a missing key, a
+    wrong shape, a NaN, an unknown gait, two episodes with one id).
+    """
+    arrays = []
+    for i, episode in enumerate(episodes):
+        if not isinstance(episode, dict):
+            raise TypeError(f"episode {i}: a dict, not {type(episode).__name__}")
+        arrays.append({key: _np.asarray(value, dtype=_EPISODE_ARRAYS[key])
+                       if key in _EPISODE_ARRAYS else value
+                       for key, value in episode.items()})
+    return _colearn.cluster_episodes(arrays, offline, out, representation=representation,
+                                     seed=seed, threads=threads, report_dir=report_dir)
+
+
 __all__ = [
     "AdaptationSystem",
     "ColearnError",
@@ -39,4 +83,5 @@ __all__ = [
     "Rte",
     "__version__",
     "cluster_archive",
+    "cluster_episodes",
 ]

@@ -122,3 +122,15 @@ def cluster_archive(
     report_dir: Optional[_Path] = None,
 ) -> dict[str, Any]:
     """Clusters an archive into an adaptation system saved at `out`."""
+
+def cluster_episodes(
+    episodes: list[dict[str, Any]],
+    offline: _Path,
+    out: _Path,
+    representation: str = "xy",
+    seed: int = 1,
+    threads: Optional[int] = None,
+    report_dir: Optional[_Path] = None,
+) -> dict[str, Any]:
+    """Clusters episodes given as arrays (one dict each) into an adaptation
+    system saved at `out`; see `colearn.cluster_episodes`."""

@@ -4,8 +4,8 @@
 //! It exposes the same code the processes run, not a copy: the artifacts
 //! (a repertoire, an offline directory, an adaptation system), the
 //! learners ([`learners`]: RTE and the mixtures, as `learner-proc` runs
-//! them), the clustering of an archive ([`clustering`], as `archive-proc
-//! cluster`), and the GP library's regression ([`regression`]). Arrays go
+//! them), the clustering of an archive or of episodes given as arrays
+//! ([`clustering`], as `archive-proc cluster`), and the GP library's regression ([`regression`]). Arrays go
 //! in and out as numpy arrays; every Rust error is a Python exception
 //! carrying its message ([`errors`]), never a panic across the boundary;
 //! long calls release the GIL.
@@ -15,6 +15,7 @@
 
 mod artifacts;
 mod clustering;
+mod episodes;
 mod errors;
 mod learners;
 mod regression;
@@ -33,5 +34,6 @@ fn _colearn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<learners::MixtureLearner>()?;
     m.add_class::<regression::GpRegression>()?;
     m.add_function(wrap_pyfunction!(clustering::cluster_archive, m)?)?;
+    m.add_function(wrap_pyfunction!(clustering::cluster_episodes, m)?)?;
     Ok(())
 }

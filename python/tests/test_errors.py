@@ -69,3 +69,34 @@ def test_regression_refuses_bad_shapes_and_nan():
         gp.fit(np.zeros(3), np.zeros(3))
     with pytest.raises(ValueError, match="kernel"):
         colearn.GpRegression(2, kernel="cosine")
+
+
+def an_episode(n=3):
+    return {"gaits": list(range(n)), "displacements": np.full((n, 2), 0.1),
+            "yaw_changes": np.zeros(n), "arcs": np.tile([0.1, 0.01, 0.0], (n, 1))}
+
+
+@pytest.mark.parametrize("change,message", [
+    (lambda e: e.pop("arcs"), "episode 1: no \"arcs\""),
+    (lambda e: e.update(displacements=np.zeros((3, 3))), "episode 1: displacements has shape"),
+    (lambda e: e.update(yaw_changes=np.zeros(2)), "episode 1: yaw_changes has shape"),
+    (lambda e: e["displacements"].__setitem__((1, 0), np.nan), "episode 1"),
+    (lambda e: e.update(gaits=[0, 1, 10**6]), "episode 1: interaction 2: unknown gait"),
+    (lambda e: e.update(gait=[0]), "episode 1: unknown key \"gait\""),
+    (lambda e: e.update(id="zz"), "episode 1: id \"zz\""),
+    (lambda e: e.update(id="0"), "episode 1: id 0+ is another episode's too"),
+])
+def test_bad_episodes_are_value_errors_naming_the_episode(artifacts, tmp_path, change, message):
+    first, second = an_episode(), an_episode()
+    first["id"] = "0"
+    change(second)
+    with pytest.raises(ValueError, match=message):
+        colearn.cluster_episodes([first, second], artifacts["offline"], tmp_path / "x.sys")
+    assert not (tmp_path / "x.sys").exists()
+
+
+def test_no_episodes_or_a_non_dict_is_refused(artifacts, tmp_path):
+    with pytest.raises(ValueError, match="no episodes"):
+        colearn.cluster_episodes([], artifacts["offline"], tmp_path / "x.sys")
+    with pytest.raises(TypeError, match="episode 0: a dict"):
+        colearn.cluster_episodes([[1, 2]], artifacts["offline"], tmp_path / "x.sys")

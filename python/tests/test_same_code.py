@@ -93,3 +93,55 @@ def test_clustering_from_python_gives_archive_procs_system(artifacts, tmp_path, 
     assert report["last_line"].startswith("cluster:")
     # The saved files are the same bytes but for nothing: same system.
     assert out.read_bytes() == artifacts["systems"][representation].read_bytes()
+
+
+def export_episodes(path):
+    """The export's episodes as `cluster_episodes` takes them, in upload order."""
+    episodes = {}
+    with open(path) as f:
+        for row in csv.DictReader(f):
+            e = episodes.setdefault(row["episode"], {"id": row["episode"], "robot": int(row["robot"]),
+                                                     "rows": []})
+            e["rows"].append(row)
+    out = []
+    for e in episodes.values():
+        rows = sorted(e.pop("rows"), key=lambda r: int(r["index"]))
+        e["gaits"] = [int(r["gait"]) for r in rows]
+        e["displacements"] = [(float(r["dx"]), float(r["dy"])) for r in rows]
+        e["yaw_changes"] = [float(r["yaw"]) for r in rows]
+        e["arcs"] = [(float(r["v"]), float(r["omega"]), float(r["phi"])) for r in rows]
+        e["collided"] = [r["collided"] == "1" for r in rows]
+        out.append(e)
+    return out
+
+
+def archive_labels(db):
+    """The archive's labels: {episode id (32 hex digits): environment name}."""
+    import sqlite3
+    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as c:
+        return {bytes(k).hex(): name for k, name in c.execute("SELECT episode, label FROM episode_labels")}
+
+
+@pytest.mark.parametrize("representation", ["xy", "arc"])
+def test_clustering_episodes_given_as_arrays_gives_archive_procs_system(artifacts, tmp_path, representation):
+    episodes = export_episodes(artifacts["export"])
+    labels = archive_labels(artifacts["db"])
+    assert labels, "the fixture's archive is labelled"
+    for e in episodes:
+        e["label"] = labels[e["id"]]
+    out = tmp_path / f"arrays-{representation}.sys"
+    report = colearn.cluster_episodes(episodes, artifacts["offline"], out,
+                                      representation=representation, seed=3)
+    assert out.read_bytes() == artifacts["systems"][representation].read_bytes()
+    assert report["episodes"] == len(episodes)
+    # The agreement with the labels is the archive's own report's.
+    theirs = colearn.cluster_archive(artifacts["db"], artifacts["offline"], tmp_path / "db.sys",
+                                     representation=representation, seed=3)
+    for key in ("labelled", "misclassified", "ari", "unmatched", "last_line"):
+        assert report[key] == theirs[key], key
+    # The episodes were stored where the report says, and read back the same.
+    assert report["db"].exists()
+    again = colearn.cluster_archive(report["db"], artifacts["offline"], tmp_path / "again.sys",
+                                    representation=representation, seed=3)
+    assert (tmp_path / "again.sys").read_bytes() == out.read_bytes()
+    assert "labelled" not in again, "labels are the report's, not stored"

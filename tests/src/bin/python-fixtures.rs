@@ -16,7 +16,10 @@ fn main() -> anyhow::Result<()> {
     std::fs::create_dir_all(&offline)?;
     let paths = tiny_offline(&offline);
     let db = dir.join("table.db");
-    let (archive, episodes) = two_environments_stored(&paths, &db);
+    let (mut archive, episodes) = two_environments_stored(&paths, &db);
+    for e in &episodes {
+        archive.set_label(e.episode.id, &e.label, &e.environment)?;
+    }
     drop(archive);
     println!("offline {}", offline.display());
     println!("archive {} ({} episodes)", db.display(), episodes.len());
