@@ -40,6 +40,32 @@ pub struct MazeExperiment {
     /// The planner (the default keeps this project's departures;
     /// `PlannerConfig::paper()` the paper's).
     pub planner: PlannerConfig,
+    /// Models whose tables' variances are multiplied by a factor
+    /// (`learner_proc::calibration`); the others' are their own.
+    pub variance_scales: Vec<(Model, f64)>,
+}
+
+/// A fresh learner of `model` (its system among `mixtures`, RTE's
+/// configuration `rte`), its variances times its factor in `scales` if it
+/// has one there.
+pub fn learner_for(
+    model: Model,
+    repertoire: &Repertoire,
+    mixtures: &[learner_proc::MixtureInputs],
+    rte: learner_proc::RteConfig,
+    scales: &[(Model, f64)],
+) -> Result<Box<dyn learner_proc::Learner + Send>, learner_proc::LearnError> {
+    let learner = model.learner_with_rte(
+        repertoire,
+        crate::adaptation::mixture_for(model, mixtures),
+        rte,
+    )?;
+    Ok(match scales.iter().find(|(m, _)| *m == model) {
+        Some(&(_, scale)) => Box::new(learner_proc::calibration::ScaledVariance::new(
+            learner, scale,
+        )?),
+        None => learner,
+    })
 }
 
 /// Runs the experiment; `progress` is called after every finished episode.
@@ -59,13 +85,15 @@ pub fn run(
                 &plan,
                 experiment.threads,
                 || -> Result<_, EpisodeError> {
-                    Ok(model.learner_with_rte(
+                    Ok(learner_for(
+                        model,
                         repertoire,
-                        crate::adaptation::mixture_for(model, &experiment.mixtures),
+                        &experiment.mixtures,
                         learner_proc::RteConfig {
                             capacity: experiment.max_steps,
                             ..experiment.rte
                         },
+                        &experiment.variance_scales,
                     )?)
                 },
                 |learner, _, &(start, seed)| {

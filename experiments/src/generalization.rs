@@ -307,6 +307,7 @@ fn table2_args(
         planner: vec![PlannerKind::Colearn],
         live: false,
         scenario: None,
+        calibrate_variances: false,
     }
 }
 

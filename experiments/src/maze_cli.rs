@@ -130,6 +130,7 @@ pub fn run_maze(args: &MazeArgs) -> Result<Vec<report::ModelResults>> {
         mixtures,
         rte: learner_proc::RteConfig::default(),
         planner: planner_proc::PlannerConfig::default(),
+        variance_scales: Vec::new(),
     };
     progress::line(&format!(
         "maze: {} gaits, environment {environment}, {starts} starts x {} models, seed {seed}",

@@ -124,6 +124,14 @@ pub struct Table2Args {
     /// Table I's). The paper's column is shown for Table I only.
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
+    /// Multiply each model's table variances by the factor that calibrates
+    /// them on the offline directory's prior environments (the learner
+    /// adapted through each one's interactions; `learner_proc::calibration`,
+    /// docs/method.md item 17), before any maze episode; the factors go to
+    /// OUT/variance-calibration.md. Only the risk planner reads variances.
+    /// In process only.
+    #[arg(long)]
+    pub calibrate_variances: bool,
 }
 
 /// Runs `colearn experiment table2`.
@@ -158,13 +166,28 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
             "--planner risk plans with the model's variances, and none has no model: leave none out of --models"
         );
     }
+    anyhow::ensure!(
+        !(args.live && args.calibrate_variances),
+        "--calibrate-variances is for the in-process run: the live learner reports its own variances"
+    );
+    let scales = if args.calibrate_variances {
+        calibrated_scales(args)?
+    } else {
+        Vec::new()
+    };
     if let [planner] = args.planner[..] {
-        return run_planner(args, scenario, planner, &args.out);
+        return run_planner(args, scenario, planner, &scales, &args.out);
     }
     let mut per_planner = Vec::with_capacity(args.planner.len());
     for &planner in &args.planner {
         progress::line(&format!("Table II with the {} planner", planner.name()));
-        let (_, all) = run_planner(args, scenario, planner, &args.out.join(planner.name()))?;
+        let (_, all) = run_planner(
+            args,
+            scenario,
+            planner,
+            &scales,
+            &args.out.join(planner.name()),
+        )?;
         per_planner.push((planner, all));
     }
     let text = crate::planners::write(&per_planner, &Maze::paper(), &args.out)?;
@@ -172,11 +195,73 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
     Ok((text, first))
 }
 
-/// Table II with one planner, its files in `out`.
+/// Each model's variance factor, calibrated on the prior environments of
+/// `args.offline` ([`learner_proc::calibration::calibrate`]), written with
+/// the residuals behind it to `OUT/variance-calibration.md`.
+fn calibrated_scales(args: &Table2Args) -> Result<Vec<(Model, f64)>> {
+    let paths = OfflinePaths::in_dir(&args.offline);
+    let kept = Repertoire::load(&paths.kept)
+        .with_context(|| format!("reading the kept repertoire {}", paths.kept.display()))?;
+    let baselines = kept.baselines()?;
+    let priors: dynamics::PriorSamples = dynamics::artifact::load(&paths.priors)?;
+    let longest = priors
+        .samples
+        .iter()
+        .map(|s| s.interactions.len())
+        .max()
+        .unwrap_or(0);
+    let mixtures = crate::adaptation_cli::mixtures_of(&args.offline, &args.systems, &args.models)?;
+    let mut text = format!(
+        "Variance calibration on {} prior environments of {} (up to {longest} interactions each, one episode per environment): the factor c of mean(r^2 / (c v + s^2)) = 1, r the executed gait's error, v the model's variance, s^2 the gait's execution scatter.\n\n| model | predictions | mean r^2 / (v + s^2) before | factor |\n|---|---|---|---|\n",
+        priors.samples.len(),
+        args.offline.display()
+    );
+    let mut scales = Vec::new();
+    for &model in args.models.iter().filter(|&&m| m != Model::None) {
+        let mut learner = model.learner_with_rte(
+            &kept,
+            crate::adaptation::mixture_for(model, &mixtures),
+            learner_proc::RteConfig {
+                capacity: longest.max(1),
+                length_scale: args.rte_length_scale,
+                noise_variance: args.rte_noise,
+                ..learner_proc::RteConfig::default()
+            },
+        )?;
+        let c = learner_proc::calibration::calibrate(
+            learner.as_mut(),
+            priors.samples.iter().map(|s| s.interactions.as_slice()),
+            &baselines,
+        )
+        .with_context(|| format!("calibrating {}'s variances", model.name()))?;
+        progress::line(&format!(
+            "variance calibration: {} x{:.4} (mean r^2 / (v + s^2) {:.3} before, {} predictions)",
+            model.name(),
+            c.scale,
+            c.uncalibrated,
+            c.residuals
+        ));
+        text.push_str(&format!(
+            "| {} | {} | {:.3} | {:.4} |\n",
+            model.name(),
+            c.residuals,
+            c.uncalibrated,
+            c.scale
+        ));
+        scales.push((model, c.scale));
+    }
+    std::fs::create_dir_all(&args.out)?;
+    std::fs::write(args.out.join("variance-calibration.md"), text)?;
+    Ok(scales)
+}
+
+/// Table II with one planner (variances scaled by `scales`), its files in
+/// `out`.
 fn run_planner(
     args: &Table2Args,
     scenario: &Scenario,
     planner: PlannerKind,
+    scales: &[(Model, f64)],
     out: &Path,
 ) -> Result<(String, Vec<EnvironmentResults>)> {
     let paths = OfflinePaths::in_dir(&args.offline);
@@ -222,6 +307,7 @@ fn run_planner(
                 ..learner_proc::RteConfig::default()
             },
             planner: planner.config(),
+            variance_scales: scales.to_vec(),
         };
         let dir = out.join(e.name.replace(' ', "-"));
         let results = if args.live {
@@ -246,6 +332,7 @@ fn run_planner(
         fig19(
             args,
             planner,
+            scales,
             &scenario.environments[fig19_env],
             &kept,
             &mixtures,
@@ -254,7 +341,17 @@ fn run_planner(
         )?;
         progress::line(&format!("wrote {}", path.display()));
     }
-    let text = markdown(&all, &maze, args, planner);
+    let mut text = markdown(&all, &maze, args, planner);
+    if !scales.is_empty() {
+        let factors: Vec<String> = scales
+            .iter()
+            .map(|(m, c)| format!("{} x{c:.4}", m.name()))
+            .collect();
+        text.push_str(&format!(
+            "\nVariances calibrated on the prior environments (variance-calibration.md): {}.\n",
+            factors.join(", ")
+        ));
+    }
     std::fs::write(out.join("table2.md"), &text)?;
     write_csv(&all, &maze, &out.join("table2.csv"))?;
     crate::figures::plot_effective_distance(&maze, &all, &out.join("fig18.png"))?;
@@ -337,9 +434,11 @@ const LIVE_TIMEOUT_PER_EPISODE: std::time::Duration = std::time::Duration::from_
 /// Fig. 19: every model's episode in `env` (Table I's env 2) from the
 /// centre of the start area, heading 0 (in process), its colliding moves
 /// dashed and faint.
+#[allow(clippy::too_many_arguments)]
 fn fig19(
     args: &Table2Args,
     planner: PlannerKind,
+    scales: &[(Model, f64)],
     env: &ScenarioEnvironment,
     kept: &Repertoire,
     mixtures: &[learner_proc::MixtureInputs],
@@ -354,15 +453,17 @@ fn fig19(
         .models
         .iter()
         .map(|&model| -> Result<ModelResults> {
-            let mut learner = model.learner_with_rte(
+            let mut learner = crate::experiment::learner_for(
+                model,
                 kept,
-                crate::adaptation::mixture_for(model, mixtures),
+                mixtures,
                 learner_proc::RteConfig {
                     capacity: args.max_steps,
                     length_scale: args.rte_length_scale,
                     noise_variance: args.rte_noise,
                     ..learner_proc::RteConfig::default()
                 },
+                scales,
             )?;
             let episode = crate::episode::run_episode(
                 kept,
@@ -546,6 +647,7 @@ mod tests {
             rte_noise: 0.01,
             planner: vec![PlannerKind::Colearn],
             scenario: None,
+            calibrate_variances: false,
         };
         let text = markdown(&all, &Maze::paper(), &args, PlannerKind::Colearn);
         let steps = text
@@ -571,5 +673,14 @@ mod tests {
         assert!(e.contains("leave none out"), "{e}");
         let e = refused(vec![Model::Rte], vec![PlannerKind::Risk, PlannerKind::Risk]);
         assert!(e.contains("each planner once"), "{e}");
+        let live_calibrated = Table2Args {
+            live: true,
+            calibrate_variances: true,
+            ..args.clone()
+        };
+        let e = run_in(&live_calibrated, &Scenario::table1())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("in-process run"), "{e}");
     }
 }

@@ -20,6 +20,7 @@ fn the_same_seed_gives_the_same_episodes_on_any_thread_count() {
         mixtures: Vec::new(),
         rte: learner_proc::RteConfig::default(),
         planner: planner_proc::PlannerConfig::default(),
+        variance_scales: Vec::new(),
     };
     let one = experiment::run(&exp, &repertoire, &|| {}).unwrap();
     exp.threads = 3;

@@ -18,6 +18,7 @@
 //! plain state fed the messages' plain values; only [`serve`], the thin pump
 //! between it and iceoryx2, knows IPC (through `ipc-ports`).
 
+pub mod calibration;
 pub mod cli;
 mod mixture;
 pub mod node;

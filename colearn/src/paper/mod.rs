@@ -270,6 +270,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
                     planner: vec![PlannerKind::Colearn],
                     live: false,
                     scenario: None,
+                    calibrate_variances: false,
                 },
                 &scenario,
             )?;
