@@ -37,6 +37,14 @@ impl ArchiveClustering {
     }
 }
 
+/// Where `archive-proc cluster` writes the report of a system saved to
+/// `out` by default: `OUT.report`.
+pub fn default_report_dir(out: &Path) -> PathBuf {
+    let mut name = out.as_os_str().to_os_string();
+    name.push(".report");
+    PathBuf::from(name)
+}
+
 /// `archive-proc cluster`: clusters the archive `db` over the offline
 /// directory `offline`, saves the system to `out` and the report into
 /// `report_dir`.

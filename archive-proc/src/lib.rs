@@ -72,6 +72,7 @@ mod rows;
 pub mod schema;
 pub mod serve;
 pub mod store;
+pub mod synthetic;
 
 pub use error::ArchiveError;
 pub use export::CSV_HEADER;

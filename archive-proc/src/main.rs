@@ -105,6 +105,28 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Write a synthetic archive for a fleet's seed at scale: episodes drawn
+    /// from the simulator's environments' fitted models (every other prior
+    /// sample of the offline directory; `bench-cluster --offline`'s
+    /// archives), stored as robots upload them and labelled with their
+    /// environment. Only (dx, dy) is drawn: for the xy representation.
+    SynthArchive {
+        /// The offline directory (`colearn offline --out DIR`).
+        #[arg(long, value_name = "DIR")]
+        offline: PathBuf,
+        /// Episodes to store.
+        #[arg(long, default_value_t = 10_000)]
+        episodes: usize,
+        /// Generating environments (at most half the prior samples).
+        #[arg(long, default_value_t = 16)]
+        environments: usize,
+        /// Seed of the draws.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The archive to create (must not exist).
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
     /// Answer the robots' episode uploads (iceoryx2 request-response), each
     /// after the episode is durably stored, until SIGTERM or SIGINT.
     Serve(archive_proc::cli::ServeArgs),
@@ -160,7 +182,7 @@ fn bench_cluster(
     environments: usize,
     config: archive_proc::cluster_bench::BenchConfig,
 ) -> Result<()> {
-    use archive_proc::cluster_bench::Generator;
+    use archive_proc::synthetic::Generator;
     anyhow::ensure!(
         environments >= 2,
         "--environments {environments}: at least 2"
@@ -177,6 +199,41 @@ fn bench_cluster(
         None => Generator::synthetic(environments, config.seed)?,
     };
     archive_proc::cluster_bench::run(&generator, &config)
+}
+
+fn synth_archive(
+    offline: &Path,
+    episodes: usize,
+    environments: usize,
+    seed: u64,
+    out: &Path,
+) -> Result<()> {
+    anyhow::ensure!(episodes > 0, "--episodes: at least 1");
+    anyhow::ensure!(
+        environments >= 1,
+        "--environments {environments}: at least 1"
+    );
+    let inputs = archive_proc::cluster::OfflineInputs::load(offline)?;
+    let generator = archive_proc::synthetic::Generator::offline(&inputs, environments)?;
+    let bar = progress::Progress::new("synth-archive", "episodes", episodes as u64);
+    let written = archive_proc::synthetic::write_archive(
+        &generator,
+        &inputs,
+        episodes,
+        seed,
+        out,
+        &|done| bar.set_position(done as u64),
+    )?;
+    bar.finish();
+    println!("{}", generator.description);
+    println!(
+        "synth-archive: {} episodes, {} interactions, {} environments -> {}",
+        written.episodes,
+        written.interactions,
+        written.environments,
+        out.display()
+    );
+    Ok(())
 }
 
 fn cluster(args: &ClusterArgs) -> Result<()> {
@@ -198,11 +255,10 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         cancel: None,
         visits: dpmm::Visits::All,
     };
-    let report_dir = args.report.clone().unwrap_or_else(|| {
-        let mut name = args.out.as_os_str().to_os_string();
-        name.push(".report");
-        PathBuf::from(name)
-    });
+    let report_dir = args
+        .report
+        .clone()
+        .unwrap_or_else(|| archive_proc::cluster_report::default_report_dir(&args.out));
     let text = archive_proc::cluster_report::cluster_archive(
         &args.db,
         &args.offline,
@@ -271,6 +327,13 @@ fn main() -> ExitCode {
                 seed,
             },
         ),
+        Command::SynthArchive {
+            offline,
+            episodes,
+            environments,
+            seed,
+            out,
+        } => synth_archive(&offline, episodes, environments, seed, &out),
         Command::Serve(args) => {
             let recluster = args.recluster();
             match args.net() {

@@ -151,10 +151,7 @@ pub fn mixtures_of(dir: &Path, paths: &[PathBuf], models: &[Model]) -> Result<Ve
 
 /// The model that uses `system`.
 fn model_of(system: &AdaptationSystem) -> Model {
-    [Model::DpmmXy, Model::DpmmArc]
-        .into_iter()
-        .find(|m| m.representation() == Some(system.representation))
-        .unwrap_or(Model::DpmmXy)
+    Model::mixture_of(system.representation)
 }
 
 /// Runs `colearn experiment dynamics`.

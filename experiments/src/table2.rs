@@ -134,6 +134,18 @@ pub struct Table2Args {
     pub calibrate_variances: bool,
 }
 
+impl Table2Args {
+    /// RTE's configuration of the in-process run (its length scale and
+    /// noise from the command line, the rest RTE's defaults).
+    pub fn rte(&self) -> learner_proc::RteConfig {
+        learner_proc::RteConfig {
+            length_scale: self.rte_length_scale,
+            noise_variance: self.rte_noise,
+            ..learner_proc::RteConfig::default()
+        }
+    }
+}
+
 /// Runs `colearn experiment table2`.
 pub fn run(args: &Table2Args) -> Result<()> {
     let scenario = Scenario::load_or_table1(args.scenario.as_deref())?;
@@ -197,7 +209,8 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
 
 /// Each model's variance factor, calibrated on the prior environments of
 /// `args.offline` ([`learner_proc::calibration::calibrate`]), written with
-/// the residuals behind it to `OUT/variance-calibration.md`.
+/// its prediction count and uncalibrated mean to
+/// `OUT/variance-calibration.md`.
 fn calibrated_scales(args: &Table2Args) -> Result<Vec<(Model, f64)>> {
     let paths = OfflinePaths::in_dir(&args.offline);
     let kept = Repertoire::load(&paths.kept)
@@ -223,9 +236,7 @@ fn calibrated_scales(args: &Table2Args) -> Result<Vec<(Model, f64)>> {
             crate::adaptation::mixture_for(model, &mixtures),
             learner_proc::RteConfig {
                 capacity: longest.max(1),
-                length_scale: args.rte_length_scale,
-                noise_variance: args.rte_noise,
-                ..learner_proc::RteConfig::default()
+                ..args.rte()
             },
         )?;
         let c = learner_proc::calibration::calibrate(
@@ -301,11 +312,7 @@ fn run_planner(
             seed: args.seed,
             threads,
             mixtures: mixtures.clone(),
-            rte: learner_proc::RteConfig {
-                length_scale: args.rte_length_scale,
-                noise_variance: args.rte_noise,
-                ..learner_proc::RteConfig::default()
-            },
+            rte: args.rte(),
             planner: planner.config(),
             variance_scales: scales.to_vec(),
         };
@@ -348,7 +355,8 @@ fn run_planner(
             .map(|(m, c)| format!("{} x{c:.4}", m.name()))
             .collect();
         text.push_str(&format!(
-            "\nVariances calibrated on the prior environments (variance-calibration.md): {}.\n",
+            "\nVariances calibrated on the prior environments ({}): {}.\n",
+            args.out.join("variance-calibration.md").display(),
             factors.join(", ")
         ));
     }
@@ -459,9 +467,7 @@ fn fig19(
                 mixtures,
                 learner_proc::RteConfig {
                     capacity: args.max_steps,
-                    length_scale: args.rte_length_scale,
-                    noise_variance: args.rte_noise,
-                    ..learner_proc::RteConfig::default()
+                    ..args.rte()
                 },
                 scales,
             )?;

@@ -10,7 +10,7 @@
 //! episodes, the mean squared error of the executed gait's predicted (dx,
 //! dy), the mean model variance and the execution scatter, then the factor.
 
-use dynamics::{OfflinePaths, PriorSamples, Repertoire, Representation};
+use dynamics::{OfflinePaths, PriorSamples, Repertoire};
 use learner_proc::calibration::{VarianceCalibration, calibrate};
 use learner_proc::{MixtureContext, MixtureInputs, Model};
 
@@ -46,13 +46,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &baselines,
         )?,
     );
+    let systems: Vec<String> = args.collect();
+    if systems.is_empty() {
+        return Ok(());
+    }
     let context = MixtureContext::load(dir)?;
-    for system in args {
+    for system in systems {
         let system: dynamics::AdaptationSystem = dynamics::artifact::load(&system)?;
-        let model = match system.representation {
-            Representation::Displacement => Model::DpmmXy,
-            Representation::Arc => Model::DpmmArc,
-        };
+        let model = Model::mixture_of(system.representation);
         let inputs = MixtureInputs {
             system,
             context: context.clone(),

@@ -27,8 +27,8 @@ const BISECTION_STEPS: usize = 200;
 /// What the calibration measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VarianceCalibration {
-    /// The factor `c`: `mean(r^2 / (c v + s^2)) = 1` (clamped to
-    /// [`SCALE_RANGE`]).
+    /// The factor `c`: `mean(r^2 / (c v + s^2)) = 1`, within
+    /// [`SCALE_RANGE`].
     pub scale: f64,
     /// Predictions compared (interactions x 2 outputs).
     pub residuals: usize,
@@ -104,8 +104,35 @@ pub fn calibrate<'a>(
     for s in &mut per_step {
         s.finish();
     }
+    if let Some(&(r2, v, s2)) = residuals
+        .iter()
+        .find(|(r2, v, s2)| !(r2.is_finite() && v.is_finite() && s2.is_finite()))
+    {
+        return Err(LearnError::Repertoire(format!(
+            "{}: a residual is not finite (r^2 {r2}, v {v}, s^2 {s2})",
+            learner.name()
+        )));
+    }
+    if residuals
+        .iter()
+        .any(|&(r2, v, s2)| v + s2 <= 0.0 && r2 > 0.0)
+    {
+        return Err(LearnError::Repertoire(format!(
+            "{}: a prediction with no variance and no scatter missed: no factor explains it",
+            learner.name()
+        )));
+    }
+    let scale = solve_scale(&residuals).ok_or_else(|| {
+        LearnError::Repertoire(format!(
+            "{}: the factor is outside {:e}..{:e} (mean r^2 / (v + s^2) {:.3e})",
+            learner.name(),
+            SCALE_RANGE.0,
+            SCALE_RANGE.1,
+            mean_standardised(&residuals, 1.0)
+        ))
+    })?;
     Ok(VarianceCalibration {
-        scale: solve_scale(&residuals),
+        scale,
         residuals: residuals.len(),
         uncalibrated: mean_standardised(&residuals, 1.0),
         per_step,
@@ -139,26 +166,28 @@ impl StepResiduals {
     }
 }
 
-/// `mean(r^2 / (c v + s^2))`. A residual with `c v + s^2 = 0` (a gait
-/// without scatter, predicted with certainty) counts as its `r^2` over the
-/// smallest positive variance, so it cannot divide by zero.
+/// `mean(r^2 / (c v + s^2))`; a residual with `c v + s^2 = 0` counts 0
+/// (the caller has refused those that missed: `r^2 > 0`).
 fn mean_standardised(residuals: &[Residual], c: f64) -> f64 {
     residuals
         .iter()
-        .map(|&(r2, v, s2)| r2 / (c * v + s2).max(f64::MIN_POSITIVE))
+        .map(|&(r2, v, s2)| {
+            let d = c * v + s2;
+            if d > 0.0 { r2 / d } else { 0.0 }
+        })
         .sum::<f64>()
         / residuals.len() as f64
 }
 
 /// The `c` of `mean(r^2 / (c v + s^2)) = 1`, by bisection on log c: the
-/// mean falls as c grows, so the root is unique where it exists, and a
-/// bound of [`SCALE_RANGE`] is returned where it does not.
-fn solve_scale(residuals: &[Residual]) -> f64 {
-    if mean_standardised(residuals, SCALE_RANGE.0) <= 1.0 {
-        return SCALE_RANGE.0;
-    }
-    if mean_standardised(residuals, SCALE_RANGE.1) >= 1.0 {
-        return SCALE_RANGE.1;
+/// mean falls as c grows, so the root is unique where it exists; `None`
+/// where it is outside [`SCALE_RANGE`] (the scatter alone explains the
+/// errors, or no variance could).
+fn solve_scale(residuals: &[Residual]) -> Option<f64> {
+    if mean_standardised(residuals, SCALE_RANGE.0) <= 1.0
+        || mean_standardised(residuals, SCALE_RANGE.1) >= 1.0
+    {
+        return None;
     }
     let (mut lo, mut hi) = (SCALE_RANGE.0.ln(), SCALE_RANGE.1.ln());
     for _ in 0..BISECTION_STEPS {
@@ -169,7 +198,7 @@ fn solve_scale(residuals: &[Residual]) -> f64 {
             hi = mid;
         }
     }
-    (0.5 * (lo + hi)).exp()
+    Some((0.5 * (lo + hi)).exp())
 }
 
 /// A learner whose table's variances are its inner learner's times a
@@ -255,7 +284,7 @@ mod tests {
                 (4.0 * v + s2, v, s2)
             })
             .collect();
-        let c = solve_scale(&residuals);
+        let c = solve_scale(&residuals).unwrap();
         assert!((c - 4.0).abs() < 1e-9, "{c}");
         assert!((mean_standardised(&residuals, c) - 1.0).abs() < 1e-12);
     }
@@ -358,8 +387,25 @@ mod tests {
     }
 
     #[test]
-    fn errors_the_noise_alone_explains_clamp_the_factor_to_its_floor() {
+    fn errors_the_scatter_alone_explains_have_no_factor() {
         let residuals = vec![(0.01, 1.0, 0.5), (0.02, 2.0, 0.5)];
-        assert_eq!(solve_scale(&residuals), SCALE_RANGE.0);
+        assert_eq!(solve_scale(&residuals), None);
+    }
+
+    #[test]
+    fn a_nan_or_a_certain_miss_is_refused_not_turned_into_a_factor() {
+        let baselines = vec![Baseline::single(
+            [0.0; 2],
+            dynamics::ArcParams::new(0.1, 0.0, 0.0),
+            0.0,
+        )];
+        let one = [vec![interaction(0, [f64::NAN, 0.0])]];
+        let e = calibrate(&mut unit(1), one.iter().map(Vec::as_slice), &baselines).unwrap_err();
+        assert!(e.to_string().contains("not finite"), "{e}");
+        let mut certain = unit(1);
+        certain.0.variance = vec![[0.0; 2]];
+        let miss = [vec![interaction(0, [1.0, 0.0])]];
+        let e = calibrate(&mut certain, miss.iter().map(Vec::as_slice), &baselines).unwrap_err();
+        assert!(e.to_string().contains("no variance"), "{e}");
     }
 }

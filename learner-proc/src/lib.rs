@@ -70,6 +70,14 @@ impl Model {
         }
     }
 
+    /// The mixture that mixes over systems of `representation`.
+    pub fn mixture_of(representation: dynamics::Representation) -> Self {
+        match representation {
+            dynamics::Representation::Displacement => Model::DpmmXy,
+            dynamics::Representation::Arc => Model::DpmmArc,
+        }
+    }
+
     /// A fresh learner of this kind over `repertoire`, for episodes of at
     /// most `max_steps` interactions.
     pub fn learner(

@@ -32,14 +32,30 @@ from ._colearn import (
     cluster_archive,
 )
 
-# An episode's arrays and the dtype each is read as.
+# An episode's arrays, the dtype each is read as, and the kinds of numpy
+# array accepted for it (integers for gaits and booleans for collisions, so
+# that a gait of 1.7 is refused rather than truncated).
 _EPISODE_ARRAYS = {
-    "gaits": _np.int64,
-    "displacements": _np.float64,
-    "yaw_changes": _np.float64,
-    "arcs": _np.float64,
-    "collided": _np.bool_,
+    "gaits": (_np.int64, "iu"),
+    "displacements": (_np.float64, "iuf"),
+    "yaw_changes": (_np.float64, "iuf"),
+    "arcs": (_np.float64, "iuf"),
+    "collided": (_np.bool_, "b"),
 }
+
+
+def _episode_array(i, key, value):
+    """Episode `i`'s `key` as the array its dtype says, or a ValueError
+    naming both."""
+    dtype, kinds = _EPISODE_ARRAYS[key]
+    try:
+        array = _np.asarray(value)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"episode {i}: {key}: {e}") from None
+    if array.size and array.dtype.kind not in kinds:
+        raise ValueError(f"episode {i}: {key} holds {array.dtype} values; "
+                         f"{key} are {_np.dtype(dtype).name}")
+    return array.astype(dtype)
 
 
 def cluster_episodes(episodes, offline, out, representation="xy", seed=1, threads=None,
@@ -55,8 +71,9 @@ def cluster_episodes(episodes, offline, out, representation="xy", seed=1, thread
     for the report's agreement only). Lists are accepted where arrays are.
 
     The episodes are stored, in order, into a fresh archive
-    `REPORT_DIR/episodes.db` (default REPORT_DIR: `OUT.report`) and clustered
-    from it: the same episodes in the same order give the same system as
+    `REPORT_DIR/episodes.db` (default REPORT_DIR: `OUT.report`; a file of that
+    name, with its -wal and -shm, is replaced) and clustered from it: the
+    same episodes in the same order give the same system as
     `archive-proc cluster` on the archive they came from. Returns the
     report's numbers as `cluster_archive` does, and `db`, the archive.
     Raises ValueError naming the episode for bad input (a missing key, a
@@ -66,8 +83,7 @@ def cluster_episodes(episodes, offline, out, representation="xy", seed=1, thread
     for i, episode in enumerate(episodes):
         if not isinstance(episode, dict):
             raise TypeError(f"episode {i}: a dict, not {type(episode).__name__}")
-        arrays.append({key: _np.asarray(value, dtype=_EPISODE_ARRAYS[key])
-                       if key in _EPISODE_ARRAYS else value
+        arrays.append({key: _episode_array(i, key, value) if key in _EPISODE_ARRAYS else value
                        for key, value in episode.items()})
     return _colearn.cluster_episodes(arrays, offline, out, representation=representation,
                                      seed=seed, threads=threads, report_dir=report_dir)

@@ -23,6 +23,7 @@ import re
 import shutil
 import signal
 import subprocess
+import tempfile
 import time
 
 import rerun as rr
@@ -101,27 +102,51 @@ def screenshot(recording, blueprint, out, size, settle, port):
     viewer = shutil.which("rerun")
     if viewer is None:
         raise SystemExit("no `rerun` on PATH: pip install './python[record]'")
-    process = subprocess.Popen(
-        [viewer, "--headless", "--window-size", size, "--port", str(port), recording, blueprint],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        # `rerun` may be a launcher of the viewer's binary: end both.
-        start_new_session=True)
-    try:
-        time.sleep(settle)
-        if process.poll() is not None:
-            raise SystemExit(f"the viewer stopped ({process.returncode}): {process.stderr.read()}")
-        client = rr.experimental.ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy")
-        client.save_screenshot(str(pathlib.Path(out).resolve()))
-        # The viewer writes the file on its next frame.
-        for _ in range(100):
-            if pathlib.Path(out).exists():
-                break
-            time.sleep(0.1)
-        else:
-            raise SystemExit(f"the viewer wrote no {out}")
-    finally:
-        os.killpg(process.pid, signal.SIGTERM)
-        process.wait(timeout=10)
+    out = pathlib.Path(out).resolve()
+    with tempfile.TemporaryFile(mode="w+") as log:
+        process = subprocess.Popen(
+            [viewer, "--headless", "--window-size", size, "--port", str(port), recording,
+             blueprint],
+            stdout=subprocess.DEVNULL, stderr=log, text=True,
+            # `rerun` may be a launcher of the viewer's binary: end both.
+            start_new_session=True)
+        try:
+            time.sleep(settle)
+            if process.poll() is not None:
+                log.seek(0)
+                raise SystemExit(f"the viewer stopped ({process.returncode}): {log.read()}")
+            client = rr.experimental.ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy")
+            client.save_screenshot(str(out))
+            wait_for_file(out)
+        finally:
+            stop(process)
+
+
+def wait_for_file(path, timeout=10.0, step=0.2):
+    """Waits until `path` exists and its size has stopped changing (the
+    viewer writes it on one of its next frames)."""
+    size, deadline = -1, time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        now = path.stat().st_size if path.exists() else -1
+        if now > 0 and now == size:
+            return
+        size = now
+        time.sleep(step)
+    raise SystemExit(f"the viewer wrote no complete {path} in {timeout:.0f} s")
+
+
+def stop(process):
+    """Ends the viewer's process group: SIGTERM, then SIGKILL."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            process.wait(timeout=10)
+            break
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def main():

@@ -48,7 +48,8 @@ pub(crate) fn cluster_archive<'py>(
     report_dir: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let options = self::options(representation, seed, threads)?;
-    let report_dir = report_dir.unwrap_or_else(|| beside(&out, ".report"));
+    let report_dir =
+        report_dir.unwrap_or_else(|| archive_proc::cluster_report::default_report_dir(&out));
     let clustering = py
         .detach(|| {
             archive_proc::cluster_report::cluster_archive(
@@ -70,8 +71,8 @@ const EPISODES_DB: &str = "episodes.db";
 /// Clusters `episodes`, given as arrays, as [`cluster_archive`] clusters an
 /// archive's: each a dict with `gaits` (n ints), `displacements` ((n, 2)
 /// dx, dy in the robot frame), `yaw_changes` (n), `arcs` ((n, 3) v, omega,
-/// phi, Sec. IV-C), and optionally `collided` (n bools), `id` (32 hex
-/// digits), `robot`, `recorded_at_ms` and `label` (the true environment's
+/// phi, Sec. IV-C), and optionally `collided` (n bools), `id` (1 to 32
+/// hex digits), `robot`, `recorded_at_ms` and `label` (the true environment's
 /// name: the report's agreement is computed over the labelled episodes).
 /// They are stored, in order, into a fresh archive `REPORT_DIR/episodes.db`
 /// (replaced if it exists; `archive-proc cluster` reads it again) and
@@ -112,7 +113,8 @@ pub(crate) fn cluster_episodes<'py>(
             )));
         }
     }
-    let report_dir = report_dir.unwrap_or_else(|| beside(&out, ".report"));
+    let report_dir =
+        report_dir.unwrap_or_else(|| archive_proc::cluster_report::default_report_dir(&out));
     let db = report_dir.join(EPISODES_DB);
     let clustering = py
         .detach(|| -> anyhow::Result<ArchiveClustering> {
@@ -162,8 +164,7 @@ fn options(name: &str, seed: u64, threads: Option<usize>) -> PyResult<ClusterOpt
     ))
 }
 
-/// `path` with `suffix` appended to its name (as `archive-proc cluster`
-/// names its report `OUT.report`).
+/// `path` with `suffix` appended to its name (an SQLite file's `-wal`).
 fn beside(path: &Path, suffix: &str) -> PathBuf {
     let mut name = path.as_os_str().to_os_string();
     name.push(suffix);

@@ -3,7 +3,7 @@
 //! an upload ([`dynamics::Episode::validate`]), so that bad input is a
 //! `ValueError` naming the episode before anything is stored.
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyReadonlyArray1, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -49,7 +49,7 @@ pub(crate) fn read(
         let message = format!("episode {index}: {}", e.value(py));
         PyErr::from_type(kind, message)
     };
-    read_unlabelled(index, dict, repertoire, gaits)
+    read_unlabelled(index, dict, repertoire)
         .and_then(|(episode, label)| {
             episode
                 .validate(gaits)
@@ -59,12 +59,27 @@ pub(crate) fn read(
         .map_err(context)
 }
 
+/// `result` with a failed extraction's message prefixed by the key it read:
+/// the exception's type kept (a TypeError for a value of the wrong type),
+/// but a number out of its field's range (PyO3's OverflowError, e.g. a
+/// negative robot) is a ValueError, as every other bad value is.
+fn named<T>(py: Python<'_>, key: &str, result: PyResult<T>) -> PyResult<T> {
+    result.map_err(|e| {
+        let message = format!("{key}: {}", e.value(py));
+        if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(py) {
+            errors::value(message)
+        } else {
+            PyErr::from_type(e.get_type(py), message)
+        }
+    })
+}
+
 fn read_unlabelled(
     index: usize,
     dict: &Bound<'_, PyDict>,
     repertoire: RepertoireId,
-    gaits_in_repertoire: usize,
 ) -> PyResult<(Episode, Option<String>)> {
+    let py = dict.py();
     for key in dict.keys() {
         let key: String = key.extract()?;
         if !KEYS.contains(&key.as_str()) {
@@ -81,13 +96,15 @@ fn read_unlabelled(
             ))
         })
     };
-    let gaits: PyReadonlyArray1<'_, i64> = required("gaits")?.extract()?;
-    let displacements: PyReadonlyArray2<'_, f64> = required("displacements")?.extract()?;
-    let yaw_changes: PyReadonlyArray1<'_, f64> = required("yaw_changes")?.extract()?;
-    let arcs: PyReadonlyArray2<'_, f64> = required("arcs")?.extract()?;
-    let collided: Option<PyReadonlyArray1<'_, bool>> = dict
+    let gaits: PyReadonlyArray1<'_, i64> = named(py, "gaits", required("gaits")?.extract())?;
+    let displacements: PyReadonlyArrayDyn<'_, f64> =
+        named(py, "displacements", required("displacements")?.extract())?;
+    let yaw_changes: PyReadonlyArrayDyn<'_, f64> =
+        named(py, "yaw_changes", required("yaw_changes")?.extract())?;
+    let arcs: PyReadonlyArrayDyn<'_, f64> = named(py, "arcs", required("arcs")?.extract())?;
+    let collided: Option<PyReadonlyArrayDyn<'_, bool>> = dict
         .get_item("collided")?
-        .map(|c| c.extract())
+        .map(|c| named(py, "collided", c.extract()))
         .transpose()?;
     let (gaits, displacements, yaw_changes, arcs) = (
         gaits.as_array(),
@@ -96,6 +113,9 @@ fn read_unlabelled(
         arcs.as_array(),
     );
     let n = gaits.len();
+    if n == 0 {
+        return Err(errors::value("the episode has no interaction"));
+    }
     let shape = |name: &str, found: &[usize], expected: &[usize]| -> PyResult<()> {
         if found == expected {
             Ok(())
@@ -114,29 +134,32 @@ fn read_unlabelled(
     }
     let mut interactions = Vec::with_capacity(n);
     for i in 0..n {
-        let gait = u32::try_from(gaits[i])
-            .ok()
-            .filter(|&g| (g as usize) < gaits_in_repertoire)
-            .ok_or_else(|| {
-                errors::value(format!(
-                    "interaction {i}: unknown gait {}: the repertoire has {gaits_in_repertoire}",
-                    gaits[i]
-                ))
-            })?;
+        // The repertoire's range is `Episode::validate`'s to check.
+        let gait = u32::try_from(gaits[i]).map_err(|_| {
+            errors::value(format!(
+                "interaction {i}: gait {} is not a gait index",
+                gaits[i]
+            ))
+        })?;
         interactions.push(EpisodeInteraction {
             gait,
             displacement: [displacements[[i, 0]], displacements[[i, 1]]],
-            yaw_change: yaw_changes[i],
+            yaw_change: yaw_changes[[i]],
             arc: ArcParams::new(arcs[[i, 0]], arcs[[i, 1]], arcs[[i, 2]]),
-            collided: collided.as_ref().is_some_and(|c| c[i]),
+            collided: collided.as_ref().is_some_and(|c| c[[i]]),
         });
     }
-    let robot: Option<u32> = dict.get_item("robot")?.map(|r| r.extract()).transpose()?;
+    let robot: Option<u32> = dict
+        .get_item("robot")?
+        .map(|r| named(py, "robot", r.extract()))
+        .transpose()?;
     let id = match dict.get_item("id")? {
         Some(id) => {
-            let text: String = id.extract()?;
-            text.parse::<EpisodeId>()
-                .map_err(|e| errors::value(format!("id {text:?}: not 1 to 32 hex digits ({e})")))?
+            let text: String = named(py, "id", id.extract())?;
+            let hex = !text.is_empty() && text.chars().all(|c| c.is_ascii_hexdigit());
+            hex.then(|| text.parse::<EpisodeId>().ok())
+                .flatten()
+                .ok_or_else(|| errors::value(format!("id {text:?}: not 1 to 32 hex digits")))?
         }
         // The `index`-th episode of the robot's session 0: ids only need to
         // be unique within the archive, which is the caller's list.
@@ -145,10 +168,13 @@ fn read_unlabelled(
     let robot = robot.unwrap_or_else(|| id.robot());
     let recorded_at_ms: u64 = dict
         .get_item("recorded_at_ms")?
-        .map(|t| t.extract())
+        .map(|t| named(py, "recorded_at_ms", t.extract()))
         .transpose()?
         .unwrap_or(0);
-    let label: Option<String> = dict.get_item("label")?.map(|l| l.extract()).transpose()?;
+    let label: Option<String> = dict
+        .get_item("label")?
+        .map(|l| named(py, "label", l.extract()))
+        .transpose()?;
     Ok((
         Episode {
             id,

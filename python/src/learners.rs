@@ -178,10 +178,7 @@ impl MixtureLearner {
     #[pyo3(signature = (offline, system, capacity = DEFAULT_CAPACITY))]
     fn new(offline: &Offline, system: &AdaptationSystem, capacity: usize) -> PyResult<Self> {
         let representation = system.inner.representation;
-        let model = match representation {
-            dynamics::Representation::Displacement => Model::DpmmXy,
-            dynamics::Representation::Arc => Model::DpmmArc,
-        };
+        let model = Model::mixture_of(representation);
         let inputs = learner_proc::MixtureInputs {
             system: system.inner.clone(),
             context: offline.context.clone(),
