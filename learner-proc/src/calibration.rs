@@ -352,13 +352,18 @@ mod tests {
         assert!((c.per_step[1].squared_error - 4.0).abs() < 1e-12);
     }
 
-    #[test]
-    fn a_learner_without_variances_or_an_unknown_gait_is_refused() {
-        let baselines = vec![Baseline::single(
+    /// One gait's baseline, at the origin.
+    fn one_gait_baselines() -> Vec<Baseline> {
+        vec![Baseline::single(
             [0.0; 2],
             dynamics::ArcParams::new(0.1, 0.0, 0.0),
             0.0,
-        )];
+        )]
+    }
+
+    #[test]
+    fn a_learner_without_variances_or_an_unknown_gait_is_refused() {
+        let baselines = one_gait_baselines();
         let mut none = unit(1);
         none.0.model_variance = false;
         let one = [vec![interaction(0, [1.0, 0.0])]];
@@ -394,11 +399,7 @@ mod tests {
 
     #[test]
     fn a_nan_or_a_certain_miss_is_refused_not_turned_into_a_factor() {
-        let baselines = vec![Baseline::single(
-            [0.0; 2],
-            dynamics::ArcParams::new(0.1, 0.0, 0.0),
-            0.0,
-        )];
+        let baselines = one_gait_baselines();
         let one = [vec![interaction(0, [f64::NAN, 0.0])]];
         let e = calibrate(&mut unit(1), one.iter().map(Vec::as_slice), &baselines).unwrap_err();
         assert!(e.to_string().contains("not finite"), "{e}");
