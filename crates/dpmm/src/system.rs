@@ -12,7 +12,10 @@
 //! the sample); and a cluster that the previous system already refitted,
 //! whose episodes have changed by at most [`KEEP_KERNEL_FRACTION`] since its
 //! kernel was last fitted (the caller counts that drift across updates),
-//! keeps that kernel and noise and refits only its weights.
+//! keeps that kernel and noise and refits only its weights; one that
+//! changed by more, and is refitted on a sample, starts its fit from the
+//! previous system's kernel ([`Refit::warm`]) instead of its best sample's
+//! with random restarts.
 
 use dynamics::{ClusterModel, GpParams};
 use gp::MleConfig;
@@ -56,11 +59,33 @@ pub struct Refit<'a> {
     /// [`KEEP_KERNEL_FRACTION`] have joined or left since
     /// ([`keeps_kernel`]).
     pub kept: Vec<Option<Vec<GpParams>>>,
+    /// Per cluster label, the parameters (calibrated) of the previous
+    /// system's refitted cluster it continues, where it does not keep them
+    /// (`kept`). Used only where the cluster's kernel is fitted on a sample
+    /// (more than `max_episodes` episodes; a smaller one is fitted whole
+    /// from its best sample, as before): its fit starts there, without
+    /// restarts. A project choice: that
+    /// kernel is the maximum of the likelihood of the cluster's data before
+    /// the update, so it is the best known start, and the restarts exist
+    /// for a start far from the maximum (a prior sample's kernel fitted to
+    /// another environment's 64 interactions). Table I's clusters and a
+    /// small fleet's never reach the size.
+    pub warm: Vec<Option<Vec<GpParams>>>,
     /// Threads over clusters (the result does not depend on it).
     pub threads: usize,
 }
 
 impl<'a> Refit<'a> {
+    /// The warm start of cluster `j`, of `episodes` episodes: its
+    /// [`Self::warm`] entry where its kernel is fitted on a sample (more
+    /// than [`Self::max_episodes`]), else none (fitted whole, cold).
+    pub fn warm_start(&self, j: usize, episodes: usize) -> Option<&[GpParams]> {
+        self.warm
+            .get(j)
+            .and_then(Option::as_deref)
+            .filter(|_| episodes > self.max_episodes)
+    }
+
     /// Every large cluster refitted, whole up to [`MLE_EPISODES`].
     pub fn new(mle: &'a MleConfig, noise_factor: f64) -> Self {
         Self {
@@ -68,6 +93,7 @@ impl<'a> Refit<'a> {
             noise_factor,
             max_episodes: MLE_EPISODES,
             kept: Vec::new(),
+            warm: Vec::new(),
             threads: 1,
         }
     }
@@ -136,6 +162,7 @@ fn cluster_model(
     let refitted = interactions >= large_threshold;
     let params = if refitted {
         let kept = refit.kept.get(j).and_then(Option::as_ref);
+        let warm = refit.warm_start(j, members.len());
         (0..samples[best].len())
             .map(|d| {
                 let data: Vec<gp::Dataset> = members
@@ -144,7 +171,13 @@ fn cluster_model(
                     .collect();
                 match kept.and_then(|k| k.get(d)) {
                     Some(previous) => reweighted(j, previous, &data, refit.noise_factor),
-                    None => refitted_output(j, &samples[best][d], &data, refit),
+                    None => refitted_output(
+                        j,
+                        &samples[best][d],
+                        warm.and_then(|w| w.get(d)),
+                        &data,
+                        refit,
+                    ),
                 }
             })
             .collect::<Result<Vec<_>>>()?
@@ -177,34 +210,41 @@ fn reweighted(
     Ok(fitted)
 }
 
-/// One output's refit from its best sample `start` (Eq. 46-47, then MLE).
+/// One output's refit (Eq. 46-47, then MLE) on its fit sample: from its
+/// best sample `start` (its GLS weights on the sample, the noise at the
+/// floor, with the configured restarts), or from `warm` (a previous refit's
+/// calibrated parameters, [`Refit::warm_start`]; no restarts). Either way the noise is at least the sample's
+/// uncalibrated noise and the weights are then GLS over all of `data`.
 fn refitted_output(
     j: usize,
     start: &GpParams,
+    warm: Option<&GpParams>,
     data: &[gp::Dataset],
     refit: &Refit,
 ) -> Result<GpParams> {
-    let start_model = observation::model(start)?;
-    // The kernel's fit on a seeded sample of a very large cluster.
-    let fit_on: Vec<gp::Dataset> = if data.len() > refit.max_episodes {
-        let mut rng = ChaCha8Rng::seed_from_u64(refit.mle.seed ^ j as u64);
-        let mut pick =
-            rand::seq::index::sample(&mut rng, data.len(), refit.max_episodes).into_vec();
-        pick.sort_unstable();
-        pick.into_iter().map(|k| data[k].clone()).collect()
-    } else {
-        data.to_vec()
-    };
-    let weights = gp::gls_weights(&start_model, &fit_on)
-        .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
-    let mut model = start_model;
-    model.mean.weights = Some(weights);
     let floor = start.noise_variance / refit.noise_factor;
-    model.noise =
-        gp::NoiseModel::new(floor).map_err(gp_error(format!("the noise of cluster {j}")))?;
+    // The kernel's fit on a seeded sample of a very large cluster.
+    let fit_on = fit_sample(j, data, refit);
     let mut config = refit.mle.clone();
     config.noise_variance_bounds.0 = floor;
     config.noise_variance_bounds.1 = config.noise_variance_bounds.1.max(floor);
+    let model = match warm {
+        Some(previous) => {
+            let mut from = previous.clone();
+            from.noise_variance = (from.noise_variance / refit.noise_factor).max(floor);
+            config.restarts = 0;
+            observation::model(&from)?
+        }
+        None => {
+            let mut model = observation::model(start)?;
+            let weights = gp::gls_weights(&model, &fit_on)
+                .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
+            model.mean.weights = Some(weights);
+            model.noise = gp::NoiseModel::new(floor)
+                .map_err(gp_error(format!("the noise of cluster {j}")))?;
+            model
+        }
+    };
     let fit = gp::fit_mle(&model, &fit_on, &config)
         .map_err(gp_error(format!("refitting cluster {j}")))?;
     let mut params = params_of(&fit.model);
@@ -215,6 +255,44 @@ fn refitted_output(
     }
     params.noise_variance *= refit.noise_factor;
     Ok(params)
+}
+
+/// The log marginal likelihood, summed over the seeded sample of `data` that
+/// cluster `j`'s kernel is fitted on, under `params` (calibrated, as systems
+/// hold them): the objective a refit maximises, to compare two refits; and
+/// the sample's interactions.
+pub fn refit_objective(
+    j: usize,
+    params: &GpParams,
+    data: &[gp::Dataset],
+    refit: &Refit,
+) -> Result<(f64, usize)> {
+    let mut uncalibrated = params.clone();
+    uncalibrated.noise_variance /= refit.noise_factor;
+    let model = observation::model(&uncalibrated)?;
+    let sample = fit_sample(j, data, refit);
+    let objective = sample
+        .iter()
+        .map(|d| {
+            model
+                .log_marginal_likelihood(d)
+                .map_err(gp_error(format!("the likelihood of cluster {j}")))
+        })
+        .sum::<Result<f64>>()?;
+    Ok((objective, sample.iter().map(gp::Dataset::len).sum()))
+}
+
+/// The seeded sample of `data` a large cluster's kernel is fitted on.
+fn fit_sample(j: usize, data: &[gp::Dataset], refit: &Refit) -> Vec<gp::Dataset> {
+    if data.len() > refit.max_episodes {
+        let mut rng = ChaCha8Rng::seed_from_u64(refit.mle.seed ^ j as u64);
+        let mut pick =
+            rand::seq::index::sample(&mut rng, data.len(), refit.max_episodes).into_vec();
+        pick.sort_unstable();
+        pick.into_iter().map(|k| data[k].clone()).collect()
+    } else {
+        data.to_vec()
+    }
 }
 
 #[cfg(test)]

@@ -265,3 +265,68 @@ fn cluster_models_refit_a_large_cluster_and_keep_a_small_ones_best_sample() {
         }
     }
 }
+
+#[test]
+fn a_refit_on_a_sample_started_warm_reaches_the_cold_refits_maximum() {
+    let (episodes, samples, table) = setup();
+    let factor = 4.0;
+    let mle = gp::MleConfig::default();
+    let assignment = [0, 0, 0, 1, 1];
+    let models = |refit: &dpmm::system::Refit| {
+        dpmm::system::cluster_models(&assignment, &table, &episodes, &samples, THRESHOLD, refit)
+            .unwrap()
+    };
+    // Kernels fitted on a sample of 2 of a cluster's episodes, so that
+    // cluster 0 (3 episodes) is refitted on a sample and may start warm.
+    let cold_refit = dpmm::system::Refit {
+        max_episodes: 2,
+        ..dpmm::system::Refit::new(&mle, factor)
+    };
+    let cold = models(&cold_refit);
+    let objective = |params: &[GpParams]| {
+        let mut total = (0.0, 0);
+        for (d, p) in params.iter().enumerate() {
+            let data: Vec<Dataset> = (0..3).map(|i| episodes[i].datasets[d].clone()).collect();
+            let (o, n) = dpmm::system::refit_objective(0, p, &data, &cold_refit).unwrap();
+            total = (total.0 + o, total.1 + n);
+        }
+        total.0 / total.1 as f64
+    };
+    let best = objective(&cold[0].params);
+    // Warm from the cold maximum itself, and from a kernel twice as long
+    // with twice the noise: both end at it (per interaction).
+    let far: Vec<GpParams> = cold[0]
+        .params
+        .iter()
+        .map(|p| GpParams {
+            length_scales: p.length_scales.iter().map(|l| 2.0 * l).collect(),
+            noise_variance: 2.0 * p.noise_variance,
+            ..p.clone()
+        })
+        .collect();
+    for start in [cold[0].params.clone(), far.clone()] {
+        let warm = models(&dpmm::system::Refit {
+            warm: vec![Some(start.clone()), Some(start)],
+            ..cold_refit.clone()
+        });
+        let reached = objective(&warm[0].params);
+        assert!(
+            reached > best - 1e-3,
+            "warm {reached} against cold {best} per interaction"
+        );
+        // The noise floor holds, and cluster 1 (2 episodes, fitted whole)
+        // ignores its warm start.
+        for (w, sample) in warm[0]
+            .params
+            .iter()
+            .zip(&samples[cold[0].prior_sample as usize])
+        {
+            assert!(w.noise_variance >= sample.noise_variance * (1.0 - 1e-9));
+        }
+        assert_eq!(warm[1], cold[1]);
+    }
+    assert!(
+        objective(&far) < best - 1e-3,
+        "the far start is not the maximum"
+    );
+}
