@@ -82,6 +82,15 @@ pub struct ServeArgs {
     /// robots' control loops, so it takes the CPU they leave.
     #[arg(long, default_value_t = crate::recluster::CLUSTERING_NICE)]
     pub clustering_nice: i32,
+    /// Split-merge proposals per incremental sweep of an update (Jain and
+    /// Neal's moves, `dpmm::gibbs::split_merge`), so that a large cluster
+    /// that should split can. Only an archive swept incrementally has them
+    /// (one larger than 9 x its new episodes + 256; a smaller one is swept
+    /// whole). Off by default: each proposal rescans both clusters'
+    /// members, a few seconds per update at 100,000 episodes
+    /// (`docs/method.md`, item 16).
+    #[arg(long, default_value_t = 0)]
+    pub split_merge: usize,
     /// Also serve robots on other hosts over zenoh, listening here
     /// (`tls/0.0.0.0:7447`; `tcp/...` only with --insecure);
     /// comma-separated for several addresses. Their uplinks upload to it
@@ -124,6 +133,7 @@ impl ServeArgs {
             sweeps_more: dpmm::gibbs::UPDATE_SWEEPS,
             seed: 1,
             clustering_nice: crate::recluster::CLUSTERING_NICE,
+            split_merge: 0,
             zenoh_listen: Vec::new(),
             certs: None,
             insecure: false,
@@ -147,6 +157,7 @@ impl ServeArgs {
             .value("--sweeps-more", self.sweeps_more)
             .value("--seed", self.seed)
             .value("--clustering-nice", self.clustering_nice)
+            .value("--split-merge", self.split_merge)
             .list("--zenoh-listen", &self.zenoh_listen)
             .option_path("--certs", self.certs.as_deref())
             .switch("--insecure", self.insecure)
@@ -196,6 +207,7 @@ impl ServeArgs {
             // need the others.
             threads: 1,
             nice: self.clustering_nice,
+            split_merge: self.split_merge,
         })
     }
 }
@@ -230,6 +242,7 @@ mod tests {
         args.sweeps_more = 3;
         args.seed = 11;
         args.clustering_nice = 0;
+        args.split_merge = 2;
         round_trip(&args);
         args.zenoh_listen = vec!["tcp/127.0.0.1:7447".into(), "tcp/10.0.0.1:7447".into()];
         args.insecure = true;

@@ -100,6 +100,12 @@ pub struct ClusterOptions {
     pub threads: usize,
     /// Write the likelihood table here as CSV.
     pub export_likelihoods: Option<PathBuf>,
+    /// Reuse the likelihood rows persisted in this file and add the ones
+    /// computed ([`crate::likelihood_rows`]): the one-off [`cluster`] reads
+    /// it; a [`ClusterView`] is given its file when made. A seed archive
+    /// clustered with the rows file of the systems directory an archive
+    /// will serve from spares that archive's first update the whole table.
+    pub likelihood_rows: Option<PathBuf>,
     /// Start from this system's configuration (incremental clustering).
     pub from: Option<AdaptationSystem>,
     /// Set to stop the sweeps early (the best of those done is kept).
@@ -121,6 +127,7 @@ impl ClusterOptions {
             },
             threads,
             export_likelihoods: None,
+            likelihood_rows: None,
             from: None,
             cancel: None,
             visits: Visits::All,
@@ -210,7 +217,11 @@ pub fn cluster(
     inputs: &OfflineInputs,
     options: &ClusterOptions,
 ) -> anyhow::Result<ClusterOutcome> {
-    let mut view = ClusterView::new(inputs, options.representation, None)?;
+    let mut view = ClusterView::new(
+        inputs,
+        options.representation,
+        options.likelihood_rows.as_deref(),
+    )?;
     let refreshed = view.refresh(archive, inputs, options.threads)?;
     let mut outcome = view.cluster(inputs, options)?;
     outcome.table_seconds = refreshed.seconds;

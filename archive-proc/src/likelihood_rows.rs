@@ -97,6 +97,11 @@ impl LikelihoodRows {
                 tracing::info!(file = %path.display(), "likelihood rows of other offline inputs; starting them afresh");
             }
         }
+        // A new systems directory (a seed archive clustered before its
+        // archive first serves) is made here.
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+        }
         let file = OpenOptions::new()
             .create(true)
             .write(true)

@@ -167,6 +167,13 @@ struct ClusterArgs {
     /// (rows: episodes with their ids; columns: samples).
     #[arg(long, value_name = "FILE.csv")]
     export_likelihoods: Option<PathBuf>,
+    /// Reuse the likelihood rows persisted in this file and add the ones
+    /// computed (made if missing; replaced if it holds other offline
+    /// inputs' rows). A serving archive keeps its rows in
+    /// `SYSTEMS/likelihoods-xy.rows` (or `-arc`): clustering a seed archive
+    /// with that file spares the served archive's first update the table.
+    #[arg(long, value_name = "FILE.rows")]
+    likelihood_rows: Option<PathBuf>,
     /// Start from this system's configuration and place the episodes it
     /// does not know (incremental clustering; e.g. --sweeps 20).
     #[arg(long, value_name = "SYSTEM")]
@@ -251,6 +258,7 @@ fn cluster(args: &ClusterArgs) -> Result<()> {
         },
         threads: args.threads.unwrap_or_else(parallel::default_threads),
         export_likelihoods: args.export_likelihoods.clone(),
+        likelihood_rows: args.likelihood_rows.clone(),
         from,
         cancel: None,
         visits: dpmm::Visits::All,

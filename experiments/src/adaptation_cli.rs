@@ -481,6 +481,7 @@ fn update(
         },
         threads,
         export_likelihoods: None,
+        likelihood_rows: None,
         from: Some(system.clone()),
         cancel: None,
         visits: dpmm::Visits::All,

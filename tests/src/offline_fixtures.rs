@@ -70,6 +70,7 @@ pub fn tiny_system(
         },
         threads: 2,
         export_likelihoods: None,
+        likelihood_rows: None,
         from: None,
         cancel: None,
         visits: dpmm::Visits::All,

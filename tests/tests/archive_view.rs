@@ -1,7 +1,8 @@
 //! A serving archive's clustering keeps what it has read (issue 29): a
 //! [`ClusterView`] reads only the episodes stored since its last refresh,
 //! computes only their likelihood rows, persists them, and a restarted view
-//! reuses every persisted row; the systems it makes are the ones a fresh
+//! reuses every persisted row, as does one over the rows a one-off
+//! clustering persisted; the systems it makes are the ones a fresh
 //! clustering of the whole archive makes.
 
 use archive_proc::cluster::{ClusterOptions, ClusterView, OfflineInputs, cluster};
@@ -67,5 +68,22 @@ fn a_view_computes_only_new_rows_and_a_restarted_one_reuses_them_all() {
     let fresh = cluster(&archive, &inputs, &options).unwrap().system;
     assert_eq!(kept_view, fresh);
     assert_eq!(from_rows, fresh);
+
+    // A seed archive clustered once with a rows file (`archive-proc cluster
+    // --likelihood-rows`, the fleet's seed): the same system, and a view
+    // over that file afterwards (the served archive's first update)
+    // computes no row.
+    let seed_rows = dir.join("seed-xy.rows");
+    let with_rows = ClusterOptions {
+        likelihood_rows: Some(seed_rows.clone()),
+        ..options.clone()
+    };
+    assert_eq!(
+        cluster(&archive, &inputs, &with_rows).unwrap().system,
+        fresh
+    );
+    let mut served = ClusterView::new(&inputs, repr, Some(&seed_rows)).unwrap();
+    let read = served.refresh(&archive, &inputs, 2).unwrap();
+    assert_eq!((read.rows_computed, read.rows_reused), (0, episodes.len()));
     std::fs::remove_dir_all(&dir).unwrap();
 }
