@@ -9,7 +9,12 @@
 //! table rows, [`dpmm::gibbs::UPDATE_SWEEPS`] incremental sweeps, the
 //! refits and the system's encoding (publish); the same sweeps cold, from
 //! no kept statistics (a restarted archive's first update; the result must
-//! be the same); peak resident memory over the size's whole run (table,
+//! be the same); the same refits cold, every changed cluster fitted from
+//! its best sample with restarts instead of from the previous system's
+//! kernel (`Refit::warm`), and the warm fits' objective against the cold
+//! ones' (log likelihood per interaction of the fit sample: the median and
+//! the lowest over the warm-started outputs; positive is better); peak
+//! resident memory over the size's whole run (table,
 //! full sweep and update); the ARI against the generating environments,
 //! over the archive and over the new episodes alone (the old ones start
 //! where they belong). Where it can finish
@@ -129,7 +134,7 @@ pub fn run(generator: &Generator, config: &BenchConfig) -> Result<()> {
         println!("(peak memory cannot be reset here: each row's peak is the run's so far)");
     }
     println!(
-        "\nepisodes | table (s) | full sweep (s) | update: rows (s) | sweeps (s) | refits (s) | publish (s) | total (s) | sweeps cold (s) | update before (s) | peak (MiB) | clusters | ARI update | ARI new episodes | ARI before"
+        "\nepisodes | table (s) | full sweep (s) | update: rows (s) | sweeps (s) | refits (s) | publish (s) | total (s) | sweeps cold (s) | refits cold (s) | warm - cold fit, median / lowest | update before (s) | peak (MiB) | clusters | ARI update | ARI new episodes | ARI before"
     );
     let mut last = None;
     for &e in &config.sizes {
@@ -229,15 +234,16 @@ fn one_size(
         "the same sweeps without the kept statistics gave another result"
     );
     let started = Instant::now();
+    // The previous system's clusters were all refitted whole.
+    let kernels = kept_kernels(
+        &run.assignment,
+        &start,
+        &previous,
+        &vec![0; previous.clusters.len()],
+    );
     let refit = Refit {
-        // The previous system's clusters were all refitted whole.
-        kept: kept_kernels(
-            &run.assignment,
-            &start,
-            &previous,
-            &vec![0; previous.clusters.len()],
-        )
-        .kept,
+        kept: kernels.kept,
+        warm: kernels.warm,
         threads,
         ..Refit::new(&mle, 1.0)
     };
@@ -250,6 +256,24 @@ fn one_size(
         &refit,
     )?;
     let refits_s = started.elapsed().as_secs_f64();
+    // The same refits with no warm start (every changed cluster from its
+    // best sample with restarts, as before), and how the warm fits'
+    // objective compares.
+    let cold_refit = Refit {
+        warm: Vec::new(),
+        ..refit.clone()
+    };
+    let started = Instant::now();
+    let cold_models = dpmm::system::cluster_models(
+        &run.assignment,
+        &table,
+        &data,
+        samples,
+        gibbs.large_threshold,
+        &cold_refit,
+    )?;
+    let cold_refits_s = started.elapsed().as_secs_f64();
+    let warm_gain = warm_objective_gain(&run.assignment, &data, &refit, &models, &cold_models)?;
     let started = Instant::now();
     let system = system_of(&run.assignment, models, run.log_posterior, 21, config.seed);
     let bytes = dynamics::artifact::encode(&system, std::path::Path::new("bench.sys"))?;
@@ -282,12 +306,13 @@ fn one_size(
         None
     };
     println!(
-        "{e} | {table_s:.2} | {sweep_s:.2} | {:.3} | {:.2} | {:.2} | {:.3} | {:.2} | {cold_sweeps_s:.2} | {} | {peak:.0} | {} | {:.3} | {ari_new:.3} | {}",
+        "{e} | {table_s:.2} | {sweep_s:.2} | {:.3} | {:.2} | {:.2} | {:.3} | {:.2} | {cold_sweeps_s:.2} | {cold_refits_s:.2} | {} | {} | {peak:.0} | {} | {:.3} | {ari_new:.3} | {}",
         update.rows,
         update.sweeps,
         update.refits,
         update.publish,
         update.total(),
+        warm_gain.map_or("-".to_string(), |(m, lo)| format!("{m:+.4} / {lo:+.4}")),
         exact
             .as_ref()
             .map_or("-".to_string(), |x| format!("{:.2}", x.total())),
@@ -298,6 +323,41 @@ fn one_size(
             .map_or("-".to_string(), |x| format!("{:.3}", x.ari)),
     );
     Ok((e, update.total(), sweep_s, peak, update.ari))
+}
+
+/// Per output of each warm-started cluster, (the warm refit's objective -
+/// the cold one's) per interaction of its fit sample
+/// ([`dpmm::system::refit_objective`]): the median and the lowest, or
+/// `None` if no cluster started warm.
+fn warm_objective_gain(
+    assignment: &[usize],
+    data: &[EpisodeData],
+    refit: &Refit,
+    warm: &[ClusterModel],
+    cold: &[ClusterModel],
+) -> Result<Option<(f64, f64)>> {
+    let mut gains = Vec::new();
+    for (j, (w, c)) in warm.iter().zip(cold).enumerate() {
+        if refit.warm_start(j, w.episodes as usize).is_none() || !w.refitted {
+            continue;
+        }
+        for d in 0..w.params.len() {
+            let members: Vec<gp::Dataset> = assignment
+                .iter()
+                .zip(data)
+                .filter(|(a, _)| **a == j)
+                .map(|(_, e)| e.datasets[d].clone())
+                .collect();
+            let (ow, points) = dpmm::system::refit_objective(j, &w.params[d], &members, refit)?;
+            let (oc, _) = dpmm::system::refit_objective(j, &c.params[d], &members, refit)?;
+            gains.push((ow - oc) / points as f64);
+        }
+    }
+    if gains.is_empty() {
+        return Ok(None);
+    }
+    gains.sort_by(f64::total_cmp);
+    Ok(Some((gains[gains.len() / 2], gains[0])))
 }
 
 /// The update as the archive ran it before issue 29 (module docs).

@@ -150,6 +150,54 @@ pub struct Agreement {
     pub unmatched: usize,
 }
 
+/// The labelled episodes of `assigned` (each episode and its cluster): their
+/// label indices (in order of first appearance), their clusters, and the
+/// label names.
+fn labelled(
+    assigned: impl Iterator<Item = (EpisodeId, usize)>,
+    labels: &HashMap<EpisodeId, String>,
+) -> (Vec<usize>, Vec<usize>, Vec<String>) {
+    let (mut truth, mut found, mut names) = (Vec::new(), Vec::new(), Vec::<String>::new());
+    for (id, c) in assigned {
+        if let Some(name) = labels.get(&id) {
+            let k = names.iter().position(|n| n == name).unwrap_or_else(|| {
+                names.push(name.clone());
+                names.len() - 1
+            });
+            truth.push(k);
+            found.push(c);
+        }
+    }
+    (truth, found, names)
+}
+
+fn agreement_of(truth: &[usize], found: &[usize]) -> Option<Agreement> {
+    (!truth.is_empty()).then(|| Agreement {
+        labelled: truth.len(),
+        misclassified: dpmm::metrics::misclassified(truth, found),
+        ari: dpmm::metrics::adjusted_rand_index(truth, found),
+        unmatched: dpmm::metrics::unmatched(truth, found),
+    })
+}
+
+/// A saved system's agreement with `labels` over its clustered episodes
+/// (`None` if none is labelled): what `archive-proc cluster`'s report says
+/// of the same clustering.
+pub fn system_agreement(
+    system: &dynamics::AdaptationSystem,
+    labels: &HashMap<EpisodeId, String>,
+) -> Option<Agreement> {
+    let (truth, found, _) = labelled(
+        system
+            .assignment
+            .iter()
+            .filter(|(_, c)| *c != u32::MAX)
+            .map(|&(id, c)| (id, c as usize)),
+        labels,
+    );
+    agreement_of(&truth, &found)
+}
+
 /// Writes the report into `dir` (`report.txt`, `assignment.csv`,
 /// `trace.csv`, `trace.png`) and returns it with the agreement, if any
 /// episode is labelled.
@@ -197,32 +245,19 @@ pub fn write(
         writeln!(text, "skipped {}: {}", s.id, s.reason)?;
     }
     let mut assignment_csv = String::from("episode,cluster,label\n");
-    let mut truth = Vec::new();
-    let mut found = Vec::new();
-    let mut names: Vec<String> = Vec::new();
     for (id, &c) in outcome.episodes.iter().zip(&run.assignment) {
-        let label = labels.get(id).cloned();
-        writeln!(
-            assignment_csv,
-            "{},{c},{}",
-            id,
-            label.clone().unwrap_or_default()
-        )?;
-        if let Some(name) = label {
-            let k = names.iter().position(|n| *n == name).unwrap_or_else(|| {
-                names.push(name);
-                names.len() - 1
-            });
-            truth.push(k);
-            found.push(c);
-        }
+        let label = labels.get(id).map_or("", String::as_str);
+        writeln!(assignment_csv, "{id},{c},{label}")?;
     }
-    let agreement = (!truth.is_empty()).then(|| Agreement {
-        labelled: truth.len(),
-        misclassified: dpmm::metrics::misclassified(&truth, &found),
-        ari: dpmm::metrics::adjusted_rand_index(&truth, &found),
-        unmatched: dpmm::metrics::unmatched(&truth, &found),
-    });
+    let (truth, found, names) = labelled(
+        outcome
+            .episodes
+            .iter()
+            .copied()
+            .zip(run.assignment.iter().copied()),
+        labels,
+    );
+    let agreement = agreement_of(&truth, &found);
     if let Some(a) = &agreement {
         let mut order: Vec<usize> = (0..names.len()).collect();
         order.sort_by(|&x, &y| names[x].cmp(&names[y]));

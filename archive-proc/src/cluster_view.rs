@@ -276,6 +276,7 @@ impl ClusterView {
         };
         let refit = Refit {
             kept: kept.kept,
+            warm: kept.warm,
             threads: options.threads,
             ..Refit::new(&mle, inputs.priors.noise_factor(repr))
         };
@@ -346,6 +347,11 @@ pub struct KeptKernels {
     /// Per cluster of the new assignment, the previous system's parameters
     /// it keeps, if any.
     pub kept: Vec<Option<Vec<dynamics::GpParams>>>,
+    /// Per cluster of the new assignment that does not keep a kernel, the
+    /// parameters of the previous system's refitted cluster it continues:
+    /// its refit's start where that refit is on a sample
+    /// (`dpmm::system::Refit::warm`, which decides).
+    pub warm: Vec<Option<Vec<dynamics::GpParams>>>,
     /// Per cluster, the episodes that joined or left it since its kernel
     /// was last refitted (0 for a cluster refitted now).
     pub churn: Vec<usize>,
@@ -359,7 +365,8 @@ pub struct KeptKernels {
 /// (`dpmm::system::keeps_kernel`), and it is larger than a refit's sample
 /// ([`dpmm::system::MLE_EPISODES`]: below it the refit is whole and cheap).
 /// `start` holds each episode's previous cluster; `churn_before` the
-/// previous clusters' churn, empty if unknown (then no kernel is kept).
+/// previous clusters' churn, empty if unknown (then no kernel is kept, and
+/// every continued cluster's refit may start warm from the previous one).
 pub fn kept_kernels(
     assignment: &[usize],
     start: &[Option<usize>],
@@ -375,28 +382,30 @@ pub fn kept_kernels(
             *shared[c].entry(*p).or_default() += 1;
         }
     }
-    let (kept, churn) = (0..clusters)
-        .map(|c| {
-            let keep = shared[c]
-                .iter()
-                .max_by_key(|&(p, n)| (*n, std::cmp::Reverse(*p)))
-                .and_then(|(&p, &n)| {
-                    let before = previous.clusters.get(p)?;
-                    let drift = *churn_before.get(p)?;
-                    let changed = (size[c] - n) + (before.episodes as usize).saturating_sub(n);
-                    let churn = drift + changed;
-                    (before.refitted
-                        && size[c] > dpmm::system::MLE_EPISODES
-                        && dpmm::system::keeps_kernel(size[c], churn))
-                    .then(|| (before.params.clone(), churn))
-                });
-            match keep {
-                Some((params, churn)) => (Some(params), churn),
-                None => (None, 0),
-            }
-        })
-        .unzip();
-    KeptKernels { kept, churn }
+    let mut kernels = KeptKernels::default();
+    for c in 0..clusters {
+        // The previous refitted cluster this one continues.
+        let continued = shared[c]
+            .iter()
+            .max_by_key(|&(p, n)| (*n, std::cmp::Reverse(*p)))
+            .and_then(|(&p, &n)| Some((p, n, previous.clusters.get(p)?)))
+            .filter(|(_, _, before)| before.refitted);
+        let large = size[c] > dpmm::system::MLE_EPISODES;
+        let keep = continued.filter(|_| large).and_then(|(p, n, before)| {
+            let drift = *churn_before.get(p)?;
+            let changed = (size[c] - n) + (before.episodes as usize).saturating_sub(n);
+            let churn = drift + changed;
+            dpmm::system::keeps_kernel(size[c], churn).then(|| (before.params.clone(), churn))
+        });
+        let (kept, warm, churn) = match keep {
+            Some((params, churn)) => (Some(params), None, churn),
+            None => (None, continued.map(|(_, _, b)| b.params.clone()), 0),
+        };
+        kernels.kept.push(kept);
+        kernels.warm.push(warm);
+        kernels.churn.push(churn);
+    }
+    kernels
 }
 
 #[cfg(test)]
@@ -488,8 +497,14 @@ mod tests {
             .zip(&start)
             .map(|(&c, s)| if *s == Some(1) && c == 0 { 1 } else { c })
             .collect();
+        // Changed too much to keep a kernel, both large clusters start
+        // their refits warm from the one they continue; the small one
+        // continues no refitted cluster.
+        let k = kept_kernels(&assignment, &start, &previous, &fresh);
+        assert_eq!(k.warm, vec![Some(params(1.0)), Some(params(2.0)), None]);
         let k = kept_kernels(&moved, &start, &previous, &fresh);
         assert_eq!(k.kept[0], Some(params(1.0)));
+        assert_eq!(k.warm[0], None, "kept: no refit to start");
         assert_eq!(k.churn[0], 20);
         assert_eq!(k.kept[1], None, "1000 of 1600 were there before");
         assert_eq!(k.kept[2], None, "small: refitted whole");
@@ -498,7 +513,9 @@ mod tests {
         let k = kept_kernels(&moved, &start, &previous, &[40, 0, 0]);
         assert_eq!(k.kept[0], None);
         assert_eq!(k.churn[0], 0, "refitted now");
-        // An unknown drift (a restarted archive): refitted.
-        assert_eq!(kept_kernels(&moved, &start, &previous, &[]).kept[0], None);
+        // An unknown drift (a restarted archive): refitted, warm.
+        let k = kept_kernels(&moved, &start, &previous, &[]);
+        assert_eq!(k.kept[0], None);
+        assert_eq!(k.warm[0], Some(params(1.0)));
     }
 }

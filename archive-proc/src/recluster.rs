@@ -65,6 +65,36 @@ pub struct ReclusterConfig {
     pub nice: i32,
     /// Threads for the likelihood tables.
     pub threads: usize,
+    /// Split-merge proposals per incremental sweep (none by default).
+    pub split_merge: usize,
+}
+
+impl ReclusterConfig {
+    /// The worker's clustering from `from` (its last system; `None`: the
+    /// first clustering, from scratch), not cancellable.
+    pub fn options(&self, from: Option<AdaptationSystem>) -> ClusterOptions {
+        let sweeps = if from.is_some() {
+            self.sweeps_more
+        } else {
+            self.sweeps_first
+        };
+        ClusterOptions {
+            representation: self.representation,
+            gibbs: dpmm::GibbsConfig {
+                sweeps,
+                seed: self.seed,
+                ..dpmm::GibbsConfig::default()
+            },
+            threads: self.threads,
+            export_likelihoods: None,
+            likelihood_rows: None,
+            from,
+            cancel: None,
+            // A fleet's archive sweeps the new episodes and a bounded set
+            // of old ones (issue 29); small archives are swept whole.
+            visits: dpmm::Visits::incremental_with_split_merge(self.split_merge),
+        }
+    }
 }
 
 /// When a clustering is due.
@@ -198,6 +228,10 @@ pub fn default_systems_dir(db: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
+/// What the worker logs when a clustering fails (and it waits for more
+/// data): a supervisor waiting for a system can tell it will not come.
+pub const CLUSTERING_FAILED: &str = "clustering failed";
+
 /// The file of system `version` in the systems directory `dir`.
 pub fn system_file(dir: &Path, version: u64) -> PathBuf {
     dir.join(format!("system-v{version}.sys"))
@@ -290,28 +324,9 @@ fn work(
             let _ = woken.recv_timeout(POLL);
             continue;
         }
-        let from = last.as_ref().map(|(s, _)| s.clone());
-        let sweeps = if from.is_some() {
-            config.sweeps_more
-        } else {
-            config.sweeps_first
-        };
-        let options = ClusterOptions {
-            representation: config.representation,
-            gibbs: dpmm::GibbsConfig {
-                sweeps,
-                seed: config.seed,
-                ..dpmm::GibbsConfig::default()
-            },
-            threads: config.threads,
-            export_likelihoods: None,
-            from,
-            // Shutting down stops the sweeps, not waits for them.
-            cancel: Some(stop.clone()),
-            // A fleet's archive sweeps the new episodes and a bounded set
-            // of old ones (issue 29); small archives are swept whole.
-            visits: dpmm::Visits::INCREMENTAL,
-        };
+        let mut options = config.options(last.as_ref().map(|(s, _)| s.clone()));
+        // Shutting down stops the sweeps, not waits for them.
+        options.cancel = Some(stop.clone());
         let started = std::time::Instant::now();
         let made = view
             .refresh(&archive, inputs, config.threads)
@@ -353,7 +368,7 @@ fn work(
             Err(e) => {
                 // Logged and retried after more data: a clustering that
                 // fails (no usable episode yet, say) must not stop serving.
-                tracing::warn!(error = %format!("{e:#}"), "clustering failed");
+                tracing::warn!(error = %format!("{e:#}"), "{CLUSTERING_FAILED}");
                 trigger.clustered = Some(stored);
             }
         }

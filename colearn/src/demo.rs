@@ -84,6 +84,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         recluster_every: dpmm::gibbs::LARGE_THRESHOLD as u64,
         max_steps: experiments::episode::DEFAULT_MAX_STEPS,
         clustering_nice: archive_proc::recluster::CLUSTERING_NICE,
+        split_merge: 0,
         kill_archive_after: Vec::new(),
         archive_down: 0.0,
         kill_robot_process: Vec::new(),

@@ -101,8 +101,11 @@ pub struct FleetArgs {
     #[arg(long, value_name = "SECONDS", default_value_t = LINK_DOWN)]
     pub link_down: f64,
     /// With sharing on, the archive starts as a copy of this one (e.g.
-    /// `colearn table1`'s): other robots' experience. Without it the fleet
-    /// starts from nothing: RTE until the first clustering.
+    /// `colearn table1`'s): other robots' experience. The archive clusters
+    /// it first (the paper's 200 sweeps: about a minute for 10,000
+    /// episodes on 2 cores) and the robots start with that system.
+    /// Without it the fleet starts from nothing: RTE until the first
+    /// clustering.
     #[arg(long, value_name = "DB")]
     pub archive: Option<PathBuf>,
     /// The robots' learner: dpmm-xy or dpmm-arc (the archive clusters in
@@ -118,6 +121,10 @@ pub struct FleetArgs {
     /// Nice value of the archive's clustering (0 normal, 19 lowest).
     #[arg(long, default_value_t = archive_proc::recluster::CLUSTERING_NICE)]
     pub clustering_nice: i32,
+    /// Split-merge proposals per incremental sweep of the archive's
+    /// updates (`archive-proc serve --split-merge`; off by default).
+    #[arg(long, default_value_t = 0)]
+    pub split_merge: usize,
     /// Fault injection: SIGKILL the archive this many seconds after the
     /// robots start (sharing on or off: every archive of the run);
     /// comma-separated for several kills. An injected kill's restart is not

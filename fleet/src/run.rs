@@ -1,6 +1,7 @@
 //! Running a fleet: the archives, one live pipeline per robot, the fault
 //! injection, the final clustering wait and the report's files.
 
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -99,6 +100,7 @@ fn spawn_archive(
         recluster_every: args.recluster_every,
         seed,
         clustering_nice: args.clustering_nice,
+        split_merge: args.split_merge,
         zenoh_listen: net.map(NetPlan::listen).unwrap_or_default(),
         certs: net.and_then(|n| n.certs.clone()),
         insecure: net.is_some_and(|n| n.certs.is_none()),
@@ -183,41 +185,101 @@ impl Plan {
     }
 }
 
-/// Copies the seed archive `seed_db` to `db` and clusters it: the system
-/// every learner starts with, saved where the archive's worker looks (so it
-/// is also the one the archive republishes and continues from). Returns its
-/// file.
-fn cluster_seed_archive(
-    args: &FleetArgs,
+/// Copies the seed archive `seed_db` to `db`, where the fleet's archive
+/// will serve it, and checks that it holds episodes the clustering can use
+/// (of the kept repertoire `kept`); returns their labels (read before the
+/// archive opens it), for the seed clustering's agreement.
+fn copy_seed_archive(
     seed_db: &Path,
     db: &Path,
-    representation: Representation,
-    seed: u64,
-    dir: &Path,
-) -> Result<PathBuf> {
+    kept: &Path,
+) -> Result<HashMap<dynamics::EpisodeId, String>> {
     std::fs::copy(seed_db, db)
         .with_context(|| format!("copying {} into the fleet", seed_db.display()))?;
-    // A fresh clustering is version 1.
+    let archive = archive_proc::Archive::open_existing(db)
+        .with_context(|| format!("opening the seed archive {}", seed_db.display()))?;
+    let kept = dynamics::Repertoire::load(kept)?;
+    let (usable, skipped) = archive_proc::cluster::usable(
+        archive.episodes()?,
+        dynamics::RepertoireId::of(&kept),
+        kept.len(),
+    );
+    anyhow::ensure!(
+        !usable.is_empty(),
+        "the seed archive {} holds no episode the clustering can use ({} skipped{})",
+        seed_db.display(),
+        skipped.len(),
+        skipped.first().map_or(String::new(), |s| format!(
+            ", the first because {}",
+            s.reason
+        ))
+    );
+    archive_proc::cluster_report::label_names(&archive)
+}
+
+/// Waits for the fleet's archive to publish its clustering of the seed
+/// archive (version 1, saved in its systems directory), the system every
+/// learner starts with. The archive's own worker clusters it, as any
+/// archive does what it holds at start, so that worker starts the robots'
+/// updates with the seed's episodes read, their likelihood rows and the
+/// large clusters' statistics in hand (issue 29: read again from the
+/// database under the robots' load, 10,000 episodes took the first update
+/// 23 s). Fails if the archive exits meanwhile.
+fn await_seed_system(
+    archive: &mut Managed,
+    seed_db: &Path,
+    db: &Path,
+    labels: &HashMap<dynamics::EpisodeId, String>,
+) -> Result<PathBuf> {
     let system =
         archive_proc::recluster::system_file(&archive_proc::recluster::default_systems_dir(db), 1);
-    let options = archive_proc::cluster::ClusterOptions::fresh(
-        representation,
-        seed,
-        parallel::default_threads(),
-    );
-    let clustering = archive_proc::cluster_report::cluster_archive(
-        db,
-        &args.offline,
-        &options,
-        &system,
-        &dir.join("seed-clustering"),
-    )?;
-    progress::line(&format!(
-        "fleet: the seed archive {}: {}",
-        seed_db.display(),
-        clustering.last_line()
-    ));
-    Ok(system)
+    let started = std::time::Instant::now();
+    let (mut said, mut checked) = (0u64, 0u64);
+    loop {
+        if let Ok(s) = dynamics::artifact::load::<dynamics::AdaptationSystem>(&system) {
+            let agreement = archive_proc::cluster_report::system_agreement(&s, labels);
+            let (m, ari) = agreement.map_or(("-".to_string(), "-".to_string()), |a| {
+                (a.misclassified.to_string(), format!("{:.3}", a.ari))
+            });
+            progress::line(&format!(
+                "fleet: the seed archive {}: clustered by the archive in {:.1} s: {} {} episodes, {} clusters, misclassified {m}, ARI {ari}",
+                seed_db.display(),
+                started.elapsed().as_secs_f64(),
+                s.representation.short_name(),
+                s.assignment.len(),
+                s.clusters.len()
+            ));
+            return Ok(system);
+        }
+        if let Some(status) = archive.exited()? {
+            anyhow::bail!(
+                "the archive exited ({status}) while clustering the seed archive {}; its log: {}",
+                seed_db.display(),
+                archive.log().display()
+            );
+        }
+        let seconds = started.elapsed().as_secs();
+        // A failed clustering waits for more data, which no robot brings
+        // yet: its log is read once a second.
+        if seconds > checked
+            && std::fs::read_to_string(archive.log())
+                .is_ok_and(|l| l.contains(archive_proc::recluster::CLUSTERING_FAILED))
+        {
+            anyhow::bail!(
+                "the archive could not cluster the seed archive {}; its log: {}",
+                seed_db.display(),
+                archive.log().display()
+            );
+        }
+        checked = seconds;
+        if seconds >= said + 15 {
+            said = seconds;
+            progress::line(&format!(
+                "fleet: the archive is clustering the seed archive ({seconds} s)"
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 /// Where one way of the fleet lives: one namespace and archive for the
@@ -354,20 +416,15 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
     };
     let files = WayFiles { dir, share, net };
     let tag = on_off(share);
-    // With a seed archive, its clustering is the system every learner
-    // starts with; saved where the archive's worker looks, it is also the
-    // one the archive republishes and continues from.
-    let mut first_system = None;
-    if share && let Some(seed_db) = &args.archive {
-        first_system = Some(cluster_seed_archive(
-            args,
+    // With a seed archive, the archive's clustering of it is the system
+    // every learner starts with.
+    let seed_archive = match (&args.archive, share) {
+        (Some(seed_db), true) => Some((
             seed_db,
-            &files.db(0),
-            plan.representation,
-            seed,
-            dir,
-        )?);
-    }
+            copy_seed_archive(seed_db, &files.db(0), &plan.paths.kept)?,
+        )),
+        _ => None,
+    };
     let mut archives = Vec::new();
     for &robot in files.archive_owners(&robots) {
         archives.push(spawn_archive(
@@ -381,6 +438,15 @@ fn run_once(args: &FleetArgs, plan: &Plan, seed: u64, share: bool, dir: &Path) -
             files.net.as_ref(),
         )?);
     }
+    let first_system = match &seed_archive {
+        Some((seed_db, labels)) => Some(await_seed_system(
+            &mut archives[0],
+            seed_db,
+            &files.db(0),
+            labels,
+        )?),
+        None => None,
+    };
     let mut uplinks = Vec::new();
     if let Some(net) = &files.net {
         for &robot in &robots {

@@ -216,7 +216,7 @@ fn a_robot_whose_process_is_killed_goes_on_and_the_other_is_unaffected() {
 }
 
 #[test]
-fn an_archive_of_another_repertoire_is_refused_before_any_robot_starts() {
+fn a_seed_archive_of_another_repertoire_or_with_no_episode_is_refused_before_any_robot_starts() {
     let dir = tests::temp_dir("fleet-foreign");
     tiny_offline(&dir);
     // The seed archive holds episodes of the archive tests' repertoire, not
@@ -231,6 +231,23 @@ fn an_archive_of_another_repertoire_is_refused_before_any_robot_starts() {
     assert!(!result.status.success(), "accepted: {stderr}");
     assert!(
         stderr.contains("holds repertoire") && stderr.contains("the robots run repertoire"),
+        "{stderr}"
+    );
+    assert!(
+        !out.join("share-on/robot-201").exists(),
+        "a robot started: {stderr}"
+    );
+
+    // An archive without an episode: its archive would never cluster it.
+    for file in ["seed.db", "seed.db-wal", "seed.db-shm"] {
+        let _ = std::fs::remove_file(dir.join(file));
+    }
+    drop(archive_proc::Archive::open(dir.join("seed.db")).unwrap());
+    let (out, result) = run_fleet(&dir, &[]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "accepted: {stderr}");
+    assert!(
+        stderr.contains("holds no episode the clustering can use"),
         "{stderr}"
     );
     assert!(
