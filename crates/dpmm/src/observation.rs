@@ -164,6 +164,26 @@ impl NoiseScales {
         }
     }
 
+    /// These scales with D = 1 for every gait's displacement: the paper's
+    /// sigma_n^2 I ("the same for all policies", Sec. IV-D). Only for the
+    /// offline evidence that decides between the two (`docs/method.md`
+    /// item 2; `offline`'s `noise_scales_evidence` example).
+    pub fn with_uniform_displacement(mut self) -> Self {
+        for d in &mut self.displacement {
+            d.fill(1.0);
+        }
+        self
+    }
+
+    /// These scales with the arc's D Eq. 40's relative noise alone (one
+    /// sigma_eps for every policy, as the paper has it), without the gait's
+    /// end-point execution variance. Only for the offline evidence
+    /// (`docs/method.md` item 4).
+    pub fn without_endpoint_factor(mut self) -> Self {
+        self.endpoint.fill(1.0);
+        self
+    }
+
     /// D of output `output` for `observed` (whose gait must be covered).
     pub fn of(&self, output: usize, observed: &Observed) -> f64 {
         let g = observed.gait;

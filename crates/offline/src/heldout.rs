@@ -100,6 +100,37 @@ pub fn rmse(predicted: &[[f64; 2]], actual: &[[f64; 2]]) -> f64 {
     (sum / predicted.len().max(1) as f64).sqrt()
 }
 
+/// The held-out gaits of each of `samples`: `per_env` gaits of the `gaits`
+/// kept ones that the sample did not see, drawn without replacement (seeded
+/// per environment, so every consumer of the held-out test sees the same
+/// gaits).
+pub fn draw_gaits(
+    gaits: usize,
+    samples: &[PriorSample],
+    per_env: usize,
+    seed: u64,
+) -> Vec<Vec<usize>> {
+    samples
+        .iter()
+        .enumerate()
+        .map(|(e, s)| {
+            let seen: std::collections::HashSet<u32> =
+                s.interactions.iter().map(|i| i.gait).collect();
+            let unseen: Vec<usize> = (0..gaits)
+                .filter(|g| !seen.contains(&(*g as u32)))
+                .collect();
+            let mut rng = ChaCha8Rng::seed_from_u64(derive(seed, Stage::HeldOut, &[e as u64]));
+            rand::seq::index::sample(&mut rng, unseen.len(), per_env.min(unseen.len()))
+                .into_iter()
+                .map(|k| unseen[k])
+                .collect()
+        })
+        .collect()
+}
+
+/// The executions of the held-out test: stage 1 of [`priors::collect`].
+pub const EXECUTION_STAGE: u64 = 1;
+
 /// Evaluates the first `environments` samples on `per_env` gaits each that
 /// the sample did not see, executed in its environment.
 #[allow(clippy::too_many_arguments)]
@@ -116,24 +147,17 @@ pub fn evaluate(
 ) -> Result<Vec<HeldOut>> {
     let baselines = priors::baselines(kept)?;
     let chosen = &samples[..environments.min(samples.len())];
-    let draws: Vec<Vec<usize>> = chosen
-        .iter()
-        .enumerate()
-        .map(|(e, s)| {
-            let seen: std::collections::HashSet<u32> =
-                s.interactions.iter().map(|i| i.gait).collect();
-            let unseen: Vec<usize> = (0..kept.len())
-                .filter(|g| !seen.contains(&(*g as u32)))
-                .collect();
-            let mut rng = ChaCha8Rng::seed_from_u64(derive(seed, Stage::HeldOut, &[e as u64]));
-            rand::seq::index::sample(&mut rng, unseen.len(), per_env.min(unseen.len()))
-                .into_iter()
-                .map(|k| unseen[k])
-                .collect()
-        })
-        .collect();
+    let draws = draw_gaits(kept.len(), chosen, per_env, seed);
     let labels: Vec<EnvironmentLabel> = chosen.iter().map(|s| s.environment).collect();
-    let observed = priors::collect(kept, &labels, &draws, 1, seed, threads, progress)?;
+    let observed = priors::collect(
+        kept,
+        &labels,
+        &draws,
+        EXECUTION_STAGE,
+        seed,
+        threads,
+        progress,
+    )?;
     chosen
         .iter()
         .zip(&draws)
