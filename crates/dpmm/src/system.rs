@@ -73,6 +73,22 @@ pub struct Refit<'a> {
     pub warm: Vec<Option<Vec<GpParams>>>,
     /// Threads over clusters (the result does not depend on it).
     pub threads: usize,
+    /// The refit's lower bound on the noise.
+    pub noise_floor: RefitNoiseFloor,
+}
+
+/// The lower bound of a large cluster's refitted noise (`docs/method.md`
+/// item 5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RefitNoiseFloor {
+    /// The best prior sample's uncalibrated noise, so that a large cluster
+    /// is no more confident than its sample (the method's).
+    #[default]
+    Sample,
+    /// The MLE box's lower bound: the noise fitted freely. Only for the
+    /// offline evidence that decides between the two
+    /// (`offline`'s `refit_floor_evidence` example).
+    Box,
 }
 
 impl<'a> Refit<'a> {
@@ -95,6 +111,7 @@ impl<'a> Refit<'a> {
             kept: Vec::new(),
             warm: Vec::new(),
             threads: 1,
+            noise_floor: RefitNoiseFloor::Sample,
         }
     }
 }
@@ -222,7 +239,13 @@ fn refitted_output(
     data: &[gp::Dataset],
     refit: &Refit,
 ) -> Result<GpParams> {
-    let floor = start.noise_variance / refit.noise_factor;
+    // The fit starts at the sample's uncalibrated noise; with the sample's
+    // floor that is also the bound.
+    let sample_noise = start.noise_variance / refit.noise_factor;
+    let floor = match refit.noise_floor {
+        RefitNoiseFloor::Sample => sample_noise,
+        RefitNoiseFloor::Box => refit.mle.noise_variance_bounds.0.min(sample_noise),
+    };
     // The kernel's fit on a seeded sample of a very large cluster.
     let fit_on = fit_sample(j, data, refit);
     let mut config = refit.mle.clone();
@@ -240,7 +263,7 @@ fn refitted_output(
             let weights = gp::gls_weights(&model, &fit_on)
                 .map_err(gp_error(format!("GLS weights of cluster {j}")))?;
             model.mean.weights = Some(weights);
-            model.noise = gp::NoiseModel::new(floor)
+            model.noise = gp::NoiseModel::new(sample_noise)
                 .map_err(gp_error(format!("the noise of cluster {j}")))?;
             model
         }
@@ -255,6 +278,14 @@ fn refitted_output(
     }
     params.noise_variance *= refit.noise_factor;
     Ok(params)
+}
+
+/// One output of cluster `j` refitted cold from its best prior sample
+/// `start` (calibrated, as samples are stored) on its episodes' `data`, as
+/// [`cluster_models`] refits a large cluster that continues no previous
+/// one: the parameters, calibrated.
+pub fn refit_output(j: usize, start: &GpParams, data: &[gp::Dataset], refit: &Refit) -> Result<GpParams> {
+    refitted_output(j, start, None, data, refit)
 }
 
 /// The log marginal likelihood, summed over the seeded sample of `data` that

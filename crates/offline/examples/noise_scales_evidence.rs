@@ -25,9 +25,11 @@
 //! on D is absorbed by the fitted sigma_n^2 wherever the noise floor does not
 //! bind, so single-environment fits cannot tell it apart.
 
+mod common;
+
 use dpmm::observation::{self, NoiseScales, Observed};
-use dynamics::{DistortionBasis, OfflinePaths, PriorSamples, Repertoire, artifact};
-use offline::{heldout, priors, seeds};
+use offline::heldout::{self, PredictiveScore};
+use offline::{priors, seeds};
 
 /// One noise model of one output.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,91 +48,21 @@ const CURRENT: Variant = Variant {
     floor: priors::NOISE_FLOOR_FACTOR,
 };
 
-/// Summed log predictive density, squared error and count.
-#[derive(Clone, Copy, Debug, Default)]
-struct Score {
-    lpd: f64,
-    squared: f64,
-    n: usize,
-}
-
-impl Score {
-    fn add(&mut self, other: Score) {
-        self.lpd += other.lpd;
-        self.squared += other.squared;
-        self.n += other.n;
-    }
-}
-
-struct Args {
-    dir: std::path::PathBuf,
-    environments: Option<usize>,
-    gaits: Option<usize>,
-    threads: usize,
-}
-
-fn parse() -> Result<Args, String> {
-    let usage = "usage: noise_scales_evidence OFFLINE_DIR [--environments N] [--gaits N] [--threads N]";
-    let mut it = std::env::args().skip(1);
-    let mut args = Args {
-        dir: it.next().ok_or(usage)?.into(),
-        environments: None,
-        gaits: None,
-        threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    while let Some(flag) = it.next() {
-        let value: usize = it
-            .next()
-            .and_then(|v| v.parse().ok())
-            .ok_or_else(|| format!("{flag} needs a positive integer\n{usage}"))?;
-        match flag.as_str() {
-            "--environments" => args.environments = Some(value),
-            "--gaits" => args.gaits = Some(value),
-            "--threads" => args.threads = value.max(1),
-            _ => return Err(format!("unknown option {flag}\n{usage}")),
-        }
-    }
-    Ok(args)
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args = parse()?;
-    let paths = OfflinePaths::in_dir(&args.dir);
-    let kept = Repertoire::load(&paths.kept)?;
-    let basis: DistortionBasis = artifact::load(&paths.basis)?;
-    let prior: PriorSamples = artifact::load(&paths.priors)?;
-    let paper_size = prior.samples.len() >= priors::PRIOR_ENVIRONMENTS;
-    let environments = args.environments.unwrap_or(if paper_size {
-        heldout::HELD_OUT_ENVIRONMENTS
-    } else {
-        4
-    });
-    let per_env = args
-        .gaits
-        .unwrap_or(if paper_size { heldout::HELD_OUT_GAITS } else { 32 });
-    let chosen = &prior.samples[..environments.min(prior.samples.len())];
+    let common::Inputs {
+        kept,
+        basis,
+        priors: prior,
+        environments,
+        gaits: per_env,
+        threads,
+    } = common::inputs("noise_scales_evidence")?;
+    let chosen = &prior.samples[..environments];
     let baselines = priors::baselines(&kept)?;
     let eps = prior.noise_epsilons;
-    let draws = heldout::draw_gaits(kept.len(), chosen, per_env, prior.seed);
-    let labels: Vec<_> = chosen.iter().map(|s| s.environment).collect();
-    let total: usize = draws.iter().map(Vec::len).sum();
-    eprintln!(
-        "executing {total} held-out interactions in {} prior environments",
-        chosen.len()
-    );
-    let observed = priors::collect(
-        &kept,
-        &labels,
-        &draws,
-        heldout::EXECUTION_STAGE,
-        prior.seed,
-        args.threads,
-        &|d| {
-            if d % 256 == 0 || d == total {
-                eprintln!("  {d}/{total}");
-            }
-        },
-    )?;
+    eprintln!("executing the held-out test in {} prior environments", chosen.len());
+    let (_, observed) =
+        heldout::observe(&kept, chosen, per_env, prior.seed, threads, &common::progress)?;
 
     let full = NoiseScales::new(&baselines, &eps);
     let scales_of = |v: &Variant| {
@@ -171,9 +103,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     eprintln!("fitting {} models", jobs.len());
     let scores = parallel::map_ordered(
         &jobs,
-        args.threads,
+        threads,
         || Ok(()),
-        |(), _, &(e, output, variant, factor)| -> Result<(Score, f64), String> {
+        |(), _, &(e, output, variant, factor)| -> Result<(PredictiveScore, f64), String> {
             let sample = &chosen[e];
             let scales = scales_of(&variant);
             let train: Vec<Observed> = sample.interactions.iter().map(Observed::from).collect();
@@ -206,28 +138,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map_err(|x| err(&x))?;
             let gaits: Vec<usize> = test.iter().map(|o| o.gait).collect();
             let points = observation::inputs(&basis, output, &gaits).map_err(|x| err(&x))?;
-            let prediction = observation::model(&params)
-                .map_err(|x| err(&x))?
-                .condition(&data)
-                .and_then(|p| p.predict(&points, None))
+            let score = heldout::predictive_score(&params, Some(&data), &test_data, &points)
                 .map_err(|x| err(&x))?;
-            let d = test_data.noise_scale().map(<[f64]>::to_vec);
-            let mut score = Score::default();
-            for (k, y) in test_data.targets().iter().enumerate() {
-                let var = prediction.variance[k]
-                    + params.noise_variance * d.as_ref().map_or(1.0, |d| d[k]);
-                let r = y - prediction.mean[k];
-                score.lpd += -0.5 * ((2.0 * std::f64::consts::PI * var).ln() + r * r / var);
-                score.squared += r * r;
-                score.n += 1;
-            }
             let current = variant == CURRENT && factor == 1.0;
             Ok((score, if current { reproduced } else { 0.0 }))
         },
     )?;
 
     // Summed over environments, per (output, variant, factor).
-    let mut table: Vec<((usize, Variant, f64), Score)> = Vec::new();
+    let mut table: Vec<((usize, Variant, f64), PredictiveScore)> = Vec::new();
     let mut worst_reproduction = 0.0_f64;
     for (&(_, output, variant, factor), &(score, reproduced)) in jobs.iter().zip(&scores) {
         worst_reproduction = worst_reproduction.max(reproduced);
@@ -256,16 +175,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if *output >= 2 { yes(v.endpoint) } else { "-" },
             v.floor,
             factor,
-            s.lpd,
-            s.lpd / s.n.max(1) as f64,
-            (s.squared / s.n.max(1) as f64).sqrt()
+            s.log_density,
+            s.log_density / s.points.max(1) as f64,
+            s.rmse()
         );
     }
     let summed = |outputs: std::ops::Range<usize>, v: Variant, factor: f64| -> f64 {
         table
             .iter()
             .filter(|((o, w, f), _)| outputs.contains(o) && *w == v && *f == factor)
-            .map(|(_, s)| s.lpd)
+            .map(|(_, s)| s.log_density)
             .sum()
     };
     let decide = |item: &str, keep: f64, paper: f64, kept: &str, reverted: &str| {

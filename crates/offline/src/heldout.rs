@@ -131,6 +131,102 @@ pub fn draw_gaits(
 /// The executions of the held-out test: stage 1 of [`priors::collect`].
 pub const EXECUTION_STAGE: u64 = 1;
 
+/// The held-out gaits of each of `samples` ([`draw_gaits`]) and their
+/// executions in the sample's environment: the held-out test's data, which
+/// the offline evidence for the method's noise choices reads too
+/// (`docs/method.md` items 5 and 18).
+pub fn observe(
+    kept: &Repertoire,
+    samples: &[PriorSample],
+    per_env: usize,
+    seed: u64,
+    threads: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<(Vec<Vec<usize>>, Vec<Vec<PriorInteraction>>)> {
+    let draws = draw_gaits(kept.len(), samples, per_env, seed);
+    let labels: Vec<EnvironmentLabel> = samples.iter().map(|s| s.environment).collect();
+    let observed = priors::collect(
+        kept,
+        &labels,
+        &draws,
+        EXECUTION_STAGE,
+        seed,
+        threads,
+        progress,
+    )?;
+    Ok((draws, observed))
+}
+
+/// A held-out score: the summed log predictive density, the summed squared
+/// error of the mean, and the number of test points.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PredictiveScore {
+    /// Sum of ln N(y; mean, latent variance + sigma_n^2 D).
+    pub log_density: f64,
+    /// Sum of (y - mean)^2.
+    pub squared_error: f64,
+    /// Test points.
+    pub points: usize,
+}
+
+impl PredictiveScore {
+    /// Adds `other`'s sums.
+    pub fn add(&mut self, other: PredictiveScore) {
+        self.log_density += other.log_density;
+        self.squared_error += other.squared_error;
+        self.points += other.points;
+    }
+
+    /// Root mean squared error (0 with no points).
+    pub fn rmse(&self) -> f64 {
+        (self.squared_error / self.points.max(1) as f64).sqrt()
+    }
+}
+
+/// The score of `test` (targets and noise scales D) at `points` under the
+/// GP with `params`, conditioned on `train` (its prior when `None`): each
+/// point's predictive density N(y; mean, latent variance + sigma_n^2 D).
+pub fn predictive_score(
+    params: &dynamics::GpParams,
+    train: Option<&gp::Dataset>,
+    test: &gp::Dataset,
+    points: &gp::Points,
+) -> Result<PredictiveScore> {
+    let gp_error = |source| OfflineError::Gp {
+        what: "held-out predictive density".into(),
+        source,
+    };
+    let model = dpmm::observation::model(params)?;
+    let (mean, latent) = match train {
+        Some(data) => {
+            let p = model
+                .condition(data)
+                .and_then(|p| p.predict(points, None))
+                .map_err(gp_error)?;
+            (p.mean, p.variance)
+        }
+        None => {
+            let mean = points
+                .as_slice()
+                .chunks(points.dim().max(1))
+                .map(|x| model.mean.value(x, None))
+                .collect::<gp::Result<Vec<f64>>>()
+                .map_err(gp_error)?;
+            (mean, vec![params.signal_variance; points.len()])
+        }
+    };
+    let d = test.noise_scale();
+    let mut score = PredictiveScore::default();
+    for (k, y) in test.targets().iter().enumerate() {
+        let var = latent[k] + params.noise_variance * d.map_or(1.0, |d| d[k]);
+        let r = y - mean[k];
+        score.log_density += -0.5 * ((2.0 * std::f64::consts::PI * var).ln() + r * r / var);
+        score.squared_error += r * r;
+        score.points += 1;
+    }
+    Ok(score)
+}
+
 /// Evaluates the first `environments` samples on `per_env` gaits each that
 /// the sample did not see, executed in its environment.
 #[allow(clippy::too_many_arguments)]
@@ -147,17 +243,7 @@ pub fn evaluate(
 ) -> Result<Vec<HeldOut>> {
     let baselines = priors::baselines(kept)?;
     let chosen = &samples[..environments.min(samples.len())];
-    let draws = draw_gaits(kept.len(), chosen, per_env, seed);
-    let labels: Vec<EnvironmentLabel> = chosen.iter().map(|s| s.environment).collect();
-    let observed = priors::collect(
-        kept,
-        &labels,
-        &draws,
-        EXECUTION_STAGE,
-        seed,
-        threads,
-        progress,
-    )?;
+    let (draws, observed) = observe(kept, chosen, per_env, seed, threads, progress)?;
     chosen
         .iter()
         .zip(&draws)

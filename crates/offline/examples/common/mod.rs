@@ -1,0 +1,72 @@
+//! What the offline evidence examples share: their arguments and the
+//! offline directory's artifacts.
+
+use dynamics::{DistortionBasis, OfflinePaths, PriorSamples, Repertoire, artifact};
+
+/// An evidence example's inputs.
+pub struct Inputs {
+    pub kept: Repertoire,
+    pub basis: DistortionBasis,
+    pub priors: PriorSamples,
+    /// Held-out environments (the first prior samples).
+    pub environments: usize,
+    /// Held-out gaits per environment.
+    pub gaits: usize,
+    pub threads: usize,
+}
+
+/// Reads `OFFLINE_DIR [--environments N] [--gaits N] [--threads N]` and
+/// the directory's kept repertoire, basis and priors. The held-out test's
+/// size defaults to the preset's: 16 x 64 for paper-size priors, 4 x 32 for
+/// quick ones (`offline::OfflineSettings::preset`).
+pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
+    let usage =
+        format!("usage: {example} OFFLINE_DIR [--environments N] [--gaits N] [--threads N]");
+    let mut it = std::env::args().skip(1);
+    let dir: std::path::PathBuf = it.next().ok_or(usage.clone())?.into();
+    let (mut environments, mut gaits) = (None, None);
+    let mut threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    while let Some(flag) = it.next() {
+        let value: usize = it
+            .next()
+            .and_then(|v| v.parse().ok())
+            .filter(|v| *v > 0)
+            .ok_or_else(|| format!("{flag} needs a positive integer\n{usage}"))?;
+        match flag.as_str() {
+            "--environments" => environments = Some(value),
+            "--gaits" => gaits = Some(value),
+            "--threads" => threads = value,
+            _ => return Err(format!("unknown option {flag}\n{usage}").into()),
+        }
+    }
+    let paths = OfflinePaths::in_dir(&dir);
+    let kept = Repertoire::load(&paths.kept)?;
+    let basis: DistortionBasis = artifact::load(&paths.basis)?;
+    let priors: PriorSamples = artifact::load(&paths.priors)?;
+    let settings = offline::OfflineSettings::preset(
+        if priors.samples.len() >= offline::priors::PRIOR_ENVIRONMENTS {
+            offline::Preset::Paper
+        } else {
+            offline::Preset::Quick
+        },
+        priors.seed,
+        threads,
+    );
+    Ok(Inputs {
+        environments: environments
+            .unwrap_or(settings.heldout_environments)
+            .min(priors.samples.len()),
+        gaits: gaits.unwrap_or(settings.heldout_gaits),
+        kept,
+        basis,
+        priors,
+        threads,
+    })
+}
+
+/// Prints the held-out executions' progress every 256.
+pub fn progress(done: usize) {
+    if done % 256 == 0 {
+        eprintln!("  {done} held-out interactions executed");
+    }
+}
