@@ -284,7 +284,12 @@ fn refitted_output(
 /// `start` (calibrated, as samples are stored) on its episodes' `data`, as
 /// [`cluster_models`] refits a large cluster that continues no previous
 /// one: the parameters, calibrated.
-pub fn refit_output(j: usize, start: &GpParams, data: &[gp::Dataset], refit: &Refit) -> Result<GpParams> {
+pub fn refit_output(
+    j: usize,
+    start: &GpParams,
+    data: &[gp::Dataset],
+    refit: &Refit,
+) -> Result<GpParams> {
     refitted_output(j, start, None, data, refit)
 }
 

@@ -60,9 +60,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let chosen = &prior.samples[..environments];
     let baselines = priors::baselines(&kept)?;
     let eps = prior.noise_epsilons;
-    eprintln!("executing the held-out test in {} prior environments", chosen.len());
-    let (_, observed) =
-        heldout::observe(&kept, chosen, per_env, prior.seed, threads, &common::progress)?;
+    eprintln!(
+        "executing the held-out test in {} prior environments",
+        chosen.len()
+    );
+    let (_, observed) = heldout::observe(
+        &kept,
+        chosen,
+        per_env,
+        prior.seed,
+        threads,
+        &common::progress,
+    )?;
 
     let full = NoiseScales::new(&baselines, &eps);
     let scales_of = |v: &Variant| {
@@ -75,12 +84,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         s
     };
-    let displacement_variants = [CURRENT, Variant { spread: false, ..CURRENT }];
+    let displacement_variants = [
+        CURRENT,
+        Variant {
+            spread: false,
+            ..CURRENT
+        },
+    ];
     let arc_variants = [
         CURRENT,
-        Variant { endpoint: false, ..CURRENT },
-        Variant { floor: 0.0, ..CURRENT },
-        Variant { endpoint: false, floor: 0.0, ..CURRENT },
+        Variant {
+            endpoint: false,
+            ..CURRENT
+        },
+        Variant {
+            floor: 0.0,
+            ..CURRENT
+        },
+        Variant {
+            endpoint: false,
+            floor: 0.0,
+            ..CURRENT
+        },
     ];
     // (output, variant, noise factor): the factor multiplies the fitted
     // noise in the conditioning and the prediction (item 6 scores the
@@ -113,8 +138,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let err = |x: &dyn std::fmt::Display| format!("env {e} output {output}: {x}");
             let data = observation::dataset_with(&basis, &baselines, &scales, &train, output)
                 .map_err(|x| err(&x))?;
-            let floor = observation::execution_noise_variance(&baselines, output, &eps)
-                * variant.floor;
+            let floor =
+                observation::execution_noise_variance(&baselines, output, &eps) * variant.floor;
             let dims = basis.of(observation::split_output(output).0).size;
             // The seeds of `priors::fit_sample` for this environment, so the
             // current variant reproduces the stored (uncalibrated) sample.
@@ -164,7 +189,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         chosen.len(),
         per_env
     );
-    println!("| output | D per gait | end-point factor | floor | noise x | log pred. density | per point | RMSE |");
+    println!(
+        "| output | D per gait | end-point factor | floor | noise x | log pred. density | per point | RMSE |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     let names = ["dx", "dy", "v", "omega", "phi"];
     for ((output, v, factor), s) in &table {
@@ -197,27 +224,55 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     decide(
         "item 2 (dx, dy: D per gait against sigma_n^2 I)",
         summed(0..2, CURRENT, 1.0),
-        summed(0..2, Variant { spread: false, ..CURRENT }, 1.0),
+        summed(
+            0..2,
+            Variant {
+                spread: false,
+                ..CURRENT
+            },
+            1.0,
+        ),
         "keep D per gait",
         "revert to the paper's sigma_n^2 I",
     );
     let endpoint = decide(
         "item 4 (arc: Eq. 40 x end-point factor against Eq. 40 alone, floor x2)",
         summed(2..5, CURRENT, 1.0),
-        summed(2..5, Variant { endpoint: false, ..CURRENT }, 1.0),
+        summed(
+            2..5,
+            Variant {
+                endpoint: false,
+                ..CURRENT
+            },
+            1.0,
+        ),
         "keep the end-point factor",
         "revert to Eq. 40 alone",
     );
-    let with_floor = Variant { endpoint, ..CURRENT };
+    let with_floor = Variant {
+        endpoint,
+        ..CURRENT
+    };
     decide(
         "item 3 (arc: noise floor x2 against none)",
         summed(2..5, with_floor, 1.0),
-        summed(2..5, Variant { floor: 0.0, ..with_floor }, 1.0),
+        summed(
+            2..5,
+            Variant {
+                floor: 0.0,
+                ..with_floor
+            },
+            1.0,
+        ),
         "keep the floor",
         "drop the floor",
     );
     for (item, outputs, repr) in [
-        ("item 6 (dx, dy", 0..2, dynamics::Representation::Displacement),
+        (
+            "item 6 (dx, dy",
+            0..2,
+            dynamics::Representation::Displacement,
+        ),
         ("item 6 (v, omega, phi", 2..5, dynamics::Representation::Arc),
     ] {
         let f = prior.noise_factor(repr);

@@ -38,9 +38,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let chosen = &prior.samples[..environments];
     let baselines = priors::baselines(&kept)?;
     let eps = prior.noise_epsilons;
-    eprintln!("executing the held-out test in {} prior environments", chosen.len());
-    let (_, observed) =
-        heldout::observe(&kept, chosen, per_env, prior.seed, threads, &common::progress)?;
+    eprintln!(
+        "executing the held-out test in {} prior environments",
+        chosen.len()
+    );
+    let (_, observed) = heldout::observe(
+        &kept,
+        chosen,
+        per_env,
+        prior.seed,
+        threads,
+        &common::progress,
+    )?;
     let mle = gp::MleConfig {
         seed: prior.seed,
         ..gp::MleConfig::default()
