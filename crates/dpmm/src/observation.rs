@@ -312,4 +312,37 @@ mod tests {
             execution_noise_variance(&wide, 4, &eps) / execution_noise_variance(&b, 4, &eps);
         assert!((ratio - 4.0).abs() < 1e-9, "{ratio}");
     }
+
+    #[test]
+    fn the_papers_variants_drop_the_per_gait_factors_and_nothing_else() {
+        let eps = NoiseEpsilons::default();
+        let b: Vec<Baseline> = [(0.1, 0.3), (0.2, 0.1), (0.4, 0.2)]
+            .iter()
+            .zip([0.1, 0.2, 0.3])
+            .map(|(&(x, y), v)| baseline([x, y], v))
+            .collect();
+        let full = NoiseScales::new(&b, &eps);
+        let observed = |gait: usize| Observed {
+            gait,
+            displacement: [0.5, 0.1],
+            arc: ArcParams::new(0.12, 0.05, 0.1),
+        };
+        let uniform = full.clone().with_uniform_displacement();
+        let eq40 = full.clone().without_endpoint_factor();
+        let endpoint = dynamics::endpoint_noise_scales(&b);
+        for (g, factor) in endpoint.iter().enumerate() {
+            let o = observed(g);
+            for output in 0..2 {
+                assert_eq!(uniform.of(output, &o), 1.0);
+                assert_eq!(eq40.of(output, &o), full.of(output, &o));
+            }
+            for output in 2..OUTPUTS {
+                assert_eq!(uniform.of(output, &o), full.of(output, &o));
+                let want = full.of(output, &o) / factor;
+                assert!((eq40.of(output, &o) - want).abs() <= 1e-12 * want);
+            }
+        }
+        // The gaits' spreads differ, so the method's D does too.
+        assert_ne!(full.of(0, &observed(0)), full.of(0, &observed(2)));
+    }
 }

@@ -330,3 +330,47 @@ fn a_refit_on_a_sample_started_warm_reaches_the_cold_refits_maximum() {
         "the far start is not the maximum"
     );
 }
+
+#[test]
+fn refit_output_is_the_published_refit_and_its_box_floor_lets_the_noise_below_the_sample() {
+    let (episodes, samples, table) = setup();
+    // A calibration factor below 1 puts the sample's uncalibrated noise (the
+    // floor) far above the data's scatter (0.1 U(-1, 1): variance 0.0033).
+    let factor = 0.1;
+    let assignment = [0, 0, 0, 1, 1];
+    let mle = gp::MleConfig::default();
+    let published = dpmm::system::cluster_models(
+        &assignment,
+        &table,
+        &episodes,
+        &samples,
+        THRESHOLD,
+        &dpmm::system::Refit::new(&mle, factor),
+    )
+    .unwrap();
+    let best = published[0].prior_sample as usize;
+    for (d, start) in samples[best].iter().enumerate() {
+        let data: Vec<Dataset> = (0..3).map(|i| episodes[i].datasets[d].clone()).collect();
+        let floor = start.noise_variance / factor;
+        let sample =
+            dpmm::system::refit_output(0, start, &data, &dpmm::system::Refit::new(&mle, factor))
+                .unwrap();
+        assert_eq!(sample, published[0].params[d], "output {d}");
+        assert!(sample.noise_variance / factor >= floor * (1.0 - 1e-9));
+        let free = dpmm::system::refit_output(
+            0,
+            start,
+            &data,
+            &dpmm::system::Refit {
+                noise_floor: dpmm::system::RefitNoiseFloor::Box,
+                ..dpmm::system::Refit::new(&mle, factor)
+            },
+        )
+        .unwrap();
+        assert!(
+            free.noise_variance / factor < 0.5 * floor,
+            "output {d}: {} against the floor {floor}",
+            free.noise_variance / factor
+        );
+    }
+}

@@ -64,14 +64,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "executing the held-out test in {} prior environments",
         chosen.len()
     );
-    let (_, observed) = heldout::observe(
+    let observed = heldout::observe(
         &kept,
         chosen,
         per_env,
         prior.seed,
         threads,
         &common::progress,
-    )?;
+    )?
+    .interactions;
 
     let full = NoiseScales::new(&baselines, &eps);
     let scales_of = |v: &Variant| {

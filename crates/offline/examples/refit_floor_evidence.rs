@@ -42,14 +42,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "executing the held-out test in {} prior environments",
         chosen.len()
     );
-    let (_, observed) = heldout::observe(
+    let observed = heldout::observe(
         &kept,
         chosen,
         per_env,
         prior.seed,
         threads,
         &common::progress,
-    )?;
+    )?
+    .interactions;
     let mle = gp::MleConfig {
         seed: prior.seed,
         ..gp::MleConfig::default()
@@ -139,7 +140,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("|---|---|---|---|---|---|");
     let mut totals = [0.0; 2];
-    for output in 0..priors::OUTPUTS {
+    for (output, name) in names.iter().enumerate() {
         for (f, floor) in FLOORS.iter().enumerate() {
             let mut score = [PredictiveScore::default(); 2];
             let mut ratios = Vec::new();
@@ -154,7 +155,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             totals[f] += score[0].log_density + score[1].log_density;
             println!(
                 "| {} | {:?} | {:.1} | {:.1} | {:.4} / {:.4} | {:.3} |",
-                names[output],
+                name,
                 floor,
                 score[0].log_density,
                 score[1].log_density,

@@ -131,6 +131,16 @@ pub fn draw_gaits(
 /// The executions of the held-out test: stage 1 of [`priors::collect`].
 pub const EXECUTION_STAGE: u64 = 1;
 
+/// The held-out test's data: per environment, its held-out gaits and their
+/// executions there.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeldOutData {
+    /// Per environment, the held-out gaits ([`draw_gaits`]).
+    pub gaits: Vec<Vec<usize>>,
+    /// Per environment, their executions, in the same order.
+    pub interactions: Vec<Vec<PriorInteraction>>,
+}
+
 /// The held-out gaits of each of `samples` ([`draw_gaits`]) and their
 /// executions in the sample's environment: the held-out test's data, which
 /// the offline evidence for the method's noise choices reads too
@@ -142,7 +152,7 @@ pub fn observe(
     seed: u64,
     threads: usize,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<(Vec<Vec<usize>>, Vec<Vec<PriorInteraction>>)> {
+) -> Result<HeldOutData> {
     let draws = draw_gaits(kept.len(), samples, per_env, seed);
     let labels: Vec<EnvironmentLabel> = samples.iter().map(|s| s.environment).collect();
     let observed = priors::collect(
@@ -154,7 +164,10 @@ pub fn observe(
         threads,
         progress,
     )?;
-    Ok((draws, observed))
+    Ok(HeldOutData {
+        gaits: draws,
+        interactions: observed,
+    })
 }
 
 /// A held-out score: the summed log predictive density, the summed squared
@@ -243,7 +256,10 @@ pub fn evaluate(
 ) -> Result<Vec<HeldOut>> {
     let baselines = priors::baselines(kept)?;
     let chosen = &samples[..environments.min(samples.len())];
-    let (draws, observed) = observe(kept, chosen, per_env, seed, threads, progress)?;
+    let HeldOutData {
+        gaits: draws,
+        interactions: observed,
+    } = observe(kept, chosen, per_env, seed, threads, progress)?;
     chosen
         .iter()
         .zip(&draws)
@@ -268,4 +284,40 @@ pub fn evaluate(
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_predictive_score_is_the_gaussian_density_of_each_point() {
+        let params = dynamics::GpParams {
+            weights: vec![2.0],
+            length_scales: vec![1.0],
+            signal_variance: 0.5,
+            noise_variance: 0.1,
+        };
+        let points = gp::Points::from_rows(&[[0.5], [-1.0]]).unwrap();
+        let test = gp::Dataset::new(points.clone(), vec![1.5, -1.0])
+            .unwrap()
+            .with_noise_scale(vec![1.0, 3.0])
+            .unwrap();
+        // The prior: mean 2 x, variance 0.5 + 0.1 D.
+        let score = predictive_score(&params, None, &test, &points).unwrap();
+        let density = |y: f64, m: f64, v: f64| {
+            -0.5 * ((2.0 * std::f64::consts::PI * v).ln() + (y - m).powi(2) / v)
+        };
+        let want = density(1.5, 1.0, 0.6) + density(-1.0, -2.0, 0.8);
+        assert!((score.log_density - want).abs() < 1e-12, "{score:?}");
+        assert_eq!(score.points, 2);
+        assert!((score.rmse() - ((0.25 + 1.0) / 2.0_f64).sqrt()).abs() < 1e-12);
+        // Conditioned on a point, the prediction there is surer.
+        let train = gp::Dataset::new(gp::Points::from_rows(&[[0.5]]).unwrap(), vec![1.5]).unwrap();
+        let near = gp::Dataset::new(gp::Points::from_rows(&[[0.5]]).unwrap(), vec![1.5]).unwrap();
+        let at = gp::Points::from_rows(&[[0.5]]).unwrap();
+        let before = predictive_score(&params, None, &near, &at).unwrap();
+        let after = predictive_score(&params, Some(&train), &near, &at).unwrap();
+        assert!(after.log_density > before.log_density);
+    }
 }

@@ -66,7 +66,7 @@ pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
 
 /// Prints the held-out executions' progress every 256.
 pub fn progress(done: usize) {
-    if done % 256 == 0 {
+    if done.is_multiple_of(256) {
         eprintln!("  {done} held-out interactions executed");
     }
 }
