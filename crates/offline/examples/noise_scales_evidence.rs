@@ -50,29 +50,16 @@ const CURRENT: Variant = Variant {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let common::Inputs {
-        kept,
         basis,
         priors: prior,
+        baselines,
         environments,
         gaits: per_env,
+        observed,
         threads,
     } = common::inputs("noise_scales_evidence")?;
     let chosen = &prior.samples[..environments];
-    let baselines = priors::baselines(&kept)?;
     let eps = prior.noise_epsilons;
-    eprintln!(
-        "executing the held-out test in {} prior environments",
-        chosen.len()
-    );
-    let observed = heldout::observe(
-        &kept,
-        chosen,
-        per_env,
-        prior.seed,
-        threads,
-        &common::progress,
-    )?
-    .interactions;
 
     let full = NoiseScales::new(&baselines, &eps);
     let scales_of = |v: &Variant| {

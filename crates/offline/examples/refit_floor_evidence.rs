@@ -21,36 +21,23 @@ use dpmm::observation::{self, Observed};
 use dpmm::system::{self, Refit, RefitNoiseFloor};
 use dpmm::{LikelihoodTable, outputs_of};
 use dynamics::Representation;
+use offline::calibration;
 use offline::heldout::{self, PredictiveScore};
-use offline::{calibration, priors};
 
 const FLOORS: [RefitNoiseFloor; 2] = [RefitNoiseFloor::Sample, RefitNoiseFloor::Box];
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let common::Inputs {
-        kept,
         basis,
         priors: prior,
+        baselines,
         environments,
         gaits: per_env,
+        observed,
         threads,
     } = common::inputs("refit_floor_evidence")?;
     let chosen = &prior.samples[..environments];
-    let baselines = priors::baselines(&kept)?;
     let eps = prior.noise_epsilons;
-    eprintln!(
-        "executing the held-out test in {} prior environments",
-        chosen.len()
-    );
-    let observed = heldout::observe(
-        &kept,
-        chosen,
-        per_env,
-        prior.seed,
-        threads,
-        &common::progress,
-    )?
-    .interactions;
     let mle = gp::MleConfig {
         seed: prior.seed,
         ..gp::MleConfig::default()

@@ -1,22 +1,29 @@
-//! What the offline evidence examples share: their arguments and the
-//! offline directory's artifacts.
+//! What the offline evidence examples share: their arguments, the offline
+//! directory's artifacts and the held-out test's data.
 
-use dynamics::{DistortionBasis, OfflinePaths, PriorSamples, Repertoire, artifact};
+use dynamics::{
+    Baseline, DistortionBasis, OfflinePaths, PriorInteraction, PriorSamples, Repertoire, artifact,
+};
 
 /// An evidence example's inputs.
 pub struct Inputs {
-    pub kept: Repertoire,
     pub basis: DistortionBasis,
     pub priors: PriorSamples,
+    /// The kept gaits' baselines.
+    pub baselines: Vec<Baseline>,
     /// Held-out environments (the first prior samples).
     pub environments: usize,
     /// Held-out gaits per environment.
     pub gaits: usize,
+    /// Per held-out environment, its held-out gaits executed there
+    /// (`offline::heldout::observe`).
+    pub observed: Vec<Vec<PriorInteraction>>,
     pub threads: usize,
 }
 
 /// Reads `OFFLINE_DIR [--environments N] [--gaits N] [--threads N]` and
-/// the directory's kept repertoire, basis and priors. The held-out test's
+/// the directory's kept repertoire, basis and priors, and executes the
+/// held-out test's gaits. The held-out test's
 /// size defaults to the preset's: 16 x 64 for paper-size priors, 4 x 32 for
 /// quick ones (`offline::OfflineSettings::preset`).
 pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
@@ -52,20 +59,33 @@ pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
         priors.seed,
         threads,
     );
+    let environments = environments
+        .unwrap_or(settings.heldout_environments)
+        .min(priors.samples.len());
+    let gaits = gaits.unwrap_or(settings.heldout_gaits);
+    eprintln!("executing the held-out test in {environments} prior environments");
+    let observed = offline::heldout::observe(
+        &kept,
+        &priors.samples[..environments],
+        gaits,
+        priors.seed,
+        threads,
+        &progress,
+    )?
+    .interactions;
     Ok(Inputs {
-        environments: environments
-            .unwrap_or(settings.heldout_environments)
-            .min(priors.samples.len()),
-        gaits: gaits.unwrap_or(settings.heldout_gaits),
-        kept,
         basis,
+        baselines: offline::priors::baselines(&kept)?,
         priors,
+        environments,
+        gaits,
+        observed,
         threads,
     })
 }
 
 /// Prints the held-out executions' progress every 256.
-pub fn progress(done: usize) {
+fn progress(done: usize) {
     if done.is_multiple_of(256) {
         eprintln!("  {done} held-out interactions executed");
     }
