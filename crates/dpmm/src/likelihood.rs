@@ -45,11 +45,30 @@ impl EpisodeData {
         if observed.is_empty() {
             return Err(DpmmError::Invalid("an episode without interactions".into()));
         }
-        let scales = observation::NoiseScales::new(baselines, eps);
+        Self::with_scales(
+            basis,
+            baselines,
+            &observation::NoiseScales::new(baselines, eps),
+            observed,
+            representation,
+        )
+    }
+
+    /// [`EpisodeData::new`] with the noise scales given.
+    pub fn with_scales(
+        basis: &DistortionBasis,
+        baselines: &[Baseline],
+        scales: &observation::NoiseScales,
+        observed: &[Observed],
+        representation: Representation,
+    ) -> Result<Self> {
+        if observed.is_empty() {
+            return Err(DpmmError::Invalid("an episode without interactions".into()));
+        }
         Ok(Self {
             interactions: observed.len(),
             datasets: outputs_of(representation)
-                .map(|o| observation::dataset_with(basis, baselines, &scales, observed, o))
+                .map(|o| observation::dataset_with(basis, baselines, scales, observed, o))
                 .collect::<Result<_>>()?,
         })
     }

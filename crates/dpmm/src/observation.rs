@@ -184,6 +184,33 @@ impl NoiseScales {
         self
     }
 
+    /// These scales with the arc's unit the median of Eq. 40's relative
+    /// noise over `observed` (one group's interactions: an episode's, or a
+    /// prior environment's) instead of over the repertoire's baselines:
+    /// the unit before commit c52b6a2. Only for the offline evidence that
+    /// decides between the two (`docs/method.md` item 19; `offline`'s
+    /// `clustering_evidence` example). An empty group keeps the repertoire's.
+    pub fn with_arc_unit_of(mut self, observed: &[Observed]) -> Self {
+        if !observed.is_empty() {
+            for k in 0..3 {
+                let raw: Vec<f64> = observed
+                    .iter()
+                    .map(|o| relative_noise(&o.arc, k, &self.eps))
+                    .collect();
+                if let Some(m) = stats::median(&raw).filter(|m| m.is_finite() && *m > 0.0) {
+                    self.arc_median[k] = m;
+                }
+            }
+        }
+        self
+    }
+
+    /// The arc's unit per parameter (v, omega, phi): the median relative
+    /// noise that D is measured in.
+    pub fn arc_unit(&self) -> [f64; 3] {
+        self.arc_median
+    }
+
     /// D of output `output` for `observed` (whose gait must be covered).
     pub fn of(&self, output: usize, observed: &Observed) -> f64 {
         let g = observed.gait;
@@ -344,5 +371,46 @@ mod tests {
         }
         // The gaits' spreads differ, so the method's D does too.
         assert_ne!(full.of(0, &observed(0)), full.of(0, &observed(2)));
+    }
+
+    #[test]
+    fn a_groups_own_arc_unit_is_the_median_of_its_relative_noise() {
+        let eps = NoiseEpsilons::default();
+        let b: Vec<Baseline> = [(0.1, 0.3), (0.2, 0.1), (0.4, 0.2)]
+            .iter()
+            .zip([0.1, 0.2, 0.3])
+            .map(|(&(x, y), v)| baseline([x, y], v))
+            .collect();
+        let full = NoiseScales::new(&b, &eps);
+        let group: Vec<Observed> = [0.05, 0.3, 0.12]
+            .iter()
+            .enumerate()
+            .map(|(gait, &v)| Observed {
+                gait,
+                displacement: [0.5, 0.1],
+                arc: ArcParams::new(v, 0.05, 0.1),
+            })
+            .collect();
+        let own = full.clone().with_arc_unit_of(&group);
+        for k in 0..3 {
+            let raw: Vec<f64> = group
+                .iter()
+                .map(|o| relative_noise(&o.arc, k, &eps))
+                .collect();
+            let want = stats::median(&raw).unwrap();
+            assert!((own.arc_unit()[k] - want).abs() <= 1e-12 * want, "{k}");
+            // D in the group's unit is D in the repertoire's times the ratio
+            // of the units; displacement is untouched.
+            for o in &group {
+                let ratio = full.arc_unit()[k] / own.arc_unit()[k];
+                let want = full.of(2 + k, o) * ratio;
+                assert!((own.of(2 + k, o) - want).abs() <= 1e-12 * want);
+                assert_eq!(own.of(0, o), full.of(0, o));
+            }
+        }
+        // The group's relative noise differs from the baselines', so the
+        // units differ; an empty group keeps the repertoire's.
+        assert_ne!(own.arc_unit(), full.arc_unit());
+        assert_eq!(full.clone().with_arc_unit_of(&[]), full);
     }
 }

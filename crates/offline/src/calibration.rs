@@ -27,7 +27,10 @@
 //! clustering to merge environments of one damage across the whole friction
 //! and torque range, which arc, sensitive to torque, never does: it chose
 //! x6 for arc and Table I's arc clustering stayed at ARI 0.32-0.41; with the
-//! pair score, x24 and 0.62-0.68.)
+//! pair score, x24 and 0.62-0.68. Those were Table I's figures, a test
+//! set; the score and the grid's end were decided again on validation
+//! archives of held-out prior environments, by rules stated first:
+//! `docs/method.md` item 19, `examples/clustering_evidence.rs`.)
 
 use dpmm::gibbs::{Clustering, GibbsConfig};
 use dpmm::likelihood::{EpisodeData, LikelihoodTable};
@@ -36,8 +39,11 @@ use dynamics::{Baseline, DistortionBasis, GpParams, NoiseEpsilons, PriorSample, 
 
 use crate::error::Result;
 
-/// The factors tried.
-pub const FACTORS: [f64; 11] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0];
+/// The factors tried. The grid ends at x16: on validation archives of
+/// held-out prior environments the picks of the grid to x32 clustered
+/// worse than those of this one (`docs/method.md` item 19, the rule stated
+/// before the test; `clustering_evidence` example).
+pub const FACTORS: [f64; 9] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0];
 /// Interactions per validation episode: Table I's mean length (6-20).
 pub const CHUNK: usize = 13;
 /// A last, shorter piece of an environment's interactions is an episode
@@ -66,8 +72,7 @@ pub fn calibrate(
     seed: u64,
     threads: usize,
 ) -> Result<Calibration> {
-    let even: Vec<&PriorSample> = samples.iter().step_by(2).collect();
-    let odd: Vec<&PriorSample> = samples.iter().skip(1).step_by(2).collect();
+    let (even, odd) = halves(samples);
     if even.is_empty() || odd.is_empty() || distinct_damage(&even) < 2 || distinct_damage(&odd) < 2
     {
         return Ok(Calibration {
@@ -78,46 +83,51 @@ pub fn calibrate(
     // Two folds, each half the prior of the other's episodes: one half's
     // score is noisy (at the paper's preset the two best factors of one
     // fold were 0.005 apart).
-    let folds = [
-        fold_scores(
-            basis,
-            baselines,
-            &even,
-            &odd,
-            representation,
-            eps,
-            seed,
-            threads,
-        )?,
-        fold_scores(
-            basis,
-            baselines,
-            &odd,
-            &even,
-            representation,
-            eps,
-            seed,
-            threads,
-        )?,
-    ];
+    let mut folds = Vec::with_capacity(2);
+    for (prior, validation) in [(&even, &odd), (&odd, &even)] {
+        let v = ValidationEpisodes::of(basis, baselines, validation, representation, eps)?;
+        let prior: Vec<Vec<GpParams>> = prior
+            .iter()
+            .map(|s| s.params(representation).to_vec())
+            .collect();
+        let runs = factor_clusterings(&v.episodes, &prior, &FACTORS, seed, threads)?;
+        folds.push(
+            runs.iter()
+                .map(|found| pair_score(&v.damage, &v.environment, found))
+                .collect::<Vec<f64>>(),
+        );
+    }
     let scores: Vec<f64> = (0..FACTORS.len())
         .map(|k| 0.5 * (folds[0][k] + folds[1][k]))
         .collect();
-    // The first (smallest) factor of the best score.
-    let mut best = 0;
-    for (k, s) in scores.iter().enumerate() {
-        if *s > scores[best] {
-            best = k;
-        }
-    }
     Ok(Calibration {
-        factor: FACTORS[best],
+        factor: FACTORS[best_factor(&scores, FACTORS.len())],
         scores,
     })
 }
 
+/// The two folds' halves of `samples`: the even and the odd ones.
+pub fn halves(samples: &[PriorSample]) -> (Vec<&PriorSample>, Vec<&PriorSample>) {
+    (
+        samples.iter().step_by(2).collect(),
+        samples.iter().skip(1).step_by(2).collect(),
+    )
+}
+
+/// The index of the best of the first `up_to` `scores`, the first (the
+/// smallest factor's) of equal ones.
+pub fn best_factor(scores: &[f64], up_to: usize) -> usize {
+    let mut best = 0;
+    for (k, s) in scores.iter().enumerate().take(up_to) {
+        if *s > scores[best] {
+            best = k;
+        }
+    }
+    best
+}
+
 /// The damage of a sample's environment (0 intact, else the leg).
-fn damage(s: &PriorSample) -> usize {
+pub fn damage(s: &PriorSample) -> usize {
     s.environment.damaged_leg.map_or(0, usize::from)
 }
 
@@ -129,61 +139,95 @@ fn distinct_damage(samples: &[&PriorSample]) -> usize {
     d.len()
 }
 
-/// The [`pair_score`] of clustering `validation`'s interactions, cut into
-/// episodes, over `prior`'s samples with their noise times each factor of
-/// [`FACTORS`].
-#[allow(clippy::too_many_arguments)]
-fn fold_scores(
-    basis: &DistortionBasis,
-    baselines: &[Baseline],
-    prior: &[&PriorSample],
-    validation: &[&PriorSample],
-    representation: Representation,
-    eps: &NoiseEpsilons,
+/// A fold's validation episodes: its samples' interactions cut into
+/// episodes of [`CHUNK`], with each episode's damage and environment.
+#[derive(Clone, Debug)]
+pub struct ValidationEpisodes {
+    /// The episodes as the clustering sees them.
+    pub episodes: Vec<EpisodeData>,
+    /// Each episode's damage ([`damage`]).
+    pub damage: Vec<usize>,
+    /// Each episode's environment (its sample's index in the fold).
+    pub environment: Vec<usize>,
+}
+
+impl ValidationEpisodes {
+    /// The episodes of `validation` in `representation`.
+    pub fn of(
+        basis: &DistortionBasis,
+        baselines: &[Baseline],
+        validation: &[&PriorSample],
+        representation: Representation,
+        eps: &NoiseEpsilons,
+    ) -> Result<Self> {
+        Self::with(validation, |observed| {
+            EpisodeData::new(basis, baselines, observed, representation, eps).map_err(Into::into)
+        })
+    }
+
+    /// The episodes of `validation`, each made by `data` from its
+    /// interactions (a noise model's variant, for the offline evidence).
+    pub fn with(
+        validation: &[&PriorSample],
+        mut data: impl FnMut(&[Observed]) -> Result<EpisodeData>,
+    ) -> Result<Self> {
+        let mut v = Self {
+            episodes: Vec::new(),
+            damage: Vec::new(),
+            environment: Vec::new(),
+        };
+        for (e, s) in validation.iter().enumerate() {
+            for c in s.interactions.chunks(CHUNK).filter(|c| c.len() >= SHORTEST) {
+                let observed: Vec<Observed> = c.iter().map(Observed::from).collect();
+                v.episodes.push(data(&observed)?);
+                v.damage.push(damage(s));
+                v.environment.push(e);
+            }
+        }
+        Ok(v)
+    }
+}
+
+/// The assignment of `episodes` clustered by the sampler
+/// ([`VALIDATION_SWEEPS`], `seed`) over `prior` (each sample's parameters
+/// per output) with every noise variance times each of `factors`
+/// ([`FACTORS`] but for the offline evidence).
+pub fn factor_clusterings(
+    episodes: &[EpisodeData],
+    prior: &[Vec<GpParams>],
+    factors: &[f64],
     seed: u64,
     threads: usize,
-) -> Result<Vec<f64>> {
-    let mut episodes = Vec::new();
-    let mut truth = Vec::new();
-    let mut environment = Vec::new();
-    for (e, s) in validation.iter().enumerate() {
-        for c in s.interactions.chunks(CHUNK).filter(|c| c.len() >= SHORTEST) {
-            let observed: Vec<Observed> = c.iter().map(Observed::from).collect();
-            episodes.push(EpisodeData::new(
-                basis,
-                baselines,
-                &observed,
-                representation,
-                eps,
-            )?);
-            truth.push(damage(s));
-            environment.push(e);
-        }
-    }
-    FACTORS
+) -> Result<Vec<Vec<usize>>> {
+    factors
         .iter()
         .map(|&f| {
-            let scaled: Vec<Vec<GpParams>> = prior
-                .iter()
-                .map(|s| {
-                    s.params(representation)
-                        .iter()
-                        .cloned()
-                        .map(|mut p| {
-                            p.noise_variance *= f;
-                            p
-                        })
-                        .collect()
-                })
-                .collect();
-            let table = LikelihoodTable::compute(&episodes, &scaled, threads)?;
+            let scaled = scaled_noise(prior, f);
+            let table = LikelihoodTable::compute(episodes, &scaled, threads)?;
             let config = GibbsConfig {
                 sweeps: VALIDATION_SWEEPS,
                 seed,
                 ..GibbsConfig::default()
             };
-            let run = Clustering::new(&table, &episodes, &scaled, config)?.run()?;
-            Ok(pair_score(&truth, &environment, &run.assignment))
+            let run = Clustering::new(&table, episodes, &scaled, config)?.run()?;
+            Ok(run.assignment)
+        })
+        .collect()
+}
+
+/// `prior` with every noise variance times `factor`.
+pub fn scaled_noise(prior: &[Vec<GpParams>], factor: f64) -> Vec<Vec<GpParams>> {
+    prior
+        .iter()
+        .map(|outputs| {
+            outputs
+                .iter()
+                .cloned()
+                .map(|mut p| {
+                    p.noise_variance *= factor;
+                    p
+                })
+                .collect()
         })
         .collect()
 }

@@ -38,4 +38,6 @@ pub enum Stage {
     AdaptationActual = 8,
     /// The adaptation experiment's interactions: their gaits and executions.
     AdaptationInteractions = 9,
+    /// The clustering's validation archives (`docs/method.md` item 19).
+    ClusteringValidation = 10,
 }

@@ -1,6 +1,9 @@
 //! What the offline evidence examples share: their arguments, the offline
 //! directory's artifacts and the held-out test's data.
 
+// Each example uses part of this module.
+#![allow(dead_code)]
+
 use dynamics::{
     Baseline, DistortionBasis, OfflinePaths, PriorInteraction, PriorSamples, Repertoire, artifact,
 };
@@ -46,19 +49,13 @@ pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
             _ => return Err(format!("unknown option {flag}\n{usage}").into()),
         }
     }
-    let paths = OfflinePaths::in_dir(&dir);
-    let kept = Repertoire::load(&paths.kept)?;
-    let basis: DistortionBasis = artifact::load(&paths.basis)?;
-    let priors: PriorSamples = artifact::load(&paths.priors)?;
-    let settings = offline::OfflineSettings::preset(
-        if priors.samples.len() >= offline::priors::PRIOR_ENVIRONMENTS {
-            offline::Preset::Paper
-        } else {
-            offline::Preset::Quick
-        },
-        priors.seed,
-        threads,
-    );
+    let Artifacts {
+        kept,
+        basis,
+        priors,
+        baselines,
+        settings,
+    } = artifacts(&dir, threads)?;
     let environments = environments
         .unwrap_or(settings.heldout_environments)
         .min(priors.samples.len());
@@ -75,7 +72,7 @@ pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
     .interactions;
     Ok(Inputs {
         basis,
-        baselines: offline::priors::baselines(&kept)?,
+        baselines,
         priors,
         environments,
         gaits,
@@ -89,4 +86,42 @@ fn progress(done: usize) {
     if done.is_multiple_of(256) {
         eprintln!("  {done} held-out interactions executed");
     }
+}
+
+/// An offline directory's artifacts, with the settings of the preset its
+/// priors were made by.
+pub struct Artifacts {
+    pub kept: Repertoire,
+    pub basis: DistortionBasis,
+    pub priors: PriorSamples,
+    /// The kept gaits' baselines.
+    pub baselines: Vec<Baseline>,
+    pub settings: offline::OfflineSettings,
+}
+
+/// Loads the kept repertoire, basis and priors of `dir`.
+pub fn artifacts(
+    dir: &std::path::Path,
+    threads: usize,
+) -> Result<Artifacts, Box<dyn std::error::Error>> {
+    let paths = OfflinePaths::in_dir(dir);
+    let kept = Repertoire::load(&paths.kept)?;
+    let basis: DistortionBasis = artifact::load(&paths.basis)?;
+    let priors: PriorSamples = artifact::load(&paths.priors)?;
+    let settings = offline::OfflineSettings::preset(
+        if priors.samples.len() >= offline::priors::PRIOR_ENVIRONMENTS {
+            offline::Preset::Paper
+        } else {
+            offline::Preset::Quick
+        },
+        priors.seed,
+        threads,
+    );
+    Ok(Artifacts {
+        baselines: offline::priors::baselines(&kept)?,
+        kept,
+        basis,
+        priors,
+        settings,
+    })
 }
