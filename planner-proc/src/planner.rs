@@ -29,6 +29,12 @@ pub struct PlannerConfig {
     /// chord to its predicted end), and a gait seen to collide from the
     /// current pose counted as colliding. Off: the paper's planner.
     pub departures: bool,
+    /// With `departures`, whether a gait seen to collide from the current
+    /// pose counts as colliding (the second departure). Off with
+    /// `departures` on: the arcs alone, the ablation that decides the
+    /// memory offline (`docs/method.md` item 12 (b)).
+    #[serde(default = "remembers_collisions")]
+    pub remember_collisions: bool,
     /// The collision term in expectation over the predicted outcome
     /// ([`crate::risk`]): each gait's path perturbed by the table's
     /// variances, `k` times its probability of coming within the radius
@@ -46,9 +52,16 @@ impl Default for PlannerConfig {
             collision_weight: COLLISION_WEIGHT,
             penalty: Penalty::PAPER,
             departures: true,
+            remember_collisions: true,
             risk: false,
         }
     }
+}
+
+/// [`PlannerConfig::remember_collisions`]'s default, for configurations
+/// written before the field existed.
+fn remembers_collisions() -> bool {
+    true
 }
 
 impl PlannerConfig {
@@ -438,7 +451,9 @@ impl Planner {
             } else {
                 0.0
             };
-            let known = self.config.departures && hints.known_collisions.contains(&i);
+            let known = self.config.departures
+                && self.config.remember_collisions
+                && hints.known_collisions.contains(&i);
             let variance = if self.config.risk {
                 hints.variances.map(|v| v[i])
             } else {

@@ -394,6 +394,29 @@ fn a_gait_seen_to_collide_from_here_is_not_chosen_again() {
 }
 
 #[test]
+fn without_the_memory_a_gait_seen_to_collide_is_chosen_again() {
+    let forgetful = Planner::new(
+        Maze::paper(),
+        PlannerConfig {
+            remember_collisions: false,
+            ..PlannerConfig::default()
+        },
+    )
+    .unwrap();
+    let pose = Pose::new(5.0, 0.0, 0.0);
+    let table = [[4.0, 0.0], [3.0, 0.0]];
+    let hints = planner_proc::Hints {
+        turns: None,
+        known_collisions: &[0],
+        variances: None,
+    };
+    assert_eq!(planner().choose_with(pose, &table, &hints).unwrap().gait, 1);
+    let choice = forgetful.choose_with(pose, &table, &hints).unwrap();
+    assert_eq!(choice.gait, 0);
+    assert!(!choice.collides);
+}
+
+#[test]
 fn the_papers_planner_tests_chords_and_forgets_collisions() {
     let paper = Planner::new(Maze::paper(), PlannerConfig::paper()).unwrap();
     let pose = Pose::new(5.0, 1.2, 0.0);

@@ -1,0 +1,165 @@
+//! Does the planner's memory of collisions (a gait seen to collide from the
+//! current pose counts as colliding) help? The offline evidence for
+//! `docs/method.md` item 12 (b); its rule is written there, before the
+//! first run. It reads the prior environments and a maze of its own (not
+//! the paper's, which is a test set).
+//!
+//! `cargo run --release -p experiments --example collision_memory_evidence -- OFFLINE_DIR [--starts N] [--threads N]`
+//!
+//! RTE runs from the same starts in each validation environment (the first
+//! prior environments, as many as the preset's held-out test uses: item
+//! 19's) with the project's planner, once with the memory and once
+//! without it (the arcs of item 12 (a) in both). Printed: per variant the
+//! mean steps (a failed episode counted at the budget), reached and
+//! collisions, and the rule's verdict.
+
+use dynamics::{OfflinePaths, PriorSamples, Repertoire, artifact};
+use experiments::episode::{DEFAULT_MAX_STEPS, EpisodeRecord, run_episode};
+use experiments::experiment::{Model, learner_for};
+use maze::{Maze, MazeSpec, Point, Rect};
+use planner_proc::{Planner, PlannerConfig};
+
+/// Start area as the paper's (Fig. 12: 1 x 2 about the origin).
+const START_HALF: [f64; 2] = [0.5, 1.0];
+
+/// The validation maze, a Z that the paper's U is not: 12 m east in a
+/// tunnel 5 m wide, a right turn into 10 m south and a left turn into 12 m
+/// east to the exit, in tunnels 2.5 m wide. Fixed before the first run.
+fn validation_maze() -> anyhow::Result<Maze> {
+    let (half_first, half) = (2.5, 1.25);
+    let (turn1_x, turn2_y, exit_x, back_x) = (12.0, -10.0, 24.0, -1.5);
+    Ok(Maze::new(MazeSpec {
+        boundary: vec![
+            Point::new(back_x, -half_first),
+            Point::new(turn1_x - half, -half_first),
+            Point::new(turn1_x - half, turn2_y - half),
+            Point::new(exit_x, turn2_y - half),
+            Point::new(exit_x, turn2_y + half),
+            Point::new(turn1_x + half, turn2_y + half),
+            Point::new(turn1_x + half, half_first),
+            Point::new(back_x, half_first),
+        ],
+        exit_edge: 3,
+        inner_walls: Vec::new(),
+        path: vec![
+            Point::new(0.0, 0.0),
+            Point::new(turn1_x, 0.0),
+            Point::new(turn1_x, turn2_y),
+            Point::new(exit_x, turn2_y),
+        ],
+        start_area: Rect::new(
+            Point::new(-START_HALF[0], -START_HALF[1]),
+            Point::new(START_HALF[0], START_HALF[1]),
+        ),
+    })?)
+}
+
+fn main() -> anyhow::Result<()> {
+    let usage = "usage: collision_memory_evidence OFFLINE_DIR [--starts N] [--threads N]";
+    let mut args = std::env::args().skip(1);
+    let dir: std::path::PathBuf = args.next().ok_or_else(|| anyhow::anyhow!(usage))?.into();
+    let (mut starts, mut threads) = (10_usize, parallel::default_threads());
+    while let Some(flag) = args.next() {
+        let value: usize = args
+            .next()
+            .and_then(|v| v.parse().ok())
+            .filter(|v| *v > 0)
+            .ok_or_else(|| anyhow::anyhow!("{flag} needs a positive integer\n{usage}"))?;
+        match flag.as_str() {
+            "--starts" => starts = value,
+            "--threads" => threads = value,
+            _ => anyhow::bail!("unknown option {flag}\n{usage}"),
+        }
+    }
+    let paths = OfflinePaths::in_dir(&dir);
+    let kept = Repertoire::load(&paths.kept)?;
+    let priors: PriorSamples = artifact::load(&paths.priors)?;
+    let preset = if priors.samples.len() >= offline::priors::PRIOR_ENVIRONMENTS {
+        offline::Preset::Paper
+    } else {
+        offline::Preset::Quick
+    };
+    let held_out = offline::OfflineSettings::preset(preset, priors.seed, threads)
+        .heldout_environments
+        .min(priors.samples.len());
+    let maze = validation_maze()?;
+    let max_steps = DEFAULT_MAX_STEPS;
+    let plan = sim_proc::world::episode_plan(&maze, priors.seed, starts);
+    let jobs: Vec<(usize, usize)> = (0..held_out)
+        .flat_map(|e| (0..plan.len()).map(move |s| (e, s)))
+        .collect();
+    eprintln!(
+        "{held_out} validation environments x {} starts, RTE, budget {max_steps} steps",
+        plan.len()
+    );
+    let mut scores = Vec::new();
+    for remember in [true, false] {
+        let planner = Planner::new(
+            maze.clone(),
+            PlannerConfig {
+                remember_collisions: remember,
+                ..PlannerConfig::default()
+            },
+        )?;
+        let records: Vec<EpisodeRecord> = parallel::map_ordered(
+            &jobs,
+            threads,
+            || -> anyhow::Result<_> {
+                Ok(learner_for(
+                    Model::Rte,
+                    &kept,
+                    &[],
+                    learner_proc::RteConfig {
+                        capacity: max_steps,
+                        ..learner_proc::RteConfig::default()
+                    },
+                    &[],
+                )?)
+            },
+            |learner, _, &(e, s)| {
+                let environment = robot::Environment::of_label(&priors.samples[e].environment);
+                let (start, seed) = plan[s];
+                Ok(run_episode(
+                    &kept,
+                    &planner,
+                    learner.as_mut(),
+                    &environment,
+                    start,
+                    max_steps,
+                    seed,
+                )?
+                .record)
+            },
+        )?;
+        let steps: Vec<f64> = records
+            .iter()
+            .map(|r| r.steps_to_exit.unwrap_or(max_steps) as f64)
+            .collect();
+        let mean = steps.iter().sum::<f64>() / steps.len() as f64;
+        let reached = records.iter().filter(|r| r.steps_to_exit.is_some()).count();
+        let collisions: usize = records.iter().map(EpisodeRecord::collisions).sum();
+        println!(
+            "memory {}: mean steps {mean:.2} (a failure at {max_steps}), reached {reached}/{}, collisions {collisions} ({:.2} per episode)",
+            if remember { "on " } else { "off" },
+            records.len(),
+            collisions as f64 / records.len() as f64
+        );
+        scores.push((mean, steps));
+    }
+    let (with, without) = (&scores[0], &scores[1]);
+    let d: Vec<f64> = with.1.iter().zip(&without.1).map(|(a, b)| a - b).collect();
+    let n = d.len() as f64;
+    let m = d.iter().sum::<f64>() / n;
+    let se = (d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0) / n).sqrt();
+    println!(
+        "item 12 (b): mean steps with the memory {:.2}, without {:.2}, paired difference {m:.2} +- {se:.2} (s.e.) -> {}",
+        with.0,
+        without.0,
+        if with.0 <= without.0 {
+            "the memory is kept"
+        } else {
+            "the memory is turned off"
+        }
+    );
+    Ok(())
+}
