@@ -13,46 +13,12 @@
 //! mean steps (a failed episode counted at the budget), reached and
 //! collisions, and the rule's verdict.
 
+mod common;
+
 use dynamics::{OfflinePaths, PriorSamples, Repertoire, artifact};
 use experiments::episode::{DEFAULT_MAX_STEPS, EpisodeRecord, run_episode};
 use experiments::experiment::{Model, learner_for};
-use maze::{Maze, MazeSpec, Point, Rect};
 use planner_proc::{Planner, PlannerConfig};
-
-/// Start area as the paper's (Fig. 12: 1 x 2 about the origin).
-const START_HALF: [f64; 2] = [0.5, 1.0];
-
-/// The validation maze, a Z that the paper's U is not: 12 m east in a
-/// tunnel 5 m wide, a right turn into 10 m south and a left turn into 12 m
-/// east to the exit, in tunnels 2.5 m wide. Fixed before the first run.
-fn validation_maze() -> anyhow::Result<Maze> {
-    let (half_first, half) = (2.5, 1.25);
-    let (turn1_x, turn2_y, exit_x, back_x) = (12.0, -10.0, 24.0, -1.5);
-    Ok(Maze::new(MazeSpec {
-        boundary: vec![
-            Point::new(back_x, -half_first),
-            Point::new(turn1_x - half, -half_first),
-            Point::new(turn1_x - half, turn2_y - half),
-            Point::new(exit_x, turn2_y - half),
-            Point::new(exit_x, turn2_y + half),
-            Point::new(turn1_x + half, turn2_y + half),
-            Point::new(turn1_x + half, half_first),
-            Point::new(back_x, half_first),
-        ],
-        exit_edge: 3,
-        inner_walls: Vec::new(),
-        path: vec![
-            Point::new(0.0, 0.0),
-            Point::new(turn1_x, 0.0),
-            Point::new(turn1_x, turn2_y),
-            Point::new(exit_x, turn2_y),
-        ],
-        start_area: Rect::new(
-            Point::new(-START_HALF[0], -START_HALF[1]),
-            Point::new(START_HALF[0], START_HALF[1]),
-        ),
-    })?)
-}
 
 fn main() -> anyhow::Result<()> {
     let usage = "usage: collision_memory_evidence OFFLINE_DIR [--starts N] [--threads N]";
@@ -74,15 +40,8 @@ fn main() -> anyhow::Result<()> {
     let paths = OfflinePaths::in_dir(&dir);
     let kept = Repertoire::load(&paths.kept)?;
     let priors: PriorSamples = artifact::load(&paths.priors)?;
-    let preset = if priors.samples.len() >= offline::priors::PRIOR_ENVIRONMENTS {
-        offline::Preset::Paper
-    } else {
-        offline::Preset::Quick
-    };
-    let held_out = offline::OfflineSettings::preset(preset, priors.seed, threads)
-        .heldout_environments
-        .min(priors.samples.len());
-    let maze = validation_maze()?;
+    let held_out = common::validation_environments(&priors, threads);
+    let maze = common::validation_maze()?;
     let max_steps = DEFAULT_MAX_STEPS;
     let plan = sim_proc::world::episode_plan(&maze, priors.seed, starts);
     let jobs: Vec<(usize, usize)> = (0..held_out)

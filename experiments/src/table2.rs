@@ -109,7 +109,8 @@ pub struct Table2Args {
     /// as the arc of its predicted turn, a collision seen from the pose
     /// remembered), the paper's (chords, no memory: the ablation of the two
     /// departures), risk (colearn's with the collision term in expectation
-    /// over the model's variances; not for none). Several: one Table II
+    /// over the model's variances, dpmm-xy's times 2, docs/method.md item
+    /// 20; not for none). Several: one Table II
     /// each under OUT/PLANNER from the same starts, and their comparison
     /// (planners.md, .csv, collisions-steps.png) in OUT.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "colearn")]
@@ -187,8 +188,16 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
     } else {
         Vec::new()
     };
+    let scales_of = |planner: PlannerKind| -> Vec<(Model, f64)> {
+        if planner == PlannerKind::Risk && args.live && !args.calibrate_variances {
+            progress::line(
+                "risk planner, live: the learner processes report their own variances; the method's factors (docs/method.md item 20) are applied in-process only",
+            );
+        }
+        planner_scales(planner, args.calibrate_variances, &scales)
+    };
     if let [planner] = args.planner[..] {
-        return run_planner(args, scenario, planner, &scales, &args.out);
+        return run_planner(args, scenario, planner, &scales_of(planner), &args.out);
     }
     let mut per_planner = Vec::with_capacity(args.planner.len());
     for &planner in &args.planner {
@@ -197,7 +206,7 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
             args,
             scenario,
             planner,
-            &scales,
+            &scales_of(planner),
             &args.out.join(planner.name()),
         )?;
         per_planner.push((planner, all));
@@ -205,6 +214,23 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
     let text = crate::planners::write(&per_planner, &Maze::paper(), &args.out)?;
     let first = per_planner.swap_remove(0).1;
     Ok((text, first))
+}
+
+/// The variance factors `planner`'s learners run with: the risk planner
+/// prices gaits by the variances at the method's factors
+/// ([`learner_proc::calibration::RISK_VARIANCE_FACTORS`], item 20) unless
+/// the run calibrates its own (`calibrated`, then `scales`); the other
+/// planners read no variance and get `scales`.
+fn planner_scales(
+    planner: PlannerKind,
+    calibrated: bool,
+    scales: &[(Model, f64)],
+) -> Vec<(Model, f64)> {
+    if planner == PlannerKind::Risk && !calibrated {
+        learner_proc::calibration::RISK_VARIANCE_FACTORS.to_vec()
+    } else {
+        scales.to_vec()
+    }
 }
 
 /// Each model's variance factor, calibrated on the prior environments of
@@ -626,6 +652,20 @@ fn write_csv(all: &[EnvironmentResults], maze: &Maze, path: &std::path::Path) ->
 mod tests {
     use super::*;
     use crate::report::reached_after as episodes;
+
+    #[test]
+    fn the_risk_planner_runs_at_the_methods_variance_factors_unless_calibrated() {
+        let calibrated = [(Model::Rte, 1.24), (Model::DpmmXy, 3.59)];
+        let risk = planner_scales(PlannerKind::Risk, false, &[]);
+        assert_eq!(risk, vec![(Model::DpmmXy, 2.0)]);
+        assert_eq!(
+            planner_scales(PlannerKind::Risk, true, &calibrated),
+            calibrated.to_vec()
+        );
+        // The mean planners read no variance: nothing is imposed on them.
+        assert!(planner_scales(PlannerKind::Colearn, false, &[]).is_empty());
+        assert!(planner_scales(PlannerKind::Paper, false, &[]).is_empty());
+    }
 
     #[test]
     fn every_cell_is_over_the_episodes_that_reached_the_exit_with_its_ratio_to_rte() {

@@ -17,7 +17,16 @@
 
 use dynamics::{Baseline, PriorInteraction};
 
-use crate::{Interaction, LearnError, Learner, PredictionTable};
+use crate::{Interaction, LearnError, Learner, Model, PredictionTable};
+
+/// The risk planner's factor on each model's variances (`docs/method.md`
+/// item 20), chosen on a validation maze in held-out prior environments by
+/// a rule stated before the run: the fewest collisions among the factors
+/// that keep the mean planner's steps (within 5%) and reached. dpmm-xy x2;
+/// for rte no factor met the constraints, so it keeps x1 (item 15 as it
+/// is); dpmm-arc was not tested and keeps x1. Applied by the in-process
+/// experiments (`experiments::table2`) to the risk planner's learners.
+pub const RISK_VARIANCE_FACTORS: [(Model, f64); 1] = [(Model::DpmmXy, 2.0)];
 
 /// The factor's search range: ten orders of magnitude either way.
 const SCALE_RANGE: (f64, f64) = (1e-10, 1e10);
