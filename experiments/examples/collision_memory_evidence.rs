@@ -17,7 +17,7 @@ mod common;
 
 use dynamics::{OfflinePaths, PriorSamples, Repertoire, artifact};
 use experiments::episode::{DEFAULT_MAX_STEPS, EpisodeRecord, run_episode};
-use experiments::experiment::{Model, learner_for};
+use experiments::experiment::Model;
 use planner_proc::{Planner, PlannerConfig};
 
 fn main() -> anyhow::Result<()> {
@@ -63,18 +63,7 @@ fn main() -> anyhow::Result<()> {
         let records: Vec<EpisodeRecord> = parallel::map_ordered(
             &jobs,
             threads,
-            || -> anyhow::Result<_> {
-                Ok(learner_for(
-                    Model::Rte,
-                    &kept,
-                    &[],
-                    learner_proc::RteConfig {
-                        capacity: max_steps,
-                        ..learner_proc::RteConfig::default()
-                    },
-                    &[],
-                )?)
-            },
+            || common::maze_learner(Model::Rte, &kept, &[], &[]),
             |learner, _, &(e, s)| {
                 let environment = robot::Environment::of_label(&priors.samples[e].environment);
                 let (start, seed) = plan[s];

@@ -21,7 +21,7 @@ use std::path::PathBuf;
 
 use dynamics::{OfflinePaths, PriorSamples, Repertoire, Representation, artifact};
 use experiments::episode::{DEFAULT_MAX_STEPS, run_episode};
-use experiments::experiment::{Model, learner_for};
+use experiments::experiment::Model;
 use experiments::report::ModelResults;
 use offline::seeds::{Stage, derive};
 use offline::table1::{FIRST_ROBOT, ScenarioEnvironment};
@@ -145,18 +145,7 @@ fn main() -> anyhow::Result<()> {
         let records = parallel::map_ordered(
             &jobs,
             threads,
-            || -> anyhow::Result<_> {
-                Ok(learner_for(
-                    model,
-                    &kept,
-                    &mixtures,
-                    learner_proc::RteConfig {
-                        capacity: DEFAULT_MAX_STEPS,
-                        ..learner_proc::RteConfig::default()
-                    },
-                    &scales,
-                )?)
-            },
+            || common::maze_learner(model, &kept, &mixtures, &scales),
             |learner, _, &(e, s)| {
                 let environment = robot::Environment::of_label(&validation[e]);
                 let (start, seed) = plan[s];

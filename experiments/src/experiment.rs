@@ -60,12 +60,11 @@ pub fn learner_for(
         crate::adaptation::mixture_for(model, mixtures),
         rte,
     )?;
-    Ok(match scales.iter().find(|(m, _)| *m == model) {
-        Some(&(_, scale)) => Box::new(learner_proc::calibration::ScaledVariance::new(
-            learner, scale,
-        )?),
-        None => learner,
-    })
+    let scale = scales
+        .iter()
+        .find(|(m, _)| *m == model)
+        .map_or(1.0, |&(_, s)| s);
+    learner_proc::calibration::with_variance_scale(learner, scale)
 }
 
 /// Runs the experiment; `progress` is called after every finished episode.

@@ -188,14 +188,9 @@ pub fn run_in(args: &Table2Args, scenario: &Scenario) -> Result<(String, Vec<Env
     } else {
         Vec::new()
     };
-    let scales_of = |planner: PlannerKind| -> Vec<(Model, f64)> {
-        if planner == PlannerKind::Risk && args.live && !args.calibrate_variances {
-            progress::line(
-                "risk planner, live: the learner processes report their own variances; the method's factors (docs/method.md item 20) are applied in-process only",
-            );
-        }
-        planner_scales(planner, args.calibrate_variances, &scales)
-    };
+    // (Live, the supervisor gives the learner processes the same factors.)
+    let scales_of =
+        |planner: PlannerKind| planner_scales(planner, args.calibrate_variances, &scales);
     if let [planner] = args.planner[..] {
         return run_planner(args, scenario, planner, &scales_of(planner), &args.out);
     }
@@ -380,11 +375,18 @@ fn run_planner(
             .iter()
             .map(|(m, c)| format!("{} x{c:.4}", m.name()))
             .collect();
-        text.push_str(&format!(
-            "\nVariances calibrated on the prior environments ({}): {}.\n",
-            args.out.join("variance-calibration.md").display(),
-            factors.join(", ")
-        ));
+        text.push_str(&if args.calibrate_variances {
+            format!(
+                "\nVariances calibrated on the prior environments ({}): {}.\n",
+                args.out.join("variance-calibration.md").display(),
+                factors.join(", ")
+            )
+        } else {
+            format!(
+                "\nVariances at the risk planner's factors (docs/method.md item 20, chosen on a validation maze): {}.\n",
+                factors.join(", ")
+            )
+        });
     }
     std::fs::write(out.join("table2.md"), &text)?;
     write_csv(&all, &maze, &out.join("table2.csv"))?;

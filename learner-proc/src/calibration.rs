@@ -24,9 +24,30 @@ use crate::{Interaction, LearnError, Learner, Model, PredictionTable};
 /// a rule stated before the run: the fewest collisions among the factors
 /// that keep the mean planner's steps (within 5%) and reached. dpmm-xy x2;
 /// for rte no factor met the constraints, so it keeps x1 (item 15 as it
-/// is); dpmm-arc was not tested and keeps x1. Applied by the in-process
-/// experiments (`experiments::table2`) to the risk planner's learners.
+/// is); dpmm-arc was not tested and keeps x1. Applied to the risk
+/// planner's learners, in process (`experiments::table2`) and live (the
+/// supervisor's `--variance-scale` to `learner-proc`).
 pub const RISK_VARIANCE_FACTORS: [(Model, f64); 1] = [(Model::DpmmXy, 2.0)];
+
+/// `model`'s factor in [`RISK_VARIANCE_FACTORS`] (1 if it has none).
+pub fn risk_variance_factor(model: Model) -> f64 {
+    RISK_VARIANCE_FACTORS
+        .iter()
+        .find(|(m, _)| *m == model)
+        .map_or(1.0, |&(_, f)| f)
+}
+
+/// `learner` with its variances times `scale` ([`ScaledVariance`]), or
+/// as it is for a scale of 1.
+pub fn with_variance_scale(
+    learner: Box<dyn Learner + Send>,
+    scale: f64,
+) -> Result<Box<dyn Learner + Send>, LearnError> {
+    if scale == 1.0 {
+        return Ok(learner);
+    }
+    Ok(Box::new(ScaledVariance::new(learner, scale)?))
+}
 
 /// The factor's search range: ten orders of magnitude either way.
 const SCALE_RANGE: (f64, f64) = (1e-10, 1e10);
@@ -397,6 +418,10 @@ mod tests {
         assert_eq!(scaled.predictions().variance, vec![[2.5; 2]; 2]);
         assert_eq!(scaled.name(), "unit");
         assert!(ScaledVariance::new(Box::new(unit(2)), 0.0).is_err());
+        assert!(with_variance_scale(Box::new(unit(2)), f64::NAN).is_err());
+        // A scale of 1 leaves the learner as it is.
+        let same = with_variance_scale(Box::new(unit(2)), 1.0).unwrap();
+        assert_eq!(same.predictions(), unit(2).predictions());
         assert!(ScaledVariance::new(Box::new(unit(2)), f64::NAN).is_err());
     }
 

@@ -9,7 +9,7 @@ use crate::Model;
 
 /// Learns the robot's dynamics from its interactions and publishes a
 /// prediction table after every one (spawned by `colearn run`).
-#[derive(clap::Parser, Clone, Debug, PartialEq, Eq)]
+#[derive(clap::Parser, Clone, Debug, PartialEq)]
 #[command(name = "learner-proc", version)]
 pub struct LearnerArgs {
     /// The repertoire file.
@@ -50,6 +50,20 @@ pub struct LearnerArgs {
     /// taken at the next episode either way.
     #[arg(long, value_name = "SYSTEM", requires = "offline")]
     pub system: Option<PathBuf>,
+    /// Multiply the table's variances by this (positive) factor; the means
+    /// are untouched, so only a planner that reads variances (risk) sees
+    /// it. The supervisor passes the method's factor for the risk planner
+    /// (`learner_proc::calibration::RISK_VARIANCE_FACTORS`).
+    #[arg(long, default_value_t = 1.0, value_parser = positive_factor)]
+    pub variance_scale: f64,
+}
+
+/// A positive, finite factor.
+fn positive_factor(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(f) if f.is_finite() && f > 0.0 => Ok(f),
+        _ => Err(format!("{s:?} is not a positive, finite factor")),
+    }
 }
 
 impl LearnerArgs {
@@ -66,6 +80,7 @@ impl LearnerArgs {
             .switch("--poll", self.poll)
             .option_path("--offline", self.offline.as_deref())
             .option_path("--system", self.system.as_deref())
+            .value("--variance-scale", self.variance_scale)
             .into_vec()
     }
 }
@@ -94,6 +109,7 @@ mod tests {
             poll: false,
             offline: None,
             system: None,
+            variance_scale: 1.0,
         };
         round_trip(&args);
         for model in [Model::None, Model::DpmmXy, Model::DpmmArc] {
@@ -105,6 +121,21 @@ mod tests {
         args.poll = true;
         args.offline = Some("out/offline".into());
         args.system = Some("out/system-v1.sys".into());
+        args.variance_scale = 2.0;
         round_trip(&args);
+    }
+
+    #[test]
+    fn a_variance_scale_that_is_not_positive_is_refused() {
+        for bad in ["0", "-1", "nan", "inf", "x"] {
+            let argv = [
+                "learner-proc",
+                "--repertoire",
+                "r.rep",
+                "--variance-scale",
+                bad,
+            ];
+            assert!(LearnerArgs::try_parse_from(argv).is_err(), "{bad}");
+        }
     }
 }

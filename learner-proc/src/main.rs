@@ -6,6 +6,7 @@ use dynamics::Repertoire;
 use ipc_ports::Ports;
 use ipc_types::ServiceNames;
 use learner_proc::Model;
+use learner_proc::calibration::with_variance_scale;
 use learner_proc::cli::LearnerArgs;
 
 fn main() -> Result<()> {
@@ -13,6 +14,9 @@ fn main() -> Result<()> {
     ipc_ports::log::init("info");
     let _span = ipc_ports::log::process_span("learner", cli.robot).entered();
     let repertoire = Repertoire::load(&cli.repertoire)?;
+    if cli.variance_scale != 1.0 {
+        tracing::info!("the table's variances times {}", cli.variance_scale);
+    }
     let (mut learner, source) = match cli.model {
         Model::DpmmXy | Model::DpmmArc => {
             let dir = cli.offline.as_ref().ok_or_else(|| {
@@ -44,6 +48,7 @@ fn main() -> Result<()> {
                     Model::Rte.learner(&repertoire, cli.capacity)?
                 }
             };
+            let learner = with_variance_scale(learner, cli.variance_scale)?;
             tracing::info!("starting with adaptation system v{initial_version}");
             let source = learner_proc::serve::SystemSource {
                 model: cli.model,
@@ -51,10 +56,17 @@ fn main() -> Result<()> {
                 context,
                 capacity: cli.capacity,
                 initial_version,
+                variance_scale: cli.variance_scale,
             };
             (learner, Some(source))
         }
-        model => (model.learner(&repertoire, cli.capacity)?, None),
+        model => (
+            with_variance_scale(
+                model.learner(&repertoire, cli.capacity)?,
+                cli.variance_scale,
+            )?,
+            None,
+        ),
     };
     let ports = Ports::new(ServiceNames::new(&cli.namespace, cli.robot))?;
     // Runs until asked to stop (SIGTERM or SIGINT).

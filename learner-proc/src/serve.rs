@@ -36,6 +36,9 @@ pub struct SystemSource {
     pub capacity: usize,
     /// The version the learner starts with (0: none, the mixture is RTE).
     pub initial_version: u64,
+    /// The factor on every rebuilt learner's variances (1: none;
+    /// [`crate::calibration::with_variance_scale`]).
+    pub variance_scale: f64,
 }
 
 /// Takes every adaptation system of `model`'s representation the service
@@ -109,6 +112,7 @@ fn take_system(
     match source
         .model
         .learner_with(&source.repertoire, source.capacity, Some(&inputs))
+        .and_then(|m| crate::calibration::with_variance_scale(m, source.variance_scale))
     {
         Ok(m) => {
             *learner = m;

@@ -340,14 +340,19 @@ mod tests {
         assert!((ratio - 4.0).abs() < 1e-9, "{ratio}");
     }
 
-    #[test]
-    fn the_papers_variants_drop_the_per_gait_factors_and_nothing_else() {
-        let eps = NoiseEpsilons::default();
-        let b: Vec<Baseline> = [(0.1, 0.3), (0.2, 0.1), (0.4, 0.2)]
+    /// Three gaits whose spreads and speeds differ.
+    fn three_gaits() -> Vec<Baseline> {
+        [(0.1, 0.3), (0.2, 0.1), (0.4, 0.2)]
             .iter()
             .zip([0.1, 0.2, 0.3])
             .map(|(&(x, y), v)| baseline([x, y], v))
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn the_papers_variants_drop_the_per_gait_factors_and_nothing_else() {
+        let eps = NoiseEpsilons::default();
+        let b = three_gaits();
         let full = NoiseScales::new(&b, &eps);
         let observed = |gait: usize| Observed {
             gait,
@@ -376,11 +381,7 @@ mod tests {
     #[test]
     fn a_groups_own_arc_unit_is_the_median_of_its_relative_noise() {
         let eps = NoiseEpsilons::default();
-        let b: Vec<Baseline> = [(0.1, 0.3), (0.2, 0.1), (0.4, 0.2)]
-            .iter()
-            .zip([0.1, 0.2, 0.3])
-            .map(|(&(x, y), v)| baseline([x, y], v))
-            .collect();
+        let b = three_gaits();
         let full = NoiseScales::new(&b, &eps);
         let group: Vec<Observed> = [0.05, 0.3, 0.12]
             .iter()

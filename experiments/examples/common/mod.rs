@@ -4,7 +4,9 @@
 // Each example uses part of this module.
 #![allow(dead_code)]
 
-use dynamics::PriorSamples;
+use dynamics::{PriorSamples, Repertoire};
+use experiments::episode::DEFAULT_MAX_STEPS;
+use experiments::experiment::{Model, learner_for};
 use maze::{Maze, MazeSpec, Point, Rect};
 
 /// Start area as the paper's (Fig. 12: 1 x 2 about the origin).
@@ -53,4 +55,25 @@ pub fn validation_environments(priors: &PriorSamples, threads: usize) -> usize {
     offline::OfflineSettings::preset(preset, priors.seed, threads)
         .heldout_environments
         .min(priors.samples.len())
+}
+
+/// A fresh learner of `model` as the maze experiments make it (RTE's
+/// defaults, its capacity Table II's step budget), its variances times its
+/// factor in `scales` if it has one there.
+pub fn maze_learner(
+    model: Model,
+    kept: &Repertoire,
+    mixtures: &[learner_proc::MixtureInputs],
+    scales: &[(Model, f64)],
+) -> anyhow::Result<Box<dyn learner_proc::Learner + Send>> {
+    Ok(learner_for(
+        model,
+        kept,
+        mixtures,
+        learner_proc::RteConfig {
+            capacity: DEFAULT_MAX_STEPS,
+            ..learner_proc::RteConfig::default()
+        },
+        scales,
+    )?)
 }

@@ -276,6 +276,13 @@ fn spawn_processes(
         poll: live.placement.polls(),
         offline: live.mixture.as_ref().map(|m| m.offline.clone()),
         system: live.mixture.as_ref().and_then(|m| m.system.clone()),
+        // The risk planner prices gaits by the variances at the method's
+        // factor (docs/method.md item 20); the others read none.
+        variance_scale: if live.planner == planner_proc::PlannerKind::Risk {
+            learner_proc::calibration::risk_variance_factor(live.model)
+        } else {
+            1.0
+        },
     };
     let learner = Managed::spawn_in_network(
         "learner",
