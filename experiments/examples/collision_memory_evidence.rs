@@ -16,7 +16,7 @@
 mod common;
 
 use dynamics::{OfflinePaths, PriorSamples, Repertoire, artifact};
-use experiments::episode::{DEFAULT_MAX_STEPS, EpisodeRecord, run_episode};
+use experiments::episode::{DEFAULT_MAX_STEPS, EpisodeRecord};
 use experiments::experiment::Model;
 use planner_proc::{Planner, PlannerConfig};
 
@@ -65,18 +65,13 @@ fn main() -> anyhow::Result<()> {
             threads,
             || common::maze_learner(Model::Rte, &kept, &[], &[]),
             |learner, _, &(e, s)| {
-                let environment = robot::Environment::of_label(&priors.samples[e].environment);
-                let (start, seed) = plan[s];
-                Ok(run_episode(
+                common::maze_episode(
                     &kept,
                     &planner,
                     learner.as_mut(),
-                    &environment,
-                    start,
-                    max_steps,
-                    seed,
-                )?
-                .record)
+                    &priors.samples[e].environment,
+                    plan[s],
+                )
             },
         )?;
         let steps: Vec<f64> = records

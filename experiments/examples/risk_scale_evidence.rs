@@ -20,7 +20,7 @@ mod common;
 use std::path::PathBuf;
 
 use dynamics::{OfflinePaths, PriorSamples, Repertoire, Representation, artifact};
-use experiments::episode::{DEFAULT_MAX_STEPS, run_episode};
+use experiments::episode::DEFAULT_MAX_STEPS;
 use experiments::experiment::Model;
 use experiments::report::ModelResults;
 use offline::seeds::{Stage, derive};
@@ -147,18 +147,7 @@ fn main() -> anyhow::Result<()> {
             threads,
             || common::maze_learner(model, &kept, &mixtures, &scales),
             |learner, _, &(e, s)| {
-                let environment = robot::Environment::of_label(&validation[e]);
-                let (start, seed) = plan[s];
-                Ok(run_episode(
-                    &kept,
-                    &planner,
-                    learner.as_mut(),
-                    &environment,
-                    start,
-                    DEFAULT_MAX_STEPS,
-                    seed,
-                )?
-                .record)
+                common::maze_episode(&kept, &planner, learner.as_mut(), &validation[e], plan[s])
             },
         )?;
         let r = ModelResults {

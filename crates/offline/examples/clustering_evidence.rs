@@ -60,16 +60,10 @@ enum Score {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let usage = "usage: clustering_evidence OFFLINE_DIR [--archives N] [--threads N]";
-    let mut it = std::env::args().skip(1);
-    let dir: std::path::PathBuf = it.next().ok_or(usage)?.into();
+    let (dir, flags) = common::positive_flags(usage)?;
     let mut archives = 20;
     let mut threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    while let Some(flag) = it.next() {
-        let value: usize = it
-            .next()
-            .and_then(|v| v.parse().ok())
-            .filter(|v| *v > 0)
-            .ok_or_else(|| format!("{flag} needs a positive integer\n{usage}"))?;
+    for (flag, value) in flags {
         match flag.as_str() {
             "--archives" => archives = value,
             "--threads" => threads = value,

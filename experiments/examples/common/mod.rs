@@ -5,7 +5,7 @@
 #![allow(dead_code)]
 
 use dynamics::{PriorSamples, Repertoire};
-use experiments::episode::DEFAULT_MAX_STEPS;
+use experiments::episode::{DEFAULT_MAX_STEPS, EpisodeRecord, run_episode};
 use experiments::experiment::{Model, learner_for};
 use maze::{Maze, MazeSpec, Point, Rect};
 
@@ -76,4 +76,27 @@ pub fn maze_learner(
         },
         scales,
     )?)
+}
+
+/// One episode of `learner` with `planner` in the environment `label`,
+/// from `start` with its simulator `seed` (a plan's entry), in Table II's
+/// step budget.
+pub fn maze_episode(
+    kept: &Repertoire,
+    planner: &planner_proc::Planner,
+    learner: &mut dyn learner_proc::Learner,
+    label: &dynamics::EnvironmentLabel,
+    (start, seed): (maze::Pose, u64),
+) -> anyhow::Result<EpisodeRecord> {
+    let environment = robot::Environment::of_label(label);
+    Ok(run_episode(
+        kept,
+        planner,
+        learner,
+        &environment,
+        start,
+        DEFAULT_MAX_STEPS,
+        seed,
+    )?
+    .record)
 }

@@ -32,16 +32,10 @@ pub struct Inputs {
 pub fn inputs(example: &str) -> Result<Inputs, Box<dyn std::error::Error>> {
     let usage =
         format!("usage: {example} OFFLINE_DIR [--environments N] [--gaits N] [--threads N]");
-    let mut it = std::env::args().skip(1);
-    let dir: std::path::PathBuf = it.next().ok_or(usage.clone())?.into();
+    let (dir, flags) = positive_flags(&usage)?;
     let (mut environments, mut gaits) = (None, None);
     let mut threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    while let Some(flag) = it.next() {
-        let value: usize = it
-            .next()
-            .and_then(|v| v.parse().ok())
-            .filter(|v| *v > 0)
-            .ok_or_else(|| format!("{flag} needs a positive integer\n{usage}"))?;
+    for (flag, value) in flags {
         match flag.as_str() {
             "--environments" => environments = Some(value),
             "--gaits" => gaits = Some(value),
@@ -124,4 +118,24 @@ pub fn artifacts(
         priors,
         settings,
     })
+}
+
+/// A command line's directory and its flags, each with its value.
+pub type CommandLine = (std::path::PathBuf, Vec<(String, usize)>);
+
+/// The command line `DIR [--FLAG N]...`: the directory and each flag with
+/// its positive integer, in order (an error naming `usage` otherwise).
+pub fn positive_flags(usage: &str) -> Result<CommandLine, Box<dyn std::error::Error>> {
+    let mut it = std::env::args().skip(1);
+    let dir: std::path::PathBuf = it.next().ok_or(usage.to_string())?.into();
+    let mut flags = Vec::new();
+    while let Some(flag) = it.next() {
+        let value: usize = it
+            .next()
+            .and_then(|v| v.parse().ok())
+            .filter(|v| *v > 0)
+            .ok_or_else(|| format!("{flag} needs a positive integer\n{usage}"))?;
+        flags.push((flag, value));
+    }
+    Ok((dir, flags))
 }
