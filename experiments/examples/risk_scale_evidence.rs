@@ -137,11 +137,7 @@ fn main() -> anyhow::Result<()> {
     );
     let run = |model: Model, config: PlannerConfig, scale: f64| -> anyhow::Result<Measured> {
         let planner = Planner::new(maze.clone(), config)?;
-        let scales = if scale == 1.0 {
-            Vec::new()
-        } else {
-            vec![(model, scale)]
-        };
+        let scales = [(model, scale)];
         let records = parallel::map_ordered(
             &jobs,
             threads,

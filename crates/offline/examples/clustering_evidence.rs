@@ -51,13 +51,6 @@ enum Unit {
     OwnMedian,
 }
 
-/// How a fold's clustering is scored.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Score {
-    Pairs,
-    DamageAri,
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let usage = "usage: clustering_evidence OFFLINE_DIR [--archives N] [--threads N]";
     let (dir, flags) = common::positive_flags(usage)?;
@@ -170,8 +163,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     curves[1][k] += 0.5 * adjusted_rand_index(&v.damage, found);
                 }
             }
-            for (score, curve) in [(Score::Pairs, &curves[0]), (Score::DamageAri, &curves[1])] {
-                let name = score_name(score);
+            // The two scores a fold's clustering is judged by, by name.
+            for (name, curve) in [("pair_score", &curves[0]), ("damage ARI", &curves[1])] {
                 println!(
                     "calibration {repr:?} unit {unit:?} score {name}: {}",
                     fmt_curve(curve)
@@ -325,13 +318,6 @@ fn sample_params(
         }
     }
     params
-}
-
-fn score_name(score: Score) -> &'static str {
-    match score {
-        Score::Pairs => "pair_score",
-        Score::DamageAri => "damage ARI",
-    }
 }
 
 fn mean(v: &[f64]) -> f64 {
