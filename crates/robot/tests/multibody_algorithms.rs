@@ -248,3 +248,44 @@ fn stage_two_is_deterministic() {
         assert!(a.final_height > 0.0 && a.displacement.iter().all(|d| d.is_finite()));
     }
 }
+
+/// The committed physics: 12 stage 2 executions (the default algorithm)
+/// hashed to one number. Every artifact of the repository (repertoires,
+/// priors, tables, figures) was built on these bits, so a change to the
+/// vendored rapier that moves them must rebuild those artifacts too
+/// (issue 25, item 5). A speed-up meant to keep the physics keeps this.
+#[test]
+fn stage_two_executes_the_committed_physics() {
+    let envs = [
+        Environment::default(),
+        Environment::default()
+            .with_damage(Damage::Leg(3))
+            .with_friction(0.8),
+        Environment::default().with_torque_scale(0.7),
+    ];
+    let config = config(MultibodyAlgorithm::SparseTree);
+    assert_eq!(
+        config.solver.multibody,
+        SolverSettings::default().multibody,
+        "stage 2 is the default"
+    );
+    // FNV-1a over each execution's `Debug` text, whose floats print to
+    // the shortest string that reads back to the same bits.
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for (e, env) in envs.iter().enumerate() {
+        for g in 0..4 {
+            let genes = random_genes(300 + g);
+            let run = execute_with(&config, &genes, env, 11 * g + e as u64, |_| {}).unwrap();
+            for byte in format!("{run:?}").bytes() {
+                hash = (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    assert_eq!(
+        hash, PHYSICS_FINGERPRINT,
+        "stage 2's executions changed (got {hash:#018x}): rebuild what depends on them, then update PHYSICS_FINGERPRINT"
+    );
+}
+
+/// `stage_two_executes_the_committed_physics`'s hash, measured at 10ea5b9.
+const PHYSICS_FINGERPRINT: u64 = 0x4aaa_901c_2eb5_cb5f;
