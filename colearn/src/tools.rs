@@ -159,8 +159,10 @@ pub struct MapElitesArgs {
     #[arg(long, default_value_t = 10)]
     checkpoint_every: usize,
     /// Perturbed executions per gait of the deployment baseline measured
-    /// when the run completes (issue 12: 8).
-    #[arg(long, default_value_t = dynamics::BASELINE_EVALUATIONS)]
+    /// when the run completes (issue 12: 8). At least 1: a baseline is a
+    /// measurement, and the repertoire is not usable without one.
+    #[arg(long, default_value_t = dynamics::BASELINE_EVALUATIONS,
+          value_parser = clap::value_parser!(u32).range(1..))]
     baseline_evaluations: u32,
 }
 

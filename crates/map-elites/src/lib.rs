@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 pub use checkpoint::MapElitesCheckpoint;
 pub use crossover::Crossover;
-pub use evaluate::{evaluate, fitness};
+pub use evaluate::{Candidate, EvaluationError, evaluate, execute_candidate, fitness};
 
 use robot::controller::GENE_COUNT;
 use robot::environment::Environment;
@@ -191,7 +191,8 @@ pub struct MapElitesOutcome {
     pub complete: bool,
     /// Evaluations in all.
     pub evaluations: u64,
-    /// Evaluations that failed (simulation diverged or arc fit failed); they are skipped.
+    /// Evaluations that failed (the simulation diverged, or the arc fit of a
+    /// gait that would have entered the archive failed); they are skipped.
     pub failed_evaluations: u64,
 }
 
@@ -291,6 +292,15 @@ fn stream(seed: u64, index: u64) -> ChaCha8Rng {
 /// Evaluates `genes` on `threads` threads and offers the gaits to the archive
 /// in order. `first_evaluation` numbers the evaluations (each one's
 /// perturbation seed). Returns how many failed.
+///
+/// Only a gait that can enter the archive needs its arc, and the arc fit is
+/// about a tenth of an evaluation, so the executions run first and the arcs
+/// are fitted (in parallel too) only for the gaits that beat their cell's
+/// elite as the batch started. The elite can only get fitter within the
+/// batch, so every other gait would be rejected whatever came before it:
+/// the archive ends as if every arc had been fitted. What differs is the
+/// count of failures, which no longer includes arc fits of gaits the
+/// archive would have rejected anyway.
 fn offer_all(
     config: &MapElitesConfig,
     repertoire: &mut Repertoire,
@@ -298,25 +308,52 @@ fn offer_all(
     first_evaluation: u64,
     threads: usize,
 ) -> Result<u64, MapElitesError> {
-    let results = parallel::map_ordered(
+    let executed = parallel::map_ordered(
         genes,
         threads,
         || Ok::<_, std::convert::Infallible>(()),
         |(), i, g| {
             let seed =
                 config.seed ^ (first_evaluation + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-            Ok(evaluate(g, &config.environment, &config.grid, seed))
+            Ok(execute_candidate(
+                g,
+                &config.environment,
+                &config.grid,
+                seed,
+            ))
         },
     )
     .unwrap_or_else(|never| match never {});
     let mut failed = 0;
-    for gait in results {
-        match gait {
-            Some(Ok(gait)) => {
-                let _: Offer = repertoire.offer(gait)?;
+    let mut contenders = Vec::new();
+    for result in executed {
+        match result {
+            // A NaN fitness goes on to `offer`, which refuses it as before.
+            Some(Ok(c))
+                if repertoire
+                    .gait_at(c.cell)
+                    .is_none_or(|elite| c.fitness > elite.fitness || c.fitness.is_nan()) =>
+            {
+                contenders.push(c);
             }
+            Some(Ok(_)) => {} // the cell's elite is at least as fit
             Some(Err(_)) => failed += 1,
             None => {} // landed outside the grid
+        }
+    }
+    let described = parallel::map_ordered(
+        &contenders,
+        threads,
+        || Ok::<_, std::convert::Infallible>(()),
+        |(), _, c| Ok(c.describe()),
+    )
+    .unwrap_or_else(|never| match never {});
+    for gait in described {
+        match gait {
+            Ok(gait) => {
+                let _: Offer = repertoire.offer(gait)?;
+            }
+            Err(_) => failed += 1,
         }
     }
     Ok(failed)
@@ -327,4 +364,53 @@ pub fn default_checkpoint_path(out: &Path) -> PathBuf {
     let mut name = out.file_name().unwrap_or_default().to_os_string();
     name.push(".checkpoint");
     out.with_file_name(name)
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    /// `offer_all`, which fits arcs only for gaits that beat their cell's
+    /// elite, leaves the archive as fitting every gait's arc and offering
+    /// each in order does; on a 4 x 4 grid, so that the second batch lands
+    /// mostly in filled cells.
+    #[test]
+    fn offer_all_archives_as_if_every_arc_were_fitted() {
+        let mut config = MapElitesConfig::preset(Preset::Quick, 5);
+        config.grid = Grid {
+            cells: [4, 4],
+            min: [-2.0, -2.0],
+            max: [2.0, 2.0],
+        };
+        let mut rng = stream(5, 0);
+        let batches: Vec<Vec<[f64; GENE_COUNT]>> = [12, 24]
+            .iter()
+            .map(|&n| {
+                (0..n)
+                    .map(|_| std::array::from_fn(|_| rng.random::<f64>()))
+                    .collect()
+            })
+            .collect();
+        let mut lazy = Repertoire::empty(config.grid).unwrap();
+        let mut eager = Repertoire::empty(config.grid).unwrap();
+        let mut first = 0;
+        let mut landed_on_an_elite = 0;
+        for batch in &batches {
+            assert_eq!(offer_all(&config, &mut lazy, batch, first, 2).unwrap(), 0);
+            for (i, g) in batch.iter().enumerate() {
+                let seed = config.seed ^ (first + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                if let Some(gait) = evaluate(g, &config.environment, &config.grid, seed) {
+                    let gait = gait.unwrap();
+                    landed_on_an_elite += usize::from(eager.gait_at(gait.cell).is_some());
+                    eager.offer(gait).unwrap();
+                }
+            }
+            first += batch.len() as u64;
+            assert_eq!(lazy.gaits(), eager.gaits());
+        }
+        assert!(
+            landed_on_an_elite >= 5,
+            "{landed_on_an_elite} gaits met an elite"
+        );
+    }
 }
