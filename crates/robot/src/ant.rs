@@ -283,6 +283,37 @@ pub fn build(
     }
 }
 
+/// Puts the Ant's multibody in `world` at a random configuration of a
+/// walking robot's size, as the tests and benchmarks of the multibody
+/// algorithms draw them: the free root displaced by up to 0.5 (m, rad) on
+/// each axis, every hinge within the first half of its range, every
+/// velocity within +-3; then places the links. Returns the multibody.
+pub fn randomize_configuration<'w>(
+    world: &'w mut PhysicsWorld,
+    ant: &AntHandles,
+    rng: &mut impl rand::Rng,
+) -> &'w mut Multibody {
+    let multibody = world
+        .multibody_joints
+        .get_multibody_mut(ant.multibody)
+        .expect("the Ant's multibody is in its world");
+    let mut displacement = vec![0.0f32; multibody.ndofs()];
+    for d in displacement.iter_mut().take(6) {
+        *d = rng.random_range(-0.5..0.5);
+    }
+    for (motor, &dof) in ant.motor_dofs.iter().enumerate() {
+        let [lo, hi] = joint_range(motor % JOINTS_PER_LEG);
+        displacement[dof] = rng.random_range(0.0..(hi - lo) as f32) * 0.5;
+    }
+    multibody.apply_displacements(&displacement);
+    for v in multibody.generalized_velocity_mut().iter_mut() {
+        *v = rng.random_range(-3.0..3.0);
+    }
+    multibody.forward_kinematics(&world.bodies, false);
+    multibody.update_rigid_bodies(&mut world.bodies, false);
+    multibody
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

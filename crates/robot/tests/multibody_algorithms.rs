@@ -11,7 +11,7 @@ use std::cell::Cell;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
-use robot::ant::{ARMATURE, MOTORS, joint_range};
+use robot::ant::{ARMATURE, MOTORS};
 use robot::{
     Damage, Environment, ExecutionConfig, MultibodyAlgorithm, SolverSettings, execute_with,
     random_genes,
@@ -102,27 +102,8 @@ fn ant_world(algorithm: MultibodyAlgorithm) -> (PhysicsWorld, robot::ant::AntHan
 fn configured(seed: u64, algorithm: MultibodyAlgorithm) -> Configured {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut world, ant) = ant_world(algorithm);
-    let multibody = world
-        .multibody_joints
-        .get_multibody_mut(ant.multibody)
-        .unwrap();
+    let multibody = robot::ant::randomize_configuration(&mut world, &ant, &mut rng);
     let n = multibody.ndofs();
-    // A displacement of the free root (position and rotation) and of every
-    // hinge within its range, and velocities of a walking robot's size.
-    let mut displacement = vec![0.0f32; n];
-    for d in displacement.iter_mut().take(6) {
-        *d = rng.random_range(-0.5..0.5);
-    }
-    for (motor, &dof) in ant.motor_dofs.iter().enumerate() {
-        let [lo, hi] = joint_range(motor % robot::ant::JOINTS_PER_LEG);
-        displacement[dof] = rng.random_range(0.0..(hi - lo) as f32) * 0.5;
-    }
-    multibody.apply_displacements(&displacement);
-    for v in multibody.generalized_velocity_mut().iter_mut() {
-        *v = rng.random_range(-3.0..3.0);
-    }
-    multibody.forward_kinematics(&world.bodies, false);
-    multibody.update_rigid_bodies(&mut world.bodies, false);
     let mut multibody = multibody.clone();
     multibody.update_dynamics(0.005, &mut world.bodies);
     assert_eq!(MOTORS + 6, n);
