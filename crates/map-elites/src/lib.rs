@@ -289,6 +289,11 @@ fn stream(seed: u64, index: u64) -> ChaCha8Rng {
     rng
 }
 
+/// The perturbation seed of the run's evaluation number `index`.
+fn evaluation_seed(run_seed: u64, index: u64) -> u64 {
+    run_seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
 /// Evaluates `genes` on `threads` threads and offers the gaits to the archive
 /// in order. `first_evaluation` numbers the evaluations (each one's
 /// perturbation seed). Returns how many failed.
@@ -313,8 +318,7 @@ fn offer_all(
         threads,
         || Ok::<_, std::convert::Infallible>(()),
         |(), i, g| {
-            let seed =
-                config.seed ^ (first_evaluation + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            let seed = evaluation_seed(config.seed, first_evaluation + i as u64);
             Ok(execute_candidate(
                 g,
                 &config.environment,
@@ -398,7 +402,7 @@ mod test {
         for batch in &batches {
             assert_eq!(offer_all(&config, &mut lazy, batch, first, 2).unwrap(), 0);
             for (i, g) in batch.iter().enumerate() {
-                let seed = config.seed ^ (first + i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                let seed = evaluation_seed(config.seed, first + i as u64);
                 if let Some(gait) = evaluate(g, &config.environment, &config.grid, seed) {
                     let gait = gait.unwrap();
                     landed_on_an_elite += usize::from(eager.gait_at(gait.cell).is_some());
