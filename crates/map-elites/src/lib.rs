@@ -299,13 +299,13 @@ fn evaluation_seed(run_seed: u64, index: u64) -> u64 {
 /// perturbation seed). Returns how many failed.
 ///
 /// Only a gait that can enter the archive needs its arc, and the arc fit is
-/// about a tenth of an evaluation, so the executions run first and the arcs
-/// are fitted (in parallel too) only for the gaits that beat their cell's
-/// elite as the batch started. The elite can only get fitter within the
-/// batch, so every other gait would be rejected whatever came before it:
-/// the archive ends as if every arc had been fitted. What differs is the
-/// count of failures, which no longer includes arc fits of gaits the
-/// archive would have rejected anyway.
+/// about 6% of an evaluation's instructions (`crates/robot/README.md`), so
+/// the executions run first and the arcs are fitted (in parallel too) only
+/// for the gaits that beat their cell's elite as the batch started. The
+/// elite can only get fitter within the batch, so every other gait would be
+/// rejected whatever came before it: the archive ends as if every arc had
+/// been fitted. What differs is the count of failures, which no longer
+/// includes arc fits of gaits the archive would have rejected anyway.
 fn offer_all(
     config: &MapElitesConfig,
     repertoire: &mut Repertoire,
