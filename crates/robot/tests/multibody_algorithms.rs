@@ -268,5 +268,6 @@ fn stage_two_executes_the_committed_physics() {
     );
 }
 
-/// `stage_two_executes_the_committed_physics`'s hash, measured at 10ea5b9.
+/// `stage_two_executes_the_committed_physics`'s hash, measured at ae5fc81
+/// (whose physics is 10ea5b9's, the last artifacts' build).
 const PHYSICS_FINGERPRINT: u64 = 0x4aaa_901c_2eb5_cb5f;
