@@ -107,6 +107,9 @@ pub enum Multibody {
     Ancestors,
     /// Stage 2: composite rigid body and a tree factorisation.
     Sparse,
+    /// Stage 3: stage 2 with explicit gyroscopic and Coriolis forces (not
+    /// the committed physics).
+    Explicit,
 }
 
 impl From<Multibody> for robot::MultibodyAlgorithm {
@@ -115,6 +118,7 @@ impl From<Multibody> for robot::MultibodyAlgorithm {
             Multibody::Dense => Self::Dense,
             Multibody::Ancestors => Self::DenseAncestors,
             Multibody::Sparse => Self::SparseTree,
+            Multibody::Explicit => Self::SparseTreeExplicit,
         }
     }
 }

@@ -2,16 +2,15 @@
 //! standing sag, how far random gaits go, how torque scale, friction and
 //! damage slow them, and how much the perturbation spreads one gait.
 //!
-//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [pgs=N,M,...] [model=multibody,jointed] [multibody=dense,ancestors,sparse]`
+//! `cargo run --release -p robot --example calibrate -- [GAITS] [TORQUE_PER_ACTION ARMATURE] [substeps=N,M,...] [pgs=N,M,...] [model=multibody,jointed] [multibody=dense,ancestors,sparse,explicit]`
 //! (defaults: 200 gaits, the calibrated motors and solver settings). With
 //! several substep or PGS iteration counts or multibody algorithms (the
-//! vendored rapier's: `dense` is rapier 0.36.1's, `ancestors` and `sparse`
-//! the patch's stages 1 and 2), the same figures are printed for each
+//! vendored rapier's: `dense` is rapier 0.36.1's, `ancestors`, `sparse` and
+//! `explicit` the patch's stages 1, 2 and 3), the same figures are printed for each
 //! combination, in one run, with the time they took, and each setting's
 //! endpoints are compared gait by gait with the first setting's.
 
 use dynamics::stats::median;
-use rapier3d::prelude::MultibodyAlgorithm;
 use robot::ant::reset_height;
 use robot::{
     BodyModel, Damage, Environment, ExecutionConfig, Genes, MotorCalibration, execute_with,
@@ -53,19 +52,12 @@ fn main() -> anyhow::Result<()> {
             Some(("multibody", list)) => {
                 algorithms = list
                     .split(',')
-                    .map(|m| match m {
-                        "dense" => Ok(MultibodyAlgorithm::Dense),
-                        "ancestors" => Ok(MultibodyAlgorithm::DenseAncestors),
-                        "sparse" => Ok(MultibodyAlgorithm::SparseTree),
-                        other => Err(anyhow::anyhow!(
-                            "multibody {other:?}: dense, ancestors or sparse"
-                        )),
-                    })
+                    .map(robot::multibody_algorithm_named)
                     .collect::<Result<_, _>>()?
             }
             _ => anyhow::bail!(
                 "unknown setting {setting:?}: substeps=N,..., pgs=N,..., model=multibody,jointed \
-                 or multibody=dense,ancestors,sparse"
+                 or multibody=dense,ancestors,sparse,explicit"
             ),
         }
     }

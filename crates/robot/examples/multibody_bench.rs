@@ -9,7 +9,8 @@
 //! [ALGORITHMS]` prints, per algorithm and piece, the median over REPEATS
 //! (default 15) of the mean nanoseconds per call over 8 random
 //! configurations; ALGORITHMS is a comma-separated subset of
-//! `dense,ancestors,sparse` (default all, so a profiler can see one alone).
+//! `dense,ancestors,sparse,explicit` (default all, so a profiler can see one
+//! alone).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -63,14 +64,12 @@ fn main() {
         .unwrap_or(15);
     let chosen = std::env::args()
         .nth(2)
-        .unwrap_or_else(|| "dense,ancestors,sparse".into());
+        .unwrap_or_else(|| "dense,ancestors,sparse,explicit".into());
     let algorithms: Vec<_> = chosen
         .split(',')
-        .map(|name| match name {
-            "dense" => (name, MultibodyAlgorithm::Dense),
-            "ancestors" => (name, MultibodyAlgorithm::DenseAncestors),
-            "sparse" => (name, MultibodyAlgorithm::SparseTree),
-            other => panic!("unknown algorithm {other:?}: dense, ancestors or sparse"),
+        .map(|name| match robot::multibody_algorithm_named(name) {
+            Ok(algorithm) => (name, algorithm),
+            Err(e) => panic!("{e}"),
         })
         .collect();
     println!(

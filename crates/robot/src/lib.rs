@@ -27,7 +27,10 @@ pub use environment::{Damage, Environment};
 pub use execute::{Execution, ExecutionConfig, execute, execute_with};
 /// How the multibody's mass matrices are built (the vendored rapier's patch).
 pub use rapier3d::prelude::MultibodyAlgorithm;
-pub use simulation::{AntSimulation, BodyModel, MotorCalibration, SolverSettings};
+pub use simulation::{
+    AntSimulation, BodyModel, MULTIBODY_ALGORITHM_NAMES, MotorCalibration, SolverSettings,
+    multibody_algorithm_named,
+};
 
 /// What can go wrong when asking for a simulation.
 #[derive(Debug, thiserror::Error)]

@@ -21,6 +21,29 @@ pub const PGS_ITERATIONS: usize = 1;
 /// How the multibody's mass matrices are built and factorised (the vendored
 /// rapier's patch, `vendor/README.md`; see [`SolverSettings`]).
 pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::SparseTree;
+/// The multibody algorithms by the short names the benchmarks and the
+/// calibration take (`dense,ancestors,sparse,explicit`).
+pub const MULTIBODY_ALGORITHM_NAMES: [(&str, MultibodyAlgorithm); 4] = [
+    ("dense", MultibodyAlgorithm::Dense),
+    ("ancestors", MultibodyAlgorithm::DenseAncestors),
+    ("sparse", MultibodyAlgorithm::SparseTree),
+    ("explicit", MultibodyAlgorithm::SparseTreeExplicit),
+];
+
+/// The algorithm of [`MULTIBODY_ALGORITHM_NAMES`] called `name`.
+pub fn multibody_algorithm_named(name: &str) -> Result<MultibodyAlgorithm, SimError> {
+    MULTIBODY_ALGORITHM_NAMES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|&(_, a)| a)
+        .ok_or_else(|| {
+            let known: Vec<_> = MULTIBODY_ALGORITHM_NAMES.iter().map(|(n, _)| *n).collect();
+            SimError::InvalidConfig(format!(
+                "multibody algorithm {name:?}: one of {}",
+                known.join(", ")
+            ))
+        })
+}
 /// Proportional gain of the hip motors, action units per radian (Sec. V-A).
 pub const HIP_KP: f64 = 1.43;
 /// Derivative gain of the hip motors, action units per rad/s (Sec. V-A).

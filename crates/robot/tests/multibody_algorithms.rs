@@ -180,12 +180,56 @@ fn stage_two_matrices_forces_and_solves_are_stage_ones() {
     }
 }
 
+/// Stage 3 is stage 2 but for the free accelerations: the same mass matrix
+/// and generalized forces to the bit, and the accelerations the plain
+/// matrix's solve of those forces (stage 1's LU, to `f32` precision), not the
+/// linearly implicit one's.
 #[test]
-fn stages_one_and_two_do_not_allocate_in_a_substep() {
+fn stage_three_solves_stage_twos_forces_with_the_plain_matrix() {
+    let (mut worst_plain, mut least_implicit) = (0.0f32, f32::INFINITY);
+    for seed in 0..20 {
+        let plain = configured(seed, MultibodyAlgorithm::DenseAncestors).multibody;
+        let sparse = configured(seed, MultibodyAlgorithm::SparseTree).multibody;
+        let explicit = configured(seed, MultibodyAlgorithm::SparseTreeExplicit).multibody;
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(sparse.augmented_mass().as_slice()),
+            bits(explicit.augmented_mass().as_slice()),
+            "mass matrix, configuration {seed}"
+        );
+        assert_eq!(
+            bits(sparse.generalized_forces().as_slice()),
+            bits(explicit.generalized_forces().as_slice()),
+            "generalized forces, configuration {seed}"
+        );
+        let mut a = plain.generalized_forces().clone();
+        assert!(plain.inv_augmented_mass().solve_mut(&mut a));
+        let accelerations = explicit.generalized_acceleration();
+        worst_plain = worst_plain.max(relative_difference(a.as_slice(), accelerations.as_slice()));
+        least_implicit = least_implicit.min(relative_difference(
+            sparse.generalized_acceleration().as_slice(),
+            accelerations.as_slice(),
+        ));
+    }
+    println!(
+        "stage 3 against the plain solve: {worst_plain:.1e}; against stage 2, at least {least_implicit:.1e}"
+    );
+    assert!(worst_plain < F32_TOLERANCE, "plain solve: {worst_plain:e}");
+    // The implicit terms are O(dt) at these velocities (1.2e-3 at the least
+    // over these configurations): far above rounding.
+    assert!(
+        least_implicit > 10.0 * F32_TOLERANCE,
+        "implicit: {least_implicit:e}"
+    );
+}
+
+#[test]
+fn stages_one_to_three_do_not_allocate_in_a_substep() {
     for algorithm in [
         MultibodyAlgorithm::Dense,
         MultibodyAlgorithm::DenseAncestors,
         MultibodyAlgorithm::SparseTree,
+        MultibodyAlgorithm::SparseTreeExplicit,
     ] {
         let (mut world, ant) = ant_world(algorithm);
         let multibody = world
