@@ -98,7 +98,13 @@ pub fn artifact_stages(
     let repertoire_key = if given_repertoire {
         format!("given {}", paths.repertoire.display())
     } else {
-        format!("map-elites {} seed {seed}", preset.name())
+        // The physics in the key: a repertoire simulated on other physics
+        // is not current.
+        format!(
+            "map-elites {} seed {seed} physics {:#018x}",
+            preset.name(),
+            robot::PHYSICS_FINGERPRINT
+        )
     };
     stages.run(
         "repertoire",

@@ -28,8 +28,8 @@ pub use execute::{Execution, ExecutionConfig, execute, execute_with};
 /// How the multibody's mass matrices are built (the vendored rapier's patch).
 pub use rapier3d::prelude::MultibodyAlgorithm;
 pub use simulation::{
-    AntSimulation, BodyModel, MULTIBODY_ALGORITHM_NAMES, MotorCalibration, SolverSettings,
-    multibody_algorithm_named,
+    AntSimulation, BodyModel, MULTIBODY_ALGORITHM_NAMES, MotorCalibration, PHYSICS_FINGERPRINT,
+    SolverSettings, multibody_algorithm_named,
 };
 
 /// What can go wrong when asking for a simulation.

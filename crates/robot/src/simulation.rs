@@ -20,7 +20,14 @@ pub const SOLVER_SUBSTEPS: usize = 2;
 pub const PGS_ITERATIONS: usize = 1;
 /// How the multibody's mass matrices are built and factorised (the vendored
 /// rapier's patch, `vendor/README.md`; see [`SolverSettings`]).
-pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::SparseTree;
+pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::SparseTreeExplicit;
+/// A fingerprint of the robot's physics: the hash of 12 executions by the
+/// calibrated settings, which `tests/multibody_algorithms.rs` recomputes, so
+/// a change that moves any bit of an execution cannot land without changing
+/// this. Artifacts made by simulating (the repertoire stage of `colearn
+/// paper` and `colearn demo`) carry it in their stage key, so a folder built
+/// on other physics is rebuilt, not reused. Stage 3's, since 2026-12-25.
+pub const PHYSICS_FINGERPRINT: u64 = 0x325a_cad6_6e8f_a71c;
 /// The multibody algorithms by the short names the benchmarks and the
 /// calibration take (`dense,ancestors,sparse,explicit`).
 pub const MULTIBODY_ALGORITHM_NAMES: [(&str, MultibodyAlgorithm); 4] = [

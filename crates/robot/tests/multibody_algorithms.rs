@@ -2,8 +2,10 @@
 //! Ant (`vendor/README.md`): stage 1 (`DenseAncestors`) gives rapier 0.36.1's
 //! (`Dense`) executions to the last bit; stage 2 (`SparseTree`) gives stage
 //! 1's mass matrices, bias forces, accelerations and solves on random
-//! configurations, to the precision of rapier3d's `f32`; neither allocates
-//! in the multibody's per-substep update.
+//! configurations, to the precision of rapier3d's `f32`; stage 3
+//! (`SparseTreeExplicit`, the robot's) gives stage 2's matrix and forces to
+//! the bit and solves them with the plain matrix; none allocates in the
+//! multibody's per-substep update; the robot's executions are fingerprinted.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -259,28 +261,30 @@ fn stages_one_to_three_do_not_allocate_in_a_substep() {
     }
 }
 
-/// Stage 2 runs the same seed to the same bits twice, with a damaged leg,
-/// and its gaits end above ground with finite displacements.
+/// Stages 2 and 3 run the same seed to the same bits twice, with a damaged
+/// leg, and their gaits end above ground with finite displacements.
 #[test]
-fn stage_two_is_deterministic() {
+fn stages_two_and_three_are_deterministic() {
     let env = Environment::default().with_damage(Damage::Leg(1));
-    let config = config(MultibodyAlgorithm::SparseTree);
-    for g in 0..3 {
-        let genes = random_genes(200 + g);
-        let run = || execute_with(&config, &genes, &env, g, |_| {}).unwrap();
-        let a = run();
-        assert_eq!(a, run());
-        assert!(a.final_height > 0.0 && a.displacement.iter().all(|d| d.is_finite()));
+    for algorithm in [
+        MultibodyAlgorithm::SparseTree,
+        MultibodyAlgorithm::SparseTreeExplicit,
+    ] {
+        let config = config(algorithm);
+        for g in 0..3 {
+            let genes = random_genes(200 + g);
+            let run = || execute_with(&config, &genes, &env, g, |_| {}).unwrap();
+            let a = run();
+            assert_eq!(a, run(), "{algorithm:?}");
+            assert!(a.final_height > 0.0 && a.displacement.iter().all(|d| d.is_finite()));
+        }
     }
 }
 
-/// The committed physics: 12 stage 2 executions (the default algorithm)
-/// hashed to one number. Every artifact of the repository (repertoires,
-/// priors, tables, figures) was built on these bits, so a change to the
-/// vendored rapier that moves them must rebuild those artifacts too
-/// (issue 25, item 5). A speed-up meant to keep the physics keeps this.
-#[test]
-fn stage_two_executes_the_committed_physics() {
+/// 12 executions by `algorithm` in 3 environments hashed to one number:
+/// FNV-1a over each execution's `Debug` text, whose floats print to the
+/// shortest string that reads back to the same bits.
+fn executions_fingerprint(algorithm: MultibodyAlgorithm) -> u64 {
     let envs = [
         Environment::default(),
         Environment::default()
@@ -288,14 +292,7 @@ fn stage_two_executes_the_committed_physics() {
             .with_friction(0.8),
         Environment::default().with_torque_scale(0.7),
     ];
-    let config = config(MultibodyAlgorithm::SparseTree);
-    assert_eq!(
-        config.solver.multibody,
-        SolverSettings::default().multibody,
-        "stage 2 is the default"
-    );
-    // FNV-1a over each execution's `Debug` text, whose floats print to
-    // the shortest string that reads back to the same bits.
+    let config = config(algorithm);
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
     for (e, env) in envs.iter().enumerate() {
         for g in 0..4 {
@@ -306,12 +303,40 @@ fn stage_two_executes_the_committed_physics() {
             }
         }
     }
+    hash
+}
+
+/// The committed physics: the robot's algorithm (stage 3 since 2026-12-25)
+/// fingerprinted. Every artifact of the repository (repertoires, priors,
+/// tables, figures) is built on these bits, so a change to the vendored
+/// rapier that moves them must rebuild those artifacts too (issue 25, item
+/// 5). A speed-up meant to keep the physics keeps this.
+#[test]
+fn the_robots_algorithm_executes_the_committed_physics() {
     assert_eq!(
-        hash, PHYSICS_FINGERPRINT,
-        "stage 2's executions changed (got {hash:#018x}): rebuild what depends on them, then update PHYSICS_FINGERPRINT"
+        SolverSettings::default().multibody,
+        MultibodyAlgorithm::SparseTreeExplicit,
+        "stage 3 is the robot's algorithm"
+    );
+    let hash = executions_fingerprint(MultibodyAlgorithm::SparseTreeExplicit);
+    assert_eq!(
+        hash,
+        robot::PHYSICS_FINGERPRINT,
+        "the robot's executions changed (got {hash:#018x}): rebuild what depends on them, then update robot::PHYSICS_FINGERPRINT"
     );
 }
 
-/// `stage_two_executes_the_committed_physics`'s hash, measured at ae5fc81
-/// (whose physics is 10ea5b9's, the last artifacts' build).
-const PHYSICS_FINGERPRINT: u64 = 0x4aaa_901c_2eb5_cb5f;
+/// Stage 2 keeps the physics the artifacts before 2026-12-25 were built on
+/// (the benchmarks still time it beside stage 3).
+#[test]
+fn stage_two_executes_the_physics_before_stage_three() {
+    let hash = executions_fingerprint(MultibodyAlgorithm::SparseTree);
+    assert_eq!(
+        hash, STAGE_TWO_FINGERPRINT,
+        "stage 2 changed (got {hash:#018x})"
+    );
+}
+
+/// Stage 2's, measured at ae5fc81 (whose physics is 10ea5b9's, the
+/// artifacts' build before stage 3).
+const STAGE_TWO_FINGERPRINT: u64 = 0x4aaa_901c_2eb5_cb5f;
