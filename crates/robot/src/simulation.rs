@@ -19,7 +19,8 @@ pub const SOLVER_SUBSTEPS: usize = 2;
 /// PGS iterations per substep (rapier's default; see [`SolverSettings`]).
 pub const PGS_ITERATIONS: usize = 1;
 /// How the multibody's mass matrices are built and factorised (the vendored
-/// rapier's patch, `vendor/README.md`; see [`SolverSettings`]).
+/// rapier's patch, `vendor/README.md`; see [`SolverSettings`]): stage 3,
+/// chosen by the calibration's rule (the crate README, "Stage 3").
 pub const MULTIBODY_ALGORITHM: MultibodyAlgorithm = MultibodyAlgorithm::SparseTreeExplicit;
 /// A fingerprint of the robot's physics: the hash of 12 executions by the
 /// calibrated settings, which `tests/multibody_algorithms.rs` recomputes, so
