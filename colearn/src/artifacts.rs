@@ -8,11 +8,23 @@ use anyhow::{Context, Result};
 use map_elites::{MapElitesConfig, Preset, RunOptions};
 
 /// Builds the MAP-Elites repertoire of `preset` and `seed` at `path`, unless
-/// one is there: a stopped run resumes from its checkpoint beside `path`.
+/// one is there and `keep_existing`: a stopped run resumes from its
+/// checkpoint beside `path`, which is named by the robot's physics
+/// fingerprint so that a run stopped on other physics is not resumed.
 /// Returns whether it built one. `who` prefixes the progress lines.
-pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Result<bool> {
+pub fn build_repertoire(
+    path: &Path,
+    preset: Preset,
+    seed: u64,
+    who: &str,
+    keep_existing: bool,
+) -> Result<bool> {
     if path.exists() {
-        return Ok(false);
+        if keep_existing {
+            return Ok(false);
+        }
+        std::fs::remove_file(path)
+            .with_context(|| format!("removing the stale {}", path.display()))?;
     }
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -23,7 +35,7 @@ pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Re
         config.initial_population, config.iterations, config.offspring
     );
     let bar = progress::Progress::new("map-elites", "it", config.iterations as u64);
-    let checkpoint = map_elites::default_checkpoint_path(path);
+    let checkpoint = checkpoint_path(path);
     let options = RunOptions {
         checkpoint: Some(checkpoint.clone()),
         resume: true,
@@ -51,4 +63,12 @@ pub fn build_repertoire(path: &Path, preset: Preset, seed: u64, who: &str) -> Re
             .unwrap_or("")
     );
     Ok(true)
+}
+
+/// `path`'s MAP-Elites checkpoint for the robot's physics:
+/// `NAME.PHYSICS.checkpoint`.
+fn checkpoint_path(path: &Path) -> std::path::PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".{:016x}.checkpoint", robot::PHYSICS_FINGERPRINT));
+    path.with_file_name(name)
 }

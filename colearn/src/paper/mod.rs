@@ -106,6 +106,9 @@ pub fn artifact_stages(
             robot::PHYSICS_FINGERPRINT
         )
     };
+    // Run for a missing figure only, the stage keeps the repertoire it made;
+    // run for another key (preset, seed, physics), it makes a new one.
+    let repertoire_current = stages.completed_with("repertoire", &repertoire_key);
     stages.run(
         "repertoire",
         &repertoire_key,
@@ -117,6 +120,7 @@ pub fn artifact_stages(
                     preset.map_elites(),
                     seed,
                     label,
+                    repertoire_current,
                 )?;
             }
             // Fig. 7 is MAP-Elites' outcome: the baselines come later.

@@ -93,6 +93,14 @@ impl Stages {
         self.dirty
     }
 
+    /// Whether stage `name`'s marker says it last completed with `key`: a
+    /// stage about to run for another reason (an output missing) may then
+    /// keep the outputs that are there; otherwise they were made with other
+    /// inputs and are stale.
+    pub fn completed_with(&self, name: &str, key: &str) -> bool {
+        self.recorded(name, key).is_some()
+    }
+
     /// The tag of the next stage, `LABEL [i/n] NAME`, counting it.
     pub fn begin(&mut self, name: &str) -> String {
         self.index += 1;
@@ -277,6 +285,8 @@ mod tests {
         assert_eq!(run_two(&dir, "seed 2", "y"), ["a", "b"]);
         // An output removed by hand makes its stage (and the rest) run.
         std::fs::remove_file(dir.join("a.out")).unwrap();
+        let stages = Stages::new(&dir, "test", 2).unwrap();
+        assert!(stages.completed_with("a", "seed 2") && !stages.completed_with("a", "seed 1"));
         assert_eq!(run_two(&dir, "seed 2", "y"), ["a", "b"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
