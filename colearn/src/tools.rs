@@ -92,9 +92,14 @@ pub struct SimBenchArgs {
     #[arg(long, default_value = "python3")]
     pub python: PathBuf,
     /// Also time these multibody algorithms on one core, in the same
-    /// run (the vendored rapier's: dense is rapier 0.36.1's, ancestors
-    /// and sparse the patch's stages 1 and 2; vendor/README.md).
-    #[arg(long, value_delimiter = ',', value_name = "dense,ancestors,sparse")]
+    /// run (the vendored rapier's: dense is rapier 0.36.1's, ancestors,
+    /// sparse and explicit the patch's stages 1, 2 and 3, explicit the
+    /// calibrated one; vendor/README.md).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "dense,ancestors,sparse,explicit"
+    )]
     pub multibody: Vec<Multibody>,
 }
 
@@ -107,8 +112,8 @@ pub enum Multibody {
     Ancestors,
     /// Stage 2: composite rigid body and a tree factorisation.
     Sparse,
-    /// Stage 3: stage 2 with explicit gyroscopic and Coriolis forces (not
-    /// the committed physics).
+    /// Stage 3: stage 2 with explicit gyroscopic and Coriolis forces (the
+    /// robot's since 2026-12-25).
     Explicit,
 }
 
